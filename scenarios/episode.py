@@ -37,7 +37,8 @@ __all__ = ["FORMAT_VERSION", "Kidnap", "Episode", "setup_to_dict", "setup_from_d
 #: Bump when the recorded content or layout changes, the simulator's behaviour included (cached
 #: episodes are keyed by it, so older ones are recorded again).
 # 2: the Husky's calibrated track and wheel-speed ramp changed what physics episodes contain.
-FORMAT_VERSION = 2
+# 3: a random tour gives up a leg it is stuck on (backs off, draws a new waypoint).
+FORMAT_VERSION = 3
 
 
 def _umask() -> int:

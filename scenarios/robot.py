@@ -197,6 +197,8 @@ K_HEADING_PHYSICS = 1.2  # rad/s per rad of heading error: the Husky coasts, a h
 TOUR_CANDIDATES = 8  # random-tour waypoint draws per choice
 TOUR_MEMORY = 4  # a new random-tour waypoint keeps away from this many previous ones
 TOUR_VIA_TRIES = 30  # random via points tried when a waypoint's straight leg is blocked
+TOUR_STUCK_STEPS = 40  # a random-tour leg that gets no closer in this many steps is given up ...
+TOUR_BACKUP_STEPS = 8  # ... after backing off for this many steps at 0.3 m/s
 
 
 class Controller:
@@ -312,6 +314,13 @@ class Controller:
         reached by a straight leg, or by two legs through a random via point, keeping
         ``seg.clearance`` from every obstacle: the one farthest from the last
         :data:`TOUR_MEMORY` waypoints, so the tour spreads over the arena (and comes back).
+
+        A leg that gets no closer to its waypoint (by 0.1 m) for :data:`TOUR_STUCK_STEPS` steps
+        is given up: the robot backs off for :data:`TOUR_BACKUP_STEPS` steps and draws a new
+        waypoint. The legs keep their clearance, but a skid-steer cuts corners: without this,
+        ``long-tour`` seed 0 drove its bumper into a pillar at step ~1,530 and spun its wheels
+        there for the rest of the run (the odometry reported 2.4 m and 2.8 rad every 20 steps).
+        Steps spent backing off count towards ``seg.steps``.
         """
         w = self.world.spec
         lo = np.array([seg.margin, seg.margin])
@@ -334,9 +343,25 @@ class Controller:
 
         route: list[np.ndarray] = []
         recent: list[np.ndarray] = []
+        best, since, backup = math.inf, 0, 0
         for _ in range(seg.steps):
+            if backup:
+                backup -= 1
+                yield -0.3, 0.0
+                continue
             while route and self._reached(route[0], seg.tolerance):
                 route.pop(0)
+                best, since = math.inf, 0
+            if route:
+                dist = math.hypot(route[0][0] - self._pose.x, route[0][1] - self._pose.y)
+                if dist < best - 0.1:
+                    best, since = dist, 0
+                else:
+                    since += 1
+                if since >= TOUR_STUCK_STEPS:
+                    route, best, since, backup = [], math.inf, 0, TOUR_BACKUP_STEPS - 1
+                    yield -0.3, 0.0
+                    continue
             if not route:
                 here = np.array([self._pose.x, self._pose.y])
                 for _attempt in range(100):
