@@ -67,8 +67,23 @@ with the belief), the belief is reset to the last recalled place (``relocalised 
 candidate is pending nothing is stored, so a kidnapped robot does not write views under a wrong
 belief.
 
+**The experience map** (our addition, ``experience_map.enabled``; the ``ratslam2`` preset). The
+loop above can only pull the belief back to the labels of the first visits, which carry the drift
+of that visit. With the map (:mod:`ratslam2.experience`, RatSLAM's experience map), every stored
+view is also a node of a pose graph, linked to the previous node by the odometry between them;
+the memory's recall proposes nodes, a node's own view confirms one, and recognising it adds a
+loop-closure link and relaxes the graph (least squares), so the error a loop closes is spread
+back over the loop. The estimate is then the current node's pose composed with the odometry
+since; the grid belief is snapped to a recognised node's label and keeps the labels' frame. A
+recognition the map's drift model cannot explain resets the pose after a streak, as above, and
+is flagged ``relocalised`` (a kidnap); one it can explain but that is too far for a closure
+resets without being flagged. See :meth:`RatSLAM2._map_step`. Views recalled from the last
+``wake_steps`` steps are the robot's own wake (:meth:`RatSLAM2._in_wake`) and are ignored.
+
 ``Estimate.info`` holds ``familiarity``, ``contradiction``, ``relocalised`` (0/1), ``n_memories``,
-``entropy`` (nats, summed over modules), ``certainty`` and ``stored`` (0/1).
+``entropy`` (nats, summed over modules), ``certainty``, ``stored`` (0/1), and for the map
+``loop_closure`` (0/1), ``reset`` (0/1: any reset, a relocalisation or not) and ``view_match``
+(the recognised node's view similarity; 0 without the map).
 """
 
 from __future__ import annotations
@@ -80,6 +95,7 @@ import numpy as np
 
 from ratslam2.angles import wrap_angle
 from ratslam2.config import check_positive
+from ratslam2.experience import ExperienceMap, ExperienceMapConfig, compose
 from ratslam2.dynamics import (
     SMOOTHINGS,
     attractor_kernels,
@@ -238,6 +254,12 @@ class RatSLAM2Config:
 
     ``familiarity_centred``: measure familiarity on views minus the running mean view (see the
     module docstring). ``relocalisation``: :class:`RelocalisationConfig`.
+
+    Experience map: ``experience_map`` (:class:`ratslam2.experience.ExperienceMapConfig`; when
+    enabled, recognition, closures, resets and storing follow :meth:`RatSLAM2._map_step`, and the
+    merge settings above, ``merge_familiarity`` and ``store_familiarity`` are not used;
+    ``merge_contradiction`` bounds a closure), ``wake_steps`` (>= 0; 0 is off: views recalling a
+    place stored only in the last this many steps are ignored).
     """
 
     modules: tuple = ((5, 5, 5), (8, 8, 8))
@@ -259,6 +281,8 @@ class RatSLAM2Config:
     merge_contradiction: float | None = None
     store_familiarity: float | None = None
     pull_heading: bool = True
+    wake_steps: int = 0
+    experience_map: ExperienceMapConfig = field(default_factory=ExperienceMapConfig)
     familiarity_centred: bool = True
     recall_grid: str = "relu"
     recall_sigma: float = 1.0
@@ -307,6 +331,8 @@ class RatSLAM2Config:
         if self.store_familiarity is not None and not (
                 isinstance(self.store_familiarity, (int, float)) and -1.0 < self.store_familiarity <= 1.0):
             raise ValueError(f"{o}.store_familiarity must be in (-1, 1] or None, got {self.store_familiarity!r}")
+        if isinstance(self.wake_steps, bool) or not isinstance(self.wake_steps, (int, np.integer)) or self.wake_steps < 0:
+            raise ValueError(f"{o}.wake_steps must be an integer >= 0 (steps), got {self.wake_steps!r}")
         if not isinstance(self.pull_heading, bool):
             raise ValueError(f"{o}.pull_heading must be true or false, got {self.pull_heading!r}")
         _choice(o, "recall_grid", self.recall_grid, _RECALL)
@@ -339,6 +365,8 @@ class RatSLAM2Config:
             raise ValueError(f"{o}.decode_window must be an integer >= 0 (cells), got {self.decode_window!r}")
         if not isinstance(self.attractor, AttractorConfig):
             raise ValueError(f"{o}.attractor must be an AttractorConfig table")
+        if not isinstance(self.experience_map, ExperienceMapConfig):
+            raise ValueError(f"{o}.experience_map must be an ExperienceMapConfig table")
         if not isinstance(self.relocalisation, RelocalisationConfig):
             raise ValueError(f"{o}.relocalisation must be a RelocalisationConfig table")
         if not isinstance(self.familiarity_centred, bool):
@@ -530,6 +558,16 @@ class RatSLAM2:
         self._candidate: np.ndarray | None = None  # recalled pose (m, m, rad) of the streak
         self._recalled_fine: np.ndarray | None = None  # sub-cell recalled place (cells), "pull"
         self.n_memories_ = 0
+        self._t = 0  # steps taken
+        # the stored views as a pose graph (the wake test needs their labels and steps too)
+        self.map_ = (ExperienceMap(cfg.experience_map, cfg.senses.size, keep_views=cfg.experience_map.enabled)
+                     if cfg.experience_map.enabled or cfg.wake_steps else None)
+        self._node: int | None = None  # the map node the robot was last at ...
+        self._anchor = initial_pose.as_array()  # ... or, with none, this pose
+        self._delta = np.zeros(3)  # the odometry since, in the node's frame
+        self._path = 0.0  # m and rad of it
+        self._turn = 0.0
+        self._cov = np.zeros((3, 3))  # of the map pose, accumulated since the last closure
         self.n_relocalisations_ = 0
         self._n_views = 0
         self._mean_view = np.zeros(cfg.senses.size)
@@ -644,6 +682,7 @@ class RatSLAM2:
         h_bar = self.learner_.recall_h(s_vec)
         g_raw = np.maximum(sc.grid_from_hippocampal(h_bar), 0.0)
         raw_states = self.modules_.split(g_raw)
+        self._recalled_raw = raw_states
         if self.config.place_decode == "marginal":
             # The recalled place is the peak of the full-range marginal of each axis (erratum 7).
             # A view stored at neighbouring places recalls a blend of their codes; module-wise
@@ -658,8 +697,7 @@ class RatSLAM2:
         else:  # Algorithm 3's DENOISE: module-wise winner-take-all, then the Chinese remainder
             phases = [np.array(np.unravel_index(int(np.argmax(g_raw[sl])), size))
                       for sl, size in zip(self.modules_.slices, self._sizes)]
-            place = np.array([float(sum(int(ph[axis]) * c for ph, c in zip(phases, self._crt_coef[axis]))
-                                    % self._ranges_int[axis]) for axis in range(3)])
+            place = self._crt_cells(phases)
             self._recalled_fine = place
         # the clean code g* of the recalled place, as the indices of its active cells
         cols = np.array([off + np.ravel_multi_index(tuple(int(v) for v in ph), size)
@@ -701,6 +739,44 @@ class RatSLAM2:
             h = self.scaffold_.hippocampal(self.modules_.flatten(states))
         self.learner_.learn(s_vec, h)
         self.n_memories_ += 1
+        if self.map_ is not None:  # a new node, linked to the last by the odometry since
+            label = self._crt_cells([np.array(np.unravel_index(int(np.argmax(s)), size))
+                                     for s, size in zip(states, self._sizes)])
+            new = self.map_.add(self._map_pose(), label, self._t, s_vec, cov=self._cov)
+            if self._node is not None:
+                self.map_.link(self._node, new, self._delta, self._path, self._turn, closure=False)
+            self._arrive(new)
+
+    def _map_pose(self) -> np.ndarray:
+        """The experience map's pose: the current node's (or the anchor's) composed with the
+        odometry since."""
+        base = self.map_.poses[self._node] if self._node is not None else self._anchor
+        return compose(base, self._delta)
+
+    def _arrive(self, node: int | None, anchor: np.ndarray | None = None) -> None:
+        self._node = node
+        if anchor is not None:
+            self._anchor = anchor
+        self._delta = np.zeros(3)
+        self._path = self._turn = 0.0
+
+    def _crt_cells(self, phases: list[np.ndarray]) -> np.ndarray:
+        """The cell (per axis, in [0, R)) whose module phases are ``phases`` (Chinese remainder)."""
+        return np.array([float(sum(int(ph[axis]) * c for ph, c in zip(phases, self._crt_coef[axis]))
+                               % self._ranges_int[axis]) for axis in range(3)])
+
+    def _in_wake(self, place: np.ndarray) -> bool:
+        """Whether ``place`` (cells) is the label of a view stored in the last ``wake_steps`` steps
+        and of none stored before.
+
+        Consecutive views of one passage are alike, so a view recalls the place stored a few steps
+        back; pulling the belief there would drag it behind the robot every step (seen as a
+        steady 1 cm a step lag on ``square-loop`` with the "pull" merge). Only places stored
+        before the wake are evidence of where the robot is.
+        """
+        before = self._t - self.config.wake_steps
+        return (self.map_.in_wake(place, self._wrapped_cells, self._t, self.config.wake_steps)
+                and self.map_.candidates(place, self._wrapped_cells, before).size == 0)
 
     def _merge(self, predicted, recalled, target=None):
         cfg = self.config
@@ -745,11 +821,135 @@ class RatSLAM2:
         r = self.ranges_
         return (np.asarray(a) - np.asarray(b) + r / 2.0) % r - r / 2.0
 
+    def _propagate(self, odo) -> None:
+        """First-order propagation of the map pose's covariance by one odometry step (the
+        experience map's drift model, :meth:`ratslam2.experience.ExperienceMapConfig.odometry_variance`)."""
+        mc = self.config.experience_map
+        th = float(self._map_pose()[2])
+        c, s = math.cos(th), math.sin(th)
+        wx, wy = c * odo.dx - s * odo.dy, s * odo.dx + c * odo.dy
+        f = np.array([[1.0, 0.0, -wy], [0.0, 1.0, wx], [0.0, 0.0, 1.0]])
+        var_xy, var_theta = mc.odometry_variance(math.hypot(odo.dx, odo.dy), abs(odo.dtheta))
+        self._cov = f @ self._cov @ f.T + np.diag([var_xy, var_xy, var_theta])
+
+    def _snap(self, node: int) -> list[np.ndarray]:
+        """Arrive at ``node`` and put the grid belief at its label, so the grid's frame stays
+        that of the labels around it; the drift since is forgotten."""
+        self._arrive(node)
+        self._cov = self.map_.covs[node].copy()  # as uncertain as the robot was there
+        self._candidate, self._streak = None, 0
+        return self._place(self.map_.labels[node])
+
+    def _map_step(self, predicted, place, familiarity, s_vec, odo, certainty):
+        """One step of the experience-map loop (``experience_map.enabled``): recognise, close
+        the loop or reset, store.
+
+        *Recognition.* The grid code the hippocampal-sensory memory recalls for the view
+        proposes the ``proposals`` nodes (made before the wake) whose labels it supports most
+        (:meth:`ratslam2.experience.ExperienceMap.recalled_nodes`); the one whose stored view is
+        most like the view is recognised if the similarity reaches ``view_match``.
+
+        *Gating.* The innovation ``nu`` is the node's pose less the robot's (the current node's
+        pose composed with the odometry since); its Mahalanobis distance
+        ``m2 = nu^T (P + P_node + R)^-1 nu`` uses the covariance ``P`` accumulated since the last
+        closure (:meth:`_propagate`; at a closure it becomes the node's), the covariance the
+        robot had when it made the node, and the recognition noise ``R``.
+
+        - ``contradiction <= merge_contradiction`` and ``m2 <= gate``: a *loop closure*. The link
+          (current node -> node, odometry since) is added, the graph solved, the robot put at
+          the node's place (keeping the chain's heading) and the grid at the node's label.
+        - otherwise, with ``relocalisation.enabled``: evidence for a *reset*, counted as in the
+          grid loop (``steps`` consistent recognitions within ``patience``). Once enough, the
+          robot is put at the node *without* a link (a kidnap breaks the odometry; drift this
+          large is better forgotten than forced into the graph). The reset is a *relocalisation*
+          (a kidnap detected) when ``m2 > gate``: no drift the model allows explains it.
+
+        *Storing.* A view that recognises no node is stored (a new node, linked to the last by
+        the odometry since), on change or always as ``store_policy`` says, never while a reset is
+        pending; a recognised view keeps its node's label.
+        """
+        cfg = self.config
+        mc, rc = cfg.experience_map, cfg.relocalisation
+        closure = reset = relocalised = contradiction = 0.0
+        states = predicted
+        if self._candidate is not None:  # the candidate moves with the robot
+            self._candidate = compose(self._candidate, odo.as_array())
+            self._age += 1
+            if self._age > rc.patience:
+                self._candidate, self._streak = None, 0
+        node, match = None, 0.0
+        before = self._t - cfg.wake_steps
+        if mc.propose == "views" and s_vec is not None:  # the ablation: every node's view
+            node, match = self.map_.best_view(self.map_.made_before(before), s_vec, mean=self._mean_view)
+        elif place is not None:
+            cand = self.map_.recalled_nodes(self._recalled_raw, self._sizes, before, mc.proposals)
+            node, match = self.map_.best_view(cand, s_vec, mean=self._mean_view)
+        if match < mc.view_match:
+            node = None
+        if node is not None and node != self._node:
+            there = self.map_.poses[node]
+            nu = there - self._map_pose()
+            nu[2] = wrap_angle(nu[2])
+            contradiction = max(math.hypot(nu[0], nu[1]) / rc.distance, abs(nu[2]) / rc.heading)
+            r = np.diag([mc.recognition_sigma ** 2] * 2 + [mc.recognition_heading ** 2])
+            # relative to the node: the robot's and the node's uncertainty (each since its last
+            # closure; a node made after a long unclosed drive is as uncertain as the drive)
+            m2 = float(nu @ np.linalg.solve(self._cov + self.map_.covs[node] + r, nu))
+            limit = 1.0 if cfg.merge_contradiction is None else cfg.merge_contradiction
+            if contradiction <= limit and m2 <= mc.gate and self._node is not None:
+                self.map_.link(self._node, node, self._delta, self._path, self._turn, closure=True)
+                self.map_.solve()
+                heading = float(self._map_pose()[2])  # the odometric chain's, after the solve
+                states = self._snap(node)
+                # the robot is at the node's place; its heading is the chain's (a label's heading is
+                # a 9 degree cell, and views recognise a place over a range of headings)
+                self._delta[2] = wrap_angle(heading - self.map_.poses[node, 2])
+                closure = 1.0
+            elif rc.enabled:
+                if self._candidate is not None:
+                    d = there - self._candidate
+                    if math.hypot(d[0], d[1]) > rc.consistency or abs(wrap_angle(d[2])) > rc.consistency_heading:
+                        self._streak = 0  # a different place: start again from this one
+                self._streak += 1
+                self._candidate, self._age = there.copy(), 0
+                if self._streak >= rc.steps:
+                    states = self._snap(node)
+                    reset = 1.0
+                    relocalised = float(m2 > mc.gate)
+                    self.n_relocalisations_ += int(relocalised)
+        elif node is not None:  # a familiar view of the current node: the belief is confirmed
+            self._candidate, self._streak = None, 0
+        stored = 0.0
+        decoded = None
+        if s_vec is not None and self._candidate is None:
+            novel = node is None  # a recognised view keeps its node's label
+            if reset:
+                novel = True  # the place the robot was carried to: label the view there
+            if cfg.store_policy == "always":
+                moved = certainty >= cfg.p_threshold
+            else:
+                now, now_var = self._decode_cells(states)
+                decoded = (states, now, now_var)
+                moved = (self._last_store_cells is None or np.any(
+                    np.abs(self._wrapped_cells(now, self._last_store_cells)) > np.asarray(cfg.limits)))
+            if novel and (moved or reset):
+                self._store(states, s_vec)
+                stored = 1.0
+                if decoded is not None:
+                    self._last_store_cells = decoded[1]
+        return states, stored, decoded, closure, reset, relocalised, contradiction, match
+
     def step(self, step: Step) -> Estimate:
         step = validate_step(step)
         cfg = self.config
         odo = step.odometry
         prev_states = self.states_
+        if self.map_ is not None:
+            if cfg.experience_map.enabled:
+                self._propagate(odo)
+            self._delta = compose(self._delta, odo.as_array())
+            self._path += math.hypot(odo.dx, odo.dy)
+            self._turn += abs(odo.dtheta)
 
         # 1-2. shift by the odometry, rotated with the believed heading (errata 5, 6); smooth.
         th = self.pose_.theta
@@ -779,95 +979,112 @@ class RatSLAM2:
         pull = None  # (offset of the recalled place from the belief (cells), weight): "pull" merge
         if have_view and self.learner_.n_stored > 0:
             recalled, place, familiarity = self._recall(s_vec)
+            if cfg.wake_steps and self._in_wake(place):
+                recalled, place = None, None  # the robot's own wake: no evidence (see _in_wake)
 
-        # kidnap detection (our addition; off in the report's configuration)
-        rc = cfg.relocalisation
-        if self._candidate is not None:  # the candidate place moves with the robot
-            self._candidate = Pose2.from_array(self._candidate).compose(odo).as_array()
-            self._age += 1
-            if self._age > rc.patience:
-                self._candidate, self._streak = None, 0
-        supported = False
-        if place is not None:
-            # the belief after the shift, taken as the previous decoded pose moved by the odometry
-            pred_cells = self._cells(self.pose_.compose(odo).as_array())
-            offset = self._wrapped_cells(self._recalled_fine, pred_cells)
-            if not cfg.pull_heading:
-                offset[2] = 0.0
-            pull = (offset, cfg.sensory_weight)
-            diff = self._wrapped_cells(place, pred_cells) / self.scale_
-            contradiction = max(math.hypot(diff[0], diff[1]) / rc.distance, abs(diff[2]) / rc.heading)
-            here = self._pose(place)
-            x0, y0, x1, y1 = self._bounds
-            inside = x0 <= here[0] <= x1 and y0 <= here[1] <= y1
-            if rc.enabled and familiarity >= rc.familiarity and inside:
-                if contradiction > 1.0:
-                    if self._candidate is not None:
-                        d = here - self._candidate
-                        if (math.hypot(d[0], d[1]) > rc.consistency
-                                or abs(wrap_angle(d[2])) > rc.consistency_heading):
-                            self._streak = 0  # a different place: start again from this one
-                    self._streak += 1
-                    self._candidate, self._age = here, 0
-                    supported = True
-                else:  # a familiar view confirms the belief: no kidnap
+        closure = reset = view_match = 0.0
+        if cfg.experience_map.enabled:
+            states, stored, decoded, closure, reset, relocalised, contradiction, view_match = self._map_step(
+                predicted, place, familiarity, s_vec, odo, certainty)
+        else:
+            # kidnap detection (our addition; off in the report's configuration)
+            rc = cfg.relocalisation
+            if self._candidate is not None:  # the candidate place moves with the robot
+                self._candidate = Pose2.from_array(self._candidate).compose(odo).as_array()
+                self._age += 1
+                if self._age > rc.patience:
                     self._candidate, self._streak = None, 0
-        # While a candidate is pending nothing is stored: a kidnapped robot must not label
-        # views with its wrong belief.
-        suspect = self._candidate is not None
-        place_now = self._cells(self._candidate) if supported else None
+            supported = False
+            if place is not None:
+                # the belief after the shift, taken as the previous decoded pose moved by the odometry
+                pred_cells = self._cells(self.pose_.compose(odo).as_array())
+                offset = self._wrapped_cells(self._recalled_fine, pred_cells)
+                if not cfg.pull_heading:
+                    offset[2] = 0.0
+                pull = (offset, cfg.sensory_weight)
+                diff = self._wrapped_cells(place, pred_cells) / self.scale_
+                contradiction = max(math.hypot(diff[0], diff[1]) / rc.distance, abs(diff[2]) / rc.heading)
+                here = self._pose(place)
+                x0, y0, x1, y1 = self._bounds
+                inside = x0 <= here[0] <= x1 and y0 <= here[1] <= y1
+                if rc.enabled and familiarity >= rc.familiarity and inside:
+                    if contradiction > 1.0:
+                        if self._candidate is not None:
+                            d = here - self._candidate
+                            if (math.hypot(d[0], d[1]) > rc.consistency
+                                    or abs(wrap_angle(d[2])) > rc.consistency_heading):
+                                self._streak = 0  # a different place: start again from this one
+                        self._streak += 1
+                        self._candidate, self._age = here, 0
+                        supported = True
+                    else:  # a familiar view confirms the belief: no kidnap
+                        self._candidate, self._streak = None, 0
+            # While a candidate is pending nothing is stored: a kidnapped robot must not label
+            # views with its wrong belief.
+            suspect = self._candidate is not None
+            place_now = self._cells(self._candidate) if supported else None
 
-        if supported and self._streak >= rc.steps:
-            place = place_now
-            states = self._place(place)
-            relocalised = 1.0
-            self.n_relocalisations_ += 1
-            self._streak = 0
-            self._candidate = None
-            if have_view:
-                self._store(states, s_vec)
-                stored = 1.0
-                self._last_store_cells = place
-        elif have_view:
-            use_senses = recalled is not None and familiarity >= cfg.merge_familiarity and (
-                cfg.merge_contradiction is None or contradiction <= cfg.merge_contradiction)
-            # store only novel views: a familiar view keeps the label of its first, least drifted
-            # visit instead of being relabelled with today's more drifted belief
-            novel = recalled is None or cfg.store_familiarity is None or familiarity < cfg.store_familiarity
-            may_store = not suspect and novel
-            if cfg.store_policy == "always":
-                if certainty >= cfg.p_threshold or cfg.uncertain == "sensory":
-                    if use_senses:
-                        states = self._merge(predicted, recalled, pull)
-                    if may_store and certainty >= cfg.p_threshold:
-                        self._store(states, s_vec)
-                        stored = 1.0
-                else:  # lines 18-19 of Algorithm 2, literally
-                    states = self._merge(predicted, prev_states)
-                    if may_store and recalled is not None:
-                        self._store(recalled, s_vec)
-                        stored = 1.0
-            else:
-                merged = self._merge(predicted, recalled, pull) if use_senses else predicted
-                now, now_var = self._decode_cells(merged)
-                decoded = (merged, now, now_var)
-                moved = (self._last_store_cells is None or np.any(
-                    np.abs(self._wrapped_cells(now, self._last_store_cells)) > np.asarray(cfg.limits)))
-                if may_store and moved:
-                    self._store(merged if cfg.store_order == "merge-then-store" else predicted, s_vec)
+            if supported and self._streak >= rc.steps:
+                place = place_now
+                states = self._place(place)
+                relocalised = 1.0
+                self.n_relocalisations_ += 1
+                self._streak = 0
+                self._candidate = None
+                if have_view:
+                    self._store(states, s_vec)
                     stored = 1.0
-                    self._last_store_cells = now
-                states = merged
+                    self._last_store_cells = place
+            elif have_view:
+                use_senses = recalled is not None and familiarity >= cfg.merge_familiarity and (
+                    cfg.merge_contradiction is None or contradiction <= cfg.merge_contradiction)
+                # store only novel views: a familiar view keeps the label of its first, least drifted
+                # visit instead of being relabelled with today's more drifted belief
+                novel = recalled is None or cfg.store_familiarity is None or familiarity < cfg.store_familiarity
+                may_store = not suspect and novel
+                if cfg.store_policy == "always":
+                    if certainty >= cfg.p_threshold or cfg.uncertain == "sensory":
+                        if use_senses:
+                            states = self._merge(predicted, recalled, pull)
+                        if may_store and certainty >= cfg.p_threshold:
+                            self._store(states, s_vec)
+                            stored = 1.0
+                    else:  # lines 18-19 of Algorithm 2, literally
+                        states = self._merge(predicted, prev_states)
+                        if may_store and recalled is not None:
+                            self._store(recalled, s_vec)
+                            stored = 1.0
+                else:
+                    merged = self._merge(predicted, recalled, pull) if use_senses else predicted
+                    now, now_var = self._decode_cells(merged)
+                    decoded = (merged, now, now_var)
+                    moved = (self._last_store_cells is None or np.any(
+                        np.abs(self._wrapped_cells(now, self._last_store_cells)) > np.asarray(cfg.limits)))
+                    if may_store and moved:
+                        self._store(merged if cfg.store_order == "merge-then-store" else predicted, s_vec)
+                        stored = 1.0
+                        self._last_store_cells = now
+                    states = merged
 
+        if not cfg.experience_map.enabled:
+            reset = relocalised
         self.states_ = states
+        self._t += 1
         if decoded is not None and decoded[0] is states:
             cells, var = decoded[1], decoded[2]  # decode once a step
         else:
             cells, var = self._decode_cells(states)
         pose = self._pose(cells)
-        self.pose_ = Pose2(pose[0], pose[1], pose[2])
+        self.pose_ = Pose2(pose[0], pose[1], pose[2])  # the grid's belief, in the labels' frame
+        out = self.pose_
+        if cfg.experience_map.enabled:
+            m = self._map_pose()
+            out = Pose2(m[0], m[1], m[2])
         cov = np.diag(var / self.scale_**2)
         info = {
+            "loop_closure": closure,
+            "reset": reset,
+            "view_match": view_match,
             "familiarity": familiarity,
             "contradiction": contradiction,
             "relocalised": relocalised,
@@ -876,7 +1093,7 @@ class RatSLAM2:
             "certainty": certainty,
             "stored": stored,
         }
-        return Estimate(self.pose_, cov, info)
+        return Estimate(out, cov, info)
 
 
 #: Table 3 of the report, relocalisation off: the system the report evaluated.
@@ -908,6 +1125,11 @@ OURS = replace(
     store_policy="on-change",  # a new memory per cell moved: fewer, less redundant stores
     # 1.5 m: drift of 1-1.5 m from the labels is common on long-tour; seed-kidnap's jump is ~2 m
     relocalisation=RelocalisationConfig(enabled=True, distance=1.5),
+    # the estimate comes from RatSLAM's experience map: stored views as a pose graph whose loop
+    # closures correct the drift the labels carry (see _map_step); views of the last 20 steps
+    # are the robot's own wake, not evidence
+    experience_map=ExperienceMapConfig(enabled=True),
+    wake_steps=20,
 )
 
 RatSLAM2.presets = {"default": OURS, "report": REPORT, "ratslam2": OURS}

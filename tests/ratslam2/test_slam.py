@@ -8,6 +8,7 @@ import pytest
 
 from ratslam2.config import from_mapping
 from ratslam2.contract import check_estimator
+from ratslam2.experience import ExperienceMapConfig
 from ratslam2.interface import CameraSetup, Odometry, OdometryNoise, Pose2, SensorSetup, Step
 from ratslam2.senses import SensesConfig
 from ratslam2.slam import (
@@ -23,8 +24,19 @@ from ratslam2.slam import (
 SMALL = dict(modules=((4, 4, 4), (5, 5, 5)), n_h=200, senses=SensesConfig(rows=12, cols=16))
 
 
+#: the synthetic stream's odometry is far better than the Husky's, whose slip the preset's drift
+#: model describes: a kidnap must stand out from the drift the model allows
+SYNTHETIC_DRIFT = ExperienceMapConfig(enabled=True, drift=1e-3, drift_turn=1e-3, heading_drift=1e-3,
+                                      heading_drift_path=1e-4)
+
+
 def _ours(**kw):
-    return replace(RatSLAM2.presets["ratslam2"], **{**SMALL, **kw})
+    return replace(RatSLAM2.presets["ratslam2"], **{**SMALL, "experience_map": SYNTHETIC_DRIFT, **kw})
+
+
+def _grid(**kw):
+    """The preset without the experience map: the grid loop with pull merge and relocalisation."""
+    return _ours(experience_map=ExperienceMapConfig(enabled=False), wake_steps=0, **kw)
 
 
 def _report(**kw):
@@ -117,6 +129,14 @@ def test_config_loads_from_a_mapping_and_validates():
         RelocalisationConfig(steps=0)
     assert RatSLAM2.presets["report"].relocalisation.enabled is False
     assert RatSLAM2.presets["ratslam2"].relocalisation.enabled is True
+    assert RatSLAM2.presets["report"].experience_map.enabled is False
+    assert RatSLAM2.presets["ratslam2"].experience_map.enabled is True
+    cfg = from_mapping(RatSLAM2Config, {"wake_steps": 10, "experience_map": {"enabled": True, "gate": 9.0}})
+    assert cfg.wake_steps == 10 and cfg.experience_map.gate == 9.0
+    with pytest.raises(ValueError, match="wake_steps"):
+        RatSLAM2Config(wake_steps=-1)
+    with pytest.raises(ValueError, match="experience_map.gate"):
+        from_mapping(RatSLAM2Config, {"experience_map": {"gate": 0}})
     # Table 3 in the report preset
     rep = RatSLAM2.presets["report"]
     assert rep.modules == ((5, 5, 5), (8, 8, 8)) and rep.n_h == 600 and rep.psi == 0.1
@@ -194,24 +214,48 @@ def test_twenty_thousand_steps_stay_normalised_and_finite():
     assert out.info["n_memories"] > 5000
 
 
-def test_kidnap_to_a_visited_place_triggers_one_relocalisation():
-    # store_familiarity off: on this sparse stream (0.6 m cells, one stored view per cell moved)
-    # storing only novel views leaves every third view after the kidnap recognisable, and the
-    # streak of 4 is not reached within a dozen steps (it relocalises 48 steps later)
+@pytest.mark.parametrize("mode", ["map", "grid"])
+def test_kidnap_to_a_visited_place_triggers_one_relocalisation(mode):
+    # grid loop with store_familiarity off: on this sparse stream (0.6 m cells, one stored view
+    # per cell moved) storing only novel views leaves every third view after the kidnap
+    # recognisable, and the streak of 4 is not reached within a dozen steps (48 steps later)
     setup, start, steps, truth = _world(200, kidnap_at=150, kidnap_to=60)
-    est = _run(RatSLAM2(_ours(store_familiarity=None)), setup, start, steps)
+    cfg = _ours() if mode == "map" else _grid(store_familiarity=None)
+    est = _run(RatSLAM2(cfg), setup, start, steps)
     rel = np.flatnonzero([e.info["relocalised"] for e in est])
+    assert np.flatnonzero([e.info["reset"] for e in est]).tolist() == rel.tolist()
     assert rel.tolist() and len(rel) == 1 and 150 <= rel[0] <= 162  # within a dozen steps
     err = _pos_err(est, truth)
     assert err[149] < 1.0 and err[151] > 2.0  # tracking before, lost right after the jump
     assert err[rel[0] + 1:].max() < 0.6  # relocalised and tracking again
 
 
-def test_revisits_without_kidnap_trigger_no_relocalisation():
+@pytest.mark.parametrize("mode", ["map", "grid"])
+def test_revisits_without_kidnap_trigger_no_relocalisation(mode):
     setup, start, steps, truth = _world(230)
-    est = _run(RatSLAM2(_ours()), setup, start, steps)
-    assert sum(e.info["relocalised"] for e in est) == 0
+    est = _run(RatSLAM2(_ours() if mode == "map" else _grid()), setup, start, steps)
+    assert sum(e.info["relocalised"] for e in est) == 0 and sum(e.info["reset"] for e in est) == 0
     assert max(e.info["familiarity"] for e in est[110:]) > 0.9  # the second lap is familiar
+
+
+def test_loop_closures_pull_the_second_lap_back_from_the_drift():
+    # odometry with a bias (every turn over-reported by 4 %) drifts steadily; the second lap
+    # recognises the first lap's nodes and the map is relaxed to the closures
+    setup, start, steps, truth = _world(230)
+    biased = [Step(s.t, Odometry(s.odometry.dx, s.odometry.dy, 1.04 * s.odometry.dtheta), s.image) for s in steps]
+    est = _run(RatSLAM2(_ours()), setup, start, biased)
+    dead, pose = [], start
+    for s in biased:
+        pose = pose.compose(s.odometry)
+        dead.append(pose.as_array())
+    dead = np.array(dead)
+    dr_err = np.hypot(*(dead[:, :2] - truth[:, :2]).T)
+    err = _pos_err(est, truth)
+    closures = np.flatnonzero([e.info["loop_closure"] for e in est])
+    assert closures.size >= 5 and closures.min() >= 100  # none in the first lap (its own wake)
+    np.testing.assert_allclose(err[:100], dr_err[:100], atol=1e-6)  # the first lap: odometry
+    assert err[130:].mean() < 0.5 * dr_err[130:].mean()
+    assert sum(e.info["reset"] for e in est) == 0
 
 
 def test_the_report_configuration_does_not_relocalise():
@@ -273,12 +317,12 @@ def test_pull_merge_moves_every_module_alike_and_decodes_to_the_pulled_place():
 
 def test_store_familiarity_stores_only_novel_views():
     setup, start, steps, truth = _world(230)
-    gated = _run(RatSLAM2(_ours(store_familiarity=0.8)), setup, start, steps)
+    gated = _run(RatSLAM2(_grid(store_familiarity=0.8)), setup, start, steps)
     stored = np.array([e.info["stored"] for e in gated]) > 0
     fam = np.array([e.info["familiarity"] for e in gated])
     rel = np.array([e.info["relocalised"] for e in gated]) > 0
     assert not np.any(stored & (fam >= 0.8) & ~rel)  # a familiar view never relabels its place
-    ungated = _run(RatSLAM2(_ours(store_familiarity=None)), setup, start, steps)
+    ungated = _run(RatSLAM2(_grid(store_familiarity=None)), setup, start, steps)
     assert gated[-1].info["n_memories"] < ungated[-1].info["n_memories"]
     with pytest.raises(ValueError, match="store_familiarity"):
         RatSLAM2Config(store_familiarity=1.5)

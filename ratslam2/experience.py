@@ -1,0 +1,386 @@
+"""RatSLAM's experience map for RatSLAM 2.0: stored views as a pose graph that closes loops.
+
+The hippocampal-sensory memory recalls the grid *label* a view was stored with: the belief at
+the time, drifted by the odometry up to then. Pulling the belief back to that label bounds the
+drift by the drift of the first visit, never below it. RatSLAM (Milford & Wyeth 2008) adds an
+*experience map*: a graph whose nodes are the stored views, each with a pose estimate, linked by
+the odometry between them; recognising an old node adds a link (a loop closure) and relaxing the
+graph spreads the loop's error back over the nodes that made it. RatSLAM 2.0's report has no
+such map; this is its discussion's remedy for drift, in RatSLAM's own form.
+
+The graph is solved in closed form, not by RatSLAM's spring iterations (which converge along a
+chain of ``n`` nodes only after ``~n^2`` sweeps): :func:`solve_pose_graph` is the linear
+approximation of LAGO (Carlone et al. 2014): headings first, by weighted least squares on the
+link rotations with the wrap of each loop chosen at the current estimate, then positions, by
+weighted least squares on the link translations rotated with those headings. Both are sparse
+Laplacian systems (scipy). Node 0, the known initial pose, is held fixed.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.linalg import spsolve
+
+from ratslam2.angles import wrap_angle
+from ratslam2.config import check_positive
+
+__all__ = ["ExperienceMapConfig", "ExperienceMap", "solve_pose_graph", "compose"]
+
+
+@dataclass(frozen=True)
+class ExperienceMapConfig:
+    """Configuration of the experience map (our addition; off in the report's configuration).
+
+    The drift model (variances of a link's odometry, and of the map pose since the last loop
+    closure) defaults to the Husky's skid-steer slip in the physics scenarios, fitted on 10-step
+    windows of ``square-loop``, ``long-tour`` and ``kidnap-revisit`` (seeds 0-3): heading error
+    variance 0.12 rad^2 per radian turned (turns on the spot are under-reported by up to 40 %)
+    and 4e-5 per metre driven straight, translation 0.02 m^2 per metre and 0.05 per radian.
+
+    Parameters
+    ----------
+    enabled : bool
+        Whether the estimate comes from the map (the current node's pose composed with the
+        odometry since) rather than from the grid decode.
+    recognition_sigma, recognition_heading : float
+        Uncertainty (m, rad; > 0) of recognising a node: the label is a grid cell (0.3 m and 9
+        degrees in Table 3's modules on a 10 m arena), and a view is recognised over a range of
+        headings (a heading of 0.1 rad bent ``square-loop``'s map by 0.3 m at its first
+        closure, made in a turn).
+    drift, drift_turn : float
+        Position variance per metre driven and per radian turned (m^2/m, m^2/rad; > 0).
+    heading_drift, heading_drift_path : float
+        Heading variance per radian turned and per metre driven (rad^2/rad, rad^2/m; > 0).
+    label_tolerance : float
+        How far (cells, per axis) two labels may be apart and name one place (the wake test:
+        :meth:`ExperienceMap.in_wake`, :meth:`ExperienceMap.candidates`).
+    propose : str
+        Where candidate nodes come from: ``"memory"`` (the ``proposals`` nodes whose labels the
+        grid code recalled by the hippocampal-sensory memory supports most:
+        :meth:`ExperienceMap.recalled_nodes`) or ``"views"`` (every node: classic RatSLAM's
+        local view cells, an ablation that shows what a perfect recall would give). The
+        candidate whose stored view is most like the view is recognised if the similarity
+        reaches ``view_match``.
+    proposals : int
+        Candidates the memory proposes (>= 1).
+    view_match : float
+        Cosine similarity (of views less the running mean view, in (-1, 1]) of the view and a
+        candidate node's stored view needed to recognise the node.
+    gate : float
+        Squared Mahalanobis distance of a recognition from the map pose beyond which the drift
+        model cannot explain it (> 0; 16.27 is chi-square with 3 degrees of freedom at 0.999).
+    """
+
+    enabled: bool = False
+    recognition_sigma: float = 0.15
+    recognition_heading: float = 0.3
+    drift: float = 0.02
+    drift_turn: float = 0.05
+    heading_drift: float = 0.12
+    heading_drift_path: float = 4e-5
+    label_tolerance: float = 1.0
+    view_match: float = 0.9
+    propose: str = "memory"
+    proposals: int = 8
+    gate: float = 16.27
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.enabled, bool):
+            raise ValueError(f"experience_map.enabled must be true or false, got {self.enabled!r}")
+        for name in ("recognition_sigma", "recognition_heading", "drift", "drift_turn", "heading_drift",
+                     "heading_drift_path", "gate"):
+            check_positive("experience_map", name, getattr(self, name))
+        check_positive("experience_map", "label_tolerance", self.label_tolerance, allow_zero=True)
+        if self.propose not in ("memory", "views"):
+            raise ValueError(f"experience_map.propose must be one of memory, views, got {self.propose!r}")
+        p = self.proposals
+        if isinstance(p, bool) or not isinstance(p, (int, np.integer)) or p < 1:
+            raise ValueError(f"experience_map.proposals must be an integer >= 1, got {p!r}")
+        v = self.view_match
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not -1.0 < v <= 1.0:
+            raise ValueError(f"experience_map.view_match must be in (-1, 1], got {v!r}")
+
+    def odometry_variance(self, path: float, turn: float) -> tuple[float, float]:
+        """Variance (m^2 per axis, rad^2) of odometry over ``path`` m and ``turn`` rad."""
+        return (_FLOOR_XY + self.drift * path + self.drift_turn * turn,
+                _FLOOR_THETA + self.heading_drift * turn + self.heading_drift_path * path)
+
+
+_FLOOR_XY, _FLOOR_THETA = 1e-4, 1e-6  # so a link over no motion is not an infinitely stiff one
+
+
+def compose(pose: np.ndarray, rel: np.ndarray) -> np.ndarray:
+    """``pose ⊕ rel`` for arrays of SE(2) poses ``(..., 3)``: ``rel`` is in ``pose``'s frame."""
+    pose, rel = np.asarray(pose, dtype=float), np.asarray(rel, dtype=float)
+    c, s = np.cos(pose[..., 2]), np.sin(pose[..., 2])
+    out = np.empty(np.broadcast(pose, rel).shape)
+    out[..., 0] = pose[..., 0] + c * rel[..., 0] - s * rel[..., 1]
+    out[..., 1] = pose[..., 1] + s * rel[..., 0] + c * rel[..., 1]
+    out[..., 2] = wrap_angle(pose[..., 2] + rel[..., 2])
+    return out
+
+
+def _laplacian_solve(n, i, j, w, target, fixed, fixed_values):
+    """Least squares ``min sum_k w_k (u_j - u_i - target_k)^2`` with ``u[fixed]`` given.
+
+    ``target`` is ``(L,)`` or ``(L, c)``; returns ``(n,)`` or ``(n, c)``. Nodes not connected to a
+    fixed node keep their value through a vanishing prior (``fixed_values`` for them is the prior).
+    """
+    target = np.asarray(target, dtype=float)
+    cols = target.reshape(len(i), -1)
+    free = np.ones(n, dtype=bool)
+    free[fixed] = False
+    prior = np.asarray(fixed_values, dtype=float).reshape(n, -1)
+    # normal equations of the Laplacian: A^T W A u = A^T W t, A the incidence matrix
+    a = sp.coo_matrix((np.concatenate([w, w, -w, -w]),
+                       (np.concatenate([i, j, i, j]), np.concatenate([i, j, j, i]))), shape=(n, n)).tocsr()
+    a = a + sp.identity(n, format="csr") * 1e-9 * max(float(w.max()), 1.0)  # isolated parts
+    rhs = np.zeros((n, cols.shape[1]))
+    np.add.at(rhs, j, w[:, None] * cols)
+    np.add.at(rhs, i, -w[:, None] * cols)
+    rhs += 1e-9 * max(float(w.max()), 1.0) * prior
+    # move the fixed nodes to the right-hand side
+    rhs_free = rhs[free] - a[free][:, ~free] @ prior[~free]
+    sol = prior.copy()
+    if free.any():
+        x = spsolve(a[free][:, free].tocsc(), rhs_free)
+        sol[free] = x.reshape(int(free.sum()), -1)
+    return sol.reshape((n,) + target.shape[1:])
+
+
+def solve_pose_graph(poses, i, j, rel, var_xy, var_theta, fixed=(0,), iterations: int = 10,
+                     tolerance: float = 1e-6) -> np.ndarray:
+    """Least-squares relaxation of a 2-D pose graph: LAGO's linear estimate, then Gauss-Newton.
+
+    Parameters
+    ----------
+    poses : array_like, shape (n, 3)
+        Current estimates (m, m, rad); the values of the ``fixed`` nodes are kept, and the
+        heading of each loop is unwrapped at the current estimate.
+    i, j : array_like of int, shape (L,)
+        Each link goes from node ``i`` to node ``j`` ...
+    rel : array_like, shape (L, 3)
+        ... and says ``pose_j = pose_i ⊕ rel`` (``rel`` in ``i``'s frame).
+    var_xy, var_theta : array_like, shape (L,)
+        Variance of each link's translation (m^2, per axis) and rotation (rad^2).
+    fixed : sequence of int
+        Nodes held at their current pose.
+    iterations, tolerance : int, float
+        At most ``iterations`` Gauss-Newton steps, stopping once no coordinate moves by more
+        than ``tolerance``.
+
+    Returns
+    -------
+    numpy.ndarray, shape (n, 3)
+        The relaxed poses, headings wrapped to (-pi, pi].
+    """
+    poses = np.array(poses, dtype=float)
+    n = len(poses)
+    i = np.asarray(i, dtype=np.int64)
+    j = np.asarray(j, dtype=np.int64)
+    rel = np.asarray(rel, dtype=float).reshape(-1, 3)
+    if len(i) == 0:
+        return poses
+    fixed = np.asarray(fixed, dtype=np.int64)
+    # 1. headings: the rotation of each link, unwrapped by the loop's current residual
+    residual = poses[j, 2] - poses[i, 2] - rel[:, 2]
+    dtheta = rel[:, 2] + 2.0 * np.pi * np.round(residual / (2.0 * np.pi))
+    # solved as a continuous variable from the fixed nodes' headings
+    theta = _laplacian_solve(n, i, j, 1.0 / np.asarray(var_theta, float), dtheta, fixed, poses[:, 2])
+    # 2. positions: each link's translation rotated into the world with the solved heading of i
+    c, s = np.cos(theta[i]), np.sin(theta[i])
+    t = np.stack([c * rel[:, 0] - s * rel[:, 1], s * rel[:, 0] + c * rel[:, 1]], axis=1)
+    xy = _laplacian_solve(n, i, j, 1.0 / np.asarray(var_xy, float), t, fixed, poses[:, :2])
+    out = np.empty_like(poses)
+    out[:, :2] = xy
+    out[:, 2] = theta
+    # 3. Gauss-Newton on the full problem from there: LAGO ignores what the loop's positions say
+    # about the headings, which is much of what a long odometric loop knows
+    sig = np.concatenate([np.repeat(1.0 / np.sqrt(np.asarray(var_xy, float))[:, None], 2, axis=1),
+                          1.0 / np.sqrt(np.asarray(var_theta, float))[:, None]], axis=1)  # (L, 3)
+    free = np.ones(n, dtype=bool)
+    free[fixed] = False
+    col = np.full(n, -1, dtype=np.int64)
+    col[free] = np.arange(int(free.sum()))
+    for _ in range(iterations):
+        r, rows, cols, vals = _linearise(out, i, j, rel, sig, col)
+        jac = sp.csr_matrix((vals, (rows, cols)), shape=(3 * len(i), 3 * int(free.sum())))
+        h = (jac.T @ jac).tocsc() + sp.identity(jac.shape[1], format="csc") * 1e-9
+        dx = spsolve(h, -(jac.T @ r)).reshape(-1, 3)
+        out[free] += dx
+        if float(np.abs(dx).max(initial=0.0)) < tolerance:
+            break
+    out[:, 2] = wrap_angle(out[:, 2])
+    return out
+
+
+def _linearise(poses, i, j, rel, sig, col):
+    """Whitened residuals of every link and the nonzeros of their Jacobian (free nodes only).
+
+    For the link ``i -> j`` measuring ``z``: ``e = [R_i^T (t_j - t_i) - z_t, wrap(theta_j -
+    theta_i - z_theta)]``.
+    """
+    c, s = np.cos(poses[i, 2]), np.sin(poses[i, 2])
+    d = poses[j, :2] - poses[i, :2]
+    e = np.empty((len(i), 3))
+    e[:, 0] = c * d[:, 0] + s * d[:, 1] - rel[:, 0]
+    e[:, 1] = -s * d[:, 0] + c * d[:, 1] - rel[:, 1]
+    e[:, 2] = wrap_angle(poses[j, 2] - poses[i, 2] - rel[:, 2])
+    # d e / d (x_i, y_i, th_i) and d e / d (x_j, y_j, th_j), each (L, 3, 3)
+    zero, one = np.zeros_like(c), np.ones_like(c)
+    ji = np.stack([np.stack([-c, -s, -s * d[:, 0] + c * d[:, 1]], 1),
+                   np.stack([s, -c, -c * d[:, 0] - s * d[:, 1]], 1),
+                   np.stack([zero, zero, -one], 1)], 1)
+    jj = np.stack([np.stack([c, s, zero], 1),
+                   np.stack([-s, c, zero], 1),
+                   np.stack([zero, zero, one], 1)], 1)
+    ji *= sig[:, :, None]
+    jj *= sig[:, :, None]
+    link_rows = 3 * np.arange(len(i))
+    rows, cols, vals = [], [], []
+    for node, block in ((i, ji), (j, jj)):
+        keep = col[node] >= 0
+        r = (link_rows[keep][:, None, None] + np.arange(3)[None, :, None]).repeat(3, axis=2)
+        k = (3 * col[node][keep][:, None, None] + np.arange(3)[None, None, :]).repeat(3, axis=1)
+        rows.append(r.ravel())
+        cols.append(k.ravel())
+        vals.append(block[keep].ravel())
+    return (e * sig).ravel(), np.concatenate(rows), np.concatenate(cols), np.concatenate(vals)
+
+
+class ExperienceMap:
+    """Nodes (stored views with a pose, a grid label and the step they were made at) and links.
+
+    The map is mutable state of one estimator run; arrays grow by doubling.
+    """
+
+    def __init__(self, config: ExperienceMapConfig, n_s: int, keep_views: bool) -> None:
+        self.config = config
+        self.n = 0
+        self._cap = 64
+        self.poses = np.empty((self._cap, 3))
+        self.labels = np.empty((self._cap, 3))
+        self.steps = np.empty(self._cap, dtype=np.int64)
+        self.views = np.empty((self._cap, n_s)) if keep_views else None
+        self.covs = np.empty((self._cap, 3, 3))
+        self._links_i: list[int] = []
+        self._links_j: list[int] = []
+        self._links_rel: list[np.ndarray] = []
+        self._links_var: list[tuple[float, float]] = []
+        self.n_closures = 0
+
+    @property
+    def n_links(self) -> int:
+        return len(self._links_i)
+
+    def add(self, pose: np.ndarray, label: np.ndarray, step: int, view: np.ndarray | None,
+            cov: np.ndarray | None = None) -> int:
+        """Append a node; returns its index. ``cov`` is how uncertain the robot's pose was when
+        it made the node (3 x 3, since its last loop closure)."""
+        if self.n == self._cap:
+            self._cap *= 2
+            self.poses = np.resize(self.poses, (self._cap, 3))
+            self.labels = np.resize(self.labels, (self._cap, 3))
+            self.steps = np.resize(self.steps, self._cap)
+            if self.views is not None:
+                self.views = np.resize(self.views, (self._cap, self.views.shape[1]))
+            self.covs = np.resize(self.covs, (self._cap, 3, 3))
+        k = self.n
+        self.poses[k] = pose
+        self.labels[k] = label
+        self.steps[k] = step
+        if self.views is not None and view is not None:
+            self.views[k] = view
+        self.covs[k] = np.zeros((3, 3)) if cov is None else cov
+        self.n += 1
+        return k
+
+    def link(self, i: int, j: int, rel: np.ndarray, path: float, turn: float, closure: bool) -> None:
+        """Link node ``i`` to node ``j`` by the odometry ``rel`` (``path`` m and ``turn`` rad of
+        it); a ``closure`` link (``j`` recognised) adds the recognition variance."""
+        cfg = self.config
+        var_xy, var_theta = cfg.odometry_variance(path, turn)
+        if closure:  # where the robot is, is a recognition too
+            var_xy += cfg.recognition_sigma ** 2
+            var_theta += cfg.recognition_heading ** 2
+        self._links_i.append(int(i))
+        self._links_j.append(int(j))
+        self._links_rel.append(np.asarray(rel, dtype=float).copy())
+        self._links_var.append((var_xy, var_theta))
+        self.n_closures += int(closure)
+
+    def solve(self) -> None:
+        """Relax every node's pose (:func:`solve_pose_graph`, node 0 fixed)."""
+        if not self._links_i:
+            return
+        var = np.array(self._links_var)
+        self.poses[: self.n] = solve_pose_graph(
+            self.poses[: self.n], self._links_i, self._links_j, np.array(self._links_rel),
+            var[:, 0], var[:, 1], fixed=(0,))
+
+    def in_wake(self, place: np.ndarray, wrapped, now: int, wake: int) -> bool:
+        """Whether a node made in the last ``wake`` steps has the label ``place`` (see
+        :meth:`ratslam2.slam.RatSLAM2._in_wake`)."""
+        if self.n == 0:
+            return False
+        recent = np.flatnonzero(self.steps[: self.n] >= now - wake)
+        if recent.size == 0:
+            return False
+        d = np.abs(wrapped(self.labels[recent], place))
+        return bool(np.any(np.all(d <= max(self.config.label_tolerance, 1.0), axis=1)))
+
+    def candidates(self, place: np.ndarray, wrapped, before: int) -> np.ndarray:
+        """Indices of the nodes made before step ``before`` whose label is ``place`` (within
+        ``label_tolerance`` cells per axis); ``wrapped(a, b)`` is the wrapped difference of cell
+        positions."""
+        if self.n == 0:
+            return np.empty(0, dtype=np.int64)
+        d = np.abs(wrapped(self.labels[: self.n], place))
+        ok = np.all(d <= self.config.label_tolerance, axis=1) & (self.steps[: self.n] < before)
+        return np.flatnonzero(ok)
+
+    def made_before(self, before: int) -> np.ndarray:
+        """Indices of the nodes made before step ``before``."""
+        return np.flatnonzero(self.steps[: self.n] < before)
+
+    def recalled_nodes(self, states: list[np.ndarray], sizes, before: int, k: int) -> np.ndarray:
+        """The ``k`` nodes made before step ``before`` whose labels the recalled grid state
+        ``states`` (one non-negative array per module) supports most.
+
+        A node's support is ``prod_m g_m[label mod lambda_m] / max g_m``: the recalled code read
+        out at the node's label, as the full-range marginal (erratum 7) would be there. A view
+        that resembles several stored ones recalls a blend of their codes; the marginal's peak
+        over all ``R`` cells is then often a ghost (a Chinese remainder of phases from different
+        places, no node's label: 3 of 4 missed recognitions on ``long-tour``), while the blend
+        still supports the labels it came from.
+        """
+        old = self.made_before(before)
+        if old.size == 0:
+            return old
+        lab = self.labels[old].astype(np.int64)
+        support = np.ones(old.size)
+        for g, size in zip(states, sizes):
+            peak = float(g.max())
+            if not peak > 0:
+                return np.empty(0, dtype=np.int64)
+            support *= g[lab[:, 0] % size[0], lab[:, 1] % size[1], lab[:, 2] % size[2]] / peak
+        keep = support > 0
+        old, support = old[keep], support[keep]
+        top = np.argsort(support)[::-1][:k]
+        return old[top]
+
+    def best_view(self, cand: np.ndarray, view: np.ndarray, mean: np.ndarray | float = 0.0
+                  ) -> tuple[int | None, float]:
+        """Of the nodes ``cand``, the one whose stored view is most like ``view`` and that cosine
+        similarity (of the views less ``mean``); (None, 0) for no candidates."""
+        if len(cand) == 0 or self.views is None:
+            return None, 0.0
+        v = self.views[cand] - mean
+        q = np.asarray(view, dtype=float) - mean
+        norms = np.linalg.norm(v, axis=1) * float(np.linalg.norm(q))
+        score = np.where(norms > 0, (v @ q) / np.where(norms > 0, norms, 1.0), 0.0)
+        best = int(np.argmax(score))
+        return int(cand[best]), float(score[best])
