@@ -110,6 +110,7 @@ class ExperienceMapConfig:
 
 
 _FLOOR_XY, _FLOOR_THETA = 1e-4, 1e-6  # so a link over no motion is not an infinitely stiff one
+_LAGO_ABOVE = 0.2  # rad: a closure that turns the map less than this starts from the map itself
 
 
 def compose(pose: np.ndarray, rel: np.ndarray) -> np.ndarray:
@@ -123,36 +124,41 @@ def compose(pose: np.ndarray, rel: np.ndarray) -> np.ndarray:
     return out
 
 
-def _laplacian_solve(n, i, j, w, target, fixed, fixed_values):
-    """Least squares ``min sum_k w_k (u_j - u_i - target_k)^2`` with ``u[fixed]`` given.
+def _laplacian_solve(n, i, j, w, target, fixed, prior):
+    """Least squares ``min sum_k w_k (u_j - u_i - target_k)^2`` with ``u[fixed] = prior[fixed]``.
 
-    ``target`` is ``(L,)`` or ``(L, c)``; returns ``(n,)`` or ``(n, c)``. Nodes not connected to a
-    fixed node keep their value through a vanishing prior (``fixed_values`` for them is the prior).
+    ``target`` is ``(L,)`` or ``(L, c)``; returns ``(n,)`` or ``(n, c)``. The normal equations
+    (a weighted graph Laplacian) are built over the free nodes only; a node not connected to a
+    fixed one keeps its ``prior`` through a vanishing pull towards it.
     """
     target = np.asarray(target, dtype=float)
-    cols = target.reshape(len(i), -1)
+    t = target.reshape(len(i), -1)
+    prior = np.asarray(prior, dtype=float).reshape(n, -1)
     free = np.ones(n, dtype=bool)
-    free[fixed] = False
-    prior = np.asarray(fixed_values, dtype=float).reshape(n, -1)
-    # normal equations of the Laplacian: A^T W A u = A^T W t, A the incidence matrix
-    a = sp.coo_matrix((np.concatenate([w, w, -w, -w]),
-                       (np.concatenate([i, j, i, j]), np.concatenate([i, j, j, i]))), shape=(n, n)).tocsr()
-    a = a + sp.identity(n, format="csr") * 1e-9 * max(float(w.max()), 1.0)  # isolated parts
-    rhs = np.zeros((n, cols.shape[1]))
-    np.add.at(rhs, j, w[:, None] * cols)
-    np.add.at(rhs, i, -w[:, None] * cols)
-    rhs += 1e-9 * max(float(w.max()), 1.0) * prior
-    # move the fixed nodes to the right-hand side
-    rhs_free = rhs[free] - a[free][:, ~free] @ prior[~free]
+    free[list(fixed)] = False
+    nf = int(free.sum())
+    col = np.full(n, -1, dtype=np.int64)
+    col[free] = np.arange(nf)
+    ci, cj = col[i], col[j]
+    fi, fj = ci >= 0, cj >= 0
+    both = fi & fj
+    rows = np.concatenate([ci[fi], cj[fj], ci[both], cj[both]])
+    cols = np.concatenate([ci[fi], cj[fj], cj[both], ci[both]])
+    vals = np.concatenate([w[fi], w[fj], -w[both], -w[both]])
+    eps = 1e-9 * max(float(w.max()), 1.0)
+    a = sp.coo_matrix((vals, (rows, cols)), shape=(nf, nf)).tocsc() + sp.identity(nf, format="csc") * eps
+    rhs = eps * prior[free]
+    # row j: w (u_j - u_i) = w t, with a fixed u_i moved to the right; row i likewise
+    np.add.at(rhs, cj[fj], w[fj, None] * (t[fj] + np.where(fi[fj, None], 0.0, prior[i[fj]])))
+    np.add.at(rhs, ci[fi], w[fi, None] * (-t[fi] + np.where(fj[fi, None], 0.0, prior[j[fi]])))
     sol = prior.copy()
-    if free.any():
-        x = spsolve(a[free][:, free].tocsc(), rhs_free)
-        sol[free] = x.reshape(int(free.sum()), -1)
+    if nf:
+        sol[free] = spsolve(a, rhs).reshape(nf, -1)
     return sol.reshape((n,) + target.shape[1:])
 
 
 def solve_pose_graph(poses, i, j, rel, var_xy, var_theta, fixed=(0,), iterations: int = 10,
-                     tolerance: float = 1e-6) -> np.ndarray:
+                     tolerance: float = 1e-4, lago_above: float = 0.0) -> np.ndarray:
     """Least-squares relaxation of a 2-D pose graph: LAGO's linear estimate, then Gauss-Newton.
 
     Parameters
@@ -171,6 +177,10 @@ def solve_pose_graph(poses, i, j, rel, var_xy, var_theta, fixed=(0,), iterations
     iterations, tolerance : int, float
         At most ``iterations`` Gauss-Newton steps, stopping once no coordinate moves by more
         than ``tolerance``.
+    lago_above : float
+        Start Gauss-Newton from LAGO's estimate only if some link's heading residual at
+        ``poses`` exceeds this (rad); else from ``poses`` (a graph relaxed before and given one
+        more link is near its optimum, and two linear solves are saved). 0 always uses LAGO.
 
     Returns
     -------
@@ -187,16 +197,16 @@ def solve_pose_graph(poses, i, j, rel, var_xy, var_theta, fixed=(0,), iterations
     fixed = np.asarray(fixed, dtype=np.int64)
     # 1. headings: the rotation of each link, unwrapped by the loop's current residual
     residual = poses[j, 2] - poses[i, 2] - rel[:, 2]
-    dtheta = rel[:, 2] + 2.0 * np.pi * np.round(residual / (2.0 * np.pi))
-    # solved as a continuous variable from the fixed nodes' headings
-    theta = _laplacian_solve(n, i, j, 1.0 / np.asarray(var_theta, float), dtheta, fixed, poses[:, 2])
-    # 2. positions: each link's translation rotated into the world with the solved heading of i
-    c, s = np.cos(theta[i]), np.sin(theta[i])
-    t = np.stack([c * rel[:, 0] - s * rel[:, 1], s * rel[:, 0] + c * rel[:, 1]], axis=1)
-    xy = _laplacian_solve(n, i, j, 1.0 / np.asarray(var_xy, float), t, fixed, poses[:, :2])
-    out = np.empty_like(poses)
-    out[:, :2] = xy
-    out[:, 2] = theta
+    out = poses.copy()
+    if float(np.abs(wrap_angle(residual)).max()) > lago_above or lago_above <= 0:
+        dtheta = rel[:, 2] + 2.0 * np.pi * np.round(residual / (2.0 * np.pi))
+        # solved as a continuous variable from the fixed nodes' headings
+        theta = _laplacian_solve(n, i, j, 1.0 / np.asarray(var_theta, float), dtheta, fixed, poses[:, 2])
+        # 2. positions: each link's translation rotated into the world with the solved heading of i
+        c, s = np.cos(theta[i]), np.sin(theta[i])
+        t = np.stack([c * rel[:, 0] - s * rel[:, 1], s * rel[:, 0] + c * rel[:, 1]], axis=1)
+        out[:, :2] = _laplacian_solve(n, i, j, 1.0 / np.asarray(var_xy, float), t, fixed, poses[:, :2])
+        out[:, 2] = theta
     # 3. Gauss-Newton on the full problem from there: LAGO ignores what the loop's positions say
     # about the headings, which is much of what a long odometric loop knows
     sig = np.concatenate([np.repeat(1.0 / np.sqrt(np.asarray(var_xy, float))[:, None], 2, axis=1),
@@ -319,7 +329,7 @@ class ExperienceMap:
         var = np.array(self._links_var)
         self.poses[: self.n] = solve_pose_graph(
             self.poses[: self.n], self._links_i, self._links_j, np.array(self._links_rel),
-            var[:, 0], var[:, 1], fixed=(0,))
+            var[:, 0], var[:, 1], fixed=(0,), lago_above=_LAGO_ABOVE)
 
     def in_wake(self, place: np.ndarray, wrapped, now: int, wake: int) -> bool:
         """Whether a node made in the last ``wake`` steps has the label ``place`` (see

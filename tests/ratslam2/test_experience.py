@@ -51,11 +51,12 @@ def _scipy_solution(start, i, j, rel, var_xy, var_th):
     return np.vstack([start[0], x.reshape(-1, 3)])
 
 
+@pytest.mark.parametrize("lago_above", [0.0, 10.0])  # always LAGO first / never
 @pytest.mark.parametrize("seed", [0, 1, 2])
-def test_solve_matches_scipy_nonlinear_least_squares(seed):
+def test_solve_matches_scipy_nonlinear_least_squares(seed, lago_above):
     rng = np.random.default_rng(seed)
     truth, dead, i, j, rel, vxy, vth = _loop(16, rng, closures=((None, 0), (4, 11)))
-    ours = solve_pose_graph(dead, i, j, rel, vxy, vth)
+    ours = solve_pose_graph(dead, i, j, rel, vxy, vth, lago_above=lago_above)
     ref = _scipy_solution(dead, i, j, rel, vxy, vth)
     diff = ours - ref
     diff[:, 2] = wrap_angle(diff[:, 2])
