@@ -80,7 +80,8 @@ def plot_metric_bars(
     if title:
         ax.set_title(title)
     ax.grid(True, axis="y", alpha=0.3)
-    ax.legend(fontsize="small")
+    # beside the axes: inside, it hides the bars of whichever scenario it lands on
+    ax.legend(fontsize="small", loc="upper left", bbox_to_anchor=(1.01, 1.0))
     return ax
 
 
