@@ -129,6 +129,19 @@ def check_positive(owner: str, name: str, value: Any, *, allow_zero: bool = Fals
         raise ValueError(f"{owner}.{name} must be a finite number {bound}, got {value!r}")
 
 
+def check_integer(owner: str, name: str, value: Any, *, minimum: int = 0, unit: str = "") -> None:
+    """Raise ``ValueError`` naming ``owner.name`` unless ``value`` is an integer >= ``minimum``.
+
+    Booleans are not integers here; numpy integer scalars are. ``unit`` (e.g. ``"cells"``) is
+    named in the message.
+    """
+    ok = isinstance(value, int) and not isinstance(value, bool)
+    ok = ok or getattr(getattr(value, "dtype", None), "kind", "") in ("i", "u")
+    if not (ok and value >= minimum):
+        what = f" ({unit})" if unit else ""
+        raise ValueError(f"{owner}.{name} must be an integer >= {minimum}{what}, got {value!r}")
+
+
 def require_positive(owner: str, config: Any, names, *, allow_zero: bool = False) -> None:
     """:func:`check_positive` for each named field of ``config`` (a ``__post_init__`` helper)."""
     for name in names:

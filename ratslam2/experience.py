@@ -25,7 +25,7 @@ import scipy.sparse as sp
 from scipy.sparse.linalg import spsolve
 
 from ratslam2.angles import wrap_angle
-from ratslam2.config import check_positive
+from ratslam2.config import check_integer, check_positive
 
 __all__ = ["ExperienceMapConfig", "ExperienceMap", "solve_pose_graph", "compose"]
 
@@ -96,9 +96,7 @@ class ExperienceMapConfig:
         check_positive("experience_map", "label_tolerance", self.label_tolerance, allow_zero=True)
         if self.propose not in ("memory", "views"):
             raise ValueError(f"experience_map.propose must be one of memory, views, got {self.propose!r}")
-        p = self.proposals
-        if isinstance(p, bool) or not isinstance(p, (int, np.integer)) or p < 1:
-            raise ValueError(f"experience_map.proposals must be an integer >= 1, got {p!r}")
+        check_integer("experience_map", "proposals", self.proposals, minimum=1)
         v = self.view_match
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not -1.0 < v <= 1.0:
             raise ValueError(f"experience_map.view_match must be in (-1, 1], got {v!r}")

@@ -26,6 +26,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ratslam2.config import check_integer
+
 __all__ = [
     "NORMALISATIONS",
     "SensesConfig",
@@ -71,9 +73,7 @@ class SensesConfig:
 
     def __post_init__(self) -> None:
         for name in ("rows", "cols"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-                raise ValueError(f"SensesConfig.{name} must be an integer >= 1, got {value!r}")
+            check_integer("SensesConfig", name, getattr(self, name), minimum=1)
         if self.normalisation not in NORMALISATIONS:
             raise ValueError(
                 f"SensesConfig.normalisation must be one of {', '.join(NORMALISATIONS)}, "

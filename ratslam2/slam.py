@@ -94,7 +94,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ratslam2.angles import wrap_angle
-from ratslam2.config import check_positive
+from ratslam2.config import check_integer, check_positive
 from ratslam2.experience import ExperienceMap, ExperienceMapConfig, compose
 from ratslam2.dynamics import (
     SMOOTHINGS,
@@ -158,8 +158,7 @@ class AttractorConfig:
         check_positive("attractor", "sigma_xy", self.sigma_xy)
         check_positive("attractor", "sigma_theta", self.sigma_theta)
         check_positive("attractor", "inhibition", self.inhibition, allow_zero=True)
-        if isinstance(self.delta_gamma, bool) or not isinstance(self.delta_gamma, (int, np.integer)) or self.delta_gamma < 0:
-            raise ValueError(f"attractor.delta_gamma must be an integer >= 0, got {self.delta_gamma!r}")
+        check_integer("attractor", "delta_gamma", self.delta_gamma, unit="cells")
 
 
 @dataclass(frozen=True)
@@ -205,9 +204,7 @@ class RelocalisationConfig:
         for name in ("distance", "heading", "consistency", "consistency_heading"):
             check_positive("relocalisation", name, getattr(self, name))
         for name in ("steps", "patience"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
-                raise ValueError(f"relocalisation.{name} must be an integer >= 1, got {v!r}")
+            check_integer("relocalisation", name, getattr(self, name), minimum=1)
 
 
 @dataclass(frozen=True)
@@ -318,8 +315,7 @@ class RatSLAM2Config:
         _choice(o, "smoothing", self.smoothing, SMOOTHINGS)
         check_positive(o, "temperature", self.temperature)
         check_positive(o, "exponent", self.exponent)
-        if isinstance(self.subcell_window, bool) or not isinstance(self.subcell_window, (int, np.integer)) or self.subcell_window < 0:
-            raise ValueError(f"{o}.subcell_window must be an integer >= 0 (cells), got {self.subcell_window!r}")
+        check_integer(o, "subcell_window", self.subcell_window, unit="cells")
         _choice(o, "merge", self.merge, _MERGES)
         if not (isinstance(self.sensory_weight, (int, float)) and 0.0 <= self.sensory_weight <= 1.0):
             raise ValueError(f"{o}.sensory_weight must be in [0, 1], got {self.sensory_weight!r}")
@@ -331,8 +327,7 @@ class RatSLAM2Config:
         if self.store_familiarity is not None and not (
                 isinstance(self.store_familiarity, (int, float)) and -1.0 < self.store_familiarity <= 1.0):
             raise ValueError(f"{o}.store_familiarity must be in (-1, 1] or None, got {self.store_familiarity!r}")
-        if isinstance(self.wake_steps, bool) or not isinstance(self.wake_steps, (int, np.integer)) or self.wake_steps < 0:
-            raise ValueError(f"{o}.wake_steps must be an integer >= 0 (steps), got {self.wake_steps!r}")
+        check_integer(o, "wake_steps", self.wake_steps, unit="steps")
         if not isinstance(self.pull_heading, bool):
             raise ValueError(f"{o}.pull_heading must be true or false, got {self.pull_heading!r}")
         _choice(o, "recall_grid", self.recall_grid, _RECALL)
@@ -361,8 +356,7 @@ class RatSLAM2Config:
         if not (isinstance(self.margin, (int, float)) and 0.0 <= self.margin <= 1.0):
             raise ValueError(f"{o}.margin must be in [0, 1] (fraction of the arena), got {self.margin!r}")
         _choice(o, "decode", self.decode, _DECODES)
-        if isinstance(self.decode_window, bool) or not isinstance(self.decode_window, (int, np.integer)) or self.decode_window < 0:
-            raise ValueError(f"{o}.decode_window must be an integer >= 0 (cells), got {self.decode_window!r}")
+        check_integer(o, "decode_window", self.decode_window, unit="cells")
         if not isinstance(self.attractor, AttractorConfig):
             raise ValueError(f"{o}.attractor must be an AttractorConfig table")
         if not isinstance(self.experience_map, ExperienceMapConfig):
