@@ -8,12 +8,14 @@ the odometry between them; recognising an old node adds a link (a loop closure) 
 graph spreads the loop's error back over the nodes that made it. RatSLAM 2.0's report has no
 such map; this is its discussion's remedy for drift, in RatSLAM's own form.
 
-The graph is solved in closed form, not by RatSLAM's spring iterations (which converge along a
-chain of ``n`` nodes only after ``~n^2`` sweeps): :func:`solve_pose_graph` is the linear
-approximation of LAGO (Carlone et al. 2014): headings first, by weighted least squares on the
-link rotations with the wrap of each loop chosen at the current estimate, then positions, by
-weighted least squares on the link translations rotated with those headings. Both are sparse
-Laplacian systems (scipy). Node 0, the known initial pose, is held fixed.
+The graph is solved by least squares, not by RatSLAM's spring iterations (which converge along
+a chain of ``n`` nodes only after ``~n^2`` sweeps): :func:`solve_pose_graph` starts from the
+linear approximation of LAGO (Carlone et al. 2014) -- headings first, by weighted least squares
+on the link rotations with the wrap of each loop chosen at the current estimate, then positions,
+by weighted least squares on the link translations rotated with those headings, both sparse
+Laplacian systems (scipy) -- and finishes with Gauss-Newton on the full nonlinear problem (LAGO
+alone ignores what a loop's positions say about its headings). Node 0, the known initial pose,
+is held fixed. The result is tested against ``scipy.optimize.least_squares``.
 """
 
 from __future__ import annotations
@@ -27,7 +29,7 @@ from scipy.sparse.linalg import spsolve
 from ratslam2.angles import wrap_angle
 from ratslam2.config import check_integer, check_positive
 
-__all__ = ["ExperienceMapConfig", "ExperienceMap", "solve_pose_graph", "compose"]
+__all__ = ["ExperienceMapConfig", "ExperienceMap", "solve_pose_graph", "compose", "between"]
 
 
 @dataclass(frozen=True)
@@ -119,6 +121,18 @@ def compose(pose: np.ndarray, rel: np.ndarray) -> np.ndarray:
     out[..., 0] = pose[..., 0] + c * rel[..., 0] - s * rel[..., 1]
     out[..., 1] = pose[..., 1] + s * rel[..., 0] + c * rel[..., 1]
     out[..., 2] = wrap_angle(pose[..., 2] + rel[..., 2])
+    return out
+
+
+def between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``a^-1 ⊕ b``: the pose ``b`` in the frame of ``a`` (so ``compose(a, between(a, b)) = b``)."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    c, s = np.cos(a[..., 2]), np.sin(a[..., 2])
+    dx, dy = b[..., 0] - a[..., 0], b[..., 1] - a[..., 1]
+    out = np.empty(np.broadcast(a, b).shape)
+    out[..., 0] = c * dx + s * dy
+    out[..., 1] = -s * dx + c * dy
+    out[..., 2] = wrap_angle(b[..., 2] - a[..., 2])
     return out
 
 
@@ -338,7 +352,7 @@ class ExperienceMap:
         if recent.size == 0:
             return False
         d = np.abs(wrapped(self.labels[recent], place))
-        return bool(np.any(np.all(d <= max(self.config.label_tolerance, 1.0), axis=1)))
+        return bool(np.any(np.all(d <= self.config.label_tolerance, axis=1)))
 
     def candidates(self, place: np.ndarray, wrapped, before: int) -> np.ndarray:
         """Indices of the nodes made before step ``before`` whose label is ``place`` (within

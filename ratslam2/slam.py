@@ -95,7 +95,7 @@ import numpy as np
 
 from ratslam2.angles import wrap_angle
 from ratslam2.config import check_integer, check_positive
-from ratslam2.experience import ExperienceMap, ExperienceMapConfig, compose
+from ratslam2.experience import ExperienceMap, ExperienceMapConfig, between, compose
 from ratslam2.dynamics import (
     SMOOTHINGS,
     attractor_kernels,
@@ -562,6 +562,7 @@ class RatSLAM2:
         self._path = 0.0  # m and rad of it
         self._turn = 0.0
         self._cov = np.zeros((3, 3))  # of the map pose, accumulated since the last closure
+        self._pending = None  # a loop closure waiting for the peak of its view match
         self.n_relocalisations_ = 0
         self._n_views = 0
         self._mean_view = np.zeros(cfg.senses.size)
@@ -832,7 +833,24 @@ class RatSLAM2:
         self._arrive(node)
         self._cov = self.map_.covs[node].copy()  # as uncertain as the robot was there
         self._candidate, self._streak = None, 0
+        self._pending = None
         return self._place(self.map_.labels[node])
+
+    def _close(self, pending) -> list[np.ndarray]:
+        """Close the loop to a node recognised some steps ago: ``pending`` is (node, match, the
+        odometry, path and turn since the current node at that step, and the step)."""
+        node, _, delta, path_then, turn_then, _ = pending
+        since = between(delta, self._delta)  # the motion since then, in the frame of then
+        path_since, turn_since = self._path - path_then, self._turn - turn_then
+        self.map_.link(self._node, node, delta, path_then, turn_then, closure=True)
+        self.map_.solve()
+        heading = float(compose(self.map_.poses[self._node], delta)[2])  # the chain's, solved
+        states = self._snap(node)
+        # the robot was at the node's place then; its heading is the chain's (a label's heading is
+        # a 9 degree cell, and views recognise a place over a range of headings)
+        self._delta = compose(np.array([0.0, 0.0, wrap_angle(heading - self.map_.poses[node, 2])]), since)
+        self._path, self._turn = path_since, turn_since
+        return states
 
     def _map_step(self, predicted, place, familiarity, s_vec, odo, certainty):
         """One step of the experience-map loop (``experience_map.enabled``): recognise, close
@@ -871,7 +889,7 @@ class RatSLAM2:
             self._age += 1
             if self._age > rc.patience:
                 self._candidate, self._streak = None, 0
-        node, match = None, 0.0
+        node, match, closing = None, 0.0, None
         before = self._t - cfg.wake_steps
         if mc.propose == "views" and s_vec is not None:  # the ablation: every node's view
             node, match = self.map_.best_view(self.map_.made_before(before), s_vec, mean=self._mean_view)
@@ -891,14 +909,7 @@ class RatSLAM2:
             m2 = float(nu @ np.linalg.solve(self._cov + self.map_.covs[node] + r, nu))
             limit = 1.0 if cfg.merge_contradiction is None else cfg.merge_contradiction
             if contradiction <= limit and m2 <= mc.gate and self._node is not None:
-                self.map_.link(self._node, node, self._delta, self._path, self._turn, closure=True)
-                self.map_.solve()
-                heading = float(self._map_pose()[2])  # the odometric chain's, after the solve
-                states = self._snap(node)
-                # the robot is at the node's place; its heading is the chain's (a label's heading is
-                # a 9 degree cell, and views recognise a place over a range of headings)
-                self._delta[2] = wrap_angle(heading - self.map_.poses[node, 2])
-                closure = 1.0
+                closing = node
             elif rc.enabled:
                 if self._candidate is not None:
                     d = there - self._candidate
@@ -913,6 +924,19 @@ class RatSLAM2:
                     self.n_relocalisations_ += int(relocalised)
         elif node is not None:  # a familiar view of the current node: the belief is confirmed
             self._candidate, self._streak = None, 0
+        # A loop is closed at the peak of the view match, not as it first passes view_match: then
+        # the node is still ahead (8 cm on average on square-loop, a bias every closure repeats).
+        # The candidate waits while its match rises and is closed, as of its best step, once it
+        # falls or another node takes over.
+        pending = self._pending
+        if pending is not None and closing == pending[0] and match > pending[1]:
+            pending = None  # still rising: replaced below
+        elif pending is not None:
+            states = self._close(pending)
+            closure = 1.0
+        self._pending = None
+        if closing is not None and closing != self._node and not reset:
+            self._pending = (closing, match, self._delta.copy(), self._path, self._turn, self._t)
         stored = 0.0
         decoded = None
         if s_vec is not None and self._candidate is None:
