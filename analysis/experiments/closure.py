@@ -1,0 +1,155 @@
+"""How much can loop closures correct? An oracle bound for the experience map.
+
+``closure-ceiling`` replays each scenario's odometry into the experience map of
+:mod:`ratslam2.experience` with *perfect* place recognition: every ``spacing`` steps the robot
+closes a loop to the oldest node made more than ``wake`` steps ago whose *true* pose is within
+``radius`` m and ``heading`` rad of its own, and otherwise makes a node. The map, the drift model
+and the solve are those of the ``ratslam2`` preset; only recognition is replaced by the truth. Its
+ATE bounds from below what any estimator that learns places from its own odometry can reach, and
+it is set beside dead reckoning and the ``ratslam2`` preset itself.
+
+On ``square-loop`` the bound is close to dead reckoning: half the run is the first lap, where
+there is nothing to close, and the first lap's error does not grow steadily (turn errors cancel),
+so the closure at its end cannot show the error in its middle.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+from analysis.experiments import Experiment, ExperimentArgs
+
+SCENARIOS = ("square-loop", "long-tour")
+
+
+def oracle_closures(episode, config, *, spacing: int = 3, wake: int = 40, radius: float = 0.2,
+                    heading: float = 0.2) -> tuple[np.ndarray, int]:
+    """The experience map's estimate of every step with closures chosen from the truth.
+
+    Returns the ``(n, 3)`` poses and the number of closures.
+    """
+    from ratslam2.angles import wrap_angle
+    from ratslam2.experience import ExperienceMap, compose
+
+    truth = np.asarray(episode.truth, dtype=float)
+    n = len(episode)
+    m = ExperienceMap(config, n_s=1, keep_views=False)
+    start = episode.initial_pose.as_array()
+    node = m.add(start, np.zeros(3), -1, None)
+    made, where = [-1], [start]  # per node: the step it was made at and its true pose
+    delta, path, turn = np.zeros(3), 0.0, 0.0
+    poses = np.empty((n, 3))
+    closures = 0
+    for t in range(n):
+        odo = episode.step(t).odometry
+        delta = compose(delta, odo.as_array())
+        path += math.hypot(odo.dx, odo.dy)
+        turn += abs(odo.dtheta)
+        if t % spacing == 0:
+            old = np.flatnonzero(np.array(made) < t - wake)
+            there = np.array(where)[old]
+            near = old[(np.hypot(*(there[:, :2] - truth[t, :2]).T) < radius)
+                       & (np.abs(wrap_angle(there[:, 2] - truth[t, 2])) < heading)]
+            if near.size:  # the oldest such node, as a first visit's memory would answer
+                hit = int(near[0])
+                m.link(node, hit, delta, path, turn, closure=True)
+                m.solve()
+                chain = compose(m.poses[node], delta)
+                node, delta = hit, np.array([0.0, 0.0, wrap_angle(chain[2] - m.poses[hit, 2])])
+                closures += 1
+            else:
+                new = m.add(compose(m.poses[node], delta), np.zeros(3), t, None)
+                m.link(node, new, delta, path, turn, closure=False)
+                node, delta = new, np.zeros(3)
+                made.append(t)
+                where.append(truth[t])
+            path = turn = 0.0
+        poses[t] = compose(m.poses[node], delta)
+    return poses, closures
+
+
+def _dead_reckoning(episode) -> np.ndarray:
+    pose = episode.initial_pose
+    out = np.empty((len(episode), 3))
+    for t in range(len(episode)):
+        pose = pose.compose(episode.step(t).odometry)
+        out[t] = pose.as_array()
+    return out
+
+
+def run_closure_ceiling(args: ExperimentArgs) -> list[Path]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import pandas as pd
+
+    from analysis import metrics
+    from analysis.io import atomic_write_text, save_figure
+    from analysis.runner import load_episode, replay
+    from analysis.estimators import EstimatorSpec
+    from ratslam2.slam import RatSLAM2
+
+    scenarios = tuple(str(args.options.get("scenarios", ",".join(SCENARIOS))).split(","))
+    if args.quick:
+        scenarios = ("tiny",)
+    runs = args.runs or (1 if args.quick else 10)
+    config = RatSLAM2.presets["ratslam2"].experience_map
+    rows = []
+    t0 = time.perf_counter()
+    for scenario in scenarios:
+        for seed in range(args.seed, args.seed + runs):
+            episode = load_episode(scenario, seed)
+            truth = np.asarray(episode.truth)
+            oracle, closures = oracle_closures(episode, config)
+            ours, _, infos = replay(EstimatorSpec("ratslam2"), episode, seed)
+            half = len(episode) // 2
+            for label, poses in (("dead reckoning", _dead_reckoning(episode)),
+                                 ("oracle closures", oracle), ("ratslam2", ours)):
+                err = np.hypot(*(poses[:, :2] - truth[:, :2]).T)
+                rows.append({
+                    "scenario": scenario, "seed": seed, "estimate": label,
+                    "ate_m": metrics.ate(poses, truth),
+                    "ate_first_half_m": float(np.sqrt(np.mean(err[:half] ** 2))),
+                    "ate_second_half_m": float(np.sqrt(np.mean(err[half:] ** 2))),
+                    "final_error_m": float(err[-1]),
+                    "closures": closures if label == "oracle closures" else
+                    int(sum(i.get("loop_closure", 0) for i in infos)) if label == "ratslam2" else 0,
+                })
+    table = pd.DataFrame(rows)
+    out = Path(args.out)
+    paths = [atomic_write_text(out / "closure_ceiling.csv", table.to_csv(index=False))]
+    means = table.groupby(["scenario", "estimate"], sort=False)[["ate_m", "ate_second_half_m"]].agg(["mean", "std"])
+    paths.append(atomic_write_text(out / "summary.csv", means.to_csv()))
+    fig, axes = plt.subplots(1, len(scenarios), figsize=(4.5 * len(scenarios), 3.8), squeeze=False)
+    for ax, scenario in zip(axes[0], scenarios):
+        d = table[table["scenario"] == scenario]
+        labels = list(dict.fromkeys(d["estimate"]))
+        for k, col in enumerate(("ate_m", "ate_second_half_m")):
+            g = d.groupby("estimate", sort=False)[col]
+            ax.bar(np.arange(len(labels)) + 0.38 * (k - 0.5), g.mean().reindex(labels), 0.38,
+                   yerr=g.std().reindex(labels).fillna(0.0), capsize=3,
+                   label="whole run" if k == 0 else "second half")
+        ax.set_xticks(np.arange(len(labels)))
+        ax.set_xticklabels(labels, rotation=10)
+        ax.set_ylabel("ATE (m), mean ± std over seeds")
+        ax.set_title(f"{scenario} ({d['seed'].nunique()} seeds)")
+        ax.grid(True, axis="y", alpha=0.3)
+        ax.legend(fontsize="small")
+    fig.suptitle("What loop closures can correct: perfect recognition vs RatSLAM 2.0's")
+    paths.append(save_figure(fig, out / "closure_ceiling.png"))
+    plt.close(fig)
+    atomic_write_text(out / "timing.txt", f"{len(scenarios)} scenarios x {runs} seeds in "
+                                          f"{time.perf_counter() - t0:.1f} s\n")
+    return paths
+
+
+EXPERIMENTS = (
+    Experiment("closure-ceiling", "ATE with perfect place recognition in the experience map, vs dead "
+                                  "reckoning and the ratslam2 preset (what loop closures can correct)",
+               run_closure_ceiling),
+)
