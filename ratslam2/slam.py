@@ -867,9 +867,10 @@ class RatSLAM2:
         closure (:meth:`_propagate`; at a closure it becomes the node's), the covariance the
         robot had when it made the node, and the recognition noise ``R``.
 
-        - ``contradiction <= merge_contradiction`` and ``m2 <= gate``: a *loop closure*. The link
-          (current node -> node, odometry since) is added, the graph solved, the robot put at
-          the node's place (keeping the chain's heading) and the grid at the node's label.
+        - ``contradiction <= merge_contradiction`` and ``m2 <= gate``: a *loop closure*, made at
+          the peak of the view match (the step after it, ``loop_closure = 1``, as of the peak).
+          The link (current node -> node, odometry since) is added, the graph solved, the robot
+          put at the node's place (keeping the chain's heading) and the grid at the node's label.
         - otherwise, with ``relocalisation.enabled``: evidence for a *reset*, counted as in the
           grid loop (``steps`` consistent recognitions within ``patience``). Once enough, the
           robot is put at the node *without* a link (a kidnap breaks the odometry; drift this
