@@ -852,7 +852,7 @@ class RatSLAM2:
         self._path, self._turn = path_since, turn_since
         return states
 
-    def _map_step(self, predicted, place, familiarity, s_vec, odo, certainty):
+    def _map_step(self, predicted, place, s_vec, odo, certainty):
         """One step of the experience-map loop (``experience_map.enabled``): recognise, close
         the loop or reset, store.
 
@@ -1004,7 +1004,7 @@ class RatSLAM2:
         closure = reset = view_match = 0.0
         if cfg.experience_map.enabled:
             states, stored, decoded, closure, reset, relocalised, contradiction, view_match = self._map_step(
-                predicted, place, familiarity, s_vec, odo, certainty)
+                predicted, place, s_vec, odo, certainty)
         else:
             # kidnap detection (our addition; off in the report's configuration)
             rc = cfg.relocalisation

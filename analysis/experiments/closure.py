@@ -40,7 +40,7 @@ def oracle_closures(episode, config, *, spacing: int = 3, wake: int = 40, radius
     m = ExperienceMap(config, n_s=1, keep_views=False)
     start = episode.initial_pose.as_array()
     node = m.add(start, np.zeros(3), -1, None)
-    made, where = [-1], [start]  # per node: the step it was made at and its true pose
+    where = [start]  # the true pose of each node
     delta, path, turn = np.zeros(3), 0.0, 0.0
     poses = np.empty((n, 3))
     closures = 0
@@ -50,7 +50,7 @@ def oracle_closures(episode, config, *, spacing: int = 3, wake: int = 40, radius
         path += math.hypot(odo.dx, odo.dy)
         turn += abs(odo.dtheta)
         if t % spacing == 0:
-            old = np.flatnonzero(np.array(made) < t - wake)
+            old = m.made_before(t - wake)
             there = np.array(where)[old]
             near = old[(np.hypot(*(there[:, :2] - truth[t, :2]).T) < radius)
                        & (np.abs(wrap_angle(there[:, 2] - truth[t, 2])) < heading)]
@@ -65,20 +65,10 @@ def oracle_closures(episode, config, *, spacing: int = 3, wake: int = 40, radius
                 new = m.add(compose(m.poses[node], delta), np.zeros(3), t, None)
                 m.link(node, new, delta, path, turn, closure=False)
                 node, delta = new, np.zeros(3)
-                made.append(t)
                 where.append(truth[t])
             path = turn = 0.0
         poses[t] = compose(m.poses[node], delta)
     return poses, closures
-
-
-def _dead_reckoning(episode) -> np.ndarray:
-    pose = episode.initial_pose
-    out = np.empty((len(episode), 3))
-    for t in range(len(episode)):
-        pose = pose.compose(episode.step(t).odometry)
-        out[t] = pose.as_array()
-    return out
 
 
 def run_closure_ceiling(args: ExperimentArgs) -> list[Path]:
@@ -106,9 +96,10 @@ def run_closure_ceiling(args: ExperimentArgs) -> list[Path]:
             episode = load_episode(scenario, seed)
             truth = np.asarray(episode.truth)
             oracle, closures = oracle_closures(episode, config)
+            dead, _, _ = replay(EstimatorSpec("odometry"), episode, seed)
             ours, _, infos = replay(EstimatorSpec("ratslam2"), episode, seed)
             half = len(episode) // 2
-            for label, poses in (("dead reckoning", _dead_reckoning(episode)),
+            for label, poses in (("dead reckoning", dead),
                                  ("oracle closures", oracle), ("ratslam2", ours)):
                 err = np.hypot(*(poses[:, :2] - truth[:, :2]).T)
                 rows.append({

@@ -7,7 +7,7 @@ import numpy as np
 import pandas as pd
 
 from analysis.experiments import ExperimentArgs
-from analysis.experiments.closure import _dead_reckoning, oracle_closures, run_closure_ceiling
+from analysis.experiments.closure import oracle_closures, run_closure_ceiling
 from ratslam2.experience import ExperienceMapConfig
 from ratslam2.interface import Odometry, Pose2
 
@@ -32,6 +32,14 @@ class _Episode:
 
     def step(self, t):
         return SimpleNamespace(odometry=self._odo[t])
+
+
+def _dead_reckoning(episode):
+    pose, out = episode.initial_pose, []
+    for t in range(len(episode)):
+        pose = pose.compose(episode.step(t).odometry)
+        out.append(pose.as_array())
+    return np.array(out)
 
 
 def test_without_revisits_the_oracle_is_dead_reckoning():
