@@ -34,8 +34,19 @@ __all__ = [
     "CameraSetup",
     "SensorSetup",
     "Estimator",
+    "NotResetError",
     "validate_step",
 ]
+
+
+class NotResetError(RuntimeError):
+    """Raised by every estimator when ``step`` (or a state accessor) is called before ``reset``.
+
+    The message is ``"<Class>.<method> called before reset"``; the contract suite checks it.
+    """
+
+    def __init__(self, owner: str, method: str = "step") -> None:
+        super().__init__(f"{owner}.{method} called before reset")
 
 
 def _finite(owner: str, **values: float) -> None:

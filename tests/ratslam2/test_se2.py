@@ -45,3 +45,17 @@ def test_jacobians_match_finite_differences():
             num_g = se2.difference(se2.compose(p, u + dp), se2.compose(p, u - dp)) / (2 * eps)
             np.testing.assert_allclose(F[:, j], num_f, atol=1e-6)
             np.testing.assert_allclose(G[:, j], num_g, atol=1e-6)
+
+
+def test_split_run_seed_matches_the_documented_spawn_and_rejects_bad_seeds():
+    import pytest
+
+    from ratslam2.seeds import split_run_seed
+
+    seeds = split_run_seed(7)
+    direct = np.random.SeedSequence(7).spawn(3)
+    for got, want in zip((seeds.world, seeds.sensors, seeds.estimator), direct):
+        assert np.array_equal(got.generate_state(4), want.generate_state(4))
+    for bad in (-1, 1.5, True, "3"):
+        with pytest.raises(ValueError, match="run seed"):
+            split_run_seed(bad)
