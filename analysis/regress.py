@@ -59,8 +59,13 @@ DEFAULT_ABSOLUTE: dict[str, float] = {
     "steps_to_recover": 0.5,
 }
 
-#: Statuses that make the gate fail.
-FAILING = frozenset({"worse", "missing", "spec changed", "seeds changed", "lost value"})
+#: Statuses that make the gate fail (``new`` too, unless new rows are allowed).
+FAILING = frozenset(
+    {"worse", "missing", "spec changed", "seeds changed", "lost value", "no baseline value", "new"}
+)
+
+#: Metrics every finished run has a finite value of; a baseline without one is refused.
+ALWAYS_FINITE = ("ate_m", "heading_rmse_deg", "final_error_m", "rpe_m")
 
 BASELINE_COLUMNS = ["estimator", "scenario", "metric", "value", "n_seeds", "spec_hash"]
 
@@ -140,6 +145,26 @@ def read_baseline(path: str | os.PathLike) -> pd.DataFrame:
             f"baseline {path}: unknown metric {unknown[0]!r}; known: {', '.join(GATED_METRICS)}"
         )
     frame["spec_hash"] = frame["spec_hash"].fillna("")
+    key = ["estimator", "scenario", "metric"]
+    dup = frame[frame.duplicated(key, keep=False)]
+    if len(dup):
+        r = dup.iloc[0]
+        raise ValueError(
+            f"baseline {path}: duplicate row for estimator {r.estimator!r}, scenario "
+            f"{r.scenario!r}, metric {r.metric!r}"
+        )
+    values = pd.to_numeric(frame["value"], errors="coerce")
+    bad = frame[frame.metric.isin(ALWAYS_FINITE) & ~np.isfinite(values.to_numpy(float))]
+    if len(bad):
+        r = bad.iloc[0]
+        raise ValueError(
+            f"baseline {path}: value of {r.metric} for estimator {r.estimator!r}, scenario "
+            f"{r.scenario!r} must be a finite number, got {frame.loc[r.name, 'value']!r}"
+        )
+    seeds = pd.to_numeric(frame["n_seeds"], errors="coerce")
+    if (~np.isfinite(seeds.to_numpy(float)) | (seeds < 1)).any():
+        raise ValueError(f"baseline {path}: n_seeds must be an integer >= 1 in every row")
+    frame["value"] = values
     return frame
 
 
@@ -150,7 +175,10 @@ def write_baseline(runs: pd.DataFrame, path: str | os.PathLike) -> Path:
 
 
 def compare(
-    runs: pd.DataFrame, baseline: pd.DataFrame, tolerance: Tolerance | None = None
+    runs: pd.DataFrame,
+    baseline: pd.DataFrame,
+    tolerance: Tolerance | None = None,
+    allow_new: bool = False,
 ) -> pd.DataFrame:
     """Compare the runs' means with the baseline.
 
@@ -160,8 +188,10 @@ def compare(
         One row per (estimator, scenario, metric) of the baseline or the results, with
         ``baseline, current, change, change_pct, allowed, status``; ``change`` is signed so that
         positive is worse. ``status`` is one of ``ok``, ``better``, ``worse``, ``lost value``
-        (the baseline had a value, the results have none), ``missing`` (not in the results),
-        ``spec changed``, ``seeds changed`` or ``new`` (not in the baseline; never fails).
+        (the baseline had a value, the results have none), ``no baseline value`` (the results
+        have a value, the baseline none), ``missing`` (not in the results), ``spec changed``,
+        ``seeds changed``, ``new`` (not in the baseline: fails) or ``allowed new`` (not in the
+        baseline, with ``allow_new``).
     """
     tolerance = tolerance or Tolerance()
     current = baseline_frame(runs)
@@ -179,13 +209,13 @@ def compare(
         if r._merge == "left_only":
             status = "missing"
         elif r._merge == "right_only":
-            status = "new"
+            status = "allowed new" if allow_new else "new"
         elif str(r.spec_hash_base) != str(r.spec_hash_now):
             status = "spec changed"
         elif int(r.n_seeds_base) != int(r.n_seeds_now):
             status = "seeds changed"
         elif not math.isfinite(base):
-            status = "ok" if not math.isfinite(now) else "new"
+            status = "ok" if not math.isfinite(now) else "no baseline value"
         elif not math.isfinite(now):
             status = "lost value"
         elif change > allowed:

@@ -40,6 +40,11 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="absolute tolerance of one metric in its unit (m, deg, fraction, steps); repeatable",
     )
     p.add_argument("--update", action="store_true", help="write the results as the new baseline")
+    p.add_argument(
+        "--allow-new",
+        action="store_true",
+        help="let (estimator, scenario) pairs that the baseline lacks pass (they fail by default)",
+    )
     p.add_argument("--all", action="store_true", help="list every check, not only the failing ones")
     p.set_defaults(func=run)
 
@@ -81,7 +86,7 @@ def run(args: argparse.Namespace) -> int:
         if args.baseline.is_file():
             print(
                 format_comparison(
-                    compare(runs, read_baseline(args.baseline), tolerance),
+                    compare(runs, read_baseline(args.baseline), tolerance, allow_new=True),
                     only_failures=not args.all,
                 ),
                 end="",
@@ -92,6 +97,6 @@ def run(args: argparse.Namespace) -> int:
             f"{runs['scenario'].nunique()} scenarios)"
         )
         return 0
-    comparison = compare(runs, read_baseline(args.baseline), tolerance)
+    comparison = compare(runs, read_baseline(args.baseline), tolerance, allow_new=args.allow_new)
     print(format_comparison(comparison, only_failures=not args.all), end="")
     return 1 if comparison.status.isin(FAILING).any() else 0

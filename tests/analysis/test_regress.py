@@ -199,3 +199,46 @@ def test_shipped_quick_suite_passes_its_baseline(tmp_path):
     options = ["--out", str(out), "--workers", "1", "--no-progress", "--cache", str(tmp_path)]
     assert main(["sweep", str(gate / "quick.toml"), *options]) == 0
     assert main(["regress", str(out), "--baseline", str(gate / "baseline.csv")]) == 0
+
+
+def test_a_nan_baseline_value_cannot_let_a_worse_result_through(tmp_path):
+    runs = _two_seeds(ate_m=5.0)
+    base = regress.baseline_frame(_two_seeds(ate_m=0.047))
+    base.loc[base.metric == "ate_m", "value"] = np.nan
+    assert regress.compare(runs, base).set_index("metric").status["ate_m"] == "no baseline value"
+    path = tmp_path / "b.csv"
+    base.to_csv(path, index=False)
+    with pytest.raises(ValueError, match="value of ate_m .* must be a finite number"):
+        regress.read_baseline(path)
+
+
+def test_a_cut_baseline_fails_on_the_rows_it_lost_unless_new_rows_are_allowed():
+    runs = _two_seeds()
+    cut = regress.baseline_frame(runs).iloc[:1]
+    cmp = regress.compare(runs, cut)
+    assert (cmp.status == "new").sum() == len(regress.GATED_METRICS) - 1
+    assert "FAILED" in regress.format_comparison(cmp)
+    allowed = regress.compare(runs, cut, allow_new=True)
+    assert not allowed.status.isin(regress.FAILING).any()
+
+
+def test_duplicate_baseline_rows_are_refused(tmp_path):
+    base = regress.baseline_frame(_two_seeds())
+    path = tmp_path / "b.csv"
+    pd.concat([base, base.iloc[:1]]).to_csv(path, index=False)
+    with pytest.raises(ValueError, match="duplicate row for estimator 'e', scenario 's'"):
+        regress.read_baseline(path)
+
+
+def test_the_cli_fails_on_new_rows_and_passes_with_allow_new(tiny_episodes, tmp_path, capsys):
+    spec = EstimatorSpec(CLASS, label="mine")
+    out = tmp_path / "runs"
+    run_many([RunSpec(spec, str(p), 0) for p in tiny_episodes], out, workers=1, progress=False)
+    baseline = tmp_path / "baseline.csv"
+    assert main(["regress", str(out), "--baseline", str(baseline), "--update"]) == 0
+    frame = pd.read_csv(baseline)
+    frame[frame.scenario != frame.scenario.iloc[0]].to_csv(baseline, index=False)
+    capsys.readouterr()
+    assert main(["regress", str(out), "--baseline", str(baseline)]) == 1
+    assert "new" in capsys.readouterr().out
+    assert main(["regress", str(out), "--baseline", str(baseline), "--allow-new"]) == 0
