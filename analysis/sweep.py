@@ -212,6 +212,7 @@ def run_sweep(
     workers: int | None = None,
     progress: bool = True,
     cache_dir: str | os.PathLike | None = None,
+    dashboard_address: str = "127.0.0.1:0",
 ) -> pd.DataFrame:
     """Run every run of ``grid`` not yet finished in ``out_dir``; return the runs table.
 
@@ -224,8 +225,10 @@ def run_sweep(
     executor : {"local", "dask"} or concurrent.futures.Executor
         ``"local"``: a process pool of ``workers`` processes on this machine. ``"dask"``: a Dask
         distributed cluster, at ``address`` (``tcp://host:8786``) or, without one, a
-        ``LocalCluster`` of ``workers`` processes started for this sweep. Any Executor object is
-        used as it is (and not shut down).
+        ``LocalCluster`` of ``workers`` processes started for this sweep, whose scheduler and
+        dashboard listen on ``127.0.0.1`` only unless ``dashboard_address`` names another
+        (``"0.0.0.0:8787"`` to serve it to the network on purpose). Any Executor object is used as
+        it is (and not shut down).
     """
     from analysis.runner import run_many
 
@@ -241,6 +244,8 @@ def run_sweep(
     if executor == "local":
         if address is not None:
             raise ValueError("--address needs --executor dask")
+        if dashboard_address != "127.0.0.1:0":
+            raise ValueError("--dashboard needs --executor dask")
         return run_many(specs, out_dir, workers=workers, progress=progress, cache_dir=cache_dir)
     try:
         from distributed import Client, LocalCluster
@@ -250,7 +255,13 @@ def run_sweep(
         ) from None
     cluster = None
     if address is None:
-        cluster = LocalCluster(n_workers=workers or 1, threads_per_worker=1, processes=True)
+        cluster = LocalCluster(
+            n_workers=workers or 1,
+            threads_per_worker=1,
+            processes=True,
+            host="127.0.0.1",
+            dashboard_address=dashboard_address,
+        )
         client = Client(cluster)
     else:
         client = Client(address)

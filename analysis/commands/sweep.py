@@ -23,6 +23,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="Dask scheduler address, e.g. tcp://host:8786 (with --executor dask)",
     )
     p.add_argument(
+        "--dashboard",
+        default="127.0.0.1:0",
+        metavar="HOST:PORT",
+        help="where a local Dask cluster's dashboard listens (default 127.0.0.1, a free port)",
+    )
+    p.add_argument(
         "--workers", type=int, default=None, help="processes (local pool, or a Dask LocalCluster)"
     )
     p.add_argument(
@@ -58,6 +64,7 @@ def run(args: argparse.Namespace) -> int:
         workers=args.workers,
         progress=not args.no_progress,
         cache_dir=args.cache,
+        dashboard_address=args.dashboard,
     )
     print(f"{len(runs)} runs in {out / 'runs.csv'}")
     return 0

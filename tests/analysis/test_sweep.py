@@ -252,3 +252,23 @@ def test_local_pool_and_dask_cluster_give_identical_tables(tiny_episodes, tmp_pa
 def test_address_without_dask_is_an_error(tiny_episodes, tmp_path):
     with pytest.raises(ValueError, match="--address needs --executor dask"):
         sweep.run_sweep(_grid(tiny_episodes), tmp_path, executor="local", address="tcp://x:1")
+
+
+def test_the_sweeps_own_dask_cluster_listens_on_loopback_only(tiny_episodes, tmp_path, monkeypatch):
+    import distributed
+
+    seen = {}
+
+    class Recording(distributed.LocalCluster):
+        def __init__(self, *args, **kwargs):
+            super().__init__(*args, **kwargs)
+            seen["scheduler"] = self.scheduler_address
+            seen["dashboard"] = self.dashboard_link
+
+    monkeypatch.setattr(distributed, "LocalCluster", Recording)
+    grid = _grid(tiny_episodes, gains=(1.0,), seeds=(0,))
+    sweep.run_sweep(grid, tmp_path / "own", executor="dask", workers=1, progress=False)
+    assert seen["scheduler"].startswith("tcp://127.0.0.1:")
+    assert "://127.0.0.1:" in seen["dashboard"]
+    with pytest.raises(ValueError, match="--dashboard needs --executor dask"):
+        sweep.run_sweep(grid, tmp_path / "x", dashboard_address="0.0.0.0:8787", progress=False)
