@@ -63,8 +63,11 @@ def load_class(path: str) -> type:
         raise ValueError(f"estimator class path {path!r} must look like 'package.module:ClassName'")
     try:
         module = importlib.import_module(module_name)
-    except ImportError as exc:
-        raise ValueError(f"estimator {path!r}: cannot import module {module_name!r} ({exc})") from None
+    except Exception as exc:  # any failure of a user's module at import time is the user's
+        raise ValueError(
+            f"estimator {path!r}: cannot import module {module_name!r} "
+            f"({type(exc).__name__}: {exc})"
+        ) from exc
     try:
         return getattr(module, attr)
     except AttributeError:

@@ -1,0 +1,70 @@
+"""The CLI's one place for failures: expected ones are one line and exit 2, bugs one line and
+exit 1, ``--debug`` shows the traceback."""
+
+from __future__ import annotations
+
+import pytest
+from synthetic_episode import make_episode
+
+from analysis import cli
+
+
+@pytest.fixture
+def episode(tmp_path):
+    return str(make_episode(n=10, kidnap_step=None, seed=0).save(tmp_path / "e.npz"))
+
+
+def _compare(episode, estimator, out):
+    return ["compare", "--scenarios", episode, "--estimators", estimator, "--out", str(out),
+            "--workers", "1", "--no-progress"]
+
+
+@pytest.mark.parametrize(
+    "source, expected",
+    [
+        ("def broken(:\n", "SyntaxError"),
+        ("raise RuntimeError('no licence server')\n", "no licence server"),
+        ("import module_that_is_not_there\n", "module_that_is_not_there"),
+    ],
+)
+def test_an_estimator_module_that_does_not_import_is_one_line_exit_2(
+    tmp_path, monkeypatch, capsys, episode, source, expected
+):
+    (tmp_path / "badmod.py").write_text(source)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    out = tmp_path / "out"
+    assert cli.main(_compare(episode, "badmod:Estimator", out)) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Traceback" not in err
+    assert err.startswith("ratslam2: error:") and expected in err
+    assert not (out / "runs.csv").exists()
+
+
+def test_a_bug_is_one_line_exit_1_and_debug_shows_the_traceback(monkeypatch, capsys):
+    def boom(args):
+        raise KeyError("internal")
+
+    parser = cli.build_parser()
+    args = parser.parse_args(["estimators", "list"])
+    monkeypatch.setattr(cli, "build_parser", lambda: _Fixed(parser, args, boom))
+    assert cli.main(["estimators", "list"]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "internal error" in err and "--debug" in err
+    args.debug = True
+    assert cli.main(["--debug", "estimators", "list"]) == 1
+    assert "Traceback" in capsys.readouterr().err
+
+
+class _Fixed:
+    def __init__(self, parser, args, func):
+        self.parser, self.args = parser, args
+        self.args.func = func
+
+    def parse_args(self, argv):
+        return self.args
+
+
+def test_a_size_that_cannot_be_allocated_is_one_line_exit_2(capsys):
+    assert cli.main(["scaffold", "info", "--modules", "1000x1000x1000"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Traceback" not in err and err.startswith("ratslam2: error:")
