@@ -17,6 +17,10 @@ Belief figures: a run folder may hold ``belief.npz`` with ``steps (k,)``, ``marg
 and ``bounds (4,)`` (what RatSLAM 2.0 decodes as its x-y marginal); the report draws them.
 Figures are made on :class:`matplotlib.figure.Figure` objects directly, so no pyplot state or GUI
 backend is touched.
+
+The report is built in a temporary folder beside ``OUT`` and renamed over it when complete, so a
+failure leaves the previous report (or nothing) and never a partial one. Text that comes from
+labels and names is escaped in the Markdown as in the HTML.
 """
 
 from __future__ import annotations
@@ -26,6 +30,8 @@ import html
 import json
 import os
 import re
+import shutil
+import uuid
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -201,9 +207,14 @@ def _provenance(records: Mapping[str, Mapping]) -> dict[str, Any]:
     }
 
 
+def _md_text(text: object) -> str:
+    """Text safe inside Markdown: HTML's special characters as entities, pipes escaped."""
+    return html.escape(str(text), quote=False).replace("|", "\\|")
+
+
 def _md_table(headers: list[str], rows: list[list[str]]) -> str:
-    esc = [[str(c).replace("|", "\\|") for c in row] for row in rows]
-    lines = ["| " + " | ".join(headers) + " |", "|" + "---|" * len(headers)]
+    esc = [[_md_text(c) for c in row] for row in rows]
+    lines = ["| " + " | ".join(map(_md_text, headers)) + " |", "|" + "---|" * len(headers)]
     lines += ["| " + " | ".join(r) + " |" for r in esc]
     return "\n".join(lines) + "\n"
 
@@ -337,16 +348,18 @@ def _render_markdown(blocks: list[tuple[str, Any]], out: Path) -> str:
     parts = []
     for kind, payload in blocks:
         if kind in ("h1", "h2", "h3"):
-            parts.append("#" * int(kind[1]) + " " + payload + "\n")
+            parts.append("#" * int(kind[1]) + " " + _md_text(payload) + "\n")
         elif kind in ("p", "note"):
-            parts.append(f"*{payload}*\n" if kind == "note" else payload + "\n")
+            text = _md_text(payload)
+            parts.append(f"*{text}*\n" if kind == "note" else text + "\n")
         elif kind == "results":
             parts.append(tables.to_markdown(payload))
         elif kind == "figure":
             path, caption = payload
+            caption = _md_text(caption)
             parts.append(f"![{caption}]({path.relative_to(out).as_posix()})\n\n{caption}\n")
         elif kind == "list":
-            parts.append("\n".join(f"- {item}" for item in payload) + "\n")
+            parts.append("\n".join(f"- {_md_text(item)}" for item in payload) + "\n")
         elif kind == "code":
             lang, text = payload
             parts.append(f"```{lang}\n{text.rstrip()}\n```\n")
@@ -402,14 +415,49 @@ def build_report(
         ``html``, ``markdown``, the table files (``table_markdown``, ``table_latex``,
         ``table_csv``) and ``figures`` (a list of paths).
     """
-    from analysis.plots.summary import plot_metric_bars
-    from analysis.results import load_run, load_runs
+    from analysis.results import load_runs
 
     results = Path(results_dir)
-    out = Path(out_dir) if out_dir is not None else results / "report"
+    final = Path(out_dir) if out_dir is not None else results / "report"
+    if final.exists() and not final.is_dir():
+        raise ValueError(f"report --out {final}: exists and is not a folder")
     runs = load_runs(results)
     if runs.empty:
         raise ValueError(f"{results}: runs.csv holds no runs")
+    final.parent.mkdir(parents=True, exist_ok=True)
+    out = final.parent / f".{final.name}.tmp-{uuid.uuid4().hex[:12]}"
+    out.mkdir()
+    try:
+        paths = _build(results, out, runs, title)
+        _replace_folder(out, final)
+    except BaseException:
+        shutil.rmtree(out, ignore_errors=True)
+        raise
+    moved = {k: final / v.relative_to(out) for k, v in paths.items() if k != "figures"}
+    moved["figures"] = [final / p.relative_to(out) for p in paths["figures"]]
+    return moved
+
+
+def _replace_folder(new: Path, final: Path) -> None:
+    """Put the finished folder ``new`` at ``final``, moving an older one aside first."""
+    old = None
+    if final.exists():
+        old = final.parent / f".{final.name}.old-{uuid.uuid4().hex[:12]}"
+        final.rename(old)
+    try:
+        new.rename(final)
+    except BaseException:
+        if old is not None:
+            old.rename(final)
+        raise
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)
+
+
+def _build(results: Path, out: Path, runs: pd.DataFrame, title: str | None) -> dict[str, Any]:
+    from analysis.plots.summary import plot_metric_bars
+    from analysis.results import load_run
+
     records = {str(r): load_run(results, str(r)) for r in runs["run_id"]}
     figures_dir = out / "figures"
     summary = tables.summarise(runs)

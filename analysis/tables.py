@@ -12,6 +12,8 @@ rpe_m, kidnaps, kidnaps_recovered, steps_to_recover, ms_per_step, ...``.
 
 from __future__ import annotations
 
+import html
+
 import math
 import os
 from dataclasses import dataclass
@@ -197,7 +199,8 @@ def display_table(summary: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:
 
 
 def _markdown_escape(text: str) -> str:
-    return text.replace("|", "\\|")
+    """A table cell safe in Markdown: HTML's special characters as entities, pipes escaped."""
+    return html.escape(str(text), quote=False).replace("|", "\\|")
 
 
 def to_markdown(summary: pd.DataFrame) -> str:

@@ -70,3 +70,42 @@ def test_report_pages_hold_tables_figures_and_provenance(results_factory, tmp_pa
 def test_report_of_missing_folder_is_a_usage_error(tmp_path, capsys):
     assert main(["report", str(tmp_path / "nope")]) == 2
     assert "runs.csv" in capsys.readouterr().err
+
+
+def test_a_failed_report_leaves_the_previous_one_whole(results_factory, tmp_path, monkeypatch):
+    from analysis import report
+
+    root = results_factory(_rows())
+    out = tmp_path / "rep"
+    assert main(["report", str(root), "--out", str(out)]) == 0
+    before = {p.relative_to(out): p.read_bytes() for p in out.rglob("*") if p.is_file()}
+
+    def fail(*args, **kwargs):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(report, "_render_html", fail)
+    assert main(["report", str(root), "--out", str(out)]) == 2
+    after = {p.relative_to(out): p.read_bytes() for p in out.rglob("*") if p.is_file()}
+    assert after == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["rep", root.name]
+
+
+def test_report_out_that_is_a_file_is_one_line_exit_2(results_factory, tmp_path, capsys):
+    root = results_factory(_rows())
+    target = tmp_path / "a-file"
+    target.write_text("x")
+    assert main(["report", str(root), "--out", str(target)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "is not a folder" in err
+    assert target.read_text() == "x"
+
+
+def test_markdown_escapes_labels_as_the_html_does(results_factory, tmp_path):
+    rows = _rows()
+    for r in rows:
+        r["scenario"] = "<script>alert(1)</script>" if r["scenario"] == "open" else r["scenario"]
+    root = results_factory(rows)
+    out = tmp_path / "rep"
+    assert main(["report", str(root), "--out", str(out)]) == 0
+    md = (out / "report.md").read_text()
+    assert "<script>" not in md and "&lt;script&gt;" in md
