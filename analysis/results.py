@@ -33,6 +33,7 @@ import pandas as pd
 
 from analysis.io import atomic_write_text
 from ratslam2.angles import wrap_angle
+from ratslam2.paths import inside
 
 __all__ = [
     "RUNS_COLUMNS",
@@ -276,25 +277,50 @@ def write_runs_csv(out_dir: str | os.PathLike, rows: Iterable[Mapping[str, Any]]
 
 
 def load_runs(out_dir: str | os.PathLike) -> pd.DataFrame:
-    """``OUT/runs.csv`` as a DataFrame (``steps_to_recover`` is NaN where none recovered)."""
+    """``OUT/runs.csv`` as a DataFrame (``steps_to_recover`` is NaN where none recovered).
+
+    Raises ``ValueError`` naming the file when it cannot be parsed or lacks one of the columns
+    that identify a run and its accuracy (``run_id``, ``estimator``, ``scenario``, ``seed``,
+    ``ate_m``).
+    """
     path = Path(out_dir) / "runs.csv"
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no runs table (run `ratslam2 compare --out {out_dir}` first)")
-    return pd.read_csv(path, dtype=_STRING_COLUMNS, keep_default_na=True)
+    try:
+        frame = pd.read_csv(path, dtype=_STRING_COLUMNS, keep_default_na=True)
+    except (ValueError, UnicodeDecodeError) as exc:  # pandas' ParserError is a ValueError
+        raise ValueError(f"{path}: not a readable runs table ({' '.join(str(exc).split())})") from None
+    missing = [c for c in _REQUIRED_COLUMNS if c not in frame.columns]
+    if missing and len(frame.columns):
+        raise ValueError(f"{path}: missing column {missing[0]!r} (expected {', '.join(RUNS_COLUMNS)})")
+    return frame
+
+
+_REQUIRED_COLUMNS = ("run_id", "estimator", "scenario", "seed", "ate_m")
+
+
+def _run_file(out_dir: str | os.PathLike, run_id: str, name: str) -> Path:
+    runs = Path(out_dir) / "runs"
+    return inside(runs, runs / str(run_id) / name, what=f"run_id {run_id!r}")
 
 
 def load_run(out_dir: str | os.PathLike, run_id: str) -> dict:
-    """The record (``run.json``) of one run."""
-    path = Path(out_dir) / "runs" / run_id / "run.json"
+    """The record (``run.json``) of one run; ``run_id`` may not lead outside ``OUT/runs``."""
+    path = _run_file(out_dir, run_id, "run.json")
     try:
         return json.loads(path.read_text())
     except FileNotFoundError:
         raise FileNotFoundError(f"{path}: no such run") from None
+    except (ValueError, UnicodeDecodeError) as exc:
+        raise ValueError(f"{path}: not a readable run record ({' '.join(str(exc).split())})") from None
 
 
 def load_trajectory(out_dir: str | os.PathLike, run_id: str) -> pd.DataFrame:
-    """The per-step table (``trajectory.csv``) of one run."""
-    path = Path(out_dir) / "runs" / run_id / "trajectory.csv"
+    """The per-step table (``trajectory.csv``) of one run; ``run_id`` may not leave ``OUT/runs``."""
+    path = _run_file(out_dir, run_id, "trajectory.csv")
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no such run")
-    return pd.read_csv(path)
+    try:
+        return pd.read_csv(path)
+    except (ValueError, UnicodeDecodeError) as exc:
+        raise ValueError(f"{path}: not a readable trajectory ({' '.join(str(exc).split())})") from None

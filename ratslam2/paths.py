@@ -1,0 +1,52 @@
+"""The one home of turning user-given names into file names and keeping paths in their folders.
+
+Every name that becomes part of a path (a scenario's ``name``, an estimator label, a sweep's
+name, a ``run_id`` read back from ``runs.csv``) goes through :func:`safe_name`, and every path
+built under a folder from such a name is checked by :func:`inside`. Standard library only, so
+every layer can use it.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import re
+from pathlib import Path
+
+__all__ = ["safe_name", "inside", "MAX_NAME"]
+
+#: Longest file name produced (characters); longer names are cut and keep a hash of the whole.
+MAX_NAME = 120
+
+_UNSAFE = re.compile(r"[^A-Za-z0-9._-]+")
+
+
+def safe_name(text: str) -> str:
+    """A file name made from ``text``: letters, digits, ``.``, ``_`` and ``-`` only.
+
+    Runs of other characters (path separators, ``..``, spaces, control characters) become one
+    ``-``; leading and trailing ``-`` and ``.`` are dropped, so the result is never ``.``, ``..``
+    or hidden. A name that had to be changed, or that is empty or longer than :data:`MAX_NAME`,
+    gets a short hash of the original, so two different names never share a file. The result is
+    deterministic.
+    """
+    text = str(text)
+    slug = _UNSAFE.sub("-", text)
+    slug = re.sub(r"\.{2,}", "-", slug).strip("-.")
+    if slug == text and 0 < len(slug) <= MAX_NAME:
+        return slug
+    digest = hashlib.sha256(text.encode("utf-8", "surrogatepass")).hexdigest()[:8]
+    return f"{slug[: MAX_NAME - 9]}-{digest}" if slug else f"x-{digest}"
+
+
+def inside(folder: str | os.PathLike, path: str | os.PathLike, what: str = "path") -> Path:
+    """Return ``path`` if it resolves to ``folder`` or below it; raise ``ValueError`` if not.
+
+    Symbolic links are resolved, so a link that points out of the folder is caught too.
+    """
+    root = Path(folder).resolve()
+    target = Path(path)
+    resolved = (target if target.is_absolute() else root / target).resolve()
+    if resolved != root and root not in resolved.parents:
+        raise ValueError(f"{what} {str(path)!r} is outside {root}")
+    return resolved
