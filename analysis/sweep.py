@@ -30,7 +30,9 @@ each run writes its own folder.
 from __future__ import annotations
 
 import itertools
+import math
 import os
+import string
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -72,10 +74,25 @@ class Grid:
         return len(self.estimators) * len(self.scenarios) * len(self.seeds)
 
 
+#: The most runs one grid may expand to (a guard against a typo that would fill the disk).
+MAX_RUNS = 100_000
+
+
 def _label(base: str, combo: Mapping[str, Any], params: Mapping[str, Any]) -> str:
     if "{" in base:
+        values = {**params, **combo}
         try:
-            return base.format(**{**params, **combo})
+            fields = [f for _, f, _, _ in string.Formatter().parse(base) if f is not None]
+        except ValueError as exc:
+            raise ValueError(f"label {base!r}: {exc}") from None
+        for field_name in fields:
+            if field_name not in values:
+                raise ValueError(
+                    f"label {base!r}: placeholder {{{field_name}}} must be one of the block's "
+                    f"params or grid keys ({', '.join(values) or 'none'})"
+                )
+        try:
+            return base.format(**values)
         except (KeyError, IndexError, ValueError) as exc:
             raise ValueError(f"label {base!r}: cannot fill in placeholders ({exc!r})") from None
     if not combo:
@@ -87,8 +104,8 @@ def _seeds(value: Any, where: str) -> tuple[int, ...]:
     if isinstance(value, bool):
         raise ValueError(f"{where}: seeds must be a count or a list of integers, got {value!r}")
     if isinstance(value, int):
-        if value < 1:
-            raise ValueError(f"{where}: seeds as a count must be >= 1, got {value}")
+        if not 1 <= value <= MAX_RUNS:
+            raise ValueError(f"{where}: seeds as a count must be in 1..{MAX_RUNS}, got {value}")
         return tuple(range(value))
     if (
         isinstance(value, Sequence)
@@ -158,6 +175,9 @@ def expand_grid(
                 f"{at}: unknown estimator {block['estimator']!r}; built-in: {', '.join(BUILTIN)} "
                 "(or 'package.module:ClassName')"
             )
+        for key in ("params", "grid"):
+            if not isinstance(block.get(key, {}), Mapping):
+                raise ValueError(f"{at}.{key} must be a table of name = value, got {block[key]!r}")
         params = dict(block.get("params", {}))
         grid = dict(block.get("grid", {}))
         for key, values in grid.items():
@@ -168,6 +188,9 @@ def expand_grid(
             if key in params:
                 raise ValueError(f"{at}: {key!r} is both in params and in grid")
         keys = list(grid)
+        n_runs = (len(specs) + math.prod(len(v) for v in grid.values())) * len(scenarios) * len(seeds)
+        if n_runs > MAX_RUNS:
+            raise ValueError(f"{where}: the grid expands to {n_runs} runs, more than {MAX_RUNS}")
         for values in itertools.product(*(grid[k] for k in keys)):
             combo = dict(zip(keys, values))
             probe = EstimatorSpec(str(block["estimator"]), block.get("preset"))

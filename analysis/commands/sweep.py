@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 
 from analysis.sweep import EXECUTORS, load_grid, run_sweep
+from ratslam2.paths import safe_name
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -46,7 +47,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     grid = load_grid(args.grid)
-    out = args.out or Path("results") / "sweeps" / grid.name
+    out = args.out or Path("results") / "sweeps" / safe_name(grid.name)
     print(
         f"sweep {grid.name}: {len(grid.estimators)} configurations "
         f"x {len(grid.scenarios)} scenarios "

@@ -116,12 +116,43 @@ def test_unknown_estimator_name_is_named(tiny_episodes):
         ({"grid": {"gain": [-1.0]}}, "gain must be > 0"),  # out of range
         ({"grid": {"gain": 1.0}}, "non-empty list"),
         ({"bogus": 1}, "unknown key 'bogus'"),
+        ({"params": 3}, r"params must be a table"),
+        ({"grid": 3}, r"grid must be a table"),
+        ({"grid": {"gain": [1.0]}, "label": "{gain.__class__.__mro__}"}, "placeholder"),
+        ({"grid": {"gain": [1.0]}, "label": "{0}"}, "placeholder"),
+        ({"grid": {"gain": [1.0] * 2, "jitter": [0.0] * 60000}}, "more than 100000"),
     ],
 )
 def test_bad_grid_fails_before_running(tiny_episodes, change, message):
     block = {"estimator": CLASS, **change}
     with pytest.raises(ValueError, match=message):
         sweep.expand_grid({"scenarios": [str(tiny_episodes[0])], "seeds": 1, "estimators": [block]})
+
+
+def test_a_huge_seed_count_is_refused_before_anything_is_allocated(tiny_episodes):
+    with pytest.raises(ValueError, match="seeds as a count must be in 1..100000"):
+        sweep.expand_grid(
+            {"scenarios": [str(tiny_episodes[0])], "seeds": 100000000000,
+             "estimators": [{"estimator": CLASS}]}
+        )
+
+
+def test_a_hostile_grid_name_cannot_place_the_default_output_outside_results(
+    tiny_episodes, tmp_path, monkeypatch, capsys
+):
+    from analysis.cli import main
+
+    grid = tmp_path / "g.toml"
+    grid.write_text(
+        f'name = "../../../../escaped"\nscenarios = ["{tiny_episodes[0]}"]\nseeds = 1\n'
+        f'[[estimators]]\nestimator = "{CLASS}"\n'
+    )
+    work = tmp_path / "work"
+    work.mkdir()
+    monkeypatch.chdir(work)
+    assert main(["sweep", str(grid), "--workers", "1", "--no-progress"]) == 0
+    made = [p for p in tmp_path.rglob("runs.csv")]
+    assert len(made) == 1 and (work / "results" / "sweeps") in made[0].parents
 
 
 def test_grid_file_resolves_episode_paths_relative_to_itself(tiny_episodes, tmp_path):
