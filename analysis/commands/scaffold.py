@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import argparse
+import math
+import os
 
 import numpy as np
 
@@ -30,7 +32,34 @@ def register(sub: argparse._SubParsersAction) -> None:
     info.set_defaults(func=run_info)
 
 
+def _available_bytes() -> int:
+    """Physical memory of this machine (bytes); the scaffold's matrices must fit in half of it."""
+    return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+
+
+def check_scaffold_size(modules, n_h: int, limit: int | None = None) -> None:
+    """Refuse a scaffold whose dense matrices would not fit in memory, before allocating them.
+
+    With :math:`N_{patts} = \prod` of every module's sizes and :math:`N_g = \sum` of each
+    module's cell count, the build holds float64 matrices of about
+    :math:`(N_h + 2 N_g) N_{patts}` numbers.
+    """
+    n_patts = math.prod(math.prod(m) for m in modules)
+    n_g = sum(math.prod(m) for m in modules)
+    need = 8 * (n_h + 2 * n_g) * n_patts
+    limit = _available_bytes() // 2 if limit is None else limit
+    if need > limit:
+        raise ValueError(
+            f"--modules {','.join('x'.join(map(str, m)) for m in modules)}: {n_patts} patterns x "
+            f"{n_h + 2 * n_g} cells need about {need / 2**30:.3g} GiB, more than the "
+            f"{limit / 2**30:.3g} GiB allowed (half of this machine's memory)"
+        )
+
+
 def run_info(args: argparse.Namespace) -> int:
+    if args.nh < 1:
+        raise ValueError(f"--nh must be >= 1, got {args.nh}")
+    check_scaffold_size(parse_modules(args.modules), args.nh)
     cfg = ScaffoldConfig(modules=parse_modules(args.modules), n_h=args.nh, init=args.init,
                          psi=args.psi, gamma=args.gamma, sigma=args.sigma,
                          calibration=args.calibration, w_gh=args.w_gh, solver=args.solver)

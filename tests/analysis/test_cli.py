@@ -64,7 +64,13 @@ class _Fixed:
         return self.args
 
 
-def test_a_size_that_cannot_be_allocated_is_one_line_exit_2(capsys):
+def test_a_scaffold_too_big_for_memory_is_refused_before_allocating(capsys):
+    from analysis.commands.scaffold import check_scaffold_size
+
     assert cli.main(["scaffold", "info", "--modules", "1000x1000x1000"]) == 2
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "Traceback" not in err and err.startswith("ratslam2: error:")
+    assert err.count("\n") == 1 and "Traceback" not in err and "GiB" in err
+    # 3x3x3,4x4x4 with N_h = 100: 1728 patterns x (100 + 2 * 91) cells x 8 bytes
+    check_scaffold_size(((3, 3, 3), (4, 4, 4)), 100, limit=1728 * 282 * 8)
+    with pytest.raises(ValueError, match="1728 patterns x 282 cells"):
+        check_scaffold_size(((3, 3, 3), (4, 4, 4)), 100, limit=1728 * 282 * 8 - 1)
