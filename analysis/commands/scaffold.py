@@ -38,7 +38,7 @@ def _available_bytes() -> int:
 
 
 def check_scaffold_size(modules, n_h: int, limit: int | None = None) -> None:
-    """Refuse a scaffold whose dense matrices would not fit in memory, before allocating them.
+    r"""Refuse a scaffold whose dense matrices would not fit in memory, before allocating them.
 
     With :math:`N_{patts} = \prod` of every module's sizes and :math:`N_g = \sum` of each
     module's cell count, the build holds float64 matrices of about
