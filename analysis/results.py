@@ -10,10 +10,19 @@ Layout (scripts, reports and the CI gate read it; keep it stable)::
 
 A run folder is written under a temporary name and renamed into place, so it either holds a
 finished run (``run.json`` present) or does not exist; ``runs.csv`` is rewritten atomically.
+
+Several processes may write one results folder at once (two ``compare`` runs, a sweep beside a
+compare) and lose nothing: the read-merge-write of ``runs.csv`` and the renaming of a run folder
+into place happen under an exclusive lock on ``OUT/.lock`` (:func:`folder_lock`), and
+:func:`update_runs_csv` merges a writer's rows into the table as it is on disk at that moment,
+not as it was when the writer started. A temporary folder carries its writer's host and process
+id; only temporaries whose writer is gone are removed as stale.
 """
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import functools
 import json
 import math
@@ -21,8 +30,9 @@ import os
 import platform
 import shutil
 import subprocess
+import socket
 import tempfile
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Iterator, Mapping
 from datetime import datetime, timezone
 from importlib import metadata
 from pathlib import Path
@@ -33,7 +43,7 @@ import pandas as pd
 
 from analysis.io import atomic_write_text
 from ratslam2.angles import wrap_angle
-from ratslam2.paths import inside
+from ratslam2.paths import inside, safe_name
 
 __all__ = [
     "RUNS_COLUMNS",
@@ -46,6 +56,8 @@ __all__ = [
     "finished_record",
     "remove_stale_temporaries",
     "write_runs_csv",
+    "update_runs_csv",
+    "folder_lock",
     "load_runs",
     "load_run",
     "load_trajectory",
@@ -206,6 +218,40 @@ def _tmp_prefix(run_id: str) -> str:
     return f".{run_id}.tmp-"
 
 
+def _owner_tag() -> str:
+    return f"{safe_name(socket.gethostname())}~{os.getpid()}~"
+
+
+def _writer_alive(tmp_name: str, prefix: str) -> bool:
+    """Whether the process that made the temporary folder ``tmp_name`` may still be writing it."""
+    host, sep, rest = tmp_name[len(prefix):].partition("~")
+    pid_text = rest.partition("~")[0]
+    if not sep or not pid_text.isdigit():
+        return False  # an older layout's temporary: no owner recorded
+    if host != safe_name(socket.gethostname()):
+        return True  # another machine's writer (a Dask worker): never ours to judge
+    try:
+        os.kill(int(pid_text), 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+@contextlib.contextmanager
+def folder_lock(out_dir: str | os.PathLike) -> Iterator[None]:
+    """Hold the exclusive lock of a results folder (``OUT/.lock``, ``flock``) for the block."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    with open(out / ".lock", "a+b") as fh:
+        fcntl.flock(fh.fileno(), fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(fh.fileno(), fcntl.LOCK_UN)
+
+
 def write_run(
     out_dir: str | os.PathLike,
     record: Mapping[str, Any],
@@ -216,13 +262,14 @@ def write_run(
     """Write ``OUT/runs/<run_id>/`` atomically: fill a temporary folder, then rename it into place.
 
     A stale folder of the same id (a partial run of an older layout, or a run with another
-    configuration) is replaced.
+    configuration) is replaced; the rename happens under :func:`folder_lock`, so two writers of
+    one run id never interleave.
     """
     run_id = record["run_id"]
     runs = Path(out_dir) / "runs"
     runs.mkdir(parents=True, exist_ok=True)
-    final = runs / run_id
-    tmp = Path(tempfile.mkdtemp(dir=runs, prefix=_tmp_prefix(run_id)))
+    final = _run_file(out_dir, run_id, "run.json").parent
+    tmp = Path(tempfile.mkdtemp(dir=runs, prefix=_tmp_prefix(run_id) + _owner_tag()))
     try:
         trajectory.to_csv(tmp / "trajectory.csv", index=False)
         (tmp / "estimate.tum").write_text(estimate_tum)
@@ -230,12 +277,13 @@ def write_run(
         # run.json last: its presence marks a finished run.
         (tmp / "run.json").write_text(json.dumps(_plain(record), indent=2, allow_nan=False) + "\n")
         os.chmod(tmp, 0o755)
-        if final.exists():
-            # Move the old folder aside first (a rename cannot replace a non-empty folder).
-            old = Path(tempfile.mkdtemp(dir=runs, prefix=_tmp_prefix(run_id)))
-            os.replace(final, old / "old")
-            shutil.rmtree(old, ignore_errors=True)
-        os.replace(tmp, final)
+        with folder_lock(out_dir):
+            if final.exists():
+                # Move the old folder aside first (a rename cannot replace a non-empty folder).
+                old = Path(tempfile.mkdtemp(dir=runs, prefix=_tmp_prefix(run_id) + _owner_tag()))
+                os.replace(final, old / "old")
+                shutil.rmtree(old, ignore_errors=True)
+            os.replace(tmp, final)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
@@ -243,13 +291,19 @@ def write_run(
 
 
 def remove_stale_temporaries(out_dir: str | os.PathLike, run_ids: Iterable[str]) -> None:
-    """Delete temporary folders left by killed runs of ``run_ids``."""
+    """Delete temporary folders of ``run_ids`` whose writer is gone (killed runs).
+
+    A temporary folder whose writing process is still alive (another ``compare`` on the same
+    folder) is left alone.
+    """
     runs = Path(out_dir) / "runs"
     if not runs.is_dir():
         return
     for run_id in run_ids:
-        for p in runs.glob(_tmp_prefix(run_id) + "*"):
-            shutil.rmtree(p, ignore_errors=True)
+        prefix = _tmp_prefix(run_id)
+        for p in runs.glob(prefix + "*"):
+            if not _writer_alive(p.name, prefix):
+                shutil.rmtree(p, ignore_errors=True)
 
 
 def finished_record(out_dir: str | os.PathLike, run_id: str, config_key: str) -> dict | None:
@@ -276,6 +330,31 @@ def write_runs_csv(out_dir: str | os.PathLike, rows: Iterable[Mapping[str, Any]]
     return atomic_write_text(Path(out_dir) / "runs.csv", df.to_csv(index=False))
 
 
+def update_runs_csv(out_dir: str | os.PathLike, rows: Iterable[Mapping[str, Any]]) -> Path:
+    """Merge ``rows`` into ``OUT/runs.csv`` as it is on disk now, under :func:`folder_lock`.
+
+    A row replaces the row of the same ``run_id``; rows of other runs are kept while their run
+    folder holds a finished run, in their order, and new rows follow. Concurrent writers each
+    add their rows and lose none of the others'.
+    """
+    out = Path(out_dir)
+    new = {str(r["run_id"]): dict(r) for r in rows}
+    with folder_lock(out):
+        try:
+            old = load_runs(out).to_dict("records")
+        except (FileNotFoundError, ValueError):
+            old = []
+        merged: dict[str, dict] = {}
+        for row in old:
+            run_id = str(row["run_id"])
+            if run_id in new:
+                merged[run_id] = new.pop(run_id)
+            elif _finished(out, run_id):
+                merged[run_id] = row
+        merged.update(new)
+        return write_runs_csv(out, merged.values())
+
+
 def load_runs(out_dir: str | os.PathLike) -> pd.DataFrame:
     """``OUT/runs.csv`` as a DataFrame (``steps_to_recover`` is NaN where none recovered).
 
@@ -300,8 +379,19 @@ _REQUIRED_COLUMNS = ("run_id", "estimator", "scenario", "seed", "ate_m")
 
 
 def _run_file(out_dir: str | os.PathLike, run_id: str, name: str) -> Path:
+    """``OUT/runs/<run_id>/<name>``; a ``run_id`` that is not one plain folder name is refused."""
     runs = Path(out_dir) / "runs"
-    return inside(runs, runs / str(run_id) / name, what=f"run_id {run_id!r}")
+    run_id = str(run_id)
+    if run_id in ("", ".", "..") or Path(run_id).name != run_id:
+        raise ValueError(f"run_id {run_id!r} is not a plain folder name: it would lead outside {runs}")
+    return inside(runs, Path(run_id) / name, what=f"run_id {run_id!r}")
+
+
+def _finished(out: Path, run_id: str) -> bool:
+    try:
+        return _run_file(out, run_id, "run.json").is_file()
+    except ValueError:
+        return False
 
 
 def load_run(out_dir: str | os.PathLike, run_id: str) -> dict:

@@ -39,8 +39,8 @@ from analysis.results import (
     remove_stale_temporaries,
     row_from_record,
     tum_text,
+    update_runs_csv,
     write_run,
-    write_runs_csv,
 )
 from ratslam2.interface import Estimate
 
@@ -344,40 +344,22 @@ def run_many(
         else:
             rows[run_id] = row_from_record(record)
     remove_stale_temporaries(out_dir, [s.run_id for s in todo])
-    others = _other_rows(out_dir, set(order))
-
-    def flush() -> None:
-        done = [rows[r] for r in order if r in rows]
-        write_runs_csv(out_dir, done + others)
-
-    if rows and not todo:
-        flush()  # runs.csv may be missing or stale even though every run folder is finished
+    if rows:
+        # runs.csv may be missing or stale even though these run folders are finished
+        update_runs_csv(out_dir, [rows[r] for r in order if r in rows])
 
     # 3. Run the rest.
     bar = _progress(len(todo), progress, f"runs ({len(rows)} done before)")
     try:
         for args, row in _imap(run_one, [(s, out_dir, cache_dir) for s in todo], executor, workers):
             rows[args[0].run_id] = row
-            flush()
+            update_runs_csv(out_dir, [row])
             bar.update(1)
     finally:
         bar.close()
     table = load_runs(out_dir)
     table = table.set_index("run_id", drop=False).loc[order].reset_index(drop=True)
     return table
-
-
-def _other_rows(out_dir: Path, requested: set[str]) -> list[dict]:
-    """Rows of ``runs.csv`` for runs not requested now (kept, so a folder can accumulate runs)."""
-    try:
-        old = load_runs(out_dir)
-    except (FileNotFoundError, ValueError, pd.errors.ParserError, pd.errors.EmptyDataError):
-        return []
-    keep = old[~old["run_id"].isin(requested)]
-    return [
-        row for row in keep.to_dict("records")
-        if (out_dir / "runs" / str(row["run_id"]) / "run.json").is_file()
-    ]
 
 
 def _map(fn, arg_tuples: Sequence[tuple], executor, workers, done=lambda n: None) -> list:

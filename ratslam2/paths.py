@@ -40,7 +40,9 @@ def safe_name(text: str) -> str:
 
 
 def inside(folder: str | os.PathLike, path: str | os.PathLike, what: str = "path") -> Path:
-    """Return ``path`` if it resolves to ``folder`` or below it; raise ``ValueError`` if not.
+    """Return ``path`` (relative to ``folder`` unless absolute), resolved, if it lies in ``folder``.
+
+    Raise ``ValueError`` naming ``what`` if it resolves outside ``folder``.
 
     Symbolic links are resolved, so a link that points out of the folder is caught too.
     """

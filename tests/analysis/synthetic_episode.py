@@ -62,3 +62,23 @@ class ExplodingEstimator:
         if self._n > 3:
             raise ZeroDivisionError("boom")
         return Estimate(self._pose)
+
+
+class SlowOdometry:
+    """Dead reckoning that takes ``delay`` seconds a step (for concurrency tests)."""
+
+    name = "slow-odometry"
+    uses = frozenset()
+    delay = 0.002
+
+    def reset(self, initial_pose, seed, setup):
+        self._pose = initial_pose
+
+    def step(self, step):
+        import time
+
+        from ratslam2.interface import Estimate
+
+        time.sleep(self.delay)
+        self._pose = self._pose.compose(step.odometry)
+        return Estimate(self._pose)
