@@ -19,7 +19,9 @@ import json
 import math
 import os
 import re
+import signal
 import sys
+import threading
 import time
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
@@ -387,7 +389,13 @@ def _imap(fn, arg_tuples, executor, workers, indexed: bool = False):
             yield label(it), _call(fn, unpack(it))
         return
     own = executor is None
-    pool = cf.ProcessPoolExecutor(max_workers=n_workers) if own else executor
+    pool = (
+        cf.ProcessPoolExecutor(
+            max_workers=n_workers, initializer=exit_with_parent, initargs=(os.getpid(),)
+        )
+        if own
+        else executor
+    )
     futures = {}
     try:
         for it in items:
@@ -404,6 +412,32 @@ def _imap(fn, arg_tuples, executor, workers, indexed: bool = False):
     finally:
         if own:
             pool.shutdown(wait=True, cancel_futures=True)
+
+
+def exit_with_parent(parent_pid: int) -> None:
+    """Make this worker process end when ``parent_pid`` does (a pool initializer).
+
+    On Linux the kernel sends SIGTERM at the parent's death (``prctl(PR_SET_PDEATHSIG)``); a
+    daemon thread that polls the parent's id covers the rest, so a killed ``compare`` leaves no
+    worker finishing its queue or blocked on a pipe.
+    """
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(1, int(signal.SIGTERM))  # PR_SET_PDEATHSIG = 1
+        except (OSError, AttributeError):
+            pass
+    if os.getppid() != parent_pid:  # the parent died before the signal was armed
+        os._exit(1)
+
+    def watch() -> None:
+        while os.getppid() == parent_pid:
+            time.sleep(0.5)
+        os._exit(1)
+
+    threading.Thread(target=watch, daemon=True, name="exit-with-parent").start()
 
 
 def _call(fn, args):
