@@ -192,7 +192,7 @@ def _replay(estimator: EstimatorSpec, episode, seed: int, run_id: str):
         est = estimator.build()
         est_seed = np.random.SeedSequence(seed).spawn(3)[2]
         est.reset(episode.initial_pose, est_seed, episode.setup)
-    except Exception as exc:
+    except (Exception, SystemExit) as exc:  # an estimator's sys.exit() is its failure too
         raise ValueError(f"run {run_id}: building the estimator: {_one_line(exc)}") from exc
     poses = np.empty((n, 3))
     durations = np.empty(n)
@@ -212,8 +212,9 @@ def _replay(estimator: EstimatorSpec, episode, seed: int, run_id: str):
                     raise ValueError(f"Estimate.info[{key!r}] must be a number, got {type(value).__name__}")
             poses[i] = (estimate.pose.x, estimate.pose.y, estimate.pose.theta)
             infos.append(estimate.info)
-    except Exception as exc:
-        raise ValueError(f"run {run_id}: step {i}: {_one_line(exc)}") from exc
+    except (Exception, SystemExit) as exc:
+        where = f"estimator {estimator.label!r}, scenario {episode.scenario!r}, seed {seed}"
+        raise ValueError(f"run {run_id} ({where}): step {i}: {_one_line(exc)}") from exc
     return poses, durations, infos
 
 

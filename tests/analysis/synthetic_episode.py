@@ -82,3 +82,24 @@ class SlowOdometry:
         time.sleep(self.delay)
         self._pose = self._pose.compose(step.odometry)
         return Estimate(self._pose)
+
+
+class ExitingEstimator:
+    """A user's estimator that calls ``sys.exit(3)`` in its second step."""
+
+    name = "exiting"
+    uses = frozenset()
+
+    def reset(self, initial_pose, seed, setup):
+        self._n = 0
+        self._pose = initial_pose
+
+    def step(self, step):
+        import sys
+
+        from ratslam2.interface import Estimate
+
+        self._n += 1
+        if self._n == 2:
+            sys.exit(3)
+        return Estimate(self._pose)

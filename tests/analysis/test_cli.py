@@ -74,3 +74,17 @@ def test_a_scaffold_too_big_for_memory_is_refused_before_allocating(capsys):
     check_scaffold_size(((3, 3, 3), (4, 4, 4)), 100, limit=1728 * 282 * 8)
     with pytest.raises(ValueError, match="1728 patterns x 282 cells"):
         check_scaffold_size(((3, 3, 3), (4, 4, 4)), 100, limit=1728 * 282 * 8 - 1)
+
+
+@pytest.mark.parametrize("estimator", ["synthetic_episode:ExitingEstimator",
+                                       "synthetic_episode:ExplodingEstimator"])
+def test_a_failing_estimator_is_one_line_naming_estimator_scenario_seed_and_step(
+    tmp_path, capsys, episode, estimator
+):
+    out = tmp_path / "out"
+    assert cli.main(_compare(episode, estimator, out)) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Traceback" not in err
+    assert f"estimator '{estimator}'" in err and "seed 0" in err and "step " in err
+    assert "scenario 'synthetic'" in err
+    assert not (out / "runs.csv").exists() or "exit" not in (out / "runs.csv").read_text()
