@@ -14,10 +14,12 @@ overrides. Three spellings reach one:
 
 - a user's class, ``mypkg.mymodule:MyEstimator``.
 
-Convention for estimator classes (built-in or a user's): the constructor takes one optional
-configuration dataclass; the class may expose ``config_class`` (that dataclass) and ``presets``
-(a mapping from preset name to configuration, ``"default"`` among them). A class without
-``config_class`` is built with no arguments and takes no params.
+Every estimator class (built-in or a user's) satisfies
+:class:`ratslam2.interface.EstimatorFamily`, checked when it is loaded (:func:`load_family`, a
+one-line error naming what is missing): ``name`` (labels its rows in tables unless a label is
+given), ``uses``, ``config_class`` (the configuration dataclass its constructor takes, or None:
+then it is built with no arguments and takes no params) and ``presets`` (preset name to
+configuration, ``"default"`` among them when there are any).
 """
 
 from __future__ import annotations
@@ -30,7 +32,7 @@ from pathlib import Path
 from typing import Any
 
 from ratslam2.config import from_mapping, load_toml, to_mapping
-from ratslam2.interface import Estimator
+from ratslam2.interface import Estimator, family_problems
 
 __all__ = [
     "BUILTIN",
@@ -38,6 +40,7 @@ __all__ = [
     "EstimatorSpec",
     "parse_estimator",
     "load_class",
+    "load_family",
 ]
 
 #: Built-in estimator names and the classes that implement them.
@@ -71,6 +74,39 @@ def load_class(path: str) -> type:
         raise ValueError(f"estimator {path!r}: module {module_name!r} has no {attr!r}") from None
 
 
+def load_family(path: str) -> type:
+    """:func:`load_class`, then check the class against :class:`ratslam2.interface.EstimatorFamily`.
+
+    Raises
+    ------
+    ValueError
+        One line naming the class and what it lacks, e.g.
+        ``estimator 'pkg.mod:Cls' is not an estimator class (ratslam2.interface.EstimatorFamily):
+        missing config_class, presets``.
+    """
+    cls = load_class(path)
+    problems = family_problems(cls)
+    if problems:
+        raise ValueError(
+            f"estimator {path!r} is not an estimator class (ratslam2.interface.EstimatorFamily): "
+            + "; ".join(problems)
+        )
+    return cls
+
+
+def _default_label(estimator: str, preset: str | None) -> str:
+    """``NAME`` or ``NAME:PRESET``; a user's class is named by its ``name`` attribute."""
+    name = estimator
+    if estimator not in BUILTIN:
+        try:
+            candidate = getattr(load_class(estimator), "name", None)
+        except ValueError:
+            candidate = None  # the error is reported when the class is needed
+        if isinstance(candidate, str) and candidate:
+            name = candidate
+    return name if preset in (None, "default") else f"{name}:{preset}"
+
+
 @dataclass(frozen=True)
 class EstimatorSpec:
     """A fully described estimator: class, preset and overrides, and the label used in tables."""
@@ -78,12 +114,11 @@ class EstimatorSpec:
     estimator: str  # a built-in name or "package.module:ClassName"
     preset: str | None = None
     params: Mapping[str, Any] = field(default_factory=dict)
-    label: str = ""
+    label: str = ""  # default: the built-in name, or a user class's ``name``, with ":PRESET"
 
     def __post_init__(self) -> None:
         if not self.label:
-            label = self.estimator if self.preset in (None, "default") else f"{self.estimator}:{self.preset}"
-            object.__setattr__(self, "label", label)
+            object.__setattr__(self, "label", _default_label(self.estimator, self.preset))
         object.__setattr__(self, "params", dict(self.params))
 
     @property
@@ -91,13 +126,14 @@ class EstimatorSpec:
         return BUILTIN.get(self.estimator, self.estimator)
 
     def estimator_class(self) -> type:
-        return load_class(self.class_path)
+        """The class, checked against :class:`ratslam2.interface.EstimatorFamily`."""
+        return load_family(self.class_path)
 
     def config(self) -> Any:
         """The validated configuration (None for a class without ``config_class``)."""
         cls = self.estimator_class()
-        config_class = getattr(cls, "config_class", None)
-        presets: Mapping[str, Any] = getattr(cls, "presets", {}) or {}
+        config_class = cls.config_class
+        presets: Mapping[str, Any] = cls.presets or {}
         if config_class is None:
             if self.preset not in (None, "default") or self.params:
                 raise ValueError(

@@ -35,6 +35,7 @@ import pandas as pd
 
 from analysis import tables
 from analysis.io import atomic_write_text, save_figure
+from scenarios.episode import load_arrays
 
 __all__ = ["build_report"]
 
@@ -136,8 +137,8 @@ def _belief_figures(results: Path, runs: pd.DataFrame, figures: Path) -> list[tu
         source = results / "runs" / str(run_id) / "belief.npz"
         if not source.is_file():
             continue
-        with np.load(source, allow_pickle=False) as data:
-            steps, marginals, bounds = data["steps"], data["marginals"], data["bounds"]
+        data = load_arrays(source, required=("steps", "marginals", "bounds"))
+        steps, marginals, bounds = data["steps"], data["marginals"], data["bounds"]
         traj = load_trajectory(results, run_id).set_index("step")
         k = len(steps)
         fig = _figure(4.2 * k, 4.2)

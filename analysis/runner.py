@@ -1,14 +1,15 @@
 """Running estimators on recorded scenarios: one run, or many in a pool, resumable.
 
 A run is (estimator configuration, scenario, seed), a :class:`RunSpec`. :func:`run_one` replays the
-scenario's recorded episode to a fresh estimator, times each ``step``, scores the trajectory with
+scenario's recorded episode to a fresh estimator (each step validated once and restricted to the
+sensors in the estimator's ``uses``), times each ``step``, scores the trajectory with
 :mod:`analysis.metrics` and writes the run folder (:mod:`analysis.results`). :func:`run_many`
 records every needed episode once, skips runs already finished with the same configuration, and
 runs the rest in a process pool (or any ``concurrent.futures.Executor``, a Dask
 ``Client.get_executor()`` included) with a progress bar, rewriting ``runs.csv`` after each run.
 
-Seeding: the run seed ``s`` is split by ``SeedSequence(s).spawn(3)``; the estimator gets child 2
-(children 0 and 1 drove the world and the sensors when the episode was recorded).
+Seeding: the run seed is split by :func:`ratslam2.seeds.split_run_seed`; the estimator gets its
+``estimator`` stream (the ``world`` and ``sensors`` streams drove the recording of the episode).
 """
 
 from __future__ import annotations
@@ -42,7 +43,8 @@ from analysis.results import (
     write_run,
     write_runs_csv,
 )
-from ratslam2.interface import Estimate
+from ratslam2.interface import Estimate, restrict_step, validate_step
+from ratslam2.seeds import split_run_seed
 
 __all__ = ["METRIC_SETTINGS", "RunSpec", "config_key", "run_one", "run_many", "replay", "load_episode"]
 
@@ -107,16 +109,14 @@ def config_key(spec: RunSpec, spec_hash: str) -> str:
 
 
 def load_episode(scenario: str, seed: int, cache_dir: Path | None = None):
-    """The recorded episode of ``scenario`` (name, spec path, or saved ``.npz``) for ``seed``."""
-    if scenario.endswith(".npz"):
-        from scenarios.episode import Episode
+    """The recorded episode of ``scenario`` (name, spec path, or saved ``.npz``) for ``seed``.
 
-        path = Path(scenario).expanduser()
-        if not path.is_file():
-            raise ValueError(f"scenario {scenario!r}: no such episode file")
-        return Episode.load(path)
+    :func:`scenarios.record.episode_for` does the work (it loads a saved ``.npz`` as it is).
+    """
     from scenarios.record import episode_for
 
+    if scenario.endswith(".npz"):
+        scenario = str(Path(scenario).expanduser())
     return episode_for(scenario, seed, cache_dir=cache_dir)
 
 
@@ -160,6 +160,10 @@ def run_one(spec: RunSpec, out_dir: Path, cache_dir: Path | None = None) -> dict
 def replay(estimator: EstimatorSpec, episode, seed: int, run_id: str = "replay"):
     """Build the estimator, reset it at the episode's start and feed it every step, timing each.
 
+    Each step is checked once (:func:`ratslam2.interface.validate_step`) and handed over with only
+    the sensors in the estimator's ``uses`` (:func:`ratslam2.interface.restrict_step`); the time
+    of ``step`` alone is measured.
+
     Returns
     -------
     poses : numpy.ndarray, shape (n, 3)
@@ -188,8 +192,8 @@ def _replay(estimator: EstimatorSpec, episode, seed: int, run_id: str):
     n = len(episode)
     try:
         est = estimator.build()
-        est_seed = np.random.SeedSequence(seed).spawn(3)[2]
-        est.reset(episode.initial_pose, est_seed, episode.setup)
+        est.reset(episode.initial_pose, split_run_seed(seed).estimator, episode.setup)
+        uses = est.uses
     except Exception as exc:
         raise ValueError(f"run {run_id}: building the estimator: {_one_line(exc)}") from exc
     poses = np.empty((n, 3))
@@ -199,7 +203,7 @@ def _replay(estimator: EstimatorSpec, episode, seed: int, run_id: str):
     i = -1
     try:
         for i in range(n):
-            step = episode.step(i)
+            step = restrict_step(validate_step(episode.step(i)), uses)
             t0 = clock()
             estimate = est.step(step)
             durations[i] = clock() - t0

@@ -25,7 +25,7 @@ R. Labbe, filterpy 2.0.0, ``filterpy/kalman/EKF.py``.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import ClassVar
 
 import numpy as np
@@ -33,20 +33,18 @@ from filterpy.kalman import ExtendedKalmanFilter
 from scipy.stats import chi2
 
 from baselines.models import (
+    NoiseConfig,
     inverse_observation,
     jacobian_inverse_measurement,
     jacobian_inverse_pose,
-    jacobian_motion_control,
-    jacobian_motion_state,
     jacobian_observation_landmark,
     jacobian_observation_pose,
-    motion_model,
     observation_model,
-    odometry_sigmas,
 )
+from ratslam2 import se2
 from ratslam2.angles import wrap_angle
-from ratslam2.config import require_positive
-from ratslam2.interface import Estimate, Pose2, Sensor, SensorSetup, Step, validate_step
+from ratslam2.config import check_choice, check_range, require_positive
+from ratslam2.interface import Estimate, NotResetError, Pose2, Sensor, SensorSetup, Step
 
 __all__ = ["EKFConfig", "EKF", "range_bearing_residual", "mahalanobis_squared"]
 
@@ -57,37 +55,35 @@ _MODES = ("slam", "map")
 class EKFConfig:
     """Configuration of :class:`EKF`.
 
-    Noise levels default from the :class:`~ratslam2.interface.SensorSetup` handed to ``reset``
-    (the sensors' nominal noise), scaled by the two factors below.
+    Parameters
+    ----------
+    mode : str
+        ``"slam"`` (landmarks in the state) or ``"map"`` (the landmark map is given).
+    noise : NoiseConfig
+        How the sensors' nominal noise becomes the filter's motion and measurement noise.
+    gate_probability : float
+        chi-square(2) quantile of the per-reading Mahalanobis gate, in (0, 1]; 1 = no gate (ours).
+        Off by default: the shipped scenarios have no outlier readings (known association,
+        Gaussian noise), and a gate can lock the filter out for good after a wheel slip. Set
+        0.999 where readings can be outliers.
+    initial_position_sigma : float
+        Standard deviation of the start position (m, > 0); small because the start is known.
+    initial_heading_sigma : float
+        Standard deviation of the start heading (rad, > 0).
     """
 
-    mode: str = "slam"  # "slam" (landmarks in the state) or "map" (landmark map given)
-    motion_noise_scale: float = 3.0  # factor on the nominal odometry sigmas (tuned, see module doc)
-    measurement_noise_scale: float = 1.0  # factor on the nominal range and bearing sigmas
-    min_translation_sigma: float = 1e-3  # m per step: floor of the motion noise
-    min_rotation_sigma: float = 1e-3  # rad per step: floor of the motion noise
-    turn_translation_sigma: float = 0.4  # m per rad turned: slip added to the translation sigma
-    turn_rotation_sigma: float = 0.6  # rad per rad turned: slip added to the heading sigma
-    # chi-square(2) quantile of the per-reading Mahalanobis gate; 1 = no gate. Off by default: the
-    # shipped scenarios have no outlier readings (known association, Gaussian noise), and a 0.999
-    # gate locked the filter out for good after a wheel slip on long-tour seed 2 (ATE 1.28 m
-    # against 0.05 m without it). Set 0.999 where readings can be outliers.
+    mode: str = "slam"
+    noise: NoiseConfig = field(default_factory=NoiseConfig)
     gate_probability: float = 1.0
     initial_position_sigma: float = 1e-3  # m: the start pose is known
     initial_heading_sigma: float = 1e-3  # rad
 
     def __post_init__(self) -> None:
-        if self.mode not in _MODES:
-            raise ValueError(f"EKFConfig.mode must be one of {_MODES}, got {self.mode!r}")
-        require_positive("EKFConfig", self, (
-            "motion_noise_scale", "measurement_noise_scale", "min_translation_sigma",
-            "min_rotation_sigma", "initial_position_sigma", "initial_heading_sigma"))
-        require_positive(
-            "EKFConfig", self, ("turn_translation_sigma", "turn_rotation_sigma"), allow_zero=True
-        )
-        g = self.gate_probability
-        if not isinstance(g, (int, float)) or not 0.0 < g <= 1.0:
-            raise ValueError(f"EKFConfig.gate_probability must be in (0, 1], got {g!r}")
+        check_choice("EKFConfig", "mode", self.mode, _MODES)
+        if not isinstance(self.noise, NoiseConfig):
+            raise ValueError(f"EKFConfig.noise must be a NoiseConfig, got {type(self.noise).__name__}")
+        require_positive("EKFConfig", self, ("initial_position_sigma", "initial_heading_sigma"))
+        check_range("EKFConfig", "gate_probability", self.gate_probability, 0.0, 1.0, low_open=True)
 
 
 def range_bearing_residual(z, z_predicted) -> np.ndarray:
@@ -126,9 +122,9 @@ class _SlamEKF(ExtendedKalmanFilter):
         if u is None or motion_covariance is None:
             raise ValueError("EKF predict needs the odometry u (3,) and its covariance (3, 3)")
         pose = self.x[:3, 0]
-        G = jacobian_motion_state(pose, u)
-        V = jacobian_motion_control(pose, u)
-        self.x[:3, 0] = motion_model(pose, u)
+        G = se2.jacobian_compose_pose(pose, u)
+        V = se2.jacobian_compose_increment(pose)
+        self.x[:3, 0] = se2.compose(pose, u)
         P = self.P
         P[:3, :3] = G @ P[:3, :3] @ G.T + V @ motion_covariance @ V.T
         if self.dim_x > 3:
@@ -204,7 +200,8 @@ class EKF:
         "default": EKFConfig(),
         "map": EKFConfig(mode="map"),
         # the sensors' nominal noise, uninflated (exact for kinematic scenarios, not for physics)
-        "nominal": EKFConfig(motion_noise_scale=1.0, turn_translation_sigma=0.0, turn_rotation_sigma=0.0),
+        "nominal": EKFConfig(noise=NoiseConfig(motion_noise_scale=1.0, turn_translation_sigma=0.0,
+                                               turn_rotation_sigma=0.0)),
     }
     name: ClassVar[str] = "ekf"
     uses: ClassVar[frozenset] = frozenset({Sensor.ODOMETRY, Sensor.LANDMARKS})
@@ -223,9 +220,7 @@ class EKF:
             raise ValueError("EKF needs SensorSetup.landmark_sensor (range and bearing noise)")
         if cfg.mode == "map" and not setup.landmark_map:
             raise ValueError("EKF mode 'map' needs a non-empty SensorSetup.landmark_map")
-        sensor = setup.landmark_sensor
-        sr = max(sensor.range_sigma, 1e-6) * cfg.measurement_noise_scale
-        sb = max(sensor.bearing_sigma, 1e-6) * cfg.measurement_noise_scale
+        sr, sb = cfg.noise.measurement_sigmas(setup.landmark_sensor)
         self._R = np.diag([sr * sr, sb * sb])
         self._noise = setup.odometry_noise
         self._map = {k: np.asarray(v, dtype=float) for k, v in setup.landmark_map.items()}
@@ -235,14 +230,11 @@ class EKF:
         self._filter = _SlamEKF(initial_pose.as_array(), p0)
 
     def step(self, step: Step) -> Estimate:
-        step = validate_step(step)
         if self._filter is None:
-            raise ValueError("EKF.step called before reset")
+            raise NotResetError("EKF")
         cfg, kf = self.config, self._filter
         u = step.odometry.as_array()
-        s = odometry_sigmas(self._noise, u, cfg.motion_noise_scale,
-                            cfg.min_translation_sigma, cfg.min_rotation_sigma,
-                              cfg.turn_translation_sigma, cfg.turn_rotation_sigma)
+        s = cfg.noise.motion_sigmas(self._noise, u)
         kf.predict(u, np.diag(s * s))
         n_updates = n_gated = 0
         nis = 0.0
@@ -285,13 +277,13 @@ class EKF:
     def state(self) -> tuple[np.ndarray, np.ndarray]:
         """A copy of the full state ``(x (n,), P (n, n))`` after the last step (for inspection)."""
         if self._filter is None:
-            raise ValueError("EKF.state read before reset")
+            raise NotResetError("EKF", "state")
         return self._filter.x[:, 0].copy(), self._filter.P.copy()
 
     @property
     def landmark_estimates(self) -> dict[int, np.ndarray]:
         """Estimated positions ``{id: (2,)}`` of the landmarks in the SLAM state."""
         if self._filter is None:
-            return {}
+            raise NotResetError("EKF", "landmark_estimates")
         x = self._filter.x[:, 0]
         return {i: x[o : o + 2].copy() for i, o in self._slots.items()}

@@ -24,17 +24,18 @@ F. Dellaert, M. Kaess, "Factor graphs for robot perception", FnT Robotics 6(1-2)
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import ClassVar
 
 import gtsam
 import numpy as np
 from gtsam.symbol_shorthand import L, X
 
-from baselines.models import inverse_observation, observation_model, odometry_sigmas
+from baselines.models import NoiseConfig, inverse_observation, observation_model
+from ratslam2 import se2
 from ratslam2.angles import angle_diff, wrap_angle
-from ratslam2.config import require_positive
-from ratslam2.interface import Estimate, Pose2, Sensor, SensorSetup, Step, validate_step
+from ratslam2.config import check_choice, check_integer, require_positive
+from ratslam2.interface import Estimate, NotResetError, Pose2, Sensor, SensorSetup, Step
 
 __all__ = ["FactorGraphConfig", "FactorGraph", "body_to_world_covariance", "pose_from_landmarks"]
 
@@ -43,14 +44,28 @@ _KERNELS = ("none", "cauchy", "huber")
 
 @dataclass(frozen=True)
 class FactorGraphConfig:
-    """Configuration of :class:`FactorGraph`; noise defaults from the sensors' nominal noise."""
+    """Configuration of :class:`FactorGraph`; noise levels derive from the sensors' nominal noise.
 
-    motion_noise_scale: float = 3.0  # factor on the nominal odometry sigmas (tuned, see module doc)
-    measurement_noise_scale: float = 1.0  # factor on the nominal range and bearing sigmas
-    min_translation_sigma: float = 1e-3  # m per step
-    min_rotation_sigma: float = 1e-3  # rad per step
-    turn_translation_sigma: float = 0.4  # m per rad turned: slip added to the translation sigma
-    turn_rotation_sigma: float = 0.6  # rad per rad turned: slip added to the heading sigma
+    Parameters
+    ----------
+    noise : NoiseConfig
+        How the sensors' nominal noise becomes the odometry and bearing-range factors' noise.
+    odometry_kernel : str
+        Robust kernel on the odometry factors: ``"none"``, ``"cauchy"`` or ``"huber"``.
+    kernel_width : float
+        k of the kernel, in units of the whitened error (sigmas, > 0).
+    prior_position_sigma, prior_heading_sigma : float
+        The prior on the start pose (m, rad, > 0); small because the start is known.
+    relinearize_threshold : float
+        iSAM2: relinearise variables whose delta exceeds this (> 0).
+    relinearize_skip : int
+        iSAM2: check for relinearisation every this many updates (>= 1).
+    reinit_threshold : float
+        Mean chi-square per reading of known landmarks above which a new pose's initial guess is
+        taken from the landmarks instead of the odometry (> 0; ours).
+    """
+
+    noise: NoiseConfig = field(default_factory=NoiseConfig)
     odometry_kernel: str = "none"  # robust kernel on odometry factors: none, cauchy, huber
     kernel_width: float = 3.0  # k of the kernel, in units of the whitened error (sigmas)
     prior_position_sigma: float = 1e-3  # m: the start pose is known
@@ -60,25 +75,18 @@ class FactorGraphConfig:
     reinit_threshold: float = 9.0  # mean chi-square per reading above which a new pose is re-guessed
 
     def __post_init__(self) -> None:
+        if not isinstance(self.noise, NoiseConfig):
+            raise ValueError(f"FactorGraphConfig.noise must be a NoiseConfig, got {type(self.noise).__name__}")
         require_positive("FactorGraphConfig", self, (
-            "motion_noise_scale", "measurement_noise_scale", "min_translation_sigma",
-            "min_rotation_sigma", "kernel_width", "prior_position_sigma",
-            "prior_heading_sigma", "relinearize_threshold", "reinit_threshold"))
-        require_positive(
-            "FactorGraphConfig", self, ("turn_translation_sigma", "turn_rotation_sigma"), allow_zero=True
-        )
-        if self.odometry_kernel not in _KERNELS:
-            raise ValueError(
-                f"FactorGraphConfig.odometry_kernel must be one of {_KERNELS}, got {self.odometry_kernel!r}"
-            )
-        if not isinstance(self.relinearize_skip, int) or self.relinearize_skip < 1:
-            raise ValueError(f"FactorGraphConfig.relinearize_skip must be an int >= 1, got {self.relinearize_skip!r}")
+            "kernel_width", "prior_position_sigma", "prior_heading_sigma",
+            "relinearize_threshold", "reinit_threshold"))
+        check_choice("FactorGraphConfig", "odometry_kernel", self.odometry_kernel, _KERNELS)
+        check_integer("FactorGraphConfig", "relinearize_skip", self.relinearize_skip, minimum=1)
 
 
 def body_to_world_covariance(covariance, theta: float) -> np.ndarray:
     """Rotate a ``Pose2`` tangent-space (body-frame) covariance (3, 3) into the world frame."""
-    c, s = np.cos(theta), np.sin(theta)
-    R = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    R = se2.jacobian_compose_increment(np.array([0.0, 0.0, theta]))  # diag(R(theta), 1)
     out = R @ np.asarray(covariance, dtype=float) @ R.T
     return 0.5 * (out + out.T)
 
@@ -156,8 +164,8 @@ class FactorGraph:
         params.setRelinearizeThreshold(cfg.relinearize_threshold)
         params.relinearizeSkip = cfg.relinearize_skip
         self._isam = gtsam.ISAM2(params)
-        s = setup.landmark_sensor
-        self._meas_sigmas = np.array([max(s.bearing_sigma, 1e-6), max(s.range_sigma, 1e-6)]) * cfg.measurement_noise_scale
+        # GTSAM's BearingRangeFactor orders the error as (bearing, range)
+        self._meas_sigmas = cfg.noise.measurement_sigmas(setup.landmark_sensor)[::-1].copy()
         self._meas_noise = gtsam.noiseModel.Diagonal.Sigmas(self._meas_sigmas)
         self._noise = setup.odometry_noise
         self._k = 0
@@ -178,9 +186,7 @@ class FactorGraph:
 
     def _odometry_noise(self, u: np.ndarray):
         cfg = self.config
-        sig = odometry_sigmas(self._noise, u, cfg.motion_noise_scale,
-                              cfg.min_translation_sigma, cfg.min_rotation_sigma,
-                              cfg.turn_translation_sigma, cfg.turn_rotation_sigma)
+        sig = cfg.noise.motion_sigmas(self._noise, u)
         base = gtsam.noiseModel.Diagonal.Sigmas(sig)
         if cfg.odometry_kernel == "cauchy":
             return gtsam.noiseModel.Robust.Create(gtsam.noiseModel.mEstimator.Cauchy.Create(cfg.kernel_width), base)
@@ -189,18 +195,15 @@ class FactorGraph:
         return base
 
     def step(self, step: Step) -> Estimate:
-        step = validate_step(step)
         if self._isam is None:
-            raise ValueError("FactorGraph.step called before reset")
+            raise NotResetError("FactorGraph")
         cfg = self.config
         k = self._k + 1
         u = step.odometry.as_array()
         graph = gtsam.NonlinearFactorGraph()
         values = gtsam.Values()
         graph.add(gtsam.BetweenFactorPose2(X(k - 1), X(k), gtsam.Pose2(*u), self._odometry_noise(u)))
-        c, s = np.cos(self._pose[2]), np.sin(self._pose[2])
-        guess = np.array([self._pose[0] + c * u[0] - s * u[1], self._pose[1] + s * u[0] + c * u[1],
-                          wrap_angle(self._pose[2] + u[2])])
+        guess = se2.compose(self._pose, u)
         known = [o for o in step.landmarks if o.id in self._landmarks]
         reinitialised = 0.0
         if known and cfg.odometry_kernel != "none":
@@ -241,7 +244,7 @@ class FactorGraph:
     def graph(self) -> tuple[gtsam.NonlinearFactorGraph, gtsam.Values]:
         """All factors so far and every variable's initial guess (for batch optimisation)."""
         if self._isam is None:
-            raise ValueError("FactorGraph.graph read before reset")
+            raise NotResetError("FactorGraph", "graph")
         return self._isam.getFactorsUnsafe(), gtsam.Values(self._initial)
 
     def refine(self, iterations: int = 1) -> None:
@@ -251,12 +254,12 @@ class FactorGraph:
         smoothed trajectory, e.g. before reading it out at the end of a run.
         """
         if self._isam is None:
-            raise ValueError("FactorGraph.refine called before reset")
+            raise NotResetError("FactorGraph", "refine")
         for _ in range(int(iterations)):
             self._isam.update()
 
     def current_estimate(self) -> gtsam.Values:
         """iSAM2's estimate of every variable."""
         if self._isam is None:
-            raise ValueError("FactorGraph.current_estimate read before reset")
+            raise NotResetError("FactorGraph", "current_estimate")
         return self._isam.calculateEstimate()

@@ -28,15 +28,16 @@ S. Thrun, W. Burgard, D. Fox, *Probabilistic Robotics*, MIT Press 2005, Tables 4
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import ClassVar
 
 import numpy as np
 
-from baselines.models import motion_model, observation_model, odometry_sigmas
+from baselines.models import NoiseConfig, observation_model
+from ratslam2 import se2
 from ratslam2.angles import angle_diff, circular_mean, wrap_angle
-from ratslam2.config import require_positive
-from ratslam2.interface import Estimate, Pose2, Sensor, SensorSetup, Step, validate_step
+from ratslam2.config import check_integer, check_probability, require_positive
+from ratslam2.interface import Estimate, NotResetError, Pose2, Sensor, SensorSetup, Step
 
 __all__ = [
     "MCLConfig",
@@ -49,17 +50,35 @@ __all__ = [
 ]
 
 
+def _mcl_noise() -> NoiseConfig:
+    # particles need a wider likelihood and motion floor than one Gaussian does (ours)
+    return NoiseConfig(measurement_noise_scale=1.5, min_translation_sigma=2e-3, min_rotation_sigma=2e-3)
+
+
 @dataclass(frozen=True)
 class MCLConfig:
-    """Configuration of :class:`MCL`; noise levels default from the sensors' nominal noise."""
+    """Configuration of :class:`MCL`; noise levels derive from the sensors' nominal noise.
+
+    Parameters
+    ----------
+    n_particles : int
+        M, the number of particles (>= 1).
+    noise : NoiseConfig
+        Motion and measurement noise; MCL's defaults widen the measurement sigmas by 1.5 and
+        floor the motion sigmas at 2 mm and 2 mrad per step (ours).
+    resample_threshold : float
+        Resample when the effective sample size falls below this fraction of M, in [0, 1].
+    alpha_slow, alpha_fast : float
+        Rates of the long- and short-term likelihood averages (Table 8.3), in [0, 1];
+        ``0 <= alpha_slow < alpha_fast`` injects random particles, 0 and 0 is plain MCL.
+    initial_position_sigma : float
+        Spread of the particles around the known start position (m, > 0).
+    initial_heading_sigma : float
+        Spread of their headings (rad, > 0).
+    """
 
     n_particles: int = 1000  # M
-    motion_noise_scale: float = 3.0  # factor on the nominal odometry sigmas (tuned, see module doc)
-    measurement_noise_scale: float = 1.5  # factor on the nominal range and bearing sigmas
-    min_translation_sigma: float = 2e-3  # m per step
-    min_rotation_sigma: float = 2e-3  # rad per step
-    turn_translation_sigma: float = 0.4  # m per rad turned: slip added to the translation sigma
-    turn_rotation_sigma: float = 0.6  # rad per rad turned: slip added to the heading sigma
+    noise: NoiseConfig = field(default_factory=_mcl_noise)
     resample_threshold: float = 0.5  # resample when ESS < threshold * M
     alpha_slow: float = 0.0  # long-term likelihood average rate (Table 8.3); 0 = plain MCL
     alpha_fast: float = 0.0  # short-term rate; 0 <= alpha_slow < alpha_fast to inject
@@ -67,20 +86,12 @@ class MCLConfig:
     initial_heading_sigma: float = 0.01  # rad
 
     def __post_init__(self) -> None:
-        if not isinstance(self.n_particles, int) or isinstance(self.n_particles, bool) or self.n_particles < 1:
-            raise ValueError(f"MCLConfig.n_particles must be an int >= 1, got {self.n_particles!r}")
-        require_positive("MCLConfig", self, (
-            "motion_noise_scale", "measurement_noise_scale", "min_translation_sigma",
-            "min_rotation_sigma", "initial_position_sigma", "initial_heading_sigma"))
-        if not 0.0 <= self.resample_threshold <= 1.0:
-            raise ValueError(f"MCLConfig.resample_threshold must be in [0, 1], got {self.resample_threshold!r}")
-        for name in ("alpha_slow", "alpha_fast"):
-            v = getattr(self, name)
-            if not isinstance(v, (int, float)) or not 0.0 <= v <= 1.0:
-                raise ValueError(f"MCLConfig.{name} must be in [0, 1], got {v!r}")
-        require_positive(
-            "MCLConfig", self, ("turn_translation_sigma", "turn_rotation_sigma"), allow_zero=True
-        )
+        check_integer("MCLConfig", "n_particles", self.n_particles, minimum=1)
+        if not isinstance(self.noise, NoiseConfig):
+            raise ValueError(f"MCLConfig.noise must be a NoiseConfig, got {type(self.noise).__name__}")
+        require_positive("MCLConfig", self, ("initial_position_sigma", "initial_heading_sigma"))
+        for name in ("resample_threshold", "alpha_slow", "alpha_fast"):
+            check_probability("MCLConfig", name, getattr(self, name))
         if self.alpha_fast > 0 and not self.alpha_slow < self.alpha_fast:
             raise ValueError(
                 f"MCLConfig.alpha_slow must be < alpha_fast (Table 8.3), got {self.alpha_slow} >= {self.alpha_fast}"
@@ -210,8 +221,7 @@ class MCL:
         if not setup.landmark_map:
             raise ValueError("MCL needs a non-empty SensorSetup.landmark_map (localisation on a given map)")
         self._rng = np.random.default_rng(seed)
-        s = setup.landmark_sensor
-        self._sigmas = np.array([max(s.range_sigma, 1e-6), max(s.bearing_sigma, 1e-6)]) * cfg.measurement_noise_scale
+        self._sigmas = cfg.noise.measurement_sigmas(setup.landmark_sensor)
         self._noise = setup.odometry_noise
         self._map = {k: np.asarray(v, dtype=float) for k, v in setup.landmark_map.items()}
         self._bounds = setup.bounds
@@ -232,16 +242,13 @@ class MCL:
                                 wrap_angle(np.pi - 2 * np.pi * u[:, 2])])
 
     def step(self, step: Step) -> Estimate:
-        step = validate_step(step)
         if self._particles is None:
-            raise ValueError("MCL.step called before reset")
+            raise NotResetError("MCL")
         cfg, rng = self.config, self._rng
         m = cfg.n_particles
         u = step.odometry.as_array()
-        sig = odometry_sigmas(self._noise, u, cfg.motion_noise_scale,
-                              cfg.min_translation_sigma, cfg.min_rotation_sigma,
-                              cfg.turn_translation_sigma, cfg.turn_rotation_sigma)
-        self._particles = motion_model(self._particles, u + rng.normal(size=(m, 3)) * sig)
+        sig = cfg.noise.motion_sigmas(self._noise, u)
+        self._particles = se2.compose(self._particles, u + rng.normal(size=(m, 3)) * sig)
 
         seen = [o for o in step.landmarks if o.id in self._map]
         injected = 0
@@ -295,5 +302,5 @@ class MCL:
     def particles(self) -> tuple[np.ndarray, np.ndarray]:
         """A copy of ``(particles (M, 3), weights (M,))`` after the last step."""
         if self._particles is None:
-            raise ValueError("MCL.particles read before reset")
+            raise NotResetError("MCL", "particles")
         return self._particles.copy(), np.exp(self._log_w)

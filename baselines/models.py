@@ -1,21 +1,15 @@
-"""Motion and observation models shared by the EKF and the particle filter: pure kernels.
+"""Motion and observation models shared by the EKF, the particle filter and the factor graph.
 
-The robot moves by a robot-frame increment ``u = (dx, dy, dtheta)`` (the odometry) and reads
-landmarks with known identity as range and bearing. Every function here takes all it needs as
-arguments and is vectorised over leading axes, so the particle filter calls the same kernel for
-all its particles at once and the EKF calls it for one pose.
+The robot moves by a robot-frame increment ``u = (dx, dy, dtheta)`` (the odometry), composed with
+:func:`ratslam2.se2.compose` (its Jacobians are :func:`ratslam2.se2.jacobian_compose_pose` and
+:func:`ratslam2.se2.jacobian_compose_increment`), and reads landmarks with known identity as range
+and bearing. Every function here takes all it needs as arguments and is vectorised over leading
+axes, so the particle filter calls the same kernel for all its particles at once and the EKF calls
+it for one pose.
 
-Motion noise (:func:`odometry_sigmas`), and how its defaults were tuned: the estimators read the
-nominal :class:`~ratslam2.interface.OdometryNoise` of the scenario and inflate it. On the shipped
-physics scenarios (``square-loop``, ``long-tour``, ``kidnap-revisit``, seed 0, episode format 2)
-the real odometry error, measured against the recorded truth, is 1.5-3 times the nominal sigma on
-straight steps but 10-100 times it while turning (per step of 0.1-0.5 rad: heading error
-0.07-0.12 rad, translation error 0.03-0.1 m): wheel slip the nominal model has no term for. The
-defaults of the EKF, MCL and factor-graph configurations are therefore a scale of 3 on the
-nominal sigmas plus 0.4 m and 0.6 rad of sigma per radian turned, picked by a grid search of EKF
-ATE and NEES on ``square-loop`` and ``long-tour`` (scale 1.5/3; 0.3/0.6/0.9 rad/rad;
-0.1-0.6 m/rad) and checked for MCL and the factor graph. The EKF's ``nominal`` preset uses the
-nominal noise unchanged (right for the kinematic scenarios, far too confident for physics).
+:class:`NoiseConfig` is the one noise section of the three baselines' configurations: how each
+turns the sensors' nominal noise (:class:`~ratslam2.interface.OdometryNoise`,
+:class:`~ratslam2.interface.LandmarkSensorSetup`) into the noise its model assumes.
 
 References
 ----------
@@ -25,14 +19,16 @@ motion model), Sec. 6.6 (range-bearing landmark model), Sec. 10.2 (EKF SLAM).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from ratslam2.angles import wrap_angle
+from ratslam2.config import require_positive
+from ratslam2.interface import LandmarkSensorSetup, OdometryNoise
 
 __all__ = [
-    "motion_model",
-    "jacobian_motion_state",
-    "jacobian_motion_control",
+    "NoiseConfig",
     "observation_model",
     "jacobian_observation_pose",
     "jacobian_observation_landmark",
@@ -42,51 +38,66 @@ __all__ = [
     "odometry_sigmas",
 ]
 
+#: Smallest nominal range (m) and bearing (rad) sigma used, so a noise-free sensor setup never
+#: makes a singular measurement covariance.
+_MIN_SENSOR_SIGMA = 1e-6
 
-def motion_model(poses, odometry):
-    """Compose poses with robot-frame increments, :math:`x' = x \\oplus u`.
 
-    .. math::
+@dataclass(frozen=True)
+class NoiseConfig:
+    """The noise a baseline assumes, derived from the sensors' nominal noise (the ``noise`` section).
 
-        x' = x + \\cos\\theta\\,dx - \\sin\\theta\\,dy,\\quad
-        y' = y + \\sin\\theta\\,dx + \\cos\\theta\\,dy,\\quad
-        \\theta' = \\mathrm{wrap}(\\theta + d\\theta)
+    The motion noise is the nominal odometry model scaled, plus slip proportional to the angle
+    turned, bounded below (:func:`odometry_sigmas`); the measurement noise is the nominal range and
+    bearing sigma scaled. The defaults (ours) are a scale of 3 on the nominal odometry sigmas plus
+    0.4 m and 0.6 rad of sigma per radian turned: on the physics scenarios the odometry error while
+    turning is far above the nominal model (wheel slip it has no term for), and these values were
+    picked by a grid search of EKF ATE and NEES on ``square-loop`` and ``long-tour`` and checked for
+    MCL and the factor graph. ``motion_noise_scale=1`` with no turn terms is the nominal model.
 
     Parameters
     ----------
-    poses : array_like, shape (..., 3)
-        ``(x, y, theta)`` in metres and radians.
-    odometry : array_like, shape (3,) or (..., 3)
-        ``(dx, dy, dtheta)`` in the frame of each pose; broadcast against ``poses``.
-
-    Returns
-    -------
-    numpy.ndarray, shape (..., 3)
-        The moved poses, heading wrapped to (-pi, pi].
+    motion_noise_scale : float
+        Factor on the nominal odometry sigmas (dimensionless, > 0; ours, tuned).
+    measurement_noise_scale : float
+        Factor on the nominal range and bearing sigmas (dimensionless, > 0; ours).
+    min_translation_sigma : float
+        Floor of the translation sigma (m per step, > 0; ours): keeps the covariance regular.
+    min_rotation_sigma : float
+        Floor of the heading sigma (rad per step, > 0; ours).
+    turn_translation_sigma : float
+        Slip added to the translation sigma (m per rad turned, >= 0; ours, tuned).
+    turn_rotation_sigma : float
+        Slip added to the heading sigma (rad per rad turned, >= 0; ours, tuned).
     """
-    p = np.asarray(poses, dtype=float)
-    u = np.asarray(odometry, dtype=float)
-    c, s = np.cos(p[..., 2]), np.sin(p[..., 2])
-    out = np.empty(np.broadcast_shapes(p.shape, u.shape), dtype=float)
-    out[..., 0] = p[..., 0] + c * u[..., 0] - s * u[..., 1]
-    out[..., 1] = p[..., 1] + s * u[..., 0] + c * u[..., 1]
-    out[..., 2] = wrap_angle(p[..., 2] + u[..., 2])
-    return out
 
+    motion_noise_scale: float = 3.0
+    measurement_noise_scale: float = 1.0
+    min_translation_sigma: float = 1e-3
+    min_rotation_sigma: float = 1e-3
+    turn_translation_sigma: float = 0.4
+    turn_rotation_sigma: float = 0.6
 
-def jacobian_motion_state(pose, odometry) -> np.ndarray:
-    """:math:`G = \\partial (x \\oplus u) / \\partial x`, shape (3, 3), at one pose."""
-    theta = float(np.asarray(pose, dtype=float)[2])
-    dx, dy, _ = (float(v) for v in np.asarray(odometry, dtype=float))
-    c, s = np.cos(theta), np.sin(theta)
-    return np.array([[1.0, 0.0, -s * dx - c * dy], [0.0, 1.0, c * dx - s * dy], [0.0, 0.0, 1.0]])
+    def __post_init__(self) -> None:
+        require_positive("NoiseConfig", self, (
+            "motion_noise_scale", "measurement_noise_scale", "min_translation_sigma",
+            "min_rotation_sigma"))
+        require_positive(
+            "NoiseConfig", self, ("turn_translation_sigma", "turn_rotation_sigma"), allow_zero=True
+        )
 
+    def motion_sigmas(self, nominal: OdometryNoise, odometry) -> np.ndarray:
+        """``(sigma_x, sigma_y, sigma_theta)`` assumed for one increment; see :func:`odometry_sigmas`."""
+        return odometry_sigmas(
+            nominal, odometry, self.motion_noise_scale, self.min_translation_sigma,
+            self.min_rotation_sigma, self.turn_translation_sigma, self.turn_rotation_sigma,
+        )
 
-def jacobian_motion_control(pose, odometry) -> np.ndarray:
-    """:math:`V = \\partial (x \\oplus u) / \\partial u`, shape (3, 3): the rotation of the increment."""
-    theta = float(np.asarray(pose, dtype=float)[2])
-    c, s = np.cos(theta), np.sin(theta)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    def measurement_sigmas(self, sensor: LandmarkSensorSetup) -> np.ndarray:
+        """``(sigma_range (m), sigma_bearing (rad))`` assumed for one reading, shape (2,)."""
+        nominal = np.array([max(sensor.range_sigma, _MIN_SENSOR_SIGMA),
+                            max(sensor.bearing_sigma, _MIN_SENSOR_SIGMA)])
+        return nominal * self.measurement_noise_scale
 
 
 def observation_model(poses, landmarks):

@@ -14,15 +14,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ratslam2.config import require_positive
+from ratslam2 import se2
+from ratslam2.config import check_bool, require_positive
 from ratslam2.interface import (
     Estimate,
+    NotResetError,
     OdometryNoise,
     Pose2,
     Sensor,
     SensorSetup,
     Step,
-    validate_step,
 )
 
 __all__ = ["DeadReckoningConfig", "DeadReckoning", "compose_covariance"]
@@ -47,11 +48,7 @@ class DeadReckoningConfig:
     initial_sigma_theta: float = 0.0  # rad
 
     def __post_init__(self) -> None:
-        if not isinstance(self.propagate_covariance, bool):
-            raise ValueError(
-                f"DeadReckoningConfig.propagate_covariance must be true or false, "
-                f"got {self.propagate_covariance!r}"
-            )
+        check_bool("DeadReckoningConfig", "propagate_covariance", self.propagate_covariance)
         require_positive(
             "DeadReckoningConfig", self, ("initial_sigma_xy", "initial_sigma_theta"), allow_zero=True
         )
@@ -64,12 +61,11 @@ def compose_covariance(
 
     .. math::
 
-        P' = F P F^T + G Q G^T, \\quad
-        F = \\begin{pmatrix} 1 & 0 & -s\\,dx - c\\,dy \\\\ 0 & 1 & c\\,dx - s\\,dy \\\\ 0 & 0 & 1
-        \\end{pmatrix}, \\quad
-        G = \\begin{pmatrix} c & -s & 0 \\\\ s & c & 0 \\\\ 0 & 0 & 1 \\end{pmatrix}
+        P' = F P F^T + G Q G^T
 
-    with :math:`c = \\cos\\theta, s = \\sin\\theta` of the pose before the increment.
+    with :math:`F` and :math:`G` the Jacobians of the composition with respect to the pose and the
+    increment (:func:`ratslam2.se2.jacobian_compose_pose`,
+    :func:`ratslam2.se2.jacobian_compose_increment`), at the pose before the increment.
 
     Parameters
     ----------
@@ -87,10 +83,9 @@ def compose_covariance(
     numpy.ndarray, shape (3, 3)
         The propagated covariance, symmetrised.
     """
-    c, s = math.cos(theta), math.sin(theta)
-    dx, dy = float(odometry[0]), float(odometry[1])
-    F = np.array([[1.0, 0.0, -s * dx - c * dy], [0.0, 1.0, c * dx - s * dy], [0.0, 0.0, 1.0]])
-    G = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    pose = np.array([0.0, 0.0, float(theta)])
+    F = se2.jacobian_compose_pose(pose, np.asarray(odometry, dtype=float))
+    G = se2.jacobian_compose_increment(pose)
     out = F @ covariance @ F.T + G @ odometry_covariance @ G.T
     return 0.5 * (out + out.T)
 
@@ -131,9 +126,8 @@ class DeadReckoning:
         self._turned = 0.0
 
     def step(self, step: Step) -> Estimate:
-        validate_step(step)
         if not hasattr(self, "_pose"):
-            raise ValueError("DeadReckoning.step called before reset")
+            raise NotResetError("DeadReckoning")
         odo = step.odometry
         if self.config.propagate_covariance:
             self._cov = compose_covariance(

@@ -1,9 +1,26 @@
-"""Building validated configuration dataclasses from plain mappings (TOML tables).
+"""Building and validating configuration dataclasses: the one builder and the one validator family.
 
 Every configuration in the project is a frozen dataclass that validates itself in
-``__post_init__``. :func:`from_mapping` turns a nested mapping, as read from TOML, into such a
-dataclass: unknown keys are rejected with the full path of the field, nested dataclass fields are
-built recursively, and lists become tuples so the result stays hashable and frozen.
+``__post_init__`` with the ``check_*`` functions below, so a bad value is reported the same way
+everywhere: ``"<Config>.<field> must be <what is allowed>, got <value>"``, for example
+``"EKFConfig.gate_probability must be in (0, 1], got 1.5"``.
+
+:func:`from_mapping` turns a nested mapping, as read from TOML, into such a dataclass: unknown keys
+are rejected with the full path of the field, nested dataclass fields are built recursively (an
+error inside one is prefixed with its path, e.g. ``params.noise: ...``), and lists become tuples so
+the result stays hashable and frozen.
+
+The validators (each raises ``ValueError`` naming ``owner.name``; booleans are never numbers;
+numpy scalars are accepted where Python numbers are):
+
+- :func:`check_finite` — a finite real number;
+- :func:`check_positive` — finite and > 0 (or >= 0 with ``allow_zero``);
+- :func:`check_range` — finite and within ``[low, high]``, either end open on request;
+- :func:`check_probability` — in [0, 1] (either end open on request);
+- :func:`check_integer` — an integer in ``[minimum, maximum]``;
+- :func:`check_choice` — one of a fixed set of values;
+- :func:`check_bool` — ``True`` or ``False``;
+- :func:`require_positive` — :func:`check_positive` over several fields of one config.
 """
 
 from __future__ import annotations
@@ -16,7 +33,19 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, TypeVar
 
-__all__ = ["from_mapping", "to_mapping", "load_toml", "check_positive", "require_positive"]
+__all__ = [
+    "from_mapping",
+    "to_mapping",
+    "load_toml",
+    "check_finite",
+    "check_positive",
+    "check_range",
+    "check_probability",
+    "check_integer",
+    "check_choice",
+    "check_bool",
+    "require_positive",
+]
 
 T = TypeVar("T")
 
@@ -37,6 +66,32 @@ def _freeze(value: Any) -> Any:
     return value
 
 
+def _nest_dotted(data: Mapping[str, Any], where: str) -> Mapping[str, Any]:
+    """``{"a.b": 1, "a": {"c": 2}}`` as ``{"a": {"b": 1, "c": 2}}`` (dotted keys name nested fields)."""
+    if not any(isinstance(k, str) and "." in k for k in data):
+        return data
+    out: dict[str, Any] = {}
+    for key, value in data.items():
+        head, dot, rest = str(key).partition(".")
+        if not dot:
+            if isinstance(out.get(head), dict) and isinstance(value, Mapping):
+                out[head] = {**value, **out[head]}
+            elif head in out:
+                raise ValueError(f"{where}: {key!r} is given twice")
+            else:
+                out[head] = value
+            continue
+        inner = out.setdefault(head, {})
+        if not isinstance(inner, dict):
+            if not isinstance(inner, Mapping):
+                raise ValueError(f"{where}: {key!r} sets a field inside {head!r}, which is not a table")
+            inner = out[head] = dict(inner)
+        if rest in inner:
+            raise ValueError(f"{where}: {key!r} is given twice")
+        inner[rest] = value
+    return out
+
+
 def from_mapping(cls: type[T], data: Mapping[str, Any], base: T | None = None, path: str = "") -> T:
     """Build ``cls`` from ``data``, starting from ``base`` (or the defaults) for missing keys.
 
@@ -45,7 +100,8 @@ def from_mapping(cls: type[T], data: Mapping[str, Any], base: T | None = None, p
     cls : type
         A dataclass type.
     data : Mapping
-        Field values; nested mappings for nested dataclass fields.
+        Field values; nested mappings, or dotted keys (``"noise.motion_noise_scale"``), for nested
+        dataclass fields.
     base : cls, optional
         Values for the keys ``data`` leaves out (for example a preset).
     path : str
@@ -58,6 +114,7 @@ def from_mapping(cls: type[T], data: Mapping[str, Any], base: T | None = None, p
     """
     if not isinstance(data, Mapping):
         raise ValueError(f"{path or cls.__name__} must be a table, got {type(data).__name__}")
+    data = _nest_dotted(data, path or cls.__name__)
     hints = typing.get_type_hints(cls)
     fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
     unknown = sorted(set(data) - set(fields))
@@ -74,7 +131,11 @@ def from_mapping(cls: type[T], data: Mapping[str, Any], base: T | None = None, p
             inner_base = getattr(base, name, None) if base is not None else None
             if inner_base is not None and not isinstance(inner_base, sub):
                 inner_base = None
-            kwargs[name] = from_mapping(sub, value, inner_base, full)
+            try:
+                kwargs[name] = from_mapping(sub, value, inner_base, full)
+            except ValueError as exc:
+                text = str(exc)
+                raise ValueError(text if text.startswith(("unknown key", f"{full}")) else f"{full}: {text}") from None
         else:
             kwargs[name] = _freeze(value)
     try:
@@ -114,32 +175,109 @@ def load_toml(path: str | Path) -> dict[str, Any]:
         raise ValueError(f"{path}: no such file") from None
 
 
+def _is_real(value: Any) -> bool:
+    """A Python or numpy real number (int or float), not a bool."""
+    if isinstance(value, bool):
+        return False
+    if isinstance(value, (int, float)):
+        return True
+    return getattr(getattr(value, "dtype", None), "kind", "") in ("i", "u", "f") and getattr(value, "ndim", 1) == 0
+
+
+def _is_integer(value: Any) -> bool:
+    """A Python or numpy integer, not a bool."""
+    if isinstance(value, bool):
+        return False
+    if isinstance(value, int):
+        return True
+    return getattr(getattr(value, "dtype", None), "kind", "") in ("i", "u") and getattr(value, "ndim", 1) == 0
+
+
+def check_finite(owner: str, name: str, value: Any) -> None:
+    """Raise ``ValueError`` naming ``owner.name`` unless ``value`` is a finite real number."""
+    if not (_is_real(value) and math.isfinite(value)):
+        raise ValueError(f"{owner}.{name} must be a finite number, got {value!r}")
+
 
 def check_positive(owner: str, name: str, value: Any, *, allow_zero: bool = False) -> None:
     """Raise ``ValueError`` naming ``owner.name`` unless ``value`` is a finite real > 0 (or >= 0).
 
-    Booleans are not numbers here; numpy integer and float scalars are.
+    The message reads ``"<owner>.<name> must be > 0, got -1"`` (``>= 0`` with ``allow_zero``).
     """
-    ok = isinstance(value, (int, float)) and not isinstance(value, bool)
-    if not ok:  # numpy scalars
-        ok = getattr(getattr(value, "dtype", None), "kind", "") in ("i", "u", "f")
-    ok = ok and math.isfinite(value) and (value >= 0 if allow_zero else value > 0)
-    if not ok:
-        bound = ">= 0" if allow_zero else "> 0"
+    bound = ">= 0" if allow_zero else "> 0"
+    if not (_is_real(value) and math.isfinite(value)):
         raise ValueError(f"{owner}.{name} must be a finite number {bound}, got {value!r}")
+    if not (value >= 0 if allow_zero else value > 0):
+        raise ValueError(f"{owner}.{name} must be {bound}, got {value!r}")
 
 
-def check_integer(owner: str, name: str, value: Any, *, minimum: int = 0, unit: str = "") -> None:
-    """Raise ``ValueError`` naming ``owner.name`` unless ``value`` is an integer >= ``minimum``.
+def check_range(
+    owner: str,
+    name: str,
+    value: Any,
+    low: float,
+    high: float,
+    *,
+    low_open: bool = False,
+    high_open: bool = False,
+    unit: str = "",
+) -> None:
+    """Raise ``ValueError`` naming ``owner.name`` unless ``low <= value <= high`` (finite real).
+
+    ``low_open`` / ``high_open`` exclude that end; the message spells the interval, e.g.
+    ``"MCLConfig.resample_threshold must be in [0, 1], got 2"``. ``unit`` is named after it.
+    """
+    interval = f"{'(' if low_open else '['}{low:g}, {high:g}{')' if high_open else ']'}"
+    what = f" ({unit})" if unit else ""
+    ok = _is_real(value) and math.isfinite(value)
+    ok = ok and (value > low if low_open else value >= low) and (value < high if high_open else value <= high)
+    if not ok:
+        raise ValueError(f"{owner}.{name} must be in {interval}{what}, got {value!r}")
+
+
+def check_probability(
+    owner: str, name: str, value: Any, *, zero: bool = True, one: bool = True
+) -> None:
+    """:func:`check_range` on [0, 1]; ``zero=False`` / ``one=False`` exclude that end."""
+    check_range(owner, name, value, 0.0, 1.0, low_open=not zero, high_open=not one)
+
+
+def check_integer(
+    owner: str,
+    name: str,
+    value: Any,
+    *,
+    minimum: int = 0,
+    maximum: int | None = None,
+    unit: str = "",
+) -> None:
+    """Raise ``ValueError`` naming ``owner.name`` unless ``value`` is an integer in range.
 
     Booleans are not integers here; numpy integer scalars are. ``unit`` (e.g. ``"cells"``) is
-    named in the message.
+    named in the message: ``"<owner>.<name> must be an integer >= 1 (cells), got 0"``.
     """
-    ok = isinstance(value, int) and not isinstance(value, bool)
-    ok = ok or getattr(getattr(value, "dtype", None), "kind", "") in ("i", "u")
-    if not (ok and value >= minimum):
-        what = f" ({unit})" if unit else ""
-        raise ValueError(f"{owner}.{name} must be an integer >= {minimum}{what}, got {value!r}")
+    what = f" ({unit})" if unit else ""
+    if maximum is None:
+        if not (_is_integer(value) and value >= minimum):
+            raise ValueError(f"{owner}.{name} must be an integer >= {minimum}{what}, got {value!r}")
+    elif not (_is_integer(value) and minimum <= value <= maximum):
+        raise ValueError(
+            f"{owner}.{name} must be an integer in [{minimum}, {maximum}]{what}, got {value!r}"
+        )
+
+
+def check_choice(owner: str, name: str, value: Any, choices) -> None:
+    """Raise ``ValueError`` naming ``owner.name`` unless ``value`` is one of ``choices``."""
+    choices = tuple(choices)
+    if isinstance(value, bool) or value not in choices:
+        allowed = ", ".join(repr(c) for c in choices)
+        raise ValueError(f"{owner}.{name} must be one of {allowed}, got {value!r}")
+
+
+def check_bool(owner: str, name: str, value: Any) -> None:
+    """Raise ``ValueError`` naming ``owner.name`` unless ``value`` is ``True`` or ``False``."""
+    if not isinstance(value, bool):
+        raise ValueError(f"{owner}.{name} must be true or false, got {value!r}")
 
 
 def require_positive(owner: str, config: Any, names, *, allow_zero: bool = False) -> None:

@@ -3,15 +3,20 @@
 :func:`check_estimator` plays the role of scikit-learn's ``check_estimator`` or Gymnasium's
 ``check_env``: it resets an estimator on a small synthetic world and steps it with every kind of
 :class:`~ratslam2.interface.Step` (odometry only, landmarks, an image, no landmarks, a landmark
-that is not on the map), and checks that
+that is not on the map), handing each step over as the runner does: validated once
+(:func:`~ratslam2.interface.validate_step`) and restricted to the sensors in the estimator's
+``uses`` (:func:`~ratslam2.interface.restrict_step`). It checks that
 
 - ``name`` is a non-empty string and ``uses`` a frozenset of :class:`~ratslam2.interface.Sensor`;
+- ``step`` before the first ``reset`` raises :class:`~ratslam2.interface.NotResetError`;
 - every step returns an :class:`~ratslam2.interface.Estimate` with a finite pose, a heading in
   (-pi, pi], a covariance that is None or a finite, symmetric, positive semi-definite 3×3 matrix,
   and ``info`` values that are finite numbers;
 - the same seed gives the same estimates bit for bit (on a reset of the same instance, a fresh
-  instance, and with an ``int`` or a :class:`numpy.random.SeedSequence`);
-- a malformed step (NaN odometry, a wrong type) raises ``ValueError``.
+  instance, and with an ``int`` or a :class:`numpy.random.SeedSequence`).
+
+Malformed steps never reach an estimator (the runner's :func:`~ratslam2.interface.validate_step`
+rejects them), so an estimator need not check its input.
 
 :func:`synthetic_episode` makes the synthetic world: a true trajectory, odometry corrupted by the
 nominal :class:`~ratslam2.interface.OdometryNoise`, and range-bearing readings of a landmark map
@@ -35,15 +40,18 @@ from ratslam2.interface import (
     Estimator,
     LandmarkObservation,
     LandmarkSensorSetup,
+    NotResetError,
     Odometry,
     OdometryNoise,
     Pose2,
     Sensor,
     SensorSetup,
     Step,
+    restrict_step,
+    validate_step,
 )
 
-__all__ = ["ContractError", "SyntheticEpisode", "synthetic_episode", "check_estimator"]
+__all__ = ["ContractError", "SyntheticEpisode", "synthetic_episode", "check_estimator", "feed"]
 
 
 class ContractError(AssertionError):
@@ -202,11 +210,19 @@ def _check_estimate(est: object, where: str) -> None:
             raise ContractError(f"{where}: info[{key!r}] is not finite: {value!r}")
 
 
+def feed(estimator: Estimator, step: object) -> Estimate:
+    """Hand ``step`` to ``estimator`` as the runner does: validated, then restricted to its ``uses``.
+
+    Raises ``ValueError`` for a malformed step before the estimator sees it.
+    """
+    return estimator.step(restrict_step(validate_step(step), estimator.uses))
+
+
 def _trace(est: Estimator, episode: SyntheticEpisode, steps: list[Step], seed) -> np.ndarray:
     est.reset(episode.initial_pose, seed, episode.setup)
     rows = []
     for k, s in enumerate(steps):
-        e = est.step(s)
+        e = feed(est, s)
         _check_estimate(e, f"step {k}")
         cov = np.full(9, np.nan) if e.covariance is None else np.asarray(e.covariance).reshape(9)
         rows.append(np.concatenate([e.pose.as_array(), cov]))
@@ -217,14 +233,16 @@ def _same(a: np.ndarray, b: np.ndarray) -> bool:
     return a.shape == b.shape and bool(np.all((a == b) | (np.isnan(a) & np.isnan(b))))
 
 
-def _expect_value_error(est: Estimator, bad: object, what: str) -> None:
+def _expect_not_reset(est: Estimator, step: Step) -> None:
     try:
-        est.step(bad)  # type: ignore[arg-type]
-    except ValueError:
+        est.step(step)
+    except NotResetError:
         return
     except Exception as exc:  # noqa: BLE001 - any other error type breaks the contract
-        raise ContractError(f"{what}: expected ValueError, got {type(exc).__name__}: {exc}") from exc
-    raise ContractError(f"{what}: expected ValueError, the step was accepted")
+        raise ContractError(
+            f"step before reset: expected ratslam2.interface.NotResetError, got {type(exc).__name__}: {exc}"
+        ) from exc
+    raise ContractError("step before reset: expected ratslam2.interface.NotResetError, the step was accepted")
 
 
 def check_estimator(
@@ -239,8 +257,9 @@ def check_estimator(
     Parameters
     ----------
     estimator_or_factory : Estimator or callable
-        An estimator instance, or a zero-argument callable returning a fresh (unreset) one. With a
-        factory, determinism is also checked across separate instances.
+        An estimator instance that has not been reset yet, or a zero-argument callable returning a
+        fresh (unreset) one. With a factory, determinism is also checked across separate
+        instances.
     n_steps : int
         Length of the synthetic run (>= 5, so every kind of step occurs).
     seed : int
@@ -272,6 +291,8 @@ def check_estimator(
 
     episode = episode or synthetic_episode(n_steps, seed)
     steps = _contract_steps(episode, np.random.default_rng(seed + 1))
+    _expect_not_reset(est, restrict_step(steps[0], est.uses))
+    passed.append("step before reset raises NotResetError")
     first = _trace(est, episode, steps, seed)
     passed.append("every kind of step gives a valid estimate")
 
@@ -286,16 +307,4 @@ def check_estimator(
         raise ContractError(f"{what} with the same SeedSequence gave different estimates")
     passed.append("deterministic for a seed")
 
-    est.reset(episode.initial_pose, seed, episode.setup)
-    nan_odometry = Odometry(0.1, 0.0, 0.0)
-    object.__setattr__(nan_odometry, "dx", float("nan"))
-    bad_step = Step(1.0, Odometry(0.1, 0.0, 0.0))
-    object.__setattr__(bad_step, "odometry", nan_odometry)
-    _expect_value_error(est, bad_step, "a step with NaN odometry")
-    _expect_value_error(est, "not a step", "a str instead of a Step")
-    _expect_value_error(est, None, "None instead of a Step")
-    wrong_odometry = Step(1.0, Odometry(0.1, 0.0, 0.0))
-    object.__setattr__(wrong_odometry, "odometry", (0.1, 0.0, 0.0))
-    _expect_value_error(est, wrong_odometry, "a step whose odometry is a tuple")
-    passed.append("bad steps rejected with ValueError")
     return passed

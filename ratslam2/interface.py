@@ -1,7 +1,11 @@
 """The shared estimator interface: poses, odometry, observations, steps, estimates, the protocol.
 
 Every estimator in the project (RatSLAM 2.0, the baselines, and any a user brings) consumes
-:class:`Step` objects and returns :class:`Estimate` objects. A run is fully described by
+:class:`Step` objects and returns :class:`Estimate` objects. The runner checks each step once
+(:func:`validate_step`) and hands an estimator only the sensors it declares in ``uses``
+(:func:`restrict_step`), so an estimator neither validates its input nor sees data it did not ask
+for. A registered estimator class satisfies :class:`EstimatorFamily` (``name``, ``uses``,
+``config_class``, ``presets``); its instances satisfy :class:`Estimator`. A run is fully described by
 (estimator configuration, scenario spec, seed); what the robot's designer knows about the robot
 (nominal sensor noise, sensor limits, the arena and, for map-based localisation, the landmark map)
 reaches the estimator once, in :meth:`Estimator.reset`, as a :class:`SensorSetup`. Ground truth and
@@ -14,12 +18,13 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from enum import Enum
-from typing import Protocol, runtime_checkable
+from typing import Any, ClassVar, Protocol, runtime_checkable
 
 import numpy as np
 
+from ratslam2 import se2
 from ratslam2.angles import wrap_angle
 
 __all__ = [
@@ -34,8 +39,11 @@ __all__ = [
     "CameraSetup",
     "SensorSetup",
     "Estimator",
+    "EstimatorFamily",
     "NotResetError",
     "validate_step",
+    "restrict_step",
+    "family_problems",
 ]
 
 
@@ -70,21 +78,16 @@ class Pose2:
         object.__setattr__(self, "theta", wrap_angle(self.theta))
 
     def compose(self, odometry: Odometry) -> Pose2:
-        """Apply a robot-frame increment: ``self ⊕ (dx, dy, dtheta)``."""
-        c, s = math.cos(self.theta), math.sin(self.theta)
-        return Pose2(
-            self.x + c * odometry.dx - s * odometry.dy,
-            self.y + s * odometry.dx + c * odometry.dy,
-            self.theta + odometry.dtheta,
-        )
+        """Apply a robot-frame increment: ``self ⊕ (dx, dy, dtheta)`` (:func:`ratslam2.se2.compose`)."""
+        return Pose2.from_array(se2.compose(self.as_array(), odometry.as_array()))
 
     def between(self, other: Pose2) -> Odometry:
-        """The robot-frame increment that takes ``self`` to ``other`` (dt = 1 s nominal)."""
-        c, s = math.cos(self.theta), math.sin(self.theta)
-        ddx, ddy = other.x - self.x, other.y - self.y
-        return Odometry(
-            c * ddx + s * ddy, -s * ddx + c * ddy, wrap_angle(other.theta - self.theta), 1.0
-        )
+        """The robot-frame increment that takes ``self`` to ``other`` (:func:`ratslam2.se2.between`).
+
+        ``dt`` is the nominal 1 s.
+        """
+        dx, dy, dtheta = se2.between(self.as_array(), other.as_array())
+        return Odometry(dx, dy, dtheta, 1.0)
 
     def as_array(self) -> np.ndarray:
         """``[x, y, theta]`` as a float64 array."""
@@ -191,8 +194,9 @@ class Step:
 def validate_step(step: object) -> Step:
     """Check that ``step`` is a well-formed :class:`Step`; raise ``ValueError`` naming the fault.
 
-    Estimators call this at the top of ``step`` so a malformed input (for instance a Step built
-    with ``object.__new__`` to dodge validation, or NaN smuggled into the odometry) fails loudly.
+    The runner (and :func:`ratslam2.contract.check_estimator`) calls this once per step before an
+    estimator sees it, so a malformed input (for instance a Step built with ``object.__new__`` to
+    dodge validation, or NaN smuggled into the odometry) fails loudly; estimators need not call it.
     """
     if not isinstance(step, Step):
         raise ValueError(f"step must be a ratslam2.interface.Step, got {type(step).__name__}")
@@ -202,6 +206,31 @@ def validate_step(step: object) -> Step:
     _finite("Odometry", dx=odo.dx, dy=odo.dy, dtheta=odo.dtheta, dt=odo.dt)
     _finite("Step", t=step.t)
     return step
+
+
+def restrict_step(step: Step, uses: frozenset[Sensor]) -> Step:
+    """The step as an estimator that consumes ``uses`` is given it: other sensors' data removed.
+
+    Without :attr:`Sensor.CAMERA` in ``uses`` the image is None; without
+    :attr:`Sensor.LANDMARKS` the landmarks are empty. Odometry is always kept (every step has
+    it). The step itself is returned when nothing has to be removed.
+
+    Parameters
+    ----------
+    step : Step
+        A validated step.
+    uses : frozenset of Sensor
+        The estimator's ``uses``.
+    """
+    drop_image = step.image is not None and Sensor.CAMERA not in uses
+    drop_landmarks = bool(step.landmarks) and Sensor.LANDMARKS not in uses
+    if not (drop_image or drop_landmarks):
+        return step
+    return replace(
+        step,
+        image=None if drop_image else step.image,
+        landmarks=() if drop_landmarks else step.landmarks,
+    )
 
 
 @dataclass(frozen=True)
@@ -362,3 +391,67 @@ class Estimator(Protocol):
     def step(self, step: Step) -> Estimate:
         """Consume one step and return the current estimate."""
         ...
+
+
+@runtime_checkable
+class EstimatorFamily(Protocol):
+    """What the registry needs of an estimator class (built-in or a user's), checked on loading.
+
+    Calling the class with one of its configurations (or with none, where ``config_class`` is
+    None) makes a fresh, unreset :class:`Estimator`.
+
+    Attributes
+    ----------
+    name : str
+        The estimator's name; it labels the class's rows in tables unless a label is given.
+    uses : frozenset of Sensor
+        The sensors its instances consume; the runner hands them only these.
+    config_class : type or None
+        The frozen configuration dataclass the constructor takes, or None for a class that takes
+        no configuration (it is then built with no arguments and accepts no params).
+    presets : Mapping[str, object]
+        Named configurations (instances of ``config_class``); ``"default"`` among them unless
+        empty. A preset is selected as ``NAME:PRESET``.
+    """
+
+    name: ClassVar[str]
+    uses: ClassVar[frozenset[Sensor]]
+    config_class: ClassVar[type | None]
+    presets: ClassVar[Mapping[str, Any]]
+
+    def __call__(self, *args: Any) -> Estimator: ...
+
+
+def family_problems(cls: object) -> list[str]:
+    """What ``cls`` lacks to be an :class:`EstimatorFamily`, as short phrases (empty when none).
+
+    Checks that it is a class with a non-empty ``str`` ``name``, a ``frozenset`` of
+    :class:`Sensor` as ``uses``, a ``config_class`` that is a class or None, a ``presets``
+    mapping (whose values are instances of ``config_class``), and ``reset`` and ``step`` methods.
+    """
+    if not isinstance(cls, type):
+        return [f"it is not a class but a {type(cls).__name__}"]
+    problems: list[str] = []
+    missing = [a for a in ("name", "uses", "config_class", "presets", "reset", "step") if not hasattr(cls, a)]
+    if missing:
+        problems.append("missing " + ", ".join(missing))
+    name = getattr(cls, "name", "")
+    if "name" not in missing and not (isinstance(name, str) and name):
+        problems.append(f"name must be a non-empty str, got {name!r}")
+    uses = getattr(cls, "uses", frozenset())
+    if "uses" not in missing and not (
+        isinstance(uses, frozenset) and all(isinstance(u, Sensor) for u in uses)
+    ):
+        problems.append(f"uses must be a frozenset of ratslam2.interface.Sensor, got {uses!r}")
+    config_class = getattr(cls, "config_class", None)
+    if "config_class" not in missing and config_class is not None and not isinstance(config_class, type):
+        problems.append(f"config_class must be a class or None, got {config_class!r}")
+    presets = getattr(cls, "presets", {})
+    if "presets" not in missing:
+        if not isinstance(presets, Mapping):
+            problems.append(f"presets must be a mapping of name to configuration, got {type(presets).__name__}")
+        elif isinstance(config_class, type):
+            wrong = [k for k, v in presets.items() if not isinstance(v, config_class)]
+            if wrong:
+                problems.append(f"presets {', '.join(map(repr, wrong))} are not {config_class.__name__} instances")
+    return problems

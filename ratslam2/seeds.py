@@ -24,9 +24,21 @@ class RunSeeds:
     estimator: np.random.SeedSequence
 
 
-def split_run_seed(seed: int) -> RunSeeds:
-    """Split a run seed (an int >= 0) into its world, sensor and estimator seed sequences."""
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise ValueError(f"run seed must be an integer >= 0, got {seed!r}")
-    world, sensors, estimator = np.random.SeedSequence(int(seed)).spawn(3)
+def split_run_seed(seed: int | np.random.SeedSequence) -> RunSeeds:
+    """Split a run seed into its world, sensor and estimator seed sequences.
+
+    Parameters
+    ----------
+    seed : int or numpy.random.SeedSequence
+        An integer >= 0, or a seed sequence (for instance one child of an experiment's seed,
+        one per repetition). A seed sequence is split as a fresh copy of itself, so the result
+        does not depend on what was spawned from it before, and it is left unchanged.
+    """
+    if isinstance(seed, np.random.SeedSequence):
+        root = np.random.SeedSequence(seed.entropy, spawn_key=seed.spawn_key, pool_size=seed.pool_size)
+    elif isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValueError(f"run seed must be an integer >= 0 or a SeedSequence, got {seed!r}")
+    else:
+        root = np.random.SeedSequence(int(seed))
+    world, sensors, estimator = root.spawn(3)
     return RunSeeds(world, sensors, estimator)

@@ -4,6 +4,9 @@ An :class:`Episode` is made once per (spec, seed) by simulating the scenario and
 to every estimator, so all of them see identical data. It is stored as arrays (compact, fast to
 save and load) and hands out :class:`ratslam2.interface.Step` objects on demand.
 
+This module is also the project's one reader and writer of ``.npz`` files
+(:func:`save_arrays`, :func:`load_arrays`): written atomically, read without unpickling.
+
 Indexing convention: ``truth[i]`` is the true pose *after* step ``i``; the pose before step 0 is
 ``initial_pose``. A :class:`Kidnap` at step ``k`` moves the robot between steps ``k - 1`` and
 ``k``: step ``k``'s odometry covers only the robot's own motion after the jump.
@@ -32,7 +35,15 @@ from ratslam2.interface import (
     Step,
 )
 
-__all__ = ["FORMAT_VERSION", "Kidnap", "Episode", "setup_to_dict", "setup_from_dict"]
+__all__ = [
+    "FORMAT_VERSION",
+    "Kidnap",
+    "Episode",
+    "setup_to_dict",
+    "setup_from_dict",
+    "save_arrays",
+    "load_arrays",
+]
 
 #: Bump when the recorded content or layout changes, the simulator's behaviour included (cached
 #: episodes are keyed by it, so older ones are recorded again).
@@ -45,6 +56,43 @@ def _umask() -> int:
     mask = os.umask(0)
     os.umask(mask)
     return mask
+
+
+def save_arrays(path: str | os.PathLike, arrays: Mapping[str, np.ndarray]) -> Path:
+    """Write named arrays to a compressed ``.npz`` file atomically (temporary name, then rename).
+
+    The file gets the mode a plain ``open()`` would give it, so a shared cache stays readable.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            np.savez_compressed(fh, **arrays)
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def load_arrays(path: str | os.PathLike, required: tuple[str, ...] = ()) -> dict[str, np.ndarray]:
+    """Read every array of an ``.npz`` file into memory (never unpickles).
+
+    Parameters
+    ----------
+    path : path-like
+        The file.
+    required : tuple of str
+        Names that must be present; a missing one is a ``ValueError`` naming the file and the name.
+    """
+    with np.load(path, allow_pickle=False) as data:
+        arrays = {name: data[name] for name in data.files}
+    missing = [name for name in required if name not in arrays]
+    if missing:
+        raise ValueError(f"{path}: missing array {missing[0]!r}; has {', '.join(sorted(arrays)) or 'none'}")
+    return arrays
 
 
 @dataclass(frozen=True)
@@ -186,39 +234,29 @@ class Episode:
         }
         if self.images is not None:
             arrays["images"] = self.images
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
-        try:
-            with os.fdopen(fd, "wb") as fh:
-                np.savez_compressed(fh, **arrays)
-            os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; a shared cache must be readable
-            os.replace(tmp, path)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
-        return path
+        return save_arrays(path, arrays)
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> Episode:
         """Read an episode written by :meth:`save` (never unpickles)."""
-        with np.load(path, allow_pickle=False) as data:
-            meta = json.loads(bytes(data["meta"]).decode())
-            if meta.get("format_version") != FORMAT_VERSION:
-                raise ValueError(
-                    f"episode {path} has format version {meta.get('format_version')}, "
-                    f"expected {FORMAT_VERSION}"
-                )
-            images = data["images"] if "images" in data.files else None
-            return cls(
-                scenario=meta["scenario"],
-                spec_hash=meta["spec_hash"],
-                seed=meta["seed"],
-                spec=meta["spec"],
-                setup=setup_from_dict(meta["setup"]),
-                initial_pose=Pose2(*meta["initial_pose"]),
-                times=data["times"],
-                odometry=data["odometry"],
-                truth=data["truth"],
-                landmarks=data["landmarks"],
-                images=images,
-                kidnaps=tuple(Kidnap(int(k[0]), Pose2(k[1], k[2], k[3])) for k in meta["kidnaps"]),
+        data = load_arrays(path, required=("meta", "times", "odometry", "truth", "landmarks"))
+        meta = json.loads(bytes(data["meta"]).decode())
+        if meta.get("format_version") != FORMAT_VERSION:
+            raise ValueError(
+                f"episode {path} has format version {meta.get('format_version')}, "
+                f"expected {FORMAT_VERSION}"
             )
+        return cls(
+            scenario=meta["scenario"],
+            spec_hash=meta["spec_hash"],
+            seed=meta["seed"],
+            spec=meta["spec"],
+            setup=setup_from_dict(meta["setup"]),
+            initial_pose=Pose2(*meta["initial_pose"]),
+            times=data["times"],
+            odometry=data["odometry"],
+            truth=data["truth"],
+            landmarks=data["landmarks"],
+            images=data.get("images"),
+            kidnaps=tuple(Kidnap(int(k[0]), Pose2(k[1], k[2], k[3])) for k in meta["kidnaps"]),
+        )

@@ -6,8 +6,17 @@ import numpy as np
 import pytest
 
 from analysis.estimators import BUILTIN, EstimatorSpec
-from ratslam2.contract import ContractError, check_estimator, synthetic_episode
-from ratslam2.interface import Estimate, Pose2, Sensor, validate_step
+from ratslam2.contract import ContractError, check_estimator, feed, synthetic_episode
+from ratslam2.interface import (
+    Estimate,
+    NotResetError,
+    Odometry,
+    Pose2,
+    Sensor,
+    Step,
+    restrict_step,
+    validate_step,
+)
 
 
 def _cases():
@@ -40,7 +49,8 @@ class _Good:
         self.rng = np.random.default_rng(seed)
 
     def step(self, step):
-        step = validate_step(step)
+        if not hasattr(self, "pose"):
+            raise NotResetError(type(self).__name__)
         self.pose = self.pose.compose(step.odometry)
         return Estimate(self.pose, np.eye(3) * (1 + self.rng.random()), {"n": 1.0})
 
@@ -59,10 +69,16 @@ class _GlobalRandom(_Good):
         return Estimate(Pose2(self.pose.x + np.random.random(), self.pose.y, self.pose.theta))
 
 
-class _AcceptsNaN(_Good):
+class _IgnoresReset(_Good):
     def step(self, step):
-        self.pose = Pose2(0.0, 0.0, 0.0)
-        return Estimate(self.pose)
+        if not hasattr(self, "pose"):
+            self.reset(Pose2(0.0, 0.0, 0.0), 0, None)
+        return super().step(step)
+
+
+class _FailsOtherwiseBeforeReset(_Good):
+    def step(self, step):
+        return Estimate(self.pose)  # AttributeError before reset
 
 
 class _Asymmetric(_Good):
@@ -105,7 +121,8 @@ def test_a_well_behaved_user_estimator_passes():
     [
         (_Unwrapped, "not wrapped"),
         (_GlobalRandom, "different estimates"),
-        (_AcceptsNaN, "NaN odometry"),
+        (_IgnoresReset, "step before reset: expected ratslam2.interface.NotResetError, the step was accepted"),
+        (_FailsOtherwiseBeforeReset, "expected ratslam2.interface.NotResetError, got AttributeError"),
         (_Asymmetric, "not symmetric"),
         (_Indefinite, "positive semi-definite"),
         (_NonFiniteInfo, "not finite"),
@@ -138,3 +155,74 @@ def test_synthetic_episode_noise_matches_the_nominal_sensors():
     assert ranges and all(r < sensor.max_range + 5 * sensor.range_sigma for r, _, _ in ranges)
     resid = np.array([r - np.hypot(*(np.array(ep.setup.landmark_map[i]) - ep.truth[k, :2])) for r, k, i in ranges])
     assert abs(resid.std() / sensor.range_sigma - 1.0) < 0.15
+
+
+class _Spy(_Good):
+    """Records what each step carried."""
+
+    def __init__(self, uses):
+        self.uses = frozenset(uses)
+        self.seen = []
+
+    def step(self, step):
+        self.seen.append((step.image is not None, len(step.landmarks)))
+        return super().step(step)
+
+
+def test_an_odometry_only_estimator_never_sees_an_image_or_a_landmark():
+    spy = _Spy({Sensor.ODOMETRY})
+    check_estimator(spy)
+    assert spy.seen and all(seen == (False, 0) for seen in spy.seen)
+
+
+def test_an_estimator_gets_exactly_the_sensors_it_uses():
+    both = _Spy({Sensor.ODOMETRY, Sensor.CAMERA, Sensor.LANDMARKS})
+    check_estimator(both)
+    assert any(image for image, _ in both.seen) and any(n for _, n in both.seen)
+    camera = _Spy({Sensor.ODOMETRY, Sensor.CAMERA})
+    check_estimator(camera)
+    assert any(image for image, _ in camera.seen) and all(n == 0 for _, n in camera.seen)
+    landmarks = _Spy({Sensor.ODOMETRY, Sensor.LANDMARKS})
+    check_estimator(landmarks)
+    assert not any(image for image, _ in landmarks.seen) and any(n for _, n in landmarks.seen)
+
+
+def test_restrict_step_removes_only_what_is_not_used_and_keeps_an_untouched_step():
+    ep = synthetic_episode(10, 0)
+    s = next(s for s in ep.steps if s.landmarks)
+    img = np.zeros((2, 3, 3), dtype=np.uint8)
+    full = Step(s.t, s.odometry, img, s.landmarks)
+    odo = restrict_step(full, frozenset({Sensor.ODOMETRY}))
+    assert odo.image is None and odo.landmarks == () and odo.odometry == full.odometry and odo.t == full.t
+    assert restrict_step(full, frozenset(Sensor)) is full
+    assert restrict_step(full, frozenset({Sensor.ODOMETRY, Sensor.CAMERA})).image is img
+    assert restrict_step(full, frozenset({Sensor.ODOMETRY, Sensor.LANDMARKS})).landmarks == full.landmarks
+
+
+def _malformed_steps():
+    nan_odometry = Odometry(0.1, 0.0, 0.0)
+    object.__setattr__(nan_odometry, "dx", float("nan"))
+    nan_step = Step(1.0, Odometry(0.1, 0.0, 0.0))
+    object.__setattr__(nan_step, "odometry", nan_odometry)
+    tuple_step = Step(1.0, Odometry(0.1, 0.0, 0.0))
+    object.__setattr__(tuple_step, "odometry", (0.1, 0.0, 0.0))
+    nan_time = Step(1.0, Odometry(0.1, 0.0, 0.0))
+    object.__setattr__(nan_time, "t", float("inf"))
+    return [
+        pytest.param(nan_step, r"Odometry\.dx must be a finite number", id="nan-odometry"),
+        pytest.param(tuple_step, r"Step\.odometry must be an Odometry, got tuple", id="tuple-odometry"),
+        pytest.param(nan_time, r"Step\.t must be a finite number", id="inf-time"),
+        pytest.param("not a step", r"step must be a ratslam2\.interface\.Step, got str", id="str"),
+        pytest.param(None, r"got NoneType", id="none"),
+    ]
+
+
+@pytest.mark.parametrize("bad, message", _malformed_steps())
+def test_a_malformed_step_is_rejected_before_the_estimator_sees_it(bad, message):
+    spy = _Spy({Sensor.ODOMETRY})
+    spy.reset(Pose2(0.0, 0.0, 0.0), 0, None)
+    with pytest.raises(ValueError, match=message):
+        feed(spy, bad)
+    with pytest.raises(ValueError, match=message):
+        validate_step(bad)
+    assert spy.seen == []

@@ -19,8 +19,9 @@ always includes ``N_h``), measure with ``s_hat_i = recall_s(h_i)``:
 ``w_sh_norm``, ``w_hs_norm``, ``s_hat_norm``
     Frobenius norms of the weights and the mean norm of the recalled images (does it explode?).
 
-Seeds: run ``r`` uses ``SeedSequence(seed).spawn(runs)[r].spawn(3)``: child 0 draws the scaffold,
-child 1 the images, child 2 the places.
+Seeds: run ``r`` splits ``SeedSequence(seed).spawn(runs)[r]`` with
+:func:`ratslam2.seeds.split_run_seed`: its ``world`` stream draws the scaffold, ``sensors`` the
+images and ``estimator`` the places.
 
 Options (``--set KEY=VALUE``): ``source`` (``digits`` default, ``camera:NAME``; ``--mnist DIR``
 selects MNIST), ``whiten`` (``zca`` default, ``standardise``, ``none``), ``n_max`` (default
@@ -165,8 +166,12 @@ def _curves(rows, pool, s_mean, learners, scaffold_config, n_max, schedule, runs
             h_mean_source, progress):
     from ratslam2.scaffold import Scaffold
 
+    from ratslam2.seeds import split_run_seed
+
     for r, child in enumerate(np.random.SeedSequence(seed).spawn(runs)):
-        world, sensors, places = (np.random.default_rng(c) for c in child.spawn(3))
+        streams = split_run_seed(child)
+        world, sensors, places = (np.random.default_rng(c) for c in (
+            streams.world, streams.sensors, streams.estimator))
         scaffold = Scaffold.build(scaffold_config, world)
         n_patts = scaffold.modules.n_patterns
         if n_max > n_patts:

@@ -50,6 +50,8 @@ class ExplodingEstimator:
 
     name = "exploding"
     uses = frozenset()
+    config_class = None
+    presets = {}
 
     def reset(self, initial_pose, seed, setup):
         self._n = 0

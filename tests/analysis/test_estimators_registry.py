@@ -101,21 +101,75 @@ def test_a_users_class_by_module_path(tmp_path, monkeypatch):
         "class Still:\n"
         "    name = 'still'\n"
         "    uses = frozenset({Sensor.ODOMETRY})\n"
+        "    config_class = None\n"
+        "    presets = {}\n"
         "    def reset(self, pose, seed, setup): self.pose = pose\n"
         "    def step(self, step): return Estimate(self.pose)\n"
+        "class NoRegistryAttributes:\n"
+        "    name = 'bare'\n"
+        "    uses = frozenset({Sensor.ODOMETRY})\n"
+        "    def reset(self, pose, seed, setup): self.pose = pose\n"
+        "    def step(self, step): return Estimate(self.pose)\n"
+        "class BadUses(Still):\n"
+        "    uses = {'odometry'}\n"
         "class NotAnEstimator:\n"
         "    pass\n"
+        "not_a_class = 3\n"
     )
     monkeypatch.syspath_prepend(str(tmp_path))
     spec = reg.parse_estimator("user_est_pkg.mine:Still")
-    assert spec.label == "user_est_pkg.mine:Still"
+    assert spec.label == "still"  # the class's name labels its rows
+    assert reg.EstimatorSpec("user_est_pkg.mine:Still", label="mine").label == "mine"
     assert isinstance(spec.build(), Estimator)
-    with pytest.raises(ValueError, match="does not implement"):
-        reg.parse_estimator("user_est_pkg.mine:NotAnEstimator").build()
+    with pytest.raises(ValueError, match=r"NoRegistryAttributes.*EstimatorFamily\): missing config_class, presets$"):
+        reg.parse_estimator("user_est_pkg.mine:NoRegistryAttributes")
+    with pytest.raises(ValueError, match=r"uses must be a frozenset of ratslam2\.interface\.Sensor"):
+        reg.parse_estimator("user_est_pkg.mine:BadUses")
+    with pytest.raises(ValueError, match="missing name, uses, config_class, presets, reset, step"):
+        reg.parse_estimator("user_est_pkg.mine:NotAnEstimator")
+    with pytest.raises(ValueError, match="it is not a class but a int"):
+        reg.parse_estimator("user_est_pkg.mine:not_a_class")
     with pytest.raises(ValueError, match="cannot import"):
         reg.parse_estimator("user_est_pkg.missing:Still")
     sys.modules.pop("user_est_pkg.mine", None)
     sys.modules.pop("user_est_pkg", None)
+
+
+def test_builtin_classes_satisfy_the_registry_protocol():
+    from ratslam2.interface import EstimatorFamily, family_problems
+
+    for name, path in reg.BUILTIN.items():
+        cls = reg.load_class(path)
+        assert family_problems(cls) == [], name
+        assert isinstance(cls, EstimatorFamily), name
+
+
+def test_preset_of_the_wrong_type_is_named():
+    from ratslam2.interface import family_problems
+
+    class Wrong:
+        name = "w"
+        uses = frozenset({Sensor.ODOMETRY})
+        config_class = dict
+        presets = {"default": {}, "odd": 3}
+
+        def reset(self, pose, seed, setup): ...
+
+        def step(self, step): ...
+
+    assert family_problems(Wrong) == ["presets 'odd' are not dict instances"]
+
+
+def test_noise_section_is_one_nested_table_in_params(tmp_path):
+    path = tmp_path / "ekf.toml"
+    path.write_text('estimator = "ekf"\npreset = "nominal"\n[params.noise]\nmotion_noise_scale = 2.0\n')
+    noise = reg.parse_estimator(str(path)).config().noise
+    assert (noise.motion_noise_scale, noise.turn_rotation_sigma) == (2.0, 0.0)  # the preset's other fields kept
+    dotted = reg.EstimatorSpec("ekf", "nominal", params={"noise.motion_noise_scale": 2.0}).config()
+    assert dotted.noise == noise
+    path.write_text('estimator = "ekf"\n[params.noise]\nmotion_noise_scale = -1\n')
+    with pytest.raises(ValueError, match=r"params\.noise: NoiseConfig\.motion_noise_scale must be > 0, got -1"):
+        reg.parse_estimator(str(path))
 
 
 def test_unknown_name_lists_the_builtins():

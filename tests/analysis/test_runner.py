@@ -13,8 +13,8 @@ from synthetic_episode import make_episode
 from analysis import metrics
 from analysis.estimators import EstimatorSpec
 from analysis.results import RUNS_COLUMNS, TRAJECTORY_COLUMNS, load_run, load_runs, load_trajectory, read_tum
-from analysis.runner import RunSpec, run_many, run_one
-from ratslam2.interface import Odometry, Pose2
+from analysis.runner import RunSpec, replay, run_many, run_one
+from ratslam2.interface import Estimate, NotResetError, Odometry, Pose2, Sensor
 
 ODO = EstimatorSpec("odometry")
 
@@ -171,6 +171,72 @@ def test_distinct_runs_with_one_id_are_refused(tmp_path, episode_path):
     b = RunSpec(EstimatorSpec("odometry", "no-covariance", label="dr"), episode_path, 0)
     with pytest.raises(ValueError, match="share the id"):
         run_many([a, b], tmp_path / "out", workers=1, progress=False)
+
+
+class SeeingOdometry:
+    """Dead reckoning that records what each step carried (class attribute ``seen``)."""
+
+    name = "seeing"
+    uses = frozenset({Sensor.ODOMETRY})
+    config_class = None
+    presets = {}
+    seen: list = []
+
+    def reset(self, initial_pose, seed, setup):
+        self.pose = initial_pose
+
+    def step(self, step):
+        if not hasattr(self, "pose"):
+            raise NotResetError("SeeingOdometry")
+        type(self).seen.append((step.image is not None, len(step.landmarks), step.odometry.dx))
+        self.pose = self.pose.compose(step.odometry)
+        return Estimate(self.pose)
+
+
+class SeeingEverything(SeeingOdometry):
+    name = "seeing-all"
+    uses = frozenset(Sensor)
+
+
+def _episode_with_images_and_landmarks():
+    import dataclasses
+
+    ep = make_episode(n=12, kidnap_step=None)
+    images = np.random.default_rng(0).integers(0, 256, size=(12, 4, 6, 3), dtype=np.uint8)
+    landmarks = np.array([[k, 1, 2.0, 0.1] for k in range(12)], dtype=float)
+    return dataclasses.replace(ep, images=images, landmarks=landmarks)
+
+
+def test_an_odometry_only_estimator_never_sees_an_image_or_a_landmark(monkeypatch):
+    ep = _episode_with_images_and_landmarks()
+    monkeypatch.setattr(SeeingOdometry, "seen", [])
+    replay(EstimatorSpec(f"{__name__}:SeeingOdometry"), ep, 0)
+    assert SeeingOdometry.seen == [(False, 0, dx) for dx in ep.odometry[:, 0]]
+    monkeypatch.setattr(SeeingOdometry, "seen", [])  # the subclass appends to the same list
+    replay(EstimatorSpec(f"{__name__}:SeeingEverything"), ep, 0)
+    assert SeeingOdometry.seen == [(True, 1, dx) for dx in ep.odometry[:, 0]]
+
+
+def test_a_users_class_name_labels_its_rows(tmp_path, episode_path):
+    run_many([RunSpec(EstimatorSpec(f"{__name__}:SeeingOdometry"), episode_path, 0)], tmp_path / "out",
+             workers=1, progress=False)
+    assert list(load_runs(tmp_path / "out")["estimator"]) == ["seeing"]
+
+
+def test_each_step_is_validated_once_by_the_runner(monkeypatch):
+    import analysis.runner as runner
+
+    calls = []
+    original = runner.validate_step
+
+    def counting(step):
+        calls.append(step.t)
+        return original(step)
+
+    monkeypatch.setattr(runner, "validate_step", counting)
+    ep = make_episode(n=9, kidnap_step=None)
+    replay(ODO, ep, 0)
+    assert calls == list(ep.times)
 
 
 def test_estimator_gets_the_third_spawned_seed(tmp_path, episode_path, monkeypatch):

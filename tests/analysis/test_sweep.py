@@ -94,7 +94,7 @@ def test_default_label_appends_grid_values(tiny_episodes):
             "estimators": [{"estimator": CLASS, "grid": {"gain": [2.0]}}],
         }
     )
-    assert grid.estimators[0].label == f"{CLASS}[gain=2.0]"
+    assert grid.estimators[0].label == "scaled-odometry[gain=2.0]"  # the class's name
     assert grid.seeds == (0,)
 
 

@@ -8,9 +8,10 @@ from scipy.stats import chi2
 
 from baselines import models
 from baselines.ekf import EKF, EKFConfig, _SlamEKF, mahalanobis_squared, range_bearing_residual
+from ratslam2 import se2
 from ratslam2.angles import angle_diff, wrap_angle
 from ratslam2.contract import synthetic_episode
-from ratslam2.interface import LandmarkObservation, Odometry, Pose2, Step
+from ratslam2.interface import LandmarkObservation, NotResetError, Odometry, Pose2, Step
 
 
 def _numeric_jacobian(f, x, eps=1e-6, angle_rows=()):
@@ -34,8 +35,6 @@ def test_jacobians_match_finite_differences(seed):
     m = pose[:2] + rng.uniform(1, 3, 2) * rng.choice([-1, 1], 2)
     z = models.observation_model(pose, m)
     checks = [
-        (models.jacobian_motion_state(pose, u), _numeric_jacobian(lambda p: models.motion_model(p, u), pose, angle_rows=(2,))),
-        (models.jacobian_motion_control(pose, u), _numeric_jacobian(lambda v: models.motion_model(pose, v), u, angle_rows=(2,))),
         (models.jacobian_observation_pose(pose, m), _numeric_jacobian(lambda p: models.observation_model(p, m), pose, angle_rows=(1,))),
         (models.jacobian_observation_landmark(pose, m), _numeric_jacobian(lambda q: models.observation_model(pose, q), m, angle_rows=(1,))),
         (models.jacobian_inverse_pose(pose, z), _numeric_jacobian(lambda p: models.inverse_observation(p, z), pose)),
@@ -64,9 +63,11 @@ def test_predict_uses_the_nonlinear_motion_model_not_F_x():
     u = np.array([0.5, 0.1, 0.4])
     kf.predict(u, np.diag([1e-4, 1e-4, 1e-5]))
     assert kf.x.shape == (3, 1)
-    np.testing.assert_allclose(kf.x[:, 0], models.motion_model(pose, u), atol=1e-12)
-    G = models.jacobian_motion_state(pose, u)
-    V = models.jacobian_motion_control(pose, u)
+    np.testing.assert_allclose(kf.x[:, 0], [1.0 + np.cos(3.0) * 0.5 - np.sin(3.0) * 0.1,
+                                            2.0 + np.sin(3.0) * 0.5 + np.cos(3.0) * 0.1,
+                                            wrap_angle(3.4)], atol=1e-12)
+    G = se2.jacobian_compose_pose(pose, u)
+    V = se2.jacobian_compose_increment(pose)
     np.testing.assert_allclose(kf.P, G @ (np.eye(3) * 1e-4) @ G.T + V @ np.diag([1e-4, 1e-4, 1e-5]) @ V.T)
 
 
@@ -169,10 +170,32 @@ def test_reset_requires_a_landmark_sensor_and_a_map_for_map_mode():
         EKF().reset(ep.initial_pose, 0, type(ep.setup)(1.0, (0, 0, 1, 1)))
 
 
-@pytest.mark.parametrize("field, value", [("mode", "ukf"), ("motion_noise_scale", 0.0), ("gate_probability", 1.5)])
-def test_bad_config_is_rejected_naming_the_field(field, value):
-    with pytest.raises(ValueError, match=field):
+@pytest.mark.parametrize("field, value, message", [
+    ("mode", "ukf", r"EKFConfig\.mode must be one of 'slam', 'map', got 'ukf'"),
+    ("gate_probability", 1.5, r"EKFConfig\.gate_probability must be in \(0, 1\], got 1\.5"),
+    ("initial_heading_sigma", -1.0, r"EKFConfig\.initial_heading_sigma must be > 0, got -1\.0"),
+    ("noise", 3.0, r"EKFConfig\.noise must be a NoiseConfig"),
+])
+def test_bad_config_is_rejected_naming_the_config_and_field(field, value, message):
+    with pytest.raises(ValueError, match=message):
         EKFConfig(**{field: value})
+
+
+def test_bad_noise_is_rejected_naming_the_section_and_field():
+    with pytest.raises(ValueError, match=r"NoiseConfig\.motion_noise_scale must be > 0, got 0\.0"):
+        models.NoiseConfig(motion_noise_scale=0.0)
+    with pytest.raises(ValueError, match=r"NoiseConfig\.turn_rotation_sigma must be >= 0, got -0\.1"):
+        models.NoiseConfig(turn_rotation_sigma=-0.1)
+
+
+def test_step_and_state_before_reset_raise_not_reset():
+    ekf = EKF()
+    with pytest.raises(NotResetError, match=r"^EKF\.step called before reset$"):
+        ekf.step(Step(1.0, Odometry(0.1, 0.0, 0.0)))
+    with pytest.raises(NotResetError, match="EKF.state"):
+        ekf.state
+    with pytest.raises(NotResetError, match="EKF.landmark_estimates"):
+        ekf.landmark_estimates
 
 
 @pytest.mark.parametrize("mode", ["slam", "map"])

@@ -13,7 +13,7 @@ from baselines.factor_graph import FactorGraph, FactorGraphConfig, body_to_world
 from baselines.models import observation_model
 from ratslam2.angles import wrap_angle
 from ratslam2.contract import synthetic_episode
-from ratslam2.interface import Pose2, Step
+from ratslam2.interface import NotResetError, Odometry, Pose2, Step
 
 
 @pytest.mark.parametrize("preset", ["default", "robust"])
@@ -91,7 +91,8 @@ def test_pose_from_landmarks_recovers_a_pose_from_exact_readings():
 
 def _nominal(config):
     """The synthetic streams' noise is exactly the nominal one: no slip inflation."""
-    return replace(config, motion_noise_scale=1.0, turn_translation_sigma=0.0, turn_rotation_sigma=0.0)
+    noise = replace(config.noise, motion_noise_scale=1.0, turn_translation_sigma=0.0, turn_rotation_sigma=0.0)
+    return replace(config, noise=noise)
 
 
 def _errors(est, ep):
@@ -130,3 +131,12 @@ def test_robust_factor_graph_absorbs_a_kidnap_once_known_landmarks_are_seen_agai
 def test_bad_config_is_rejected_naming_the_field(field, value):
     with pytest.raises(ValueError, match=field):
         FactorGraphConfig(**{field: value})
+
+
+def test_step_and_accessors_before_reset_raise_not_reset():
+    fg = FactorGraph()
+    with pytest.raises(NotResetError, match=r"^FactorGraph\.step called before reset$"):
+        fg.step(Step(1.0, Odometry(0.1, 0.0, 0.0)))
+    for call, what in ((lambda: fg.graph, "graph"), (fg.refine, "refine"), (fg.current_estimate, "current_estimate")):
+        with pytest.raises(NotResetError, match=f"FactorGraph.{what}"):
+            call()

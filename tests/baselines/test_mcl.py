@@ -19,7 +19,7 @@ from baselines.mcl import (
 )
 from ratslam2.angles import angle_diff
 from ratslam2.contract import synthetic_episode
-from ratslam2.interface import Pose2
+from ratslam2.interface import NotResetError, Odometry, Pose2, Step
 
 
 @pytest.mark.parametrize("seed", range(6))
@@ -108,7 +108,8 @@ def test_weighted_pose_averages_headings_across_pi():
 
 def _nominal(config):
     """The synthetic streams' noise is exactly the nominal one: no slip inflation."""
-    return replace(config, motion_noise_scale=1.0, turn_translation_sigma=0.0, turn_rotation_sigma=0.0)
+    noise = replace(config.noise, motion_noise_scale=1.0, turn_translation_sigma=0.0, turn_rotation_sigma=0.0)
+    return replace(config, noise=noise)
 
 
 def _errors(est, ep, seed=0):
@@ -156,3 +157,17 @@ def test_bad_config_is_rejected_naming_the_field(field, value):
 def test_injection_rates_must_be_ordered_as_in_table_8_3():
     with pytest.raises(ValueError, match="alpha_slow"):
         MCLConfig(alpha_slow=0.2, alpha_fast=0.1)
+
+
+def test_step_and_particles_before_reset_raise_not_reset():
+    mcl = MCL()
+    with pytest.raises(NotResetError, match=r"^MCL\.step called before reset$"):
+        mcl.step(Step(1.0, Odometry(0.1, 0.0, 0.0)))
+    with pytest.raises(NotResetError, match="MCL.particles"):
+        mcl.particles
+
+
+def test_mcl_noise_section_widens_the_measurement_and_the_motion_floor():
+    noise = MCLConfig().noise
+    assert (noise.measurement_noise_scale, noise.min_translation_sigma, noise.min_rotation_sigma) == (1.5, 2e-3, 2e-3)
+    assert (noise.motion_noise_scale, noise.turn_translation_sigma, noise.turn_rotation_sigma) == (3.0, 0.4, 0.6)

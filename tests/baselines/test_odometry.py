@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from baselines.odometry import DeadReckoning, DeadReckoningConfig, compose_covariance
-from ratslam2.interface import Estimator, Odometry, OdometryNoise, Pose2, SensorSetup, Step
+from ratslam2.interface import Estimator, NotResetError, Odometry, OdometryNoise, Pose2, SensorSetup, Step
 
 SETUP = SensorSetup(
     dt=0.1,
@@ -86,21 +86,30 @@ def test_no_covariance_preset_reports_none_and_class_satisfies_protocol():
     assert est.step(Step(t=0.0, odometry=Odometry(0.1, 0, 0))).covariance is None
 
 
-def test_nan_odometry_is_rejected():
-    est = DeadReckoning()
-    est.reset(Pose2(0, 0, 0), 0, SETUP)
-    bad = object.__new__(Odometry)
-    object.__setattr__(bad, "dx", float("nan"))
-    object.__setattr__(bad, "dy", 0.0)
-    object.__setattr__(bad, "dtheta", 0.0)
-    object.__setattr__(bad, "dt", 1.0)
-    step = object.__new__(Step)
-    for k, v in {"t": 0.0, "odometry": bad, "image": None, "landmarks": ()}.items():
-        object.__setattr__(step, k, v)
-    with pytest.raises(ValueError, match="Odometry.dx"):
-        est.step(step)
+def test_step_before_reset_raises_not_reset():
+    with pytest.raises(NotResetError, match=r"^DeadReckoning\.step called before reset$"):
+        DeadReckoning().step(Step(t=0.0, odometry=Odometry(0.1, 0, 0)))
+
+
+def test_compose_covariance_matches_a_monte_carlo_of_se2_composition_at_a_turned_pose():
+    # An independent check of the Jacobians: sample the pose and the increment, compose exactly.
+    rng = np.random.default_rng(3)
+    theta, u = 2.2, np.array([0.4, -0.1, 0.3])
+    P = np.diag([0.01, 0.02, 0.003]) ** 2
+    Q = np.diag([0.01, 0.01, 0.004]) ** 2
+    n = 200_000
+    poses = np.array([1.0, -1.0, theta]) + rng.multivariate_normal(np.zeros(3), P, n)
+    incs = u + rng.multivariate_normal(np.zeros(3), Q, n)
+    c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
+    out = np.column_stack([poses[:, 0] + c * incs[:, 0] - s * incs[:, 1],
+                           poses[:, 1] + s * incs[:, 0] + c * incs[:, 1], poses[:, 2] + incs[:, 2]])
+    got, mc = compose_covariance(theta, P, u, Q), np.cov(out.T)
+    np.testing.assert_allclose(np.diag(got), np.diag(mc), rtol=0.02)
+    np.testing.assert_allclose(got, mc, rtol=0.0, atol=3e-6)  # sampling noise of the cross terms ~7e-7
 
 
 def test_config_validation_names_the_field():
-    with pytest.raises(ValueError, match="initial_sigma_xy"):
+    with pytest.raises(ValueError, match=r"DeadReckoningConfig\.initial_sigma_xy must be >= 0, got -1\.0"):
         DeadReckoningConfig(initial_sigma_xy=-1.0)
+    with pytest.raises(ValueError, match=r"DeadReckoningConfig\.propagate_covariance must be true or false"):
+        DeadReckoningConfig(propagate_covariance=1)
