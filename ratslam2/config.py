@@ -73,22 +73,19 @@ def _nest_dotted(data: Mapping[str, Any], where: str) -> Mapping[str, Any]:
     out: dict[str, Any] = {}
     for key, value in data.items():
         head, dot, rest = str(key).partition(".")
-        if not dot:
-            if isinstance(out.get(head), dict) and isinstance(value, Mapping):
-                out[head] = {**value, **out[head]}
-            elif head in out:
-                raise ValueError(f"{where}: {key!r} is given twice")
-            else:
-                out[head] = value
-            continue
-        inner = out.setdefault(head, {})
-        if not isinstance(inner, dict):
-            if not isinstance(inner, Mapping):
-                raise ValueError(f"{where}: {key!r} sets a field inside {head!r}, which is not a table")
-            inner = out[head] = dict(inner)
-        if rest in inner:
+        items = {rest: value} if dot else value
+        if dot or (head in out and isinstance(value, Mapping)):
+            inner = out.setdefault(head, {})
+            if not isinstance(inner, dict) or not isinstance(items, Mapping):
+                raise ValueError(f"{where}: {key!r} sets fields inside {head!r}, which is not a table")
+            both = sorted(set(items) & set(inner))
+            if both:
+                raise ValueError(f"{where}: {head}.{both[0]} is given twice")
+            inner.update(items)
+        elif head in out:
             raise ValueError(f"{where}: {key!r} is given twice")
-        inner[rest] = value
+        else:
+            out[head] = dict(value) if isinstance(value, Mapping) else value
     return out
 
 
