@@ -23,7 +23,7 @@ nominal :class:`~ratslam2.interface.OdometryNoise`, and range-bearing readings o
 with the :class:`~ratslam2.interface.LandmarkSensorSetup` noise, limits and field of view. It is
 public so tests and benchmarks can drive estimators without a simulator.
 
-This module imports only numpy and :mod:`ratslam2.interface`.
+This module imports only numpy, :mod:`ratslam2.angles` and :mod:`ratslam2.interface`.
 """
 
 from __future__ import annotations
@@ -34,6 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ratslam2.angles import wrap_angle
 from ratslam2.interface import (
     CameraSetup,
     Estimate,
@@ -69,10 +70,6 @@ class SyntheticEpisode:
     initial_pose: Pose2
     steps: tuple[Step, ...]
     truth: np.ndarray
-
-
-def _wrap(a):
-    return np.pi - np.mod(np.pi - np.asarray(a, dtype=float), 2.0 * np.pi)
 
 
 def synthetic_episode(
@@ -150,7 +147,7 @@ def synthetic_episode(
         truth[k] = pose.as_array()
         d = lm - truth[k, :2]
         rng_true = np.hypot(d[:, 0], d[:, 1])
-        bearing_true = _wrap(np.arctan2(d[:, 1], d[:, 0]) - truth[k, 2])
+        bearing_true = wrap_angle(np.arctan2(d[:, 1], d[:, 0]) - truth[k, 2])
         visible = (rng_true < sensor.max_range) & (np.abs(bearing_true) <= sensor.field_of_view / 2)
         obs = []
         for i in np.flatnonzero(visible):

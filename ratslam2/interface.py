@@ -26,6 +26,7 @@ import numpy as np
 
 from ratslam2 import se2
 from ratslam2.angles import wrap_angle
+from ratslam2.config import check_finite, check_positive
 
 __all__ = [
     "Pose2",
@@ -59,8 +60,7 @@ class NotResetError(RuntimeError):
 
 def _finite(owner: str, **values: float) -> None:
     for name, value in values.items():
-        if not isinstance(value, (int, float, np.floating, np.integer)) or not math.isfinite(value):
-            raise ValueError(f"{owner}.{name} must be a finite number, got {value!r}")
+        check_finite(owner, name, value)
 
 
 @dataclass(frozen=True)
@@ -291,10 +291,7 @@ class OdometryNoise:
             "rotation_fraction",
             "rotation_per_metre",
         ):
-            value = getattr(self, name)
-            _finite("OdometryNoise", **{name: value})
-            if value < 0:
-                raise ValueError(f"OdometryNoise.{name} must be >= 0, got {value!r}")
+            check_positive("OdometryNoise", name, getattr(self, name), allow_zero=True)
 
     def sigmas(self, dx: float, dy: float, dtheta: float) -> np.ndarray:
         """Standard deviations ``[sigma_x, sigma_y, sigma_theta]`` for one increment."""

@@ -1,8 +1,9 @@
 """``ratslam2 estimators list|show``: the built-in estimators, their presets and what they consume.
 
 Everything is read from :data:`analysis.estimators.BUILTIN` and the classes' own attributes
-(``uses``, ``presets``, ``config_class``, the docstring), so an estimator registered later shows up
-without touching this command; one whose class does not import is listed as unavailable.
+(:class:`ratslam2.interface.EstimatorFamily`: ``uses``, ``presets``, ``config_class``, and the
+docstring), so an estimator registered later shows up without touching this command; one whose
+class does not import, or lacks one of those attributes, is listed as unavailable.
 """
 
 from __future__ import annotations
@@ -47,17 +48,17 @@ def _summary(cls: type) -> str:
 
 def catalogue() -> list[dict[str, str]]:
     """One entry per built-in name and preset: ``label``, ``uses``, ``summary`` (or ``error``)."""
-    from analysis.estimators import BUILTIN, load_class
+    from analysis.estimators import BUILTIN, load_family
 
     rows: list[dict[str, str]] = []
     for name, path in BUILTIN.items():
         try:
-            cls = load_class(path)
+            cls = load_family(path)
         except Exception as exc:  # another engineer's estimator may be mid-work: list, don't crash
             rows.append({"label": name, "uses": "?", "summary": "", "error": " ".join(str(exc).split())})
             continue
-        uses = ", ".join(sorted(getattr(s, "value", str(s)) for s in getattr(cls, "uses", ()))) or "nothing"
-        presets: Mapping[str, Any] = getattr(cls, "presets", {}) or {}
+        uses = ", ".join(sorted(s.value for s in cls.uses)) or "nothing"
+        presets: Mapping[str, Any] = cls.presets or {}
         rows.append({"label": name, "uses": uses, "summary": _summary(cls), "error": ""})
         default = presets.get("default")
         for preset, config in presets.items():

@@ -57,6 +57,13 @@ def test_list_tolerates_an_estimator_that_does_not_import(monkeypatch, capsys):
     assert any(r["label"] == "odometry" for r in catalogue())
 
 
+def test_list_names_a_registered_class_that_lacks_the_registry_attributes(monkeypatch, capsys):
+    monkeypatch.setitem(reg.BUILTIN, "bare", "ratslam2.contract:ContractError")
+    assert main(["estimators", "list"]) == 0
+    (line,) = [ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("bare")]
+    assert "unavailable" in line and "missing name, uses, config_class, presets, reset, step" in line
+
+
 def test_preset_differences_name_nested_fields():
     @dataclasses.dataclass(frozen=True)
     class Inner:
