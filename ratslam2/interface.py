@@ -424,7 +424,8 @@ def family_problems(cls: object) -> list[str]:
 
     Checks that it is a class with a non-empty ``str`` ``name``, a ``frozenset`` of
     :class:`Sensor` as ``uses``, a ``config_class`` that is a class or None, a ``presets``
-    mapping (whose values are instances of ``config_class``), and ``reset`` and ``step`` methods.
+    mapping (with ``"default"`` unless empty, whose values are instances of ``config_class``), and
+    ``reset`` and ``step`` methods.
     """
     if not isinstance(cls, type):
         return [f"it is not a class but a {type(cls).__name__}"]
@@ -447,8 +448,13 @@ def family_problems(cls: object) -> list[str]:
     if "presets" not in missing:
         if not isinstance(presets, Mapping):
             problems.append(f"presets must be a mapping of name to configuration, got {type(presets).__name__}")
-        elif isinstance(config_class, type):
-            wrong = [k for k, v in presets.items() if not isinstance(v, config_class)]
-            if wrong:
-                problems.append(f"presets {', '.join(map(repr, wrong))} are not {config_class.__name__} instances")
+        else:
+            if presets and "default" not in presets:
+                problems.append(f"presets must include 'default', got {', '.join(map(repr, presets))}")
+            if isinstance(config_class, type):
+                wrong = [k for k, v in presets.items() if not isinstance(v, config_class)]
+                if wrong:
+                    problems.append(
+                        f"presets {', '.join(map(repr, wrong))} are not {config_class.__name__} instances"
+                    )
     return problems

@@ -165,6 +165,8 @@ def test_preset_of_the_wrong_type_is_named():
         def step(self, step): ...
 
     assert family_problems(Wrong) == ["presets 'odd' are not dict instances"]
+    Wrong.presets = {"odd": {}}
+    assert family_problems(Wrong) == ["presets must include 'default', got 'odd'"]
 
 
 def test_noise_section_is_one_nested_table_in_params(tmp_path):
