@@ -32,7 +32,8 @@ from pathlib import Path
 from typing import Any
 
 from ratslam2.config import from_mapping, load_toml, to_mapping
-from ratslam2.interface import Estimator, family_problems
+from ratslam2.contract import family_problems
+from ratslam2.interface import Estimator
 
 __all__ = [
     "BUILTIN",

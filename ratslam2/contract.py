@@ -18,6 +18,10 @@ that is not on the map), handing each step over as the runner does: validated on
 Malformed steps never reach an estimator (the runner's :func:`~ratslam2.interface.validate_step`
 rejects them), so an estimator need not check its input.
 
+:func:`family_problems` checks a registered class against
+:class:`~ratslam2.interface.EstimatorFamily` (``name``, ``uses``, ``config_class``, ``presets``);
+the registry calls it when it loads a class.
+
 :func:`synthetic_episode` makes the synthetic world: a true trajectory, odometry corrupted by the
 nominal :class:`~ratslam2.interface.OdometryNoise`, and range-bearing readings of a landmark map
 with the :class:`~ratslam2.interface.LandmarkSensorSetup` noise, limits and field of view. It is
@@ -29,7 +33,7 @@ This module imports only numpy, :mod:`ratslam2.angles` and :mod:`ratslam2.interf
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -52,7 +56,14 @@ from ratslam2.interface import (
     validate_step,
 )
 
-__all__ = ["ContractError", "SyntheticEpisode", "synthetic_episode", "check_estimator", "feed"]
+__all__ = [
+    "ContractError",
+    "SyntheticEpisode",
+    "synthetic_episode",
+    "check_estimator",
+    "feed",
+    "family_problems",
+]
 
 
 class ContractError(AssertionError):
@@ -305,3 +316,44 @@ def check_estimator(
     passed.append("deterministic for a seed")
 
     return passed
+
+
+def family_problems(cls: object) -> list[str]:
+    """What ``cls`` lacks to be an :class:`EstimatorFamily`, as short phrases (empty when none).
+
+    Checks that it is a class with a non-empty ``str`` ``name``, a ``frozenset`` of
+    :class:`Sensor` as ``uses``, a ``config_class`` that is a class or None, a ``presets``
+    mapping (with ``"default"`` unless empty, whose values are instances of ``config_class``), and
+    ``reset`` and ``step`` methods.
+    """
+    if not isinstance(cls, type):
+        return [f"it is not a class but a {type(cls).__name__}"]
+    problems: list[str] = []
+    missing = [a for a in ("name", "uses", "config_class", "presets", "reset", "step") if not hasattr(cls, a)]
+    if missing:
+        problems.append("missing " + ", ".join(missing))
+    name = getattr(cls, "name", "")
+    if "name" not in missing and not (isinstance(name, str) and name):
+        problems.append(f"name must be a non-empty str, got {name!r}")
+    uses = getattr(cls, "uses", frozenset())
+    if "uses" not in missing and not (
+        isinstance(uses, frozenset) and all(isinstance(u, Sensor) for u in uses)
+    ):
+        problems.append(f"uses must be a frozenset of ratslam2.interface.Sensor, got {uses!r}")
+    config_class = getattr(cls, "config_class", None)
+    if "config_class" not in missing and config_class is not None and not isinstance(config_class, type):
+        problems.append(f"config_class must be a class or None, got {config_class!r}")
+    presets = getattr(cls, "presets", {})
+    if "presets" not in missing:
+        if not isinstance(presets, Mapping):
+            problems.append(f"presets must be a mapping of name to configuration, got {type(presets).__name__}")
+        else:
+            if presets and "default" not in presets:
+                problems.append(f"presets must include 'default', got {', '.join(map(repr, presets))}")
+            if isinstance(config_class, type):
+                wrong = [k for k, v in presets.items() if not isinstance(v, config_class)]
+                if wrong:
+                    problems.append(
+                        f"presets {', '.join(map(repr, wrong))} are not {config_class.__name__} instances"
+                    )
+    return problems

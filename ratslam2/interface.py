@@ -44,7 +44,6 @@ __all__ = [
     "NotResetError",
     "validate_step",
     "restrict_step",
-    "family_problems",
 ]
 
 
@@ -409,6 +408,8 @@ class EstimatorFamily(Protocol):
     presets : Mapping[str, object]
         Named configurations (instances of ``config_class``); ``"default"`` among them unless
         empty. A preset is selected as ``NAME:PRESET``.
+
+    :func:`ratslam2.contract.family_problems` says what a class lacks.
     """
 
     name: ClassVar[str]
@@ -418,43 +419,3 @@ class EstimatorFamily(Protocol):
 
     def __call__(self, *args: Any) -> Estimator: ...
 
-
-def family_problems(cls: object) -> list[str]:
-    """What ``cls`` lacks to be an :class:`EstimatorFamily`, as short phrases (empty when none).
-
-    Checks that it is a class with a non-empty ``str`` ``name``, a ``frozenset`` of
-    :class:`Sensor` as ``uses``, a ``config_class`` that is a class or None, a ``presets``
-    mapping (with ``"default"`` unless empty, whose values are instances of ``config_class``), and
-    ``reset`` and ``step`` methods.
-    """
-    if not isinstance(cls, type):
-        return [f"it is not a class but a {type(cls).__name__}"]
-    problems: list[str] = []
-    missing = [a for a in ("name", "uses", "config_class", "presets", "reset", "step") if not hasattr(cls, a)]
-    if missing:
-        problems.append("missing " + ", ".join(missing))
-    name = getattr(cls, "name", "")
-    if "name" not in missing and not (isinstance(name, str) and name):
-        problems.append(f"name must be a non-empty str, got {name!r}")
-    uses = getattr(cls, "uses", frozenset())
-    if "uses" not in missing and not (
-        isinstance(uses, frozenset) and all(isinstance(u, Sensor) for u in uses)
-    ):
-        problems.append(f"uses must be a frozenset of ratslam2.interface.Sensor, got {uses!r}")
-    config_class = getattr(cls, "config_class", None)
-    if "config_class" not in missing and config_class is not None and not isinstance(config_class, type):
-        problems.append(f"config_class must be a class or None, got {config_class!r}")
-    presets = getattr(cls, "presets", {})
-    if "presets" not in missing:
-        if not isinstance(presets, Mapping):
-            problems.append(f"presets must be a mapping of name to configuration, got {type(presets).__name__}")
-        else:
-            if presets and "default" not in presets:
-                problems.append(f"presets must include 'default', got {', '.join(map(repr, presets))}")
-            if isinstance(config_class, type):
-                wrong = [k for k, v in presets.items() if not isinstance(v, config_class)]
-                if wrong:
-                    problems.append(
-                        f"presets {', '.join(map(repr, wrong))} are not {config_class.__name__} instances"
-                    )
-    return problems

@@ -143,7 +143,8 @@ def test_a_users_class_by_module_path(tmp_path, monkeypatch):
 
 
 def test_builtin_classes_satisfy_the_registry_protocol():
-    from ratslam2.interface import EstimatorFamily, family_problems
+    from ratslam2.contract import family_problems
+    from ratslam2.interface import EstimatorFamily
 
     for name, path in reg.BUILTIN.items():
         cls = reg.load_class(path)
@@ -152,7 +153,7 @@ def test_builtin_classes_satisfy_the_registry_protocol():
 
 
 def test_preset_of_the_wrong_type_is_named():
-    from ratslam2.interface import family_problems
+    from ratslam2.contract import family_problems
 
     class Wrong:
         name = "w"
