@@ -1,7 +1,11 @@
 """The shared estimator interface: poses, odometry, observations, steps, estimates, the protocol.
 
 Every estimator in the project (RatSLAM 2.0, the baselines, and any a user brings) consumes
-:class:`Step` objects and returns :class:`Estimate` objects. A run is fully described by
+:class:`Step` objects and returns :class:`Estimate` objects. The runner checks each step once
+(:func:`validate_step`) and hands an estimator only the sensors it declares in ``uses``
+(:func:`restrict_step`), so an estimator neither validates its input nor sees data it did not ask
+for. A registered estimator class satisfies :class:`EstimatorFamily` (``name``, ``uses``,
+``config_class``, ``presets``); its instances satisfy :class:`Estimator`. A run is fully described by
 (estimator configuration, scenario spec, seed); what the robot's designer knows about the robot
 (nominal sensor noise, sensor limits, the arena and, for map-based localisation, the landmark map)
 reaches the estimator once, in :meth:`Estimator.reset`, as a :class:`SensorSetup`. Ground truth and
@@ -14,13 +18,15 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from enum import Enum
-from typing import Protocol, runtime_checkable
+from typing import Any, ClassVar, Protocol, runtime_checkable
 
 import numpy as np
 
+from ratslam2 import se2
 from ratslam2.angles import wrap_angle
+from ratslam2.config import check_finite, check_positive
 
 __all__ = [
     "Pose2",
@@ -34,8 +40,10 @@ __all__ = [
     "CameraSetup",
     "SensorSetup",
     "Estimator",
+    "EstimatorFamily",
     "NotResetError",
     "validate_step",
+    "restrict_step",
 ]
 
 
@@ -51,8 +59,7 @@ class NotResetError(RuntimeError):
 
 def _finite(owner: str, **values: float) -> None:
     for name, value in values.items():
-        if not isinstance(value, (int, float, np.floating, np.integer)) or not math.isfinite(value):
-            raise ValueError(f"{owner}.{name} must be a finite number, got {value!r}")
+        check_finite(owner, name, value)
 
 
 @dataclass(frozen=True)
@@ -70,21 +77,16 @@ class Pose2:
         object.__setattr__(self, "theta", wrap_angle(self.theta))
 
     def compose(self, odometry: Odometry) -> Pose2:
-        """Apply a robot-frame increment: ``self ⊕ (dx, dy, dtheta)``."""
-        c, s = math.cos(self.theta), math.sin(self.theta)
-        return Pose2(
-            self.x + c * odometry.dx - s * odometry.dy,
-            self.y + s * odometry.dx + c * odometry.dy,
-            self.theta + odometry.dtheta,
-        )
+        """Apply a robot-frame increment: ``self ⊕ (dx, dy, dtheta)`` (:func:`ratslam2.se2.compose`)."""
+        return Pose2.from_array(se2.compose(self.as_array(), odometry.as_array()))
 
     def between(self, other: Pose2) -> Odometry:
-        """The robot-frame increment that takes ``self`` to ``other`` (dt = 1 s nominal)."""
-        c, s = math.cos(self.theta), math.sin(self.theta)
-        ddx, ddy = other.x - self.x, other.y - self.y
-        return Odometry(
-            c * ddx + s * ddy, -s * ddx + c * ddy, wrap_angle(other.theta - self.theta), 1.0
-        )
+        """The robot-frame increment that takes ``self`` to ``other`` (:func:`ratslam2.se2.between`).
+
+        ``dt`` is the nominal 1 s.
+        """
+        dx, dy, dtheta = se2.between(self.as_array(), other.as_array())
+        return Odometry(dx, dy, dtheta, 1.0)
 
     def as_array(self) -> np.ndarray:
         """``[x, y, theta]`` as a float64 array."""
@@ -191,8 +193,9 @@ class Step:
 def validate_step(step: object) -> Step:
     """Check that ``step`` is a well-formed :class:`Step`; raise ``ValueError`` naming the fault.
 
-    Estimators call this at the top of ``step`` so a malformed input (for instance a Step built
-    with ``object.__new__`` to dodge validation, or NaN smuggled into the odometry) fails loudly.
+    The runner (and :func:`ratslam2.contract.check_estimator`) calls this once per step before an
+    estimator sees it, so a malformed input (for instance a Step built with ``object.__new__`` to
+    dodge validation, or NaN smuggled into the odometry) fails loudly; estimators need not call it.
     """
     if not isinstance(step, Step):
         raise ValueError(f"step must be a ratslam2.interface.Step, got {type(step).__name__}")
@@ -202,6 +205,31 @@ def validate_step(step: object) -> Step:
     _finite("Odometry", dx=odo.dx, dy=odo.dy, dtheta=odo.dtheta, dt=odo.dt)
     _finite("Step", t=step.t)
     return step
+
+
+def restrict_step(step: Step, uses: frozenset[Sensor]) -> Step:
+    """The step as an estimator that consumes ``uses`` is given it: other sensors' data removed.
+
+    Without :attr:`Sensor.CAMERA` in ``uses`` the image is None; without
+    :attr:`Sensor.LANDMARKS` the landmarks are empty. Odometry is always kept (every step has
+    it). The step itself is returned when nothing has to be removed.
+
+    Parameters
+    ----------
+    step : Step
+        A validated step.
+    uses : frozenset of Sensor
+        The estimator's ``uses``.
+    """
+    drop_image = step.image is not None and Sensor.CAMERA not in uses
+    drop_landmarks = bool(step.landmarks) and Sensor.LANDMARKS not in uses
+    if not (drop_image or drop_landmarks):
+        return step
+    return replace(
+        step,
+        image=None if drop_image else step.image,
+        landmarks=() if drop_landmarks else step.landmarks,
+    )
 
 
 @dataclass(frozen=True)
@@ -262,10 +290,7 @@ class OdometryNoise:
             "rotation_fraction",
             "rotation_per_metre",
         ):
-            value = getattr(self, name)
-            _finite("OdometryNoise", **{name: value})
-            if value < 0:
-                raise ValueError(f"OdometryNoise.{name} must be >= 0, got {value!r}")
+            check_positive("OdometryNoise", name, getattr(self, name), allow_zero=True)
 
     def sigmas(self, dx: float, dy: float, dtheta: float) -> np.ndarray:
         """Standard deviations ``[sigma_x, sigma_y, sigma_theta]`` for one increment."""
@@ -362,3 +387,35 @@ class Estimator(Protocol):
     def step(self, step: Step) -> Estimate:
         """Consume one step and return the current estimate."""
         ...
+
+
+@runtime_checkable
+class EstimatorFamily(Protocol):
+    """What the registry needs of an estimator class (built-in or a user's), checked on loading.
+
+    Calling the class with one of its configurations (or with none, where ``config_class`` is
+    None) makes a fresh, unreset :class:`Estimator`.
+
+    Attributes
+    ----------
+    name : str
+        The estimator's name; it labels the class's rows in tables unless a label is given.
+    uses : frozenset of Sensor
+        The sensors its instances consume; the runner hands them only these.
+    config_class : type or None
+        The frozen configuration dataclass the constructor takes, or None for a class that takes
+        no configuration (it is then built with no arguments and accepts no params).
+    presets : Mapping[str, object]
+        Named configurations (instances of ``config_class``); ``"default"`` among them unless
+        empty. A preset is selected as ``NAME:PRESET``.
+
+    :func:`ratslam2.contract.family_problems` says what a class lacks.
+    """
+
+    name: ClassVar[str]
+    uses: ClassVar[frozenset[Sensor]]
+    config_class: ClassVar[type | None]
+    presets: ClassVar[Mapping[str, Any]]
+
+    def __call__(self, *args: Any) -> Estimator: ...
+

@@ -50,6 +50,8 @@ class ExplodingEstimator:
 
     name = "exploding"
     uses = frozenset()
+    config_class = None
+    presets = {}
 
     def reset(self, initial_pose, seed, setup):
         self._n = 0
@@ -69,6 +71,8 @@ class SlowOdometry:
 
     name = "slow-odometry"
     uses = frozenset()
+    config_class = None
+    presets: dict = {}
     delay = 0.002
 
     def reset(self, initial_pose, seed, setup):
@@ -89,6 +93,8 @@ class ExitingEstimator:
 
     name = "exiting"
     uses = frozenset()
+    config_class = None
+    presets: dict = {}
 
     def reset(self, initial_pose, seed, setup):
         self._n = 0

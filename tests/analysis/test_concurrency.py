@@ -37,7 +37,8 @@ def test_two_concurrent_compares_on_one_folder_keep_every_run_once(tmp_path):
         errors = [p.communicate(timeout=300)[1] for p in procs]
         assert [p.returncode for p in procs] == [0, 0], errors
         runs = pd.read_csv(out / "runs.csv")
-        expected = {(e, s, seed) for e in {*slow, *second} for s in scenarios for seed in (0, 1)}
+        labels = {"slow-odometry" if e == slow[0] else e for e in {*slow, *second}}
+        expected = {(e, s, seed) for e in labels for s in scenarios for seed in (0, 1)}
         got = list(zip(runs.estimator, runs.scenario, runs.seed))
         assert len(got) == len(set(got)), "a run appears twice"
         assert set(got) == expected, f"trial {trial}: lost {expected - set(got)}"
