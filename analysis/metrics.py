@@ -1,4 +1,5 @@
-"""Trajectory metrics: ATE, heading RMSE, per-axis errors, RPE, final error, kidnap recovery.
+"""Trajectory metrics: ATE, heading RMSE, per-axis errors, RPE, final error, kidnap recovery,
+and the estimator-agnostic robustness counts (false jumps, false relocalisations, divergences).
 
 Pure functions on arrays. A trajectory is an ``(n, 3)`` array of ``x, y, theta`` (m, m, rad), one
 row per step; the estimate and the truth are aligned by step index (``truth[i]`` is the true pose
@@ -13,6 +14,17 @@ Headings are compared through :func:`ratslam2.angles.angle_diff` (wrapped to (-p
 
 References
 ----------
+Robustness counts (:func:`robustness`) judge each step against the odometry and the recorded
+kidnaps only, so they apply to every estimator: a *false jump* is a step whose estimate lands more
+than :data:`JUMP_M` away from where the previous estimate moved by the measured odometry would be,
+with no kidnap in the last :data:`KIDNAP_WINDOW_STEPS` steps, and that leaves the estimate farther
+from the truth than that odometry prediction (a jump that corrects drift, a loop closure, is not
+false); a *false
+relocalisation* is a step an estimator flags ``relocalised`` with no kidnap in that window; a
+*divergence* is a stretch of at least :data:`DIVERGENCE_STEPS` steps with a position error above
+:data:`DIVERGENCE_M` that does not start within the window after a kidnap (failing to recover
+from a kidnap is what :func:`kidnap_recovery` scores).
+
 Umeyama, S. (1991). Least-squares estimation of transformation parameters between two point
 patterns. IEEE TPAMI 13(4), 376-380 (eqs. 38-42).
 Sturm, J. et al. (2012). A benchmark for the evaluation of RGB-D SLAM systems. IROS (ATE, RPE).
@@ -25,6 +37,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ratslam2 import se2
 from ratslam2.angles import angle_diff, wrap_angle
 
 __all__ = [
@@ -40,7 +53,26 @@ __all__ = [
     "rpe",
     "final_error",
     "kidnap_recovery",
+    "JUMP_M",
+    "KIDNAP_WINDOW_STEPS",
+    "DIVERGENCE_M",
+    "DIVERGENCE_STEPS",
+    "Robustness",
+    "unexplained_motion",
+    "after_kidnap",
+    "robustness",
 ]
+
+#: A step's estimate that lands farther than this from the previous estimate composed with the
+#: step's odometry has jumped (m).
+JUMP_M = 0.5
+#: Steps after a kidnap (the kidnap step included) in which a jump or a relocalisation flag is
+#: explained by the kidnap (steps).
+KIDNAP_WINDOW_STEPS = 25
+#: Position error above which an estimate counts as lost (m).
+DIVERGENCE_M = 2.0
+#: Consecutive lost steps that make a divergence (steps).
+DIVERGENCE_STEPS = 20
 
 #: The alignments :func:`ate` and :func:`heading_rmse` accept.
 ALIGNMENTS = ("none", "se2")
@@ -312,3 +344,155 @@ def kidnap_recovery(
         else:
             out.append(KidnapRecovery(k, False, None, before, float(pos[k])))
     return out
+
+
+def unexplained_motion(estimate, odometry, initial_pose) -> np.ndarray:
+    """Per step, how far (m) the estimate landed from where the odometry alone would have put it.
+
+    Step ``i``'s predicted pose is the previous estimate (the initial pose for step 0) composed
+    with the step's measured odometry increment (:func:`ratslam2.se2.compose`); the value is the
+    translation of :func:`ratslam2.se2.between` (predicted, estimate), i.e. the estimate's
+    increment compared with the odometry's in SE(2).
+
+    Parameters
+    ----------
+    estimate : array_like, shape (n, 3)
+        The estimate after each step (m, m, rad).
+    odometry : array_like, shape (n, 3) or (n, 4)
+        Each step's measured robot-frame increment ``dx, dy, dtheta`` (m, m, rad); a fourth
+        column (``dt``) is ignored.
+    initial_pose : array_like, shape (3,)
+        The pose the estimator was reset to.
+
+    Returns
+    -------
+    numpy.ndarray, shape (n,)
+    """
+    est = _trajectory("estimate", estimate)
+    residual = se2.between(_predicted(est, odometry, initial_pose), est)
+    return np.hypot(residual[:, 0], residual[:, 1])
+
+
+def _predicted(est: np.ndarray, odometry, initial_pose) -> np.ndarray:
+    """The previous estimate (the initial pose for step 0) composed with each step's odometry."""
+    odo = np.asarray(odometry, dtype=float)
+    if odo.ndim != 2 or odo.shape[0] != len(est) or odo.shape[1] not in (3, 4):
+        raise ValueError(f"odometry must have shape ({len(est)}, 3) or ({len(est)}, 4), got {odo.shape}")
+    start = np.asarray(initial_pose, dtype=float).reshape(1, 3)
+    previous = np.concatenate([start, est[:-1]], axis=0)
+    return se2.compose(previous, odo[:, :3])
+
+
+def after_kidnap(n: int, kidnap_steps, window: int = KIDNAP_WINDOW_STEPS) -> np.ndarray:
+    """Boolean mask of the steps ``k <= i < k + window`` after any kidnap step ``k``, shape ``(n,)``."""
+    if not isinstance(window, (int, np.integer)) or window < 1:
+        raise ValueError(f"window must be an integer >= 1 step, got {window!r}")
+    mask = np.zeros(n + 1, dtype=int)
+    for k in kidnap_steps:
+        k = int(k)
+        if not 0 <= k < n:
+            raise ValueError(f"kidnap step must be in [0, {n}), got {k}")
+        mask[k] += 1
+        mask[min(k + window, n)] -= 1
+    return np.cumsum(mask)[:n] > 0
+
+
+@dataclass(frozen=True)
+class Robustness:
+    """Robustness counts of one run (see the module docstring).
+
+    Attributes
+    ----------
+    false_jumps : int
+        Steps whose estimate jumped more than the jump threshold beyond the odometry, to a pose
+        farther from the truth than the odometry's prediction, with no kidnap in the window.
+    false_relocalisations : float
+        Steps flagged ``relocalised`` with no kidnap in the window; NaN when the estimator reports
+        no such flag.
+    relocalisations : float
+        All steps flagged ``relocalised``; NaN when the estimator reports no such flag.
+    divergences : int
+        Stretches of sustained large error not started by a kidnap.
+    """
+
+    false_jumps: int
+    false_relocalisations: float
+    relocalisations: float
+    divergences: int
+
+    def to_dict(self) -> dict:
+        """The counts as plain numbers; the relocalisation counts only where they were reported."""
+        out = {"false_jumps": int(self.false_jumps), "divergences": int(self.divergences)}
+        if not math.isnan(self.relocalisations):
+            out["false_relocalisations"] = int(self.false_relocalisations)
+            out["relocalisations"] = int(self.relocalisations)
+        return out
+
+
+def robustness(
+    estimate,
+    truth,
+    odometry,
+    initial_pose,
+    kidnap_steps,
+    relocalised=None,
+    *,
+    jump_m: float = JUMP_M,
+    window: int = KIDNAP_WINDOW_STEPS,
+    divergence_m: float = DIVERGENCE_M,
+    divergence_steps: int = DIVERGENCE_STEPS,
+) -> Robustness:
+    """Count a run's false jumps, false relocalisations and divergences.
+
+    Parameters
+    ----------
+    estimate, truth : array_like, shape (n, 3)
+        The estimate and the true pose after each step (m, m, rad).
+    odometry : array_like, shape (n, 3) or (n, 4)
+        The measured odometry of each step (see :func:`unexplained_motion`).
+    initial_pose : array_like, shape (3,)
+        The pose the estimator was reset to.
+    kidnap_steps : sequence of int
+        Steps of the kidnappings, each in ``[0, n)``.
+    relocalised : array_like, shape (n,), optional
+        The estimator's ``relocalised`` flag per step (nonzero = flagged; NaN = not reported that
+        step); None when the estimator has no such flag.
+    jump_m : float
+        Jump threshold (m, > 0).
+    window : int
+        Steps after a kidnap that explain a jump or a flag (>= 1).
+    divergence_m : float
+        Position error of a lost estimate (m, > 0).
+    divergence_steps : int
+        Consecutive lost steps that make a divergence (>= 1).
+    """
+    est, tru = _pair(estimate, truth)
+    n = len(est)
+    for name, value in (("jump_m", jump_m), ("divergence_m", divergence_m)):
+        if not (value > 0 and math.isfinite(value)):
+            raise ValueError(f"{name} must be > 0 m, got {value!r}")
+    if not isinstance(divergence_steps, (int, np.integer)) or divergence_steps < 1:
+        raise ValueError(f"divergence_steps must be an integer >= 1 step, got {divergence_steps!r}")
+    explained = after_kidnap(n, kidnap_steps, window)
+    err = position_errors(est, tru)
+    predicted = _predicted(est, odometry, initial_pose)
+    jumped = unexplained_motion(est, odometry, initial_pose) > jump_m
+    worse = err > position_errors(predicted, tru)  # farther from the truth than the odometry alone
+    false_jumps = int(np.count_nonzero(jumped & ~explained & worse))
+
+    if relocalised is None:
+        false_rel = all_rel = math.nan
+    else:
+        flags = np.asarray(relocalised, dtype=float).reshape(-1)
+        if flags.shape != (n,):
+            raise ValueError(f"relocalised must have shape ({n},), got {flags.shape}")
+        flagged = np.nan_to_num(flags, nan=0.0) != 0
+        all_rel = float(np.count_nonzero(flagged))
+        false_rel = float(np.count_nonzero(flagged & ~explained))
+
+    lost = np.concatenate([[False], err > divergence_m, [False]])
+    edges = np.diff(lost.astype(int))
+    starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+    long_enough = (ends - starts) >= divergence_steps
+    divergences = int(np.count_nonzero(long_enough & ~explained[np.minimum(starts, n - 1)]))
+    return Robustness(false_jumps, false_rel, all_rel, divergences)

@@ -36,6 +36,8 @@ from ratslam2.angles import wrap_angle
 
 __all__ = [
     "RUNS_COLUMNS",
+    "WORLD_COLUMNS",
+    "world_fields",
     "TRAJECTORY_COLUMNS",
     "provenance",
     "tum_text",
@@ -67,14 +69,27 @@ RUNS_COLUMNS = (
     "n_steps",
     "spec_hash",
     "git_commit",
+    "false_jumps",
+    "false_relocalisations",
+    "relocalisations",
+    "divergences",
+    "family",
+    "split",
+    "world",
 )
+
+#: The ``runs.csv`` columns naming a drawn world of a scenario family (empty for other scenarios).
+WORLD_COLUMNS = ("family", "split", "world")
 
 #: The leading columns of ``trajectory.csv`` (``info_<key>`` columns follow).
 TRAJECTORY_COLUMNS = (
     "step", "t", "x", "y", "theta", "true_x", "true_y", "true_theta", "err_x", "err_y", "err_theta",
 )
 
-_STRING_COLUMNS = {"run_id": str, "estimator": str, "scenario": str, "spec_hash": str, "git_commit": str}
+_STRING_COLUMNS = {
+    "run_id": str, "estimator": str, "scenario": str, "spec_hash": str, "git_commit": str,
+    "family": str, "split": str,
+}
 _VERSIONED = ("numpy", "scipy", "pandas", "pybullet", "filterpy", "gtsam", "tqdm", "ratslam2")
 
 
@@ -172,6 +187,24 @@ def _plain(value: Any) -> Any:
     return value
 
 
+def world_fields(scenario: str) -> dict[str, Any]:
+    """``family``, ``split`` and ``world`` of a world ref such as ``"rooms:test:7"``.
+
+    Parsed by ``scenarios.family.parse_world_ref`` (imported here, so this module works where the
+    families are not installed); for any other scenario, or without that module, the family and
+    split are empty strings and the world NaN.
+    """
+    try:
+        from scenarios.family import parse_world_ref
+    except ImportError:
+        ref = None
+    else:
+        ref = parse_world_ref(str(scenario))
+    if ref is None:
+        return {"family": "", "split": "", "world": float("nan")}
+    return {"family": str(ref.family), "split": str(ref.split), "world": int(ref.world)}
+
+
 def row_from_record(record: Mapping[str, Any]) -> dict[str, Any]:
     """The ``runs.csv`` row of a run record (the content of ``run.json``)."""
     m = record["metrics"]
@@ -198,6 +231,11 @@ def row_from_record(record: Mapping[str, Any]) -> dict[str, Any]:
         "n_steps": int(m["n_steps"]),
         "spec_hash": record["spec_hash"],
         "git_commit": record["provenance"]["git_commit"],
+        "false_jumps": num(m.get("false_jumps")),
+        "false_relocalisations": num(m.get("false_relocalisations")),
+        "relocalisations": num(m.get("relocalisations")),
+        "divergences": num(m.get("divergences")),
+        **world_fields(record["scenario"]),
     }
 
 
@@ -280,7 +318,11 @@ def load_runs(out_dir: str | os.PathLike) -> pd.DataFrame:
     path = Path(out_dir) / "runs.csv"
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no runs table (run `ratslam2 compare --out {out_dir}` first)")
-    return pd.read_csv(path, dtype=_STRING_COLUMNS, keep_default_na=True)
+    runs = pd.read_csv(path, dtype=_STRING_COLUMNS, keep_default_na=True)
+    for column in ("family", "split"):
+        if column in runs:
+            runs[column] = runs[column].fillna("")
+    return runs
 
 
 def load_run(out_dir: str | os.PathLike, run_id: str) -> dict:

@@ -53,7 +53,11 @@ METRIC_SETTINGS: dict[str, Any] = {
     "recovery_position_m": 0.5,
     "recovery_heading_deg": 15.0,
     "recovery_hold": 5,
-    "version": 1,
+    "jump_m": metrics.JUMP_M,
+    "kidnap_window_steps": metrics.KIDNAP_WINDOW_STEPS,
+    "divergence_m": metrics.DIVERGENCE_M,
+    "divergence_steps": metrics.DIVERGENCE_STEPS,
+    "version": 2,
 }
 
 _UNSAFE = re.compile(r"[^A-Za-z0-9._-]+")
@@ -219,10 +223,11 @@ def _score(spec, episode, poses, truth, durations, infos):
     s = METRIC_SETTINGS
     err = metrics.error_series(poses, truth)
     pos_err = np.hypot(err[:, 0], err[:, 1])
+    kidnap_steps = [k.step for k in episode.kidnaps if 0 <= k.step < len(truth)]
     events = metrics.kidnap_recovery(
         pos_err,
         err[:, 2],
-        [k.step for k in episode.kidnaps if 0 <= k.step < len(truth)],
+        kidnap_steps,
         position_threshold=s["recovery_position_m"],
         heading_threshold=math.radians(s["recovery_heading_deg"]),
         hold=s["recovery_hold"],
@@ -239,6 +244,13 @@ def _score(spec, episode, poses, truth, durations, infos):
         "ms_per_step_p95": 1e3 * float(np.percentile(durations, 95)),
         "n_steps": len(truth),
     }
+    flags = [info.get("relocalised", np.nan) for info in infos]
+    m.update(metrics.robustness(
+        poses, truth, episode.odometry, episode.initial_pose.as_array(), kidnap_steps,
+        flags if any("relocalised" in info for info in infos) else None,
+        jump_m=s["jump_m"], window=s["kidnap_window_steps"],
+        divergence_m=s["divergence_m"], divergence_steps=s["divergence_steps"],
+    ).to_dict())
     record = {
         "run_id": spec.run_id,
         "estimator": spec.estimator.to_dict(),

@@ -39,6 +39,13 @@ def write_results(
             "n_steps": n_steps,
             "spec_hash": f"hash-{row['scenario']}",
             "git_commit": "abc1234",
+            "false_jumps": 0,
+            "false_relocalisations": np.nan,
+            "relocalisations": np.nan,
+            "divergences": 0,
+            "family": "",
+            "split": "",
+            "world": np.nan,
         }
         r.update(row)
         r["run_id"] = f"{r['estimator'].replace(':', '-')}__{r['scenario']}__s{r['seed']}"
