@@ -30,6 +30,8 @@ __all__ = [
     "display_table",
     "to_markdown",
     "to_latex",
+    "markdown_table",
+    "latex_table",
     "to_csv",
     "to_html",
     "write_tables",
@@ -202,7 +204,14 @@ def _markdown_escape(text: str) -> str:
 
 def to_markdown(summary: pd.DataFrame) -> str:
     """A GitHub-flavoured Markdown table; best values in bold, the scenario on its first row."""
-    cells, best = display_table(summary)
+    return markdown_table(*display_table(summary), group="Scenario")
+
+
+def markdown_table(cells: pd.DataFrame, best: pd.DataFrame, group: str) -> str:
+    """Render formatted ``cells`` as Markdown: ``best`` cells bold, ``group`` on its first row.
+
+    The first two columns are left-aligned, the rest right-aligned.
+    """
     headers = list(cells.columns)
     lines = [
         "| " + " | ".join(headers) + " |",
@@ -213,7 +222,7 @@ def to_markdown(summary: pd.DataFrame) -> str:
         out = []
         for h in headers:
             text = _markdown_escape(cells.at[i, h])
-            if h == "Scenario":
+            if h == group:
                 text = text if text != previous else ""
                 previous = cells.at[i, h]
             elif best.at[i, h]:
@@ -247,8 +256,18 @@ def to_latex(summary: pd.DataFrame, caption: str | None = None, label: str | Non
 
     Needs ``\\usepackage{booktabs}`` in the preamble.
     """
-    cells, best = display_table(summary)
-    headers = [h for h in cells.columns if h != "Scenario"]
+    return latex_table(*display_table(summary), group="Scenario", caption=caption, label=label)
+
+
+def latex_table(
+    cells: pd.DataFrame,
+    best: pd.DataFrame,
+    group: str,
+    caption: str | None = None,
+    label: str | None = None,
+) -> str:
+    """Render formatted ``cells`` as a booktabs table, one block per value of ``group``."""
+    headers = [h for h in cells.columns if h != group]
     ncol = len(headers)
     lines = [
         r"\begin{table}[t]",
@@ -257,9 +276,9 @@ def to_latex(summary: pd.DataFrame, caption: str | None = None, label: str | Non
         r"\toprule",
         " & ".join(_latex_escape(h) for h in headers) + r" \\",
     ]
-    for scenario, idx in cells.groupby("Scenario", sort=False).groups.items():
+    for name, idx in cells.groupby(group, sort=False).groups.items():
         lines.append(r"\midrule")
-        lines.append(rf"\multicolumn{{{ncol}}}{{l}}{{\emph{{{_latex_escape(str(scenario))}}}}} \\")
+        lines.append(rf"\multicolumn{{{ncol}}}{{l}}{{\emph{{{_latex_escape(str(name))}}}}} \\")
         for i in idx:
             out = []
             for h in headers:
@@ -313,11 +332,19 @@ def to_html(summary: pd.DataFrame) -> str:
 def write_tables(
     runs: pd.DataFrame, out_dir: str | os.PathLike, stem: str = "table", caption: str | None = None
 ) -> dict[str, Path]:
-    """Write ``<stem>.md``, ``<stem>.tex`` and ``<stem>.csv`` atomically; return their paths."""
+    """Write ``<stem>.md``, ``<stem>.tex`` and ``<stem>.csv`` atomically; return their paths.
+
+    Where ``runs`` holds runs on drawn worlds of scenario families, the family tables are written
+    beside them (:func:`analysis.family_tables.write_family_tables`, stem ``<stem>-families``)
+    and their paths added under the ``family_*`` and ``paired_*`` keys.
+    """
+    from analysis.family_tables import write_family_tables
+
     out = Path(out_dir)
     summary = summarise(runs)
     return {
         "markdown": atomic_write_text(out / f"{stem}.md", to_markdown(summary)),
         "latex": atomic_write_text(out / f"{stem}.tex", to_latex(summary, caption=caption)),
         "csv": atomic_write_text(out / f"{stem}.csv", to_csv(summary)),
+        **write_family_tables(runs, out, stem=f"{stem}-families"),
     }

@@ -142,3 +142,120 @@ def test_write_tables_from_results_folder(results_factory, tmp_path):
 def test_missing_column_is_a_clear_error():
     with pytest.raises(ValueError, match="scenario"):
         tables.summarise(pd.DataFrame({"estimator": ["a"], "seed": [0]}))
+
+
+# ------------------------------------------------------------------ scenario families
+
+from analysis import family_tables  # noqa: E402
+
+
+def _family_runs(n_worlds: int = 12) -> pd.DataFrame:
+    """Runs on drawn worlds: 'good' beats 'bad' by 0.5 m everywhere, 'twin' ties with 'good'."""
+    rng = np.random.default_rng(11)
+    rows = []
+    for family in ("rooms", "kidnap"):
+        for world in range(n_worlds):
+            hard = rng.gamma(2.0, 0.5)
+            for seed in range(2):
+                base = hard + rng.normal(0, 0.02)
+                for est, shift in (("good", 0.0), ("bad", 0.5), ("twin", 0.0)):
+                    kid = family == "kidnap"
+                    rows.append({
+                        "estimator": est, "scenario": f"{family}:test:{world}", "seed": seed,
+                        "family": family, "split": "test", "world": world,
+                        "ate_m": base + shift + rng.normal(0, 0.02),
+                        "heading_rmse_deg": 5.0 + shift, "final_error_m": base + shift,
+                        "kidnaps": int(kid), "kidnaps_recovered": int(kid and (est != "bad" or world < 3)),
+                        "false_jumps": 2 if (est == "bad" and world % 4 == 0) else 0,
+                        "false_relocalisations": 1.0 if est == "twin" and world == 0 else
+                        (0.0 if est == "twin" else np.nan),
+                        "divergences": 0,
+                    })
+    return pd.DataFrame(rows)
+
+
+def test_family_summary_means_over_worlds_with_intervals_rates_and_counts():
+    runs = _family_runs()
+    summary = family_tables.summarise_families(runs, np.random.default_rng(0), ["good", "bad", "twin"])
+    assert list(summary.estimator[:3]) == ["good", "bad", "twin"]
+    assert list(summary.family.unique()) == ["kidnap", "rooms"]
+    row = summary[(summary.family == "rooms") & (summary.estimator == "bad")].iloc[0]
+    sel = runs[(runs.family == "rooms") & (runs.estimator == "bad")]
+    assert (row.n_worlds, row.n_runs) == (12, 24)
+    assert row.ate_m_mean == pytest.approx(sel.groupby("world").ate_m.mean().mean())
+    assert row.ate_m_low < row.ate_m_mean < row.ate_m_high
+    assert row.false_jumps == 2 * 2 * 3 and row.false_jumps_runs == 6 and row.false_jumps_n == 24
+    assert math.isnan(row.false_relocalisations) and row.false_relocalisations_n == 0
+    kid = summary[(summary.family == "kidnap") & (summary.estimator == "bad")].iloc[0]
+    assert (kid.kidnaps, kid.kidnaps_recovered) == (24, 6)
+    assert kid.recovery_low < 0.25 < kid.recovery_high
+    cells, best = family_tables.family_display_table(summary)
+    rooms = cells[cells.Family == "rooms (test)"].set_index("Estimator")
+    assert rooms.loc["bad", "False jumps"] == "12 in 6/24"
+    assert rooms.loc["bad", "False relocalisations"] == "–"
+    assert rooms.loc["twin", "False relocalisations"] == "2 in 2/24"  # world 0, both seeds
+    assert rooms.loc["good", "Kidnaps recovered"] == "–"
+    assert "[" in rooms.loc["good", "ATE (m)"]
+    marked = best[cells.Family == "kidnap (test)"].set_index(cells.Estimator[cells.Family == "kidnap (test)"])
+    assert not marked.loc["bad", "ATE (m)"] and marked.loc["bad", "False relocalisations"] == False  # noqa: E712
+    assert set(marked.index[marked["Kidnaps recovered"]]) == {"good", "twin"}
+
+
+def test_paired_table_calls_the_planted_difference_and_not_the_tie():
+    paired = family_tables.paired_table(_family_runs(), np.random.default_rng(0), ["good", "bad", "twin"])
+    assert set(paired.metric) == {"ate_m", "final_error_m"}
+    ate = paired[(paired.family == "rooms") & (paired.metric == "ate_m")].set_index(["a", "b"])
+    assert ate.loc[("good", "bad"), "winner"] == "good"
+    assert ate.loc[("bad", "twin"), "winner"] == "twin"
+    assert ate.loc[("good", "twin"), "winner"] == ""
+    cells, best = family_tables.paired_display_table(paired)
+    verdicts = set(cells.Verdict)
+    assert "good beats bad on ATE" in verdicts and "twin beats bad on ATE" in verdicts
+    assert "no clear difference" in verdicts
+    assert (best.Verdict == (paired.winner != "")).all()
+
+
+def test_family_tables_render_markdown_latex_and_csv(tmp_path):
+    runs = _family_runs(n_worlds=6)
+    fixed = _runs()
+    paths = tables.write_tables(pd.concat([fixed, runs], ignore_index=True), tmp_path, stem="t")
+    assert {"family_markdown", "family_latex", "family_csv", "paired_markdown", "paired_latex",
+            "paired_csv"} <= set(paths)
+    md = paths["family_markdown"].read_text().strip().splitlines()
+    assert "ATE (m)" in md[0] and "False jumps" in md[0]
+    assert len(md) == 2 + 2 * 3 and all(line.count("|") == md[0].count("|") for line in md)
+    tex = paths["paired_latex"].read_text()
+    assert r"\toprule" in tex and r"\emph{rooms (test)}" in tex
+    back = pd.read_csv(paths["family_csv"])
+    assert {"ate_m_low", "ate_m_high", "recovery_rate", "false_jumps_runs"} <= set(back.columns)
+    paired = pd.read_csv(paths["paired_csv"])
+    assert {"p_holm", "winner", "ci_low"} <= set(paired.columns)
+    # Fixed scenarios alone: today's three files, no family tables.
+    assert set(tables.write_tables(fixed, tmp_path / "fixed")) == {"markdown", "latex", "csv"}
+
+
+def test_world_columns_are_derived_from_the_scenario_when_missing(monkeypatch):
+    import sys
+    import types
+    from dataclasses import dataclass
+
+    @dataclass(frozen=True)
+    class WorldRef:
+        family: str
+        split: str
+        world: int
+
+    def parse_world_ref(text):
+        parts = text.split(":")
+        if len(parts) != 3 or not parts[2].isdigit():
+            return None
+        return WorldRef(parts[0], parts[1], int(parts[2]))
+
+    fake = types.ModuleType("scenarios.family")
+    fake.parse_world_ref = parse_world_ref
+    monkeypatch.setitem(sys.modules, "scenarios.family", fake)
+    runs = pd.DataFrame({"scenario": ["rooms:test:3", "square-loop"], "estimator": ["a", "a"]})
+    out = family_tables.with_world_columns(runs)
+    assert list(out.family) == ["rooms", ""] and list(out.split) == ["test", ""]
+    assert out.world[0] == 3 and math.isnan(out.world[1])
+    assert len(family_tables.family_runs(runs)) == 1

@@ -1,0 +1,316 @@
+"""Tables over scenario families: intervals over worlds, robustness counts, paired comparisons.
+
+Runs on drawn worlds (``runs.csv`` rows whose ``family`` is set, see
+:func:`analysis.results.world_fields`) are grouped by (family, split). Per estimator the table
+shows the mean over worlds of ATE, heading RMSE and final error with a 95 % nested bootstrap
+interval (:func:`analysis.stats.nested_bootstrap_mean`: worlds resampled, seeds inside them), the
+kidnap recovery rate with its Wilson interval, and the robustness counts of
+:func:`analysis.metrics.robustness` (false jumps, false relocalisations, divergences: the total
+over runs and the runs with at least one). The paired table compares every pair of estimators on
+the worlds both ran (:func:`analysis.stats.paired_comparison`) and says "A beats B" only where
+the interval excludes zero and the Holm-corrected Wilcoxon p-value is below 0.05. Markdown,
+LaTeX (booktabs) and CSV, rendered as :mod:`analysis.tables` renders the per-scenario tables.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from analysis import stats
+from analysis.io import atomic_write_text
+from analysis.tables import _decimals, latex_table, markdown_table
+
+__all__ = [
+    "BOOTSTRAP_SEED",
+    "FAMILY_METRICS",
+    "COUNTS",
+    "PAIRED_METRICS",
+    "with_world_columns",
+    "family_runs",
+    "summarise_families",
+    "family_display_table",
+    "paired_table",
+    "paired_display_table",
+    "family_to_markdown",
+    "family_to_latex",
+    "paired_to_markdown",
+    "paired_to_latex",
+    "write_family_tables",
+]
+
+#: Seed of the bootstrap generator of the written tables (so a table is reproducible).
+BOOTSTRAP_SEED = 0
+
+#: runs.csv column -> (header with unit, better direction) of the metrics shown with intervals.
+FAMILY_METRICS: dict[str, tuple[str, str]] = {
+    "ate_m": ("ATE (m)", "lower"),
+    "heading_rmse_deg": ("Heading RMSE (°)", "lower"),
+    "final_error_m": ("Final error (m)", "lower"),
+}
+
+#: runs.csv column -> header of the robustness counts (lower is better).
+COUNTS: dict[str, str] = {
+    "false_jumps": "False jumps",
+    "false_relocalisations": "False relocalisations",
+    "divergences": "Divergences",
+}
+
+#: The metrics of the paired comparison table.
+PAIRED_METRICS: tuple[str, ...] = ("ate_m", "final_error_m")
+
+
+def with_world_columns(runs: pd.DataFrame) -> pd.DataFrame:
+    """``runs`` with ``family``, ``split`` and ``world`` (derived from ``scenario`` if missing)."""
+    if all(c in runs.columns for c in ("family", "split", "world")):
+        out = runs.copy()
+    else:
+        from analysis.results import world_fields
+
+        derived = pd.DataFrame([world_fields(s) for s in runs["scenario"]], index=runs.index)
+        out = runs.drop(columns=[c for c in derived.columns if c in runs.columns]).join(derived)
+    for column in ("family", "split"):
+        out[column] = ["" if pd.isna(v) else str(v) for v in out[column]]
+    return out
+
+
+def family_runs(runs: pd.DataFrame) -> pd.DataFrame:
+    """The rows of ``runs`` on drawn worlds (a non-empty ``family``), with the world columns."""
+    out = with_world_columns(runs)
+    return out[out["family"] != ""].reset_index(drop=True)
+
+
+def _numbers(frame: pd.DataFrame, column: str) -> pd.Series:
+    """``frame[column]`` as floats (NaN where missing or not a number, all NaN without the column)."""
+    if column not in frame.columns:
+        return pd.Series(np.nan, index=frame.index, dtype=float)
+    return pd.to_numeric(frame[column], errors="coerce").astype(float)
+
+
+def _group_label(family: str, split: str) -> str:
+    return f"{family} ({split})" if split else family
+
+
+def summarise_families(
+    runs: pd.DataFrame, rng: np.random.Generator, estimators: Sequence[str] | None = None
+) -> pd.DataFrame:
+    """One row per (family, split, estimator) of the family runs in ``runs``.
+
+    Returns
+    -------
+    pandas.DataFrame
+        ``family, split, estimator, n_worlds, n_runs``; per :data:`FAMILY_METRICS` key
+        ``<m>_mean, <m>_low, <m>_high``; ``kidnaps, kidnaps_recovered, recovery_rate,
+        recovery_low, recovery_high``; per :data:`COUNTS` key ``<c>`` (total), ``<c>_runs``
+        (runs with one or more) and ``<c>_n`` (runs that report it). Families and splits sorted,
+        estimators in the order of ``estimators`` (default: sorted).
+    """
+    fam = family_runs(runs)
+    names = list(dict.fromkeys(estimators)) if estimators is not None else sorted(set(fam["estimator"]))
+    rank = {e: i for i, e in enumerate(names)}
+    rows = []
+    for (family, split), block in fam.groupby(["family", "split"], sort=True):
+        for estimator in sorted(set(block["estimator"]), key=lambda e: (rank.get(e, len(rank)), e)):
+            group = block[block["estimator"] == estimator]
+            row: dict[str, object] = {
+                "family": family, "split": split, "estimator": estimator,
+                "n_worlds": int(group["world"].nunique()), "n_runs": len(group),
+            }
+            for metric in FAMILY_METRICS:
+                values = _numbers(group, metric)
+                ci = stats.nested_bootstrap_mean(values.to_numpy(), group["world"].to_numpy(), rng)
+                row.update({f"{metric}_mean": ci.value, f"{metric}_low": ci.low, f"{metric}_high": ci.high})
+            n = int(_numbers(group, "kidnaps").fillna(0).sum())
+            k = int(_numbers(group, "kidnaps_recovered").fillna(0).sum())
+            rate = stats.wilson_interval(k, n)
+            row.update({"kidnaps": n, "kidnaps_recovered": k, "recovery_rate": rate.value,
+                        "recovery_low": rate.low, "recovery_high": rate.high})
+            for count in COUNTS:
+                reported = _numbers(group, count).dropna()
+                row[count] = float(reported.sum()) if len(reported) else math.nan
+                row[f"{count}_runs"] = int((reported > 0).sum())
+                row[f"{count}_n"] = int(len(reported))
+            rows.append(row)
+    columns = ["family", "split", "estimator", "n_worlds", "n_runs"]
+    for metric in FAMILY_METRICS:
+        columns += [f"{metric}_mean", f"{metric}_low", f"{metric}_high"]
+    columns += ["kidnaps", "kidnaps_recovered", "recovery_rate", "recovery_low", "recovery_high"]
+    for count in COUNTS:
+        columns += [count, f"{count}_runs", f"{count}_n"]
+    return pd.DataFrame(rows, columns=columns)
+
+
+def _interval_text(value: float, low: float, high: float) -> str:
+    if not math.isfinite(value):
+        return "–"
+    d = _decimals(value)
+    return f"{value:.{d}f} [{low:.{d}f}, {high:.{d}f}]"
+
+
+def _mark_best(best: pd.DataFrame, header: str, groups, scores: np.ndarray, better: str) -> None:
+    for idx in groups:
+        idx = list(idx)
+        values = scores[idx]
+        if len(idx) < 2 or not np.isfinite(values).any():
+            continue
+        if np.isclose(np.nanmin(values), np.nanmax(values), rtol=1e-9, atol=0.0):
+            continue
+        target = np.nanmin(values) if better == "lower" else np.nanmax(values)
+        best.loc[idx, header] = np.isclose(values, target, rtol=1e-9, atol=0.0)
+
+
+def family_display_table(summary: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Formatted cells and 'best' marks of :func:`summarise_families` output.
+
+    Columns ``Family, Estimator, Worlds, Runs``, one per metric (``mean [low, high]``), ``Kidnaps
+    recovered`` (``k/n, rate [low, high]``) and one per count (``total in runs-with-any/runs``).
+    Best: the lowest mean, the highest rate, the fewest per run, within a (family, split).
+    """
+    summary = summary.reset_index(drop=True)
+    headers = ["Family", "Estimator", "Worlds", "Runs"] + [h for h, _ in FAMILY_METRICS.values()]
+    headers += ["Kidnaps recovered"] + list(COUNTS.values())
+    cells = pd.DataFrame("", index=summary.index, columns=headers)
+    best = pd.DataFrame(False, index=summary.index, columns=headers)
+    cells["Family"] = [_group_label(f, s) for f, s in zip(summary["family"], summary["split"])]
+    cells["Estimator"] = summary["estimator"].astype(str)
+    cells["Worlds"] = summary["n_worlds"].astype(int).astype(str)
+    cells["Runs"] = summary["n_runs"].astype(int).astype(str)
+    groups = [list(i) for i in summary.groupby(["family", "split"], sort=False).groups.values()]
+    for metric, (header, better) in FAMILY_METRICS.items():
+        cells[header] = [_interval_text(v, lo, hi) for v, lo, hi in zip(
+            summary[f"{metric}_mean"], summary[f"{metric}_low"], summary[f"{metric}_high"])]
+        _mark_best(best, header, groups, summary[f"{metric}_mean"].to_numpy(dtype=float), better)
+    cells["Kidnaps recovered"] = [
+        f"{k}/{n}, {_interval_text(r, lo, hi)}" if n > 0 else "–"
+        for k, n, r, lo, hi in zip(summary["kidnaps_recovered"], summary["kidnaps"],
+                                   summary["recovery_rate"], summary["recovery_low"], summary["recovery_high"])
+    ]
+    _mark_best(best, "Kidnaps recovered", groups, summary["recovery_rate"].to_numpy(dtype=float), "higher")
+    for count, header in COUNTS.items():
+        total = summary[count].to_numpy(dtype=float)
+        cells[header] = [
+            f"{int(t)} in {r}/{n}" if math.isfinite(t) else "–"
+            for t, r, n in zip(total, summary[f"{count}_runs"], summary[f"{count}_n"])
+        ]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            per_run = total / summary[f"{count}_n"].to_numpy(dtype=float)
+        _mark_best(best, header, groups, per_run, "lower")
+    return cells, best
+
+
+def paired_table(
+    runs: pd.DataFrame,
+    rng: np.random.Generator,
+    estimators: Sequence[str] | None = None,
+    metrics: Sequence[str] = PAIRED_METRICS,
+) -> pd.DataFrame:
+    """:func:`analysis.stats.paired_comparison` for each (family, split) and metric.
+
+    Holm's correction is over the pairs of one (family, split) and metric. Columns ``family,
+    split`` then those of :func:`analysis.stats.paired_comparison`.
+    """
+    fam = family_runs(runs)
+    names = list(dict.fromkeys(estimators)) if estimators is not None else sorted(set(fam["estimator"]))
+    parts = []
+    for (family, split), block in fam.groupby(["family", "split"], sort=True):
+        present = [e for e in names if e in set(block["estimator"])]
+        for metric in metrics:
+            better = FAMILY_METRICS.get(metric, (metric, "lower"))[1]
+            table = stats.paired_comparison(block, metric, rng, estimators=present, better=better)
+            parts.append(table.assign(family=family, split=split))
+    if not parts:
+        return pd.DataFrame(columns=["family", "split", "a", "b", "metric", "n_worlds", "mean_diff",
+                                     "ci_low", "ci_high", "p_value", "p_holm", "winner"])
+    out = pd.concat(parts, ignore_index=True)
+    return out[["family", "split"] + [c for c in out.columns if c not in ("family", "split")]]
+
+
+def _p_text(p: float) -> str:
+    if not math.isfinite(p):
+        return "–"
+    return "< 0.001" if p < 0.001 else f"{p:.3f}"
+
+
+def paired_display_table(paired: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Formatted cells of :func:`paired_table`; the verdict names the winner or says no difference.
+
+    Columns ``Family, Comparison, Metric, Worlds, Mean A − B, 95 % interval, p (Wilcoxon),
+    p (Holm), Verdict``; the verdict is bold where a winner is called.
+    """
+    paired = paired.reset_index(drop=True)
+    headers = ["Family", "Comparison", "Metric", "Worlds", "Mean A − B", "95 % interval",
+               "p (Wilcoxon)", "p (Holm)", "Verdict"]
+    cells = pd.DataFrame("", index=paired.index, columns=headers)
+    best = pd.DataFrame(False, index=paired.index, columns=headers)
+    names = {m: h.split(" (")[0] for m, (h, _) in FAMILY_METRICS.items()}
+    for i, r in paired.iterrows():
+        metric = names.get(r["metric"], str(r["metric"]))
+        d = _decimals(r["mean_diff"])
+        finite = math.isfinite(r["mean_diff"])
+        cells.loc[i] = [
+            _group_label(r["family"], r["split"]),
+            f"A = {r['a']}, B = {r['b']}",
+            metric,
+            str(int(r["n_worlds"])),
+            f"{r['mean_diff']:+.{d}f}" if finite else "–",
+            f"[{r['ci_low']:+.{d}f}, {r['ci_high']:+.{d}f}]" if finite else "–",
+            _p_text(r["p_value"]),
+            _p_text(r["p_holm"]),
+            (f"{r['winner']} beats {r['b'] if r['winner'] == r['a'] else r['a']} on {metric}"
+             if r["winner"] else "no clear difference"),
+        ]
+        best.loc[i, "Verdict"] = bool(r["winner"])
+    return cells, best
+
+
+def family_to_markdown(summary: pd.DataFrame) -> str:
+    """The family summary as Markdown (best values bold)."""
+    return markdown_table(*family_display_table(summary), group="Family")
+
+
+def family_to_latex(summary: pd.DataFrame, caption: str | None = None, label: str | None = None) -> str:
+    """The family summary as a booktabs table, one block per (family, split)."""
+    return latex_table(*family_display_table(summary), group="Family", caption=caption, label=label)
+
+
+def paired_to_markdown(paired: pd.DataFrame) -> str:
+    """The paired comparisons as Markdown (called verdicts bold)."""
+    return markdown_table(*paired_display_table(paired), group="Family")
+
+
+def paired_to_latex(paired: pd.DataFrame, caption: str | None = None, label: str | None = None) -> str:
+    """The paired comparisons as a booktabs table, one block per (family, split)."""
+    return latex_table(*paired_display_table(paired), group="Family", caption=caption, label=label)
+
+
+def write_family_tables(
+    runs: pd.DataFrame,
+    out_dir: str | os.PathLike,
+    stem: str = "families",
+    estimators: Sequence[str] | None = None,
+    seed: int = BOOTSTRAP_SEED,
+) -> dict[str, Path]:
+    """Write ``<stem>.{md,tex,csv}`` and ``<stem>-paired.{md,tex,csv}``; return their paths.
+
+    The bootstrap draws from ``numpy.random.default_rng(seed)``. Nothing is written (an empty
+    dict) when ``runs`` holds no run on a drawn world.
+    """
+    if family_runs(runs).empty:
+        return {}
+    rng = np.random.default_rng(seed)
+    summary = summarise_families(runs, rng, estimators)
+    paired = paired_table(runs, rng, estimators)
+    out = Path(out_dir)
+    return {
+        "family_markdown": atomic_write_text(out / f"{stem}.md", family_to_markdown(summary)),
+        "family_latex": atomic_write_text(out / f"{stem}.tex", family_to_latex(summary)),
+        "family_csv": atomic_write_text(out / f"{stem}.csv", summary.to_csv(index=False, float_format="%.10g")),
+        "paired_markdown": atomic_write_text(out / f"{stem}-paired.md", paired_to_markdown(paired)),
+        "paired_latex": atomic_write_text(out / f"{stem}-paired.tex", paired_to_latex(paired)),
+        "paired_csv": atomic_write_text(out / f"{stem}-paired.csv", paired.to_csv(index=False, float_format="%.10g")),
+    }
