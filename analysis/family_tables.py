@@ -109,10 +109,16 @@ def summarise_families(
         recovery_low, recovery_high``; per :data:`COUNTS` key ``<c>`` (total), ``<c>_runs``
         (runs with one or more) and ``<c>_n`` (runs that report it). Families and splits sorted,
         estimators in the order of ``estimators`` (default: sorted).
+
+    Notes
+    -----
+    One seed is drawn from ``rng`` and every row's bootstrap restarts from it (common random
+    numbers), so two estimators with the same results get the same interval.
     """
     fam = family_runs(runs)
     names = list(dict.fromkeys(estimators)) if estimators is not None else sorted(set(fam["estimator"]))
     rank = {e: i for i, e in enumerate(names)}
+    common = int(rng.integers(2**63))  # every row resamples with the same stream: equal data, equal interval
     rows = []
     for (family, split), block in fam.groupby(["family", "split"], sort=True):
         for estimator in sorted(set(block["estimator"]), key=lambda e: (rank.get(e, len(rank)), e)):
@@ -123,7 +129,8 @@ def summarise_families(
             }
             for metric in FAMILY_METRICS:
                 values = _numbers(group, metric)
-                ci = stats.nested_bootstrap_mean(values.to_numpy(), group["world"].to_numpy(), rng)
+                ci = stats.nested_bootstrap_mean(values.to_numpy(), group["world"].to_numpy(),
+                                                 np.random.default_rng(common))
                 row.update({f"{metric}_mean": ci.value, f"{metric}_low": ci.low, f"{metric}_high": ci.high})
             n = int(_numbers(group, "kidnaps").fillna(0).sum())
             k = int(_numbers(group, "kidnaps_recovered").fillna(0).sum())

@@ -213,7 +213,8 @@ def paired_comparison(
     metric : str
         The column compared.
     rng : numpy.random.Generator
-        For the bootstrap intervals.
+        For the bootstrap intervals: one seed is drawn from it and each pair's bootstrap
+        restarts from that seed (common random numbers across pairs).
     estimators : sequence of str, optional
         The estimators and their order (default: first appearance in ``runs``).
     better : {"lower", "higher"}
@@ -244,6 +245,7 @@ def paired_comparison(
     wide = runs.assign(_v=pd.to_numeric(runs[metric], errors="coerce")).pivot_table(
         index=["world", "seed"], columns="estimator", values="_v", aggfunc="mean"
     )
+    common = int(rng.integers(2**63))  # each pair resamples from the same stream
     rows = []
     for a, b in itertools.combinations(names, 2):
         if a not in wide or b not in wide:
@@ -251,7 +253,8 @@ def paired_comparison(
         else:
             diff = (wide[a] - wide[b]).dropna()
         worlds = diff.index.get_level_values("world") if len(diff) else []
-        ci = nested_bootstrap_mean(diff.to_numpy(), worlds, rng, n_boot=n_boot, level=level)
+        ci = nested_bootstrap_mean(diff.to_numpy(), worlds, np.random.default_rng(common),
+                                   n_boot=n_boot, level=level)
         per_world = diff.groupby(level="world").mean().to_numpy() if len(diff) else np.empty(0)
         p = _wilcoxon(per_world) if per_world.size else math.nan
         rows.append({"a": a, "b": b, "metric": metric, "n_worlds": int(per_world.size),

@@ -4,18 +4,30 @@ Runs every (estimator, scenario, seed) with :func:`analysis.runner.run_many` (re
 runs), writes the results folder (``OUT/runs.csv`` and ``OUT/runs/<run_id>/``), and prints, per
 scenario, the mean ± std over seeds of ATE, heading RMSE, final error, kidnaps recovered (k/n),
 steps to recover and ms per step.
+
+``--family NAME ... --split test --worlds N`` adds the worlds ``0..N-1`` of each scenario family
+(:func:`scenarios.family.world_ref`, e.g. ``rooms:test:7``), run like any scenario; their results
+are printed per family (:mod:`analysis.family_tables`: means over worlds with 95 % bootstrap
+intervals, recovery rates, robustness counts, paired comparisons) and written to
+``OUT/families.{md,tex,csv}`` and ``OUT/families-paired.{md,tex,csv}``. Fixed scenarios and
+families can be mixed; the fixed ones keep the per-scenario tables.
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
     import pandas as pd
 
-__all__ = ["register", "run", "format_tables", "check_scenario"]
+__all__ = ["register", "run", "format_tables", "format_family_tables", "check_scenario",
+           "expand_families", "SPLITS"]
+
+#: The splits of a scenario family (``--split``).
+SPLITS = ("tune", "test")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -36,6 +48,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="built-in names with an optional preset (odometry, name:preset), estimator TOML "
         "files, or package.module:Class (default: the default estimators; see `ratslam2 estimators list`)",
     )
+    p.add_argument(
+        "--family", nargs="+", metavar="FAMILY", default=None,
+        help="scenario families whose drawn worlds to run as well (see `ratslam2 scenarios`); "
+        "without --scenarios, only the families run",
+    )
+    p.add_argument("--split", default="test", help="the families' split: tune or test (default test)")
+    p.add_argument("--worlds", type=int, default=20, help="worlds 0..N-1 of each family (default 20)")
     p.add_argument("--seeds", type=int, default=3, help="number of seeds, 0..N-1 (default 3)")
     p.add_argument("--out", type=Path, default=Path("results") / "compare", help="results folder (default results/compare)")
     p.add_argument("--workers", type=int, default=None, help="worker processes (default: one per core, at most one per run)")
@@ -53,6 +72,65 @@ def check_scenario(scenario: str) -> None:
     from scenarios.spec import load_spec
 
     load_spec(scenario)
+
+
+def expand_families(families: list[str], split: str, worlds: int) -> list[str]:
+    """The world refs ``FAMILY:SPLIT:i`` of each family for ``i`` in ``range(worlds)`` (in order).
+
+    Raises ``ValueError`` (one line) for a split other than tune/test, ``worlds < 1``, an unknown
+    family, or a build without :mod:`scenarios.family`.
+    """
+    if split not in SPLITS:
+        raise ValueError(f"--split must be one of {', '.join(SPLITS)}, got {split!r}")
+    if isinstance(worlds, bool) or not isinstance(worlds, int) or worlds < 1:
+        raise ValueError(f"--worlds must be an integer >= 1, got {worlds!r}")
+    if not families:
+        return []
+    try:
+        families_module = importlib.import_module("scenarios.family")
+    except ImportError as exc:
+        raise ValueError(f"--family: scenario families are not available here ({exc})") from None
+    refs = []
+    for name in dict.fromkeys(families):
+        try:
+            families_module.load_family(name)
+        except (ValueError, OSError, KeyError) as exc:
+            raise ValueError(f"--family {name!r}: {exc}") from None
+        refs += [families_module.world_ref(name, split, i) for i in range(worlds)]
+    return refs
+
+
+def format_family_tables(table: pd.DataFrame, estimators: list[str] | None = None, seed: int = 0) -> str:
+    """Plain-text tables of the family runs in ``table``: the summary, then the paired ATE table.
+
+    One block per (family, split); ``seed`` seeds the bootstrap (as in the written tables).
+    """
+    import numpy as np
+
+    from analysis.family_tables import (
+        family_display_table,
+        paired_display_table,
+        paired_table,
+        summarise_families,
+    )
+
+    rng = np.random.default_rng(seed)
+    summary = summarise_families(table, rng, estimators)
+    if summary.empty:
+        return ""
+    paired = paired_table(table, rng, estimators, metrics=("ate_m",))
+    cells, _ = family_display_table(summary)
+    pairs, _ = paired_display_table(paired)
+    blocks = []
+    for group in dict.fromkeys(cells["Family"]):
+        block = cells[cells["Family"] == group].drop(columns="Family")
+        text = f"{group}\n{block.to_string(index=False)}"
+        comparisons = pairs[pairs["Family"] == group].drop(columns=["Family", "Metric"])
+        if not comparisons.empty:
+            text += f"\n\n{group}: paired comparisons on ATE (A − B per world; Holm over the pairs)\n"
+            text += comparisons.to_string(index=False)
+        blocks.append(text)
+    return "\n\n".join(blocks)
 
 
 def format_tables(table: pd.DataFrame, scenarios: list[str] | None = None, estimators: list[str] | None = None) -> str:
@@ -87,12 +165,14 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError(f"--seeds must be >= 1, got {args.seeds}")
     if args.workers is not None and args.workers < 1:
         raise ValueError(f"--workers must be >= 1, got {args.workers}")
-    if args.scenarios is None:
+    refs = expand_families(args.family or [], args.split, args.worlds)
+    if args.scenarios is None and not refs:
         from scenarios.spec import DEFAULT_SCENARIOS
 
-        scenarios = list(DEFAULT_SCENARIOS)
+        fixed = list(DEFAULT_SCENARIOS)
     else:
-        scenarios = list(dict.fromkeys(args.scenarios))
+        fixed = list(dict.fromkeys(args.scenarios or []))
+    scenarios = list(dict.fromkeys(fixed + refs))
     estimators = [parse_estimator(text) for text in (args.estimators or DEFAULT_ESTIMATORS)]
     for scenario in scenarios:  # every input checked before anything runs or is written
         check_scenario(scenario)
@@ -105,6 +185,18 @@ def run(args: argparse.Namespace) -> int:
     table = run_many(
         specs, args.out, workers=args.workers, progress=not args.no_progress, cache_dir=args.cache
     )
-    print(format_tables(table, scenarios, [e.label for e in estimators]))
+    labels = [e.label for e in estimators]
+    from analysis.family_tables import family_runs, write_family_tables
+
+    on_worlds = set(family_runs(table)["scenario"])
+    fixed_shown = [s for s in scenarios if s not in on_worlds]
+    if fixed_shown:
+        print(format_tables(table[table["scenario"].isin(fixed_shown)], fixed_shown, labels))
+    if on_worlds:
+        if fixed_shown:
+            print()
+        print(format_family_tables(table, labels))
+        paths = write_family_tables(table, args.out, estimators=labels)
+        print(f"\nfamily tables in {paths['family_markdown']} and {paths['paired_markdown']} (.tex, .csv beside)")
     print(f"\n{len(table)} run{'' if len(table) == 1 else 's'} in {args.out / 'runs.csv'}")
     return 0

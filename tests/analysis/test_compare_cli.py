@@ -116,3 +116,123 @@ def test_dead_reckoning_never_recovers_on_seed_kidnap(tmp_path, capsys):
     # Before the kidnap dead reckoning is close to the truth; after it, it is off by the jump.
     assert event["recovered"] is False and event["error_after_m"] > 0.5 > event["error_before_m"]
     assert "0/1" in capsys.readouterr().out
+
+
+# ------------------------------------------------------------------ scenario families (a fake module)
+
+
+@pytest.fixture
+def fake_families(monkeypatch):
+    """A stand-in ``scenarios.family`` with families 'rooms' and 'kidnap' of synthetic episodes.
+
+    World ``i`` of a family replays a synthetic loop of its own (seeded by family, world and
+    seed); the 'kidnap' family's worlds have a kidnap at step 25.
+    """
+    import sys
+    import types
+    from dataclasses import dataclass
+
+    from analysis import runner
+    from analysis.commands import compare
+
+    @dataclass(frozen=True)
+    class WorldRef:
+        family: str
+        split: str
+        world: int
+
+    def parse_world_ref(text):
+        parts = str(text).split(":")
+        if len(parts) != 3 or parts[0] not in ("rooms", "kidnap") or not parts[2].isdigit():
+            return None
+        return WorldRef(parts[0], parts[1], int(parts[2]))
+
+    def load_family(name):
+        if name not in ("rooms", "kidnap"):
+            raise ValueError(f"no scenario family {name!r}; known: kidnap, rooms")
+        return types.SimpleNamespace(name=name)
+
+    fake = types.ModuleType("scenarios.family")
+    fake.parse_world_ref = parse_world_ref
+    fake.load_family = load_family
+    fake.list_families = lambda: ["kidnap", "rooms"]
+    fake.world_ref = lambda family, split, world: f"{family}:{split}:{world}"
+    monkeypatch.setitem(sys.modules, "scenarios.family", fake)
+
+    real_load, real_check = runner.load_episode, compare.check_scenario
+
+    def load_episode(scenario, seed, cache_dir=None):
+        ref = parse_world_ref(scenario)
+        if ref is None:
+            return real_load(scenario, seed, cache_dir)
+        code = 1000 * (ref.family == "kidnap") + 10 * ref.world + seed
+        return make_episode(n=40, kidnap_step=25 if ref.family == "kidnap" else None, seed=code,
+                            name=scenario.replace(":", "-"))
+
+    monkeypatch.setattr(runner, "load_episode", load_episode)
+    monkeypatch.setattr(compare, "check_scenario",
+                        lambda s: None if parse_world_ref(s) else real_check(s))
+    return fake
+
+
+def test_compare_expands_families_into_worlds_and_prints_family_tables(tmp_path, episodes, fake_families,
+                                                                       capsys):
+    from analysis.commands.compare import expand_families
+
+    assert expand_families(["rooms", "kidnap", "rooms"], "test", 2) == [
+        "rooms:test:0", "rooms:test:1", "kidnap:test:0", "kidnap:test:1"]
+    out = tmp_path / "out"
+    args = ["compare", "--scenarios", episodes[0], "--family", "rooms", "kidnap", "--split", "test",
+            "--worlds", "3", "--estimators", "odometry", "odometry:no-covariance", "--seeds", "2",
+            "--out", str(out), "--workers", "1", "--no-progress"]
+    assert main(args) == 0
+    text = capsys.readouterr().out
+    runs = load_runs(out)
+    assert len(runs) == (1 + 2 * 3) * 2 * 2
+    on_worlds = runs[runs.family != ""]
+    assert set(on_worlds.scenario) == {f"{f}:test:{i}" for f in ("rooms", "kidnap") for i in range(3)}
+    assert set(on_worlds.split) == {"test"} and set(on_worlds.world) == {0, 1, 2}
+    fixed = runs[runs.family == ""]
+    assert set(fixed.scenario) == {episodes[0]} and fixed.world.isna().all()
+    # Dead reckoning follows its odometry: no false jump; it reports no relocalisation flag.
+    assert (runs.false_jumps == 0).all() and runs.false_relocalisations.isna().all()
+    # The fixed scenario keeps its table; each family has its block and its paired comparison.
+    assert text.index(episodes[0]) < text.index("kidnap (test)") < text.index("rooms (test)")
+    assert "paired comparisons on ATE" in text and "False jumps" in text
+    rooms_block = text[text.index("rooms (test)"):]
+    assert "0/12" not in rooms_block.split("paired")[0]  # no kidnaps in rooms: a dash, not 0/n
+    kidnap_block = text[text.index("kidnap (test)"):text.index("rooms (test)")]
+    assert "0/6" in kidnap_block  # dead reckoning recovers none of 3 worlds x 2 seeds
+    # The two odometry presets give identical poses: no difference is called.
+    assert "no clear difference" in text and " beats " not in text
+    for name in ("families.md", "families.tex", "families.csv", "families-paired.md",
+                 "families-paired.tex", "families-paired.csv"):
+        assert (out / name).is_file()
+    # Families only: no fixed scenario is run.
+    capsys.readouterr()
+    assert main(["compare", "--family", "rooms", "--worlds", "1", "--estimators", "odometry",
+                 "--seeds", "1", "--out", str(tmp_path / "only"), "--workers", "1", "--no-progress"]) == 0
+    assert set(load_runs(tmp_path / "only").scenario) == {"rooms:test:0"}
+
+
+@pytest.mark.parametrize(
+    "extra, pattern",
+    [
+        (["--family", "rooms", "--worlds", "0"], "--worlds"),
+        (["--family", "rooms", "--split", "train"], "--split"),
+        (["--family", "attic"], "attic"),
+    ],
+)
+def test_bad_family_arguments_exit_2_in_one_line(tmp_path, fake_families, capsys, extra, pattern):
+    out = tmp_path / "out"
+    code = main(["compare", *extra, "--out", str(out), "--no-progress"])
+    _assert_failed_cleanly(capsys, code, out, pattern)
+
+
+def test_family_without_the_families_module_exits_2_in_one_line(tmp_path, monkeypatch, capsys):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "scenarios.family", None)  # import fails
+    out = tmp_path / "out"
+    code = main(["compare", "--family", "rooms", "--out", str(out), "--no-progress"])
+    _assert_failed_cleanly(capsys, code, out, "--family")
