@@ -333,3 +333,37 @@ def test_after_kidnap_window_and_bad_input():
         metrics.robustness(truth, truth, inc[:5], start, [])
     with pytest.raises(ValueError, match="jump_m"):
         metrics.robustness(truth, truth, inc, start, [], jump_m=0.0)
+
+
+class JumpingEstimator:
+    """Dead reckoning that jumps 3 m sideways at step 10 and flags that step ``relocalised``."""
+
+    name = "jumping"
+    uses = frozenset()
+
+    def reset(self, initial_pose, seed, setup):
+        self._pose = initial_pose
+        self._n = 0
+
+    def step(self, step):
+        from ratslam2.interface import Estimate, Pose2
+
+        self._pose = self._pose.compose(step.odometry)
+        self._n += 1
+        if self._n == 11:
+            self._pose = Pose2(self._pose.x, self._pose.y + 3.0, self._pose.theta)
+        return Estimate(self._pose, info={"relocalised": float(self._n == 11)})
+
+
+def test_the_runner_scores_robustness_for_any_estimator(tmp_path):
+    from synthetic_episode import make_episode
+
+    from analysis.estimators import EstimatorSpec
+    from analysis.runner import RunSpec, run_one
+
+    path = str(make_episode(n=40, kidnap_step=None, seed=0).save(tmp_path / "loop.npz"))
+    jumping = run_one(RunSpec(EstimatorSpec("test_metrics:JumpingEstimator"), path, 0), tmp_path / "out")
+    assert (jumping["false_jumps"], jumping["relocalisations"], jumping["false_relocalisations"]) == (1, 1, 1)
+    dead = run_one(RunSpec(EstimatorSpec("odometry"), path, 0), tmp_path / "out")
+    assert dead["false_jumps"] == 0 and math.isnan(dead["false_relocalisations"])
+    assert dead["family"] == "" and math.isnan(dead["world"])
