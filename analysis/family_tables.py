@@ -118,7 +118,7 @@ def summarise_families(
     fam = family_runs(runs)
     names = list(dict.fromkeys(estimators)) if estimators is not None else sorted(set(fam["estimator"]))
     rank = {e: i for i, e in enumerate(names)}
-    common = int(rng.integers(2**63))  # every row resamples with the same stream: equal data, equal interval
+    common = int(rng.integers(2**63))  # one stream for every row: equal data, equal interval
     rows = []
     for (family, split), block in fam.groupby(["family", "split"], sort=True):
         for estimator in sorted(set(block["estimator"]), key=lambda e: (rank.get(e, len(rank)), e)):
@@ -131,7 +131,8 @@ def summarise_families(
                 values = _numbers(group, metric)
                 ci = stats.nested_bootstrap_mean(values.to_numpy(), group["world"].to_numpy(),
                                                  np.random.default_rng(common))
-                row.update({f"{metric}_mean": ci.value, f"{metric}_low": ci.low, f"{metric}_high": ci.high})
+                row.update({f"{metric}_mean": ci.value, f"{metric}_low": ci.low,
+                            f"{metric}_high": ci.high})
             n = int(_numbers(group, "kidnaps").fillna(0).sum())
             k = int(_numbers(group, "kidnaps_recovered").fillna(0).sum())
             rate = stats.wilson_interval(k, n)
@@ -192,12 +193,13 @@ def family_display_table(summary: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFr
         cells[header] = [_interval_text(v, lo, hi) for v, lo, hi in zip(
             summary[f"{metric}_mean"], summary[f"{metric}_low"], summary[f"{metric}_high"])]
         _mark_best(best, header, groups, summary[f"{metric}_mean"].to_numpy(dtype=float), better)
+    rate = summary["recovery_rate"].to_numpy(dtype=float)
     cells["Kidnaps recovered"] = [
         f"{k}/{n}, {_interval_text(r, lo, hi)}" if n > 0 else "–"
-        for k, n, r, lo, hi in zip(summary["kidnaps_recovered"], summary["kidnaps"],
-                                   summary["recovery_rate"], summary["recovery_low"], summary["recovery_high"])
+        for k, n, r, lo, hi in zip(summary["kidnaps_recovered"], summary["kidnaps"], rate,
+                                   summary["recovery_low"], summary["recovery_high"])
     ]
-    _mark_best(best, "Kidnaps recovered", groups, summary["recovery_rate"].to_numpy(dtype=float), "higher")
+    _mark_best(best, "Kidnaps recovered", groups, rate, "higher")
     for count, header in COUNTS.items():
         total = summary[count].to_numpy(dtype=float)
         cells[header] = [
@@ -313,11 +315,15 @@ def write_family_tables(
     summary = summarise_families(runs, rng, estimators)
     paired = paired_table(runs, rng, estimators)
     out = Path(out_dir)
+
+    def csv(frame: pd.DataFrame) -> str:
+        return frame.to_csv(index=False, float_format="%.10g")
+
     return {
         "family_markdown": atomic_write_text(out / f"{stem}.md", family_to_markdown(summary)),
         "family_latex": atomic_write_text(out / f"{stem}.tex", family_to_latex(summary)),
-        "family_csv": atomic_write_text(out / f"{stem}.csv", summary.to_csv(index=False, float_format="%.10g")),
+        "family_csv": atomic_write_text(out / f"{stem}.csv", csv(summary)),
         "paired_markdown": atomic_write_text(out / f"{stem}-paired.md", paired_to_markdown(paired)),
         "paired_latex": atomic_write_text(out / f"{stem}-paired.tex", paired_to_latex(paired)),
-        "paired_csv": atomic_write_text(out / f"{stem}-paired.csv", paired.to_csv(index=False, float_format="%.10g")),
+        "paired_csv": atomic_write_text(out / f"{stem}-paired.csv", csv(paired)),
     }
