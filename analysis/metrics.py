@@ -21,9 +21,11 @@ with no kidnap in the last :data:`KIDNAP_WINDOW_STEPS` steps, and that leaves th
 from the truth than that odometry prediction (a jump that corrects drift, a loop closure, is not
 false); a *false
 relocalisation* is a step an estimator flags ``relocalised`` with no kidnap in that window; a
-*divergence* is a stretch of at least :data:`DIVERGENCE_STEPS` steps with a position error above
-:data:`DIVERGENCE_M` that does not start within the window after a kidnap (failing to recover
-from a kidnap is what :func:`kidnap_recovery` scores).
+*divergence* begins with :data:`DIVERGENCE_STEPS` consecutive steps of position error above
+:data:`DIVERGENCE_M` and ends only when the error stays at or below it for as many steps (so an
+error hovering about the threshold is one divergence, not several); one that begins within the
+window after a kidnap is not counted (failing to recover from a kidnap is what
+:func:`kidnap_recovery` scores).
 
 Umeyama, S. (1991). Least-squares estimation of transformation parameters between two point
 patterns. IEEE TPAMI 13(4), 376-380 (eqs. 38-42).
@@ -71,7 +73,8 @@ JUMP_M = 0.5
 KIDNAP_WINDOW_STEPS = 25
 #: Position error above which an estimate counts as lost (m).
 DIVERGENCE_M = 2.0
-#: Consecutive lost steps that make a divergence (steps).
+#: Consecutive lost steps that begin a divergence, and consecutive steps under the threshold that
+#: end one (steps).
 DIVERGENCE_STEPS = 20
 
 #: The alignments :func:`ate` and :func:`heading_rmse` accept.
@@ -397,6 +400,24 @@ def after_kidnap(n: int, kidnap_steps, window: int = KIDNAP_WINDOW_STEPS) -> np.
     return np.cumsum(mask)[:n] > 0
 
 
+def _runs(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Starts and (exclusive) ends of the runs of True in a boolean series."""
+    edges = np.diff(np.concatenate([[0], mask.astype(int), [0]]))
+    return np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+
+
+def _divergences(lost: np.ndarray, hold: int, explained: np.ndarray) -> int:
+    """Divergences in a lost/not-lost series (see :func:`robustness`)."""
+    good_starts, good_ends = _runs(~lost)
+    recovered = np.zeros(len(lost), dtype=int)
+    recovered[good_starts[(good_ends - good_starts) >= hold]] = 1
+    episode = np.cumsum(recovered)  # a new episode begins at every sustained recovery
+    lost_starts, lost_ends = _runs(lost)
+    sustained = lost_starts[(lost_ends - lost_starts) >= hold]
+    _, first = np.unique(episode[sustained], return_index=True)
+    return int(np.count_nonzero(~explained[sustained[first]]))
+
+
 @dataclass(frozen=True)
 class Robustness:
     """Robustness counts of one run (see the module docstring).
@@ -412,7 +433,8 @@ class Robustness:
     relocalisations : float
         All steps flagged ``relocalised``; NaN when the estimator reports no such flag.
     divergences : int
-        Stretches of sustained large error not started by a kidnap.
+        Divergences (sustained large error, ended only by a sustained recovery) not started by
+        a kidnap.
     """
 
     false_jumps: int
@@ -464,7 +486,8 @@ def robustness(
     divergence_m : float
         Position error of a lost estimate (m, > 0).
     divergence_steps : int
-        Consecutive lost steps that make a divergence (>= 1).
+        Consecutive lost steps that begin a divergence, and steps under ``divergence_m`` that
+        end one (>= 1).
     """
     est, tru = _pair(estimate, truth)
     n = len(est)
@@ -490,9 +513,5 @@ def robustness(
         all_rel = float(np.count_nonzero(flagged))
         false_rel = float(np.count_nonzero(flagged & ~explained))
 
-    lost = np.concatenate([[False], err > divergence_m, [False]])
-    edges = np.diff(lost.astype(int))
-    starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
-    long_enough = (ends - starts) >= divergence_steps
-    divergences = int(np.count_nonzero(long_enough & ~explained[np.minimum(starts, n - 1)]))
+    divergences = _divergences(err > divergence_m, divergence_steps, explained)
     return Robustness(false_jumps, false_rel, all_rel, divergences)

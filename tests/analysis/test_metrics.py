@@ -321,6 +321,12 @@ def test_divergences_are_sustained_stretches_not_started_by_a_kidnap():
     r = metrics.robustness(est, truth, inc, start, [98])
     assert r.divergences == 1
     assert metrics.robustness(est, truth, inc, start, []).divergences == 2
+    # An error hovering about the threshold is one divergence until it stays under for `hold` steps.
+    hover = truth.copy()
+    hover[10:10 + hold, 0] += 5.0
+    hover[10 + hold + 3:10 + 3 * hold, 0] += 5.0  # back under for 3 steps only: the same divergence
+    hover[10 + 4 * hold:10 + 5 * hold, 0] += 5.0  # under for `hold` steps first: a new one
+    assert metrics.robustness(hover, truth, inc, start, []).divergences == 2
 
 
 def test_after_kidnap_window_and_bad_input():
