@@ -24,6 +24,7 @@ import pandas as pd
 
 from analysis import stats
 from analysis.io import atomic_write_text
+from analysis.results import WORLD_COLUMNS, world_fields
 from analysis.tables import _decimals, latex_table, markdown_table
 
 __all__ = [
@@ -67,11 +68,9 @@ PAIRED_METRICS: tuple[str, ...] = ("ate_m", "final_error_m")
 
 def with_world_columns(runs: pd.DataFrame) -> pd.DataFrame:
     """``runs`` with ``family``, ``split`` and ``world`` (derived from ``scenario`` if missing)."""
-    if all(c in runs.columns for c in ("family", "split", "world")):
+    if all(c in runs.columns for c in WORLD_COLUMNS):
         out = runs.copy()
     else:
-        from analysis.results import world_fields
-
         derived = pd.DataFrame([world_fields(s) for s in runs["scenario"]], index=runs.index)
         out = runs.drop(columns=[c for c in derived.columns if c in runs.columns]).join(derived)
     for column in ("family", "split"):
