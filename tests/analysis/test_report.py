@@ -103,9 +103,9 @@ def test_report_out_that_is_a_file_is_one_line_exit_2(results_factory, tmp_path,
 def test_markdown_escapes_labels_as_the_html_does(results_factory, tmp_path):
     rows = _rows()
     for r in rows:
-        r["scenario"] = "<script>alert(1)</script>" if r["scenario"] == "open" else r["scenario"]
+        r["scenario"] = "<img src=x onerror=alert(1)>" if r["scenario"] == "open" else r["scenario"]
     root = results_factory(rows)
     out = tmp_path / "rep"
     assert main(["report", str(root), "--out", str(out)]) == 0
     md = (out / "report.md").read_text()
-    assert "<script>" not in md and "&lt;script&gt;" in md
+    assert "<img" not in md and "&lt;img src=x onerror=alert(1)&gt;" in md
