@@ -9,10 +9,15 @@ A grid file (TOML)::
     estimator = "ratslam2"          # a built-in name or "package.module:Class"
     preset = "report"               # optional
     label = "softmax T={temperature} {merge}"   # optional; {param} placeholders are filled in
-    params = { smoothing = "softmax" }          # optional: fixed overrides
+    params = { belief.smoothing = "softmax" }   # optional: fixed overrides
     [estimators.grid]               # optional: each key a list of values
-    temperature = [0.1, 0.5]
-    merge = ["additive", "multiplicative"]
+    "belief.temperature" = [0.1, 0.5]
+    "policy.merge" = ["additive", "multiplicative"]
+
+A parameter of a nested configuration section is named by its dotted path, in ``params`` and in
+the grid alike: ``params = { belief.smoothing = "softmax" }`` (a TOML dotted key, i.e. a nested
+table) or ``"belief.temperature" = [0.1, 0.5]`` (a quoted key) in ``[estimators.grid]``. A label
+placeholder may use the last part of the path, ``{temperature}``.
 
 Each combination is validated through :meth:`analysis.estimators.EstimatorSpec.config` when the
 grid is loaded, so a misspelt parameter or a value out of range fails before anything runs. A
@@ -72,10 +77,36 @@ class Grid:
         return len(self.estimators) * len(self.scenarios) * len(self.seeds)
 
 
+def _flatten(mapping: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    """Nested tables to dotted keys: ``{"belief": {"smoothing": 1}}`` -> ``{"belief.smoothing": 1}``."""
+    out: dict[str, Any] = {}
+    for key, value in mapping.items():
+        if isinstance(value, Mapping):
+            out.update(_flatten(value, f"{prefix}{key}."))
+        else:
+            out[f"{prefix}{key}"] = value
+    return out
+
+
+def _nest(flat: Mapping[str, Any]) -> dict[str, Any]:
+    """Inverse of :func:`_flatten`: dotted keys name fields of nested configuration sections."""
+    out: dict[str, Any] = {}
+    for key, value in flat.items():
+        *parents, leaf = key.split(".")
+        table = out
+        for part in parents:
+            table = table.setdefault(part, {})
+        table[leaf] = value
+    return out
+
+
 def _label(base: str, combo: Mapping[str, Any], params: Mapping[str, Any]) -> str:
     if "{" in base:
+        values = {**params, **combo}
+        # a placeholder names a field by its last part: {temperature} for belief.temperature
+        values = {**{k.rsplit(".", 1)[-1]: v for k, v in values.items()}, **values}
         try:
-            return base.format(**{**params, **combo})
+            return base.format(**values)
         except (KeyError, IndexError, ValueError) as exc:
             raise ValueError(f"label {base!r}: cannot fill in placeholders ({exc!r})") from None
     if not combo:
@@ -158,8 +189,8 @@ def expand_grid(
                 f"{at}: unknown estimator {block['estimator']!r}; built-in: {', '.join(BUILTIN)} "
                 "(or 'package.module:ClassName')"
             )
-        params = dict(block.get("params", {}))
-        grid = dict(block.get("grid", {}))
+        params = _flatten(dict(block.get("params", {})))
+        grid = _flatten(dict(block.get("grid", {})))
         for key, values in grid.items():
             if isinstance(values, str) or not isinstance(values, Sequence) or not values:
                 raise ValueError(
@@ -175,7 +206,7 @@ def expand_grid(
             spec = EstimatorSpec(
                 estimator=str(block["estimator"]),
                 preset=block.get("preset"),
-                params={**params, **combo},
+                params=_nest({**params, **combo}),
                 label=label,
             )
             try:

@@ -29,7 +29,7 @@ from scipy.sparse.linalg import spsolve
 from ratslam2.angles import wrap_angle
 from ratslam2.config import check_integer, check_positive
 
-__all__ = ["ExperienceMapConfig", "ExperienceMap", "solve_pose_graph", "compose", "between"]
+__all__ = ["ExperienceMapConfig", "ExperienceMap", "solve_pose_graph"]
 
 
 @dataclass(frozen=True)
@@ -74,6 +74,13 @@ class ExperienceMapConfig:
     gate : float
         Squared Mahalanobis distance of a recognition from the map pose beyond which the drift
         model cannot explain it (> 0; 16.27 is chi-square with 3 degrees of freedom at 0.999).
+    closure_contradiction : float
+        Largest distance of a recognised node from the map pose that a loop closure may bridge,
+        in units of the relocalisation thresholds (``relocalisation.distance`` m and
+        ``relocalisation.heading`` rad; > 0). A farther recognition is evidence of a reset.
+
+    Every field is ours (the report has no experience map); the drift defaults are fitted as
+    said above, the others chosen on ``square-loop`` and ``long-tour`` (``docs/findings.md``).
     """
 
     enabled: bool = False
@@ -88,12 +95,13 @@ class ExperienceMapConfig:
     propose: str = "memory"
     proposals: int = 8
     gate: float = 16.27
+    closure_contradiction: float = 1.0
 
     def __post_init__(self) -> None:
         if not isinstance(self.enabled, bool):
             raise ValueError(f"experience_map.enabled must be true or false, got {self.enabled!r}")
         for name in ("recognition_sigma", "recognition_heading", "drift", "drift_turn", "heading_drift",
-                     "heading_drift_path", "gate"):
+                     "heading_drift_path", "gate", "closure_contradiction"):
             check_positive("experience_map", name, getattr(self, name))
         check_positive("experience_map", "label_tolerance", self.label_tolerance, allow_zero=True)
         if self.propose not in ("memory", "views"):
@@ -111,29 +119,6 @@ class ExperienceMapConfig:
 
 _FLOOR_XY, _FLOOR_THETA = 1e-4, 1e-6  # so a link over no motion is not an infinitely stiff one
 _LAGO_ABOVE = 0.2  # rad: a closure that turns the map less than this starts from the map itself
-
-
-def compose(pose: np.ndarray, rel: np.ndarray) -> np.ndarray:
-    """``pose ⊕ rel`` for arrays of SE(2) poses ``(..., 3)``: ``rel`` is in ``pose``'s frame."""
-    pose, rel = np.asarray(pose, dtype=float), np.asarray(rel, dtype=float)
-    c, s = np.cos(pose[..., 2]), np.sin(pose[..., 2])
-    out = np.empty(np.broadcast(pose, rel).shape)
-    out[..., 0] = pose[..., 0] + c * rel[..., 0] - s * rel[..., 1]
-    out[..., 1] = pose[..., 1] + s * rel[..., 0] + c * rel[..., 1]
-    out[..., 2] = wrap_angle(pose[..., 2] + rel[..., 2])
-    return out
-
-
-def between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``a^-1 ⊕ b``: the pose ``b`` in the frame of ``a`` (so ``compose(a, between(a, b)) = b``)."""
-    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
-    c, s = np.cos(a[..., 2]), np.sin(a[..., 2])
-    dx, dy = b[..., 0] - a[..., 0], b[..., 1] - a[..., 1]
-    out = np.empty(np.broadcast(a, b).shape)
-    out[..., 0] = c * dx + s * dy
-    out[..., 1] = -s * dx + c * dy
-    out[..., 2] = wrap_angle(b[..., 2] - a[..., 2])
-    return out
 
 
 def _laplacian_solve(n, i, j, w, target, fixed, prior):
@@ -344,8 +329,8 @@ class ExperienceMap:
             var[:, 0], var[:, 1], fixed=(0,), lago_above=_LAGO_ABOVE)
 
     def in_wake(self, place: np.ndarray, wrapped, now: int, wake: int) -> bool:
-        """Whether a node made in the last ``wake`` steps has the label ``place`` (see
-        :meth:`ratslam2.slam.RatSLAM2._in_wake`)."""
+        """Whether a node made in the last ``wake`` steps has the label ``place`` (the robot's
+        own wake: :meth:`ratslam2.recall.Recall.in_wake`)."""
         if self.n == 0:
             return False
         recent = np.flatnonzero(self.steps[: self.n] >= now - wake)

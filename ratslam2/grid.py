@@ -32,6 +32,9 @@ __all__ = [
     "full_range_marginal",
     "circular_mean_cells",
     "circular_window_mass",
+    "module_marginals",
+    "certainty",
+    "crt_mean",
 ]
 
 
@@ -163,6 +166,12 @@ class GridModules:
     @cached_property
     def offsets(self) -> np.ndarray:
         return np.concatenate([[0], np.cumsum(self.module_sizes)[:-1]]).astype(np.int64)
+
+    @cached_property
+    def crt_indices(self) -> tuple[tuple[np.ndarray, ...], ...]:
+        """``crt_indices[d][m] = k mod lambda_d^(m)`` for ``k in [0, R_d)``: the gather of
+        :func:`full_range_marginal`, precomputed once per module set."""
+        return tuple(tuple(np.arange(r) % s[d] for s in self.sizes) for d, r in enumerate(self.ranges))
 
     @property
     def slices(self) -> tuple[slice, ...]:
@@ -395,23 +404,40 @@ def axis_marginals(state: np.ndarray, dims: int, axis: int) -> np.ndarray:
         return p / total
 
 
-def full_range_marginal(module_marginals) -> np.ndarray:
+def module_marginals(state: np.ndarray, total: float | None = None) -> tuple[np.ndarray, ...]:
+    """The x, y and theta marginals of one 3-D module state, each divided by ``total``.
+
+    ``total`` defaults to the state's mass, so each marginal sums to one. Shapes
+    ``(lambda_x,)``, ``(lambda_y,)``, ``(lambda_theta,)``.
+    """
+    if total is None:
+        total = state.sum()
+    sx = state.sum(axis=2)
+    return sx.sum(axis=1) / total, sx.sum(axis=0) / total, state.sum(axis=(0, 1)) / total
+
+
+def full_range_marginal(module_marginals, index=None) -> np.ndarray:
     """ERRATA 7: ``p(k) ∝ prod_m p_m[k mod lambda_m]`` for ``k in [0, prod lambda_m)``, normalised.
 
     Parameters
     ----------
     module_marginals : sequence of arrays, shape (..., lambda_m)
         Per-module marginals along one axis (pairwise coprime ``lambda_m``).
+    index : sequence of int arrays, optional
+        ``k mod lambda_m`` per module (:attr:`GridModules.crt_indices` of the axis); computed
+        when omitted.
 
     Returns
     -------
     numpy.ndarray, shape (..., prod lambda_m)
     """
     lams = [np.shape(p)[-1] for p in module_marginals]
-    k = np.arange(math.prod(lams))
+    if index is None:
+        k = np.arange(math.prod(lams))
+        index = [k % lam for lam in lams]
     p = None
-    for pm, lam in zip(module_marginals, lams):
-        term = np.asarray(pm, dtype=float)[..., k % lam]
+    for pm, idx in zip(module_marginals, index):
+        term = np.asarray(pm, dtype=float)[..., idx]
         p = term if p is None else p * term
     total = p.sum(axis=-1, keepdims=True)
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -444,3 +470,41 @@ def circular_window_mass(p, mu, k: float) -> np.ndarray:
     diff = np.mod(i - np.asarray(mu, dtype=float)[..., None] + period / 2.0, period) - period / 2.0
     inside = np.abs(diff) <= k + 1e-12
     return np.sum(np.where(inside, p, 0.0), axis=-1)
+
+
+def certainty(marginals, k: float) -> float:
+    """Eq. 10 over a set of marginals: the smallest mass within ``k`` cells of its circular mean.
+
+    ``marginals`` is a sequence of 1-D distributions (each module's normalised marginal along
+    each axis); each is read on its circle (:func:`circular_mean_cells`,
+    :func:`circular_window_mass`, ERRATA 6). Marginals of equal length are evaluated together.
+    """
+    groups: dict[int, list[np.ndarray]] = {}
+    for p in marginals:
+        groups.setdefault(np.shape(p)[-1], []).append(p)
+    worst = 1.0
+    for n, ps in groups.items():
+        p = np.stack(ps)
+        worst = min(worst, float(circular_window_mass(p, circular_mean_cells(p, n), k).min()))
+    return worst
+
+
+def crt_mean(phases, moduli) -> float:
+    """Continuous Chinese-remainder decode of one axis from per-module sub-cell phases.
+
+    Module ``m`` says the position is ``mu_m`` modulo ``lambda_m`` (a phase in ``[0, lambda_m)``,
+    e.g. its local mean). For every integer candidate ``k`` of the full range ``[0, R)`` the
+    position each module implies near ``k`` is ``c_m(k) = k + wrap(mu_m - k, lambda_m)``; the
+    candidate whose modules agree best (smallest spread of ``c_m(k)``) wins and the decode is the
+    mean of its ``c_m(k)``, modulo ``R``. Unlike the peak of the product marginal (ERRATA 7),
+    this is not fooled by the ghost modes that two-cell module states create in the product:
+    ``(0.5, 0.5)`` in every module makes four equal peaks, only one of which the modules agree on.
+    """
+    lams = np.asarray(moduli, dtype=float)
+    mus = np.asarray(phases, dtype=float)
+    total = int(np.prod(lams))
+    k = np.arange(total, dtype=float)[:, None]
+    c = k + (mus[None, :] - k + lams / 2.0) % lams - lams / 2.0  # (R, M)
+    spread = c.max(axis=1) - c.min(axis=1)
+    best = int(np.argmin(spread))
+    return float(np.mean(c[best]) % total)

@@ -3,8 +3,9 @@
 ``closure-ceiling`` replays each scenario's odometry into the experience map of
 :mod:`ratslam2.experience` with *perfect* place recognition: every ``spacing`` steps the robot
 closes a loop to the oldest node made more than ``wake`` steps ago whose *true* pose is within
-``radius`` m and ``heading`` rad of its own, and otherwise makes a node. The map, the drift model
-and the solve are those of the ``ratslam2`` preset; only recognition is replaced by the truth. Its
+``radius`` m and ``heading`` rad of its own, and otherwise makes a node. The map, the drift model,
+the solve and the bookkeeping of the robot's place on the map (:class:`ratslam2.tracking.MapTracker`)
+are those of the ``ratslam2`` estimator; only recognition is replaced by the truth. Its
 ATE bounds from below what any estimator that learns places from its own odometry can reach, and
 it is set beside dead reckoning and the ``ratslam2`` preset itself.
 
@@ -33,41 +34,34 @@ def oracle_closures(episode, config, *, spacing: int = 3, wake: int = 40, radius
     Returns the ``(n, 3)`` poses and the number of closures.
     """
     from ratslam2.angles import wrap_angle
-    from ratslam2.experience import ExperienceMap, compose
+    from ratslam2.experience import ExperienceMap
+    from ratslam2.tracking import MapTracker
 
     truth = np.asarray(episode.truth, dtype=float)
     n = len(episode)
-    m = ExperienceMap(config, n_s=1, keep_views=False)
     start = episode.initial_pose.as_array()
-    node = m.add(start, np.zeros(3), -1, None)
+    track = MapTracker(ExperienceMap(config, n_s=1, keep_views=False), start)
+    track.arrive(track.map.add(start, np.zeros(3), -1, None))
     where = [start]  # the true pose of each node
-    delta, path, turn = np.zeros(3), 0.0, 0.0
     poses = np.empty((n, 3))
     closures = 0
     for t in range(n):
-        odo = episode.step(t).odometry
-        delta = compose(delta, odo.as_array())
-        path += math.hypot(odo.dx, odo.dy)
-        turn += abs(odo.dtheta)
+        track.advance(episode.step(t).odometry.as_array())
         if t % spacing == 0:
-            old = m.made_before(t - wake)
+            old = track.map.made_before(t - wake)
             there = np.array(where)[old]
             near = old[(np.hypot(*(there[:, :2] - truth[t, :2]).T) < radius)
                        & (np.abs(wrap_angle(there[:, 2] - truth[t, 2])) < heading)]
             if near.size:  # the oldest such node, as a first visit's memory would answer
                 hit = int(near[0])
-                m.link(node, hit, delta, path, turn, closure=True)
-                m.solve()
-                chain = compose(m.poses[node], delta)
-                node, delta = hit, np.array([0.0, 0.0, wrap_angle(chain[2] - m.poses[hit, 2])])
+                chain = track.close(hit, track.delta, track.path, track.turn)
+                track.arrive(hit)
+                track.delta = track.heading_offset(hit, chain)
                 closures += 1
             else:
-                new = m.add(compose(m.poses[node], delta), np.zeros(3), t, None)
-                m.link(node, new, delta, path, turn, closure=False)
-                node, delta = new, np.zeros(3)
+                track.new_node(np.zeros(3), t, None)
                 where.append(truth[t])
-            path = turn = 0.0
-        poses[t] = compose(m.poses[node], delta)
+        poses[t] = track.pose()
     return poses, closures
 
 
@@ -88,7 +82,7 @@ def run_closure_ceiling(args: ExperimentArgs) -> list[Path]:
     if args.quick:
         scenarios = ("tiny",)
     runs = args.runs or (1 if args.quick else 10)
-    config = RatSLAM2.presets["ratslam2"].experience_map
+    config = RatSLAM2.presets["default"].experience_map
     rows = []
     t0 = time.perf_counter()
     for scenario in scenarios:
