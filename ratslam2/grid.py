@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import cached_property
+from functools import cached_property, lru_cache
 
 import numpy as np
 
@@ -444,6 +444,14 @@ def full_range_marginal(module_marginals, index=None) -> np.ndarray:
         return p / total
 
 
+@lru_cache(maxsize=64)
+def _phasors(period: int) -> np.ndarray:
+    """``exp(2 pi i k / period)`` for ``k = 0 .. period - 1`` (read-only, cached)."""
+    out = np.exp(1j * (2.0 * np.pi * np.arange(period) / period))
+    out.flags.writeable = False
+    return out
+
+
 def circular_mean_cells(p, period: int) -> np.ndarray:
     """Circular mean cell of a distribution over ``period`` cells on a circle (ERRATA 6).
 
@@ -453,8 +461,7 @@ def circular_mean_cells(p, period: int) -> np.ndarray:
     ``p`` has shape (..., period); returns shape (...) in ``[0, period)`` (0 for ``m_1 = 0``).
     """
     p = np.asarray(p, dtype=float)
-    angles = 2.0 * np.pi * np.arange(period) / period
-    m1 = p @ np.exp(1j * angles)
+    m1 = p @ _phasors(int(period))
     mu = np.mod(period / (2.0 * np.pi) * np.angle(m1), period)
     return np.where(mu >= period, 0.0, mu)  # mod can round up to period itself
 

@@ -48,10 +48,10 @@ def run(quick: bool) -> list[BenchResult]:
     episode = load_episode(scenario, 0)
     repeats = 3 if quick else 2
     rows = []
-    for preset in ("report", "ratslam2"):
+    for preset in ("report", "default"):
         with single_blas_thread():
             wall, cpu, build, n_s = _time(preset, episode, repeats)
-        label = f"ratslam2:{preset}" if preset != "ratslam2" else "ratslam2"
+        label = f"ratslam2:{preset}" if preset != "default" else "ratslam2"
         note = f"{scenario}, n_s={n_s}, required >= 500, aim 2000"
         rows.append(BenchResult("slam", f"{label}: steps/s (wall)", wall, "steps/s", note))
         rows.append(BenchResult("slam", f"{label}: steps/s (CPU time)", cpu, "steps/s", note))

@@ -3,15 +3,13 @@
 Protocol: the ``seed-kidnap`` scenario (ten steps forward, a 90 degree right turn in fifteen steps
 of 6 degrees, a kidnap back to the start, ten steps forward), replayed to RatSLAM 2.0 in every
 configuration of the report's grid, over several seeds (5 by default; each seed a new recording,
-new odometry noise and a new scaffold):
-
-- smoothing after each ratshift, on top of the attractor dynamics (Table 3): argmax, softmax with
-  temperature 0.005 / 0.02 / 0.1 / 1, polynomial with exponent 1.5 / 2 / 4, or none;
-- additive or multiplicative merge; hard or soft store; sparsity psi 0.1 (Table 3) or 0.9
-  (Table 2); store always or on change;
-
-plus our ``ratslam2`` preset with and without relocalisation. Everything else is Table 3
-(the ``report`` preset).
+new odometry noise and a new scaffold). The grid is ``analysis/sweeps/report-grid.toml``, the
+file ``ratslam2 sweep`` runs too (one source): smoothing after each ratshift, on top of the
+attractor dynamics (Table 3): softmax at four temperatures, polynomial at three exponents, or
+argmax, each with the additive or multiplicative merge; and hard or soft store, store always or
+on change, sparsity psi 0.1 (Table 3) or 0.9 (Table 2) on softmax T = 0.1. Beside them, our
+``ratslam2`` preset with and without relocalisation. Everything else is Table 3 (the ``report``
+preset). ``--quick`` keeps the multiplicative, hard, psi 0.1, always configurations.
 
 Outputs in ``args.out``: ``steps.csv`` (configuration columns and, per seed and step, ``err_x``,
 ``err_y``, ``err_theta``, the belief mass within one cell of the true x-y position,
@@ -23,7 +21,6 @@ it, the belief mass at the true place right after the kidnap), and PNG figures l
 
 from __future__ import annotations
 
-import itertools
 import math
 import time
 from dataclasses import replace
@@ -33,61 +30,49 @@ import numpy as np
 
 from analysis.experiments import Experiment, ExperimentArgs
 
-__all__ = ["EXPERIMENTS", "grid", "run_seed_slam"]
+__all__ = ["EXPERIMENTS", "GRID_FILE", "grid", "run_seed_slam"]
 
 SCENARIO = "seed-kidnap"
-SMOOTHERS = (
-    ("argmax", None),
-    ("softmax", 0.005), ("softmax", 0.02), ("softmax", 0.1), ("softmax", 1.0),
-    ("polynomial", 1.5), ("polynomial", 2.0), ("polynomial", 4.0),
-    ("none", None),
-)
-MERGES = ("multiplicative", "additive")
-STORES = ("hard", "soft")
-PSIS = (0.1, 0.9)
-POLICIES = ("always", "on-change")
+#: The report's grid, shared with ``ratslam2 sweep``.
+GRID_FILE = Path(__file__).resolve().parent.parent / "sweeps" / "report-grid.toml"
 
 
-def _smoother_label(smoothing: str, value) -> str:
-    if smoothing == "softmax":
-        return f"softmax T={value:g}"
-    if smoothing == "polynomial":
-        return f"polynomial k={value:g}"
-    return smoothing
+def _columns(cfg) -> dict:
+    smoothing = cfg.belief.smoothing
+    parameter = {"softmax": cfg.belief.temperature, "polynomial": cfg.belief.exponent}.get(smoothing, np.nan)
+    return {"smoothing": smoothing, "parameter": float(parameter), "merge": cfg.policy.merge,
+            "store": cfg.policy.store, "psi": cfg.scaffold.psi, "store_policy": cfg.policy.store_policy,
+            "relocalisation": cfg.relocalisation.enabled, "experience_map": cfg.experience_map.enabled}
+
+
+def _reference(cols: dict) -> bool:
+    """The configurations of figure 13's fixed settings: hard store, psi 0.1, store always."""
+    return cols["store"] == "hard" and cols["psi"] == 0.1 and cols["store_policy"] == "always"
 
 
 def grid(quick: bool = False):
     """``(label, columns, config)`` for every configuration of the experiment."""
-    from ratslam2.slam import RatSLAM2, RelocalisationConfig
+    from analysis.sweep import load_grid
+    from ratslam2.slam import RatSLAM2
+    from ratslam2.slam_config import RelocalisationConfig
 
-    base = RatSLAM2.presets["report"]
     out = []
-    smoothers = SMOOTHERS if not quick else (("argmax", None), ("softmax", 0.02), ("softmax", 1.0),
-                                             ("polynomial", 2.0), ("none", None))
-    combos = itertools.product(PSIS if not quick else (0.1,), smoothers, MERGES,
-                               STORES if not quick else ("hard",), POLICIES if not quick else ("always",))
-    for psi, (smoothing, value), merge, store, policy in combos:
-        kw = {"smoothing": smoothing, "merge": merge, "store": store, "psi": psi, "store_policy": policy}
-        if smoothing == "softmax":
-            kw["temperature"] = value
-        if smoothing == "polynomial":
-            kw["exponent"] = value
-        label = f"{_smoother_label(smoothing, value)} | {merge} | {store} | psi={psi:g} | {policy}"
-        cols = {"smoothing": smoothing, "parameter": np.nan if value is None else float(value),
-                "merge": merge, "store": store, "psi": psi, "store_policy": policy, "relocalisation": False}
-        out.append((label, cols, replace(base, **kw)))
-    ours = RatSLAM2.presets["ratslam2"]
+    for spec in load_grid(GRID_FILE).estimators:
+        cfg = spec.config()
+        cols = _columns(cfg)
+        if quick and not (_reference(cols) and cols["merge"] == "multiplicative"):
+            continue
+        out.append((spec.label, cols, cfg))
+    ours = RatSLAM2.presets["default"]
     for label, cfg in (("ratslam2 preset", ours),
                        ("ratslam2 preset, no relocalisation", replace(ours, relocalisation=RelocalisationConfig()))):
-        cols = {"smoothing": cfg.smoothing, "parameter": np.nan, "merge": cfg.merge, "store": cfg.store,
-                "psi": cfg.psi, "store_policy": cfg.store_policy, "relocalisation": cfg.relocalisation.enabled}
-        out.append((label, cols, cfg))
+        out.append((label, _columns(cfg), cfg))
     return out
 
 
 def _mass_at_truth(est, truth_xy) -> float:
     xs, ys, p = est.belief_xy()
-    cell = 1.0 / est.scale_[0]
+    cell = float(xs[1] - xs[0])
     ix = np.abs(((xs - truth_xy[0]) + 0.5 * cell * len(xs)) % (cell * len(xs)) - 0.5 * cell * len(xs)) <= 1.01 * cell
     iy = np.abs(((ys - truth_xy[1]) + 0.5 * cell * len(ys)) % (cell * len(ys)) - 0.5 * cell * len(ys)) <= 1.01 * cell
     return float(p[np.ix_(ix, iy)].sum())
@@ -95,10 +80,11 @@ def _mass_at_truth(est, truth_xy) -> float:
 
 def _replay(config, episode, seed: int):
     from analysis import metrics
+    from ratslam2.seeds import split_run_seed
     from ratslam2.slam import RatSLAM2
 
     est = RatSLAM2(config)
-    est.reset(episode.initial_pose, np.random.SeedSequence(seed).spawn(3)[2], episode.setup)
+    est.reset(episode.initial_pose, split_run_seed(seed).estimator, episode.setup)
     n = len(episode)
     poses = np.empty((n, 3))
     mass = np.empty(n)
@@ -126,7 +112,7 @@ def run_seed_slam(args: ExperimentArgs) -> list[Path]:
     out = Path(args.out)
     frames = []
     t0 = time.perf_counter()
-    # seeds outermost: each (seed, psi) scaffold is built once and shared (see ratslam2.slam)
+    # seeds outermost: each (seed, psi) scaffold is built once and shared (ratslam2.recall.scaffold_for)
     for seed in seeds:
         episode = load_episode(SCENARIO, seed)
         kidnaps = [k.step for k in episode.kidnaps]
@@ -186,26 +172,22 @@ def plot_seed_slam(steps_df, out: Path, kidnaps) -> list[Path]:
     from analysis.io import save_figure
     from analysis.plots.slam import plot_error_over_time, plot_mass_at_truth
 
-    labels = list(dict.fromkeys(steps_df["config"]))
-    fixed = " | hard | psi=0.1 | always"
+    configs = steps_df.drop_duplicates("config")
 
     def pick(smoothings, merges):
-        want = []
-        for s in smoothings:
-            for m in merges:
-                lab = f"{s} | {m}{fixed}"
-                if lab in labels:
-                    want.append(lab)
-        return want
+        """Labels of the reference configurations with these smoothers and merges."""
+        d = configs[configs["smoothing"].isin(smoothings) & configs["merge"].isin(merges)
+                    & (configs["store"] == "hard") & (configs["psi"] == 0.1)
+                    & (configs["store_policy"] == "always") & ~configs["experience_map"]]
+        return list(d.drop_duplicates(["smoothing", "parameter", "merge"])["config"])
 
-    smooth_names = list(dict.fromkeys(lab.split(" | ")[0] for lab in labels if " | " in lab))
     groups = {
-        "fig13_14_smoothing": (pick(smooth_names, ["multiplicative"]),
+        "fig13_14_smoothing": (pick(["softmax", "polynomial", "argmax"], ["multiplicative"]),
                                "smoothing methods (multiplicative, hard, psi 0.1, always)"),
-        "fig15_16_polynomial": (pick([s for s in smooth_names if s.startswith("polynomial")],
-                                     ["additive", "multiplicative"]), "polynomial smoothing: additive vs multiplicative"),
-        "fig17_18_softmax": (pick([s for s in smooth_names if s.startswith("softmax")],
-                                  ["additive", "multiplicative"]), "softmax smoothing: additive vs multiplicative"),
+        "fig15_16_polynomial": (pick(["polynomial"], ["additive", "multiplicative"]),
+                                "polynomial smoothing: additive vs multiplicative"),
+        "fig17_18_softmax": (pick(["softmax"], ["additive", "multiplicative"]),
+                             "softmax smoothing: additive vs multiplicative"),
     }
     paths = []
     for name, (want, title) in groups.items():
@@ -216,8 +198,8 @@ def plot_seed_slam(steps_df, out: Path, kidnaps) -> list[Path]:
         plot_error_over_time(axes[1], steps_df, want, axis="theta", kidnaps=kidnaps, title=f"θ error: {title}")
         paths.append(save_figure(fig, out / f"{name}.png"))
         plt.close(fig)
-    spread = pick(["softmax T=1", "none", "polynomial k=1.5", "softmax T=0.005"], ["additive", "multiplicative"])
-    ours = [lab for lab in labels if lab.startswith("ratslam2 preset")]
+    spread = pick(["softmax", "argmax"], ["additive", "multiplicative"])[:4]
+    ours = list(configs[configs["experience_map"]]["config"])
     fig, axes = plt.subplots(2, 1, figsize=(8, 8), sharex=True)
     plot_mass_at_truth(axes[0], steps_df, spread + ours, kidnaps=kidnaps,
                        title="belief mass near the true place (the report's explanation)")

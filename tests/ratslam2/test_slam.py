@@ -9,19 +9,24 @@ import pytest
 from ratslam2.config import from_mapping
 from ratslam2.contract import check_estimator
 from ratslam2.experience import ExperienceMapConfig
-from ratslam2.interface import CameraSetup, Odometry, OdometryNoise, Pose2, SensorSetup, Step
+from ratslam2.interface import CameraSetup, NotResetError, Odometry, OdometryNoise, Pose2, SensorSetup, Step
+from ratslam2.policy import merge_beliefs
 from ratslam2.senses import SensesConfig
-from ratslam2.slam import (
+from ratslam2.slam import RatSLAM2
+from ratslam2.slam_config import (
     AttractorConfig,
-    RatSLAM2,
+    BeliefConfig,
+    PolicyConfig,
     RatSLAM2Config,
+    RecallConfig,
     RelocalisationConfig,
-    crt_mean,
-    merge_beliefs,
 )
 
-# Small modules (R = 20 cells per axis) keep the scaffold and every step cheap.
-SMALL = dict(modules=((4, 4, 4), (5, 5, 5)), n_h=200, senses=SensesConfig(rows=12, cols=16))
+
+def _small(base, **kw):
+    """``base`` on small modules (R = 20 cells per axis): the scaffold and every step are cheap."""
+    scaffold = replace(base.scaffold, modules=((4, 4, 4), (5, 5, 5)), n_h=200)
+    return replace(base, **{"scaffold": scaffold, "senses": SensesConfig(rows=12, cols=16), **kw})
 
 
 #: the synthetic stream's odometry is far better than the Husky's, whose slip the preset's drift
@@ -31,16 +36,18 @@ SYNTHETIC_DRIFT = ExperienceMapConfig(enabled=True, drift=1e-3, drift_turn=1e-3,
 
 
 def _ours(**kw):
-    return replace(RatSLAM2.presets["ratslam2"], **{**SMALL, "experience_map": SYNTHETIC_DRIFT, **kw})
+    ours = RatSLAM2.presets["default"]
+    drift = replace(SYNTHETIC_DRIFT, closure_contradiction=ours.experience_map.closure_contradiction)
+    return _small(ours, **{"experience_map": drift, **kw})
 
 
 def _grid(**kw):
-    """The preset without the experience map: the grid loop with pull merge and relocalisation."""
-    return _ours(experience_map=ExperienceMapConfig(enabled=False), wake_steps=0, **kw)
+    """The preset without the experience map: the grid loop with relocalisation."""
+    return _ours(experience_map=ExperienceMapConfig(enabled=False), recall=RecallConfig(place="marginal"), **kw)
 
 
 def _report(**kw):
-    return replace(RatSLAM2.presets["report"], **{**SMALL, **kw})
+    return _small(RatSLAM2.presets["report"], **kw)
 
 
 def _render(pose, texture, arena, h, w, fov=math.radians(90)):
@@ -111,36 +118,60 @@ def _pos_err(estimates, truth):
     return np.hypot(p[:, 0] - truth[:, 0], p[:, 1] - truth[:, 1])
 
 
-def test_config_loads_from_a_mapping_and_validates():
-    cfg = from_mapping(RatSLAM2Config, {"smoothing": "polynomial", "exponent": 3.0,
-                                        "attractor": {"sigma_xy": 0.5}, "modules": "3x3x3,4x4x4",
+def test_config_loads_nested_sections_from_a_mapping_and_validates():
+    cfg = from_mapping(RatSLAM2Config, {"belief": {"smoothing": "polynomial", "exponent": 3.0},
+                                        "attractor": {"sigma_xy": 0.5},
+                                        "scaffold": {"modules": "3x3x3,4x4x4"},
                                         "relocalisation": {"enabled": True, "steps": 2}})
-    assert cfg.smoothing == "polynomial" and cfg.attractor.sigma_xy == 0.5
-    assert cfg.modules == ((3, 3, 3), (4, 4, 4)) and cfg.relocalisation.steps == 2
-    with pytest.raises(ValueError, match="smoothing"):
-        RatSLAM2Config(smoothing="median")
-    with pytest.raises(ValueError, match="temperature"):
-        RatSLAM2Config(temperature=-1.0)
+    assert cfg.belief.smoothing == "polynomial" and cfg.attractor.sigma_xy == 0.5
+    assert cfg.scaffold.modules == ((3, 3, 3), (4, 4, 4)) and cfg.relocalisation.steps == 2
+    # a section left out keeps the base's values
+    base = RatSLAM2.presets["default"]
+    over = from_mapping(RatSLAM2Config, {"belief": {"decode_window": 3}}, base=base)
+    assert over.belief.decode_window == 3 and over.belief.smoothing == base.belief.smoothing
+    assert over.experience_map == base.experience_map
+    with pytest.raises(ValueError, match="belief.smoothing"):
+        BeliefConfig(smoothing="median")
+    with pytest.raises(ValueError, match="belief.temperature"):
+        BeliefConfig(temperature=-1.0)
     with pytest.raises(ValueError, match="coprime"):
-        RatSLAM2Config(modules=((4, 4, 4), (6, 5, 5)))
-    with pytest.raises(ValueError, match="unknown key"):
-        from_mapping(RatSLAM2Config, {"smothing": "argmax"})
+        from_mapping(RatSLAM2Config, {"scaffold": {"modules": "4x4x4,6x5x5"}})
+    with pytest.raises(ValueError, match="scaffold.modules must be 3-D"):
+        from_mapping(RatSLAM2Config, {"scaffold": {"modules": "3x3,4x4"}})
+    with pytest.raises(ValueError, match="unknown key belief.smothing"):
+        from_mapping(RatSLAM2Config, {"belief": {"smothing": "argmax"}})
+    with pytest.raises(ValueError, match="unknown key smoothing"):  # no flattened copies
+        from_mapping(RatSLAM2Config, {"smoothing": "argmax"})
     with pytest.raises(ValueError, match="relocalisation.steps"):
         RelocalisationConfig(steps=0)
-    assert RatSLAM2.presets["report"].relocalisation.enabled is False
-    assert RatSLAM2.presets["ratslam2"].relocalisation.enabled is True
-    assert RatSLAM2.presets["report"].experience_map.enabled is False
-    assert RatSLAM2.presets["ratslam2"].experience_map.enabled is True
-    cfg = from_mapping(RatSLAM2Config, {"wake_steps": 10, "experience_map": {"enabled": True, "gate": 9.0}})
-    assert cfg.wake_steps == 10 and cfg.experience_map.gate == 9.0
-    with pytest.raises(ValueError, match="wake_steps"):
-        RatSLAM2Config(wake_steps=-1)
+    with pytest.raises(ValueError, match="recall.wake_steps"):
+        RecallConfig(wake_steps=-1)
+    with pytest.raises(ValueError, match="policy.merge"):
+        PolicyConfig(merge="pull")
     with pytest.raises(ValueError, match="experience_map.gate"):
         from_mapping(RatSLAM2Config, {"experience_map": {"gate": 0}})
-    # Table 3 in the report preset
-    rep = RatSLAM2.presets["report"]
-    assert rep.modules == ((5, 5, 5), (8, 8, 8)) and rep.n_h == 600 and rep.psi == 0.1
+    with pytest.raises(ValueError, match="RatSLAM2Config.belief must be a BeliefConfig"):
+        RatSLAM2Config(belief={"smoothing": "argmax"})
+
+
+def test_presets_are_table_3_and_ours():
+    assert set(RatSLAM2.presets) == {"default", "report"}
+    rep, ours = RatSLAM2.presets["report"], RatSLAM2.presets["default"]
+    assert rep.relocalisation.enabled is False and ours.relocalisation.enabled is True
+    assert rep.experience_map.enabled is False and ours.experience_map.enabled is True
+    # Table 3
+    assert rep.scaffold.modules == ((5, 5, 5), (8, 8, 8)) and rep.scaffold.n_h == 600
+    assert rep.scaffold.psi == 0.1 and ours.scaffold.psi == 0.9
     assert rep.attractor == AttractorConfig(True, 0.3, 0.3, 0.004, 1)
+    assert RatSLAM2().config == ours
+
+
+def test_step_before_reset_raises_not_reset_error():
+    est = RatSLAM2(_ours())
+    with pytest.raises(NotResetError, match="RatSLAM2.step called before reset"):
+        est.step(Step(1.0, Odometry(0.1, 0.0, 0.0)))
+    with pytest.raises(NotResetError, match="RatSLAM2.belief_xy called before reset"):
+        est.belief_xy()
 
 
 def test_decoding_round_trip_at_the_initial_pose():
@@ -167,22 +198,12 @@ def test_blind_tracking_with_subcell_argmax_equals_dead_reckoning():
         assert abs(math.remainder(e.pose.theta - pose.theta, 2 * math.pi)) < 1e-6
 
 
-def test_crt_mean_ignores_the_ghost_peaks_of_two_cell_states():
-    # position 16.5 cells in modules of 5 and 8: each module splits its mass (0.5, 0.5), so the
-    # product marginal has four equal peaks (16, 17, 32, 1); only 16.5 is consistent.
-    m5 = np.zeros(5)
-    m5[[1, 2]] = 0.5
-    m8 = np.zeros(8)
-    m8[[0, 1]] = 0.5
-    assert crt_mean([m5, m8]) == pytest.approx(16.5)
-
-
 def test_merges_follow_algorithm_8():
     rng = np.random.default_rng(1)
     p = [rng.random((3, 3, 3))]
     p[0] /= p[0].sum()
     r = [rng.random((3, 3, 3))]
-    add = merge_beliefs(p, r, "additive", sensory_weight=0.5)[0]
+    add = merge_beliefs(p, r, "additive")[0]
     np.testing.assert_allclose(add, (p[0] + r[0] / r[0].sum()) / 2)
     mul = merge_beliefs(p, r, "multiplicative")[0]
     np.testing.assert_allclose(mul, p[0] * r[0] / np.sum(p[0] * r[0]))
@@ -196,8 +217,9 @@ def test_passes_the_estimator_contract():
 
 @pytest.mark.slow
 def test_twenty_thousand_steps_stay_normalised_and_finite():
-    cfg = _report(modules=((2, 2, 2), (3, 3, 3)), n_h=40, senses=SensesConfig(rows=2, cols=3),
-                  smoothing="softmax", temperature=0.05)
+    rep = RatSLAM2.presets["report"]
+    cfg = replace(rep, scaffold=replace(rep.scaffold, modules=((2, 2, 2), (3, 3, 3)), n_h=40),
+                  senses=SensesConfig(rows=2, cols=3), belief=replace(rep.belief, temperature=0.05))
     setup, start, steps, truth = _world(400, noisy=True, h=4, w=6)
     est = RatSLAM2(cfg)
     est.reset(start, 3, setup)
@@ -208,20 +230,13 @@ def test_twenty_thousand_steps_stay_normalised_and_finite():
             for state in est.module_states():
                 assert np.all(np.isfinite(state)) and state.min() >= 0
                 assert state.sum() == pytest.approx(1.0, abs=1e-9)
-            assert np.all(np.isfinite(est.learner_.weights_hs)) and np.abs(est.learner_.weights_hs).max() < 1e3
-            assert np.all(np.isfinite(est.learner_.weights_sh)) and np.abs(est.learner_.weights_sh).max() < 1e3
             assert all(math.isfinite(v) for v in out.info.values())
     assert out.info["n_memories"] > 5000
 
 
-@pytest.mark.parametrize("mode", ["map", "grid"])
-def test_kidnap_to_a_visited_place_triggers_one_relocalisation(mode):
-    # grid loop with store_familiarity off: on this sparse stream (0.6 m cells, one stored view
-    # per cell moved) storing only novel views leaves every third view after the kidnap
-    # recognisable, and the streak of 4 is not reached within a dozen steps (48 steps later)
+def test_kidnap_to_a_visited_place_triggers_one_relocalisation():
     setup, start, steps, truth = _world(200, kidnap_at=150, kidnap_to=60)
-    cfg = _ours() if mode == "map" else _grid(store_familiarity=None)
-    est = _run(RatSLAM2(cfg), setup, start, steps)
+    est = _run(RatSLAM2(_ours()), setup, start, steps)
     rel = np.flatnonzero([e.info["relocalised"] for e in est])
     assert np.flatnonzero([e.info["reset"] for e in est]).tolist() == rel.tolist()
     assert rel.tolist() and len(rel) == 1 and 150 <= rel[0] <= 162  # within a dozen steps
@@ -273,61 +288,8 @@ def test_belief_xy_is_a_distribution_peaked_at_the_estimate():
     xs, ys, p = est.belief_xy()
     assert p.shape == (xs.size, ys.size) and p.sum() == pytest.approx(1.0)
     i, j = np.unravel_index(np.argmax(p), p.shape)
-    cell = 1.0 / est.scale_[0]
+    cell = xs[1] - xs[0]
     assert abs(xs[i] - out.pose.x) <= cell and abs(ys[j] - out.pose.y) <= cell
-
-
-def test_internal_decoding_kernels_match_the_grid_module():
-    from ratslam2.grid import circular_mean_cells, circular_window_mass, full_range_marginal
-
-    setup, start, steps, truth = _world(5)
-    est = RatSLAM2(_report(modules=((4, 4, 3), (5, 5, 5)), smoothing="none"))
-    est.reset(start, 0, setup)
-    rng = np.random.default_rng(3)
-    states = [rng.random(s) ** 3 for s in est.modules_.sizes]
-    margs = est._axis_marginals(states)
-    for axis in range(3):
-        np.testing.assert_allclose(est._full_marginal(axis, margs[axis]), full_range_marginal(margs[axis]))
-    # eq. 10 certainty against the grid module's kernels
-    worst = min(float(circular_window_mass(p, circular_mean_cells(p, p.shape[-1]), 1.0))
-                for per_axis in margs for p in per_axis)
-    assert est._certainty(states) == pytest.approx(worst)
-
-
-def test_pull_merge_moves_every_module_alike_and_decodes_to_the_pulled_place():
-    # one common shift keeps the modules' phases consistent, so the decode moves by exactly
-    # w * offset; a module-wise merge that moved one module alone would jump by a CRT period
-    setup = SensorSetup(dt=1.0, bounds=(0.0, 0.0, 10.0, 10.0))
-    est = RatSLAM2(_ours(merge="pull"))
-    est.reset(Pose2(3.0, 4.0, 0.5), 0, setup)
-    rng = np.random.default_rng(5)
-    for _ in range(5):
-        start = rng.uniform(0, est.ranges_)
-        offset = rng.uniform(-2.0, 2.0, size=3)
-        w = rng.uniform(0.1, 0.9)
-        pulled = est._merge(est._place(start), None, (offset, w))
-        for state in pulled:
-            assert state.sum() == pytest.approx(1.0) and state.min() >= 0
-        cells, _ = est._decode_cells(pulled)
-        np.testing.assert_allclose(est._wrapped_cells(cells, start + w * offset), 0.0, atol=1e-6)
-    # without a recalled place the pull leaves the prediction as it is
-    same = est._place(np.array([1.5, 2.5, 3.5]))
-    assert est._merge(same, None, None) is same
-
-
-def test_store_familiarity_stores_only_novel_views():
-    setup, start, steps, truth = _world(230)
-    gated = _run(RatSLAM2(_grid(store_familiarity=0.8)), setup, start, steps)
-    stored = np.array([e.info["stored"] for e in gated]) > 0
-    fam = np.array([e.info["familiarity"] for e in gated])
-    rel = np.array([e.info["relocalised"] for e in gated]) > 0
-    assert not np.any(stored & (fam >= 0.8) & ~rel)  # a familiar view never relabels its place
-    ungated = _run(RatSLAM2(_grid(store_familiarity=None)), setup, start, steps)
-    assert gated[-1].info["n_memories"] < ungated[-1].info["n_memories"]
-    with pytest.raises(ValueError, match="store_familiarity"):
-        RatSLAM2Config(store_familiarity=1.5)
-    with pytest.raises(ValueError, match="merge_contradiction"):
-        RatSLAM2Config(merge_contradiction=0.0)
 
 
 def test_report_first_step_with_an_empty_memory_is_the_blind_prediction():
@@ -351,7 +313,7 @@ def test_report_smoothing_moves_a_one_hot_belief_by_whole_cells(dx, cells_per_st
     # On seed-kidnap a step is 0.25 m = 0.83 cells (k = 40 cells / 12 m): x overshoots by
     # 0.05 m a step, and a 6 degree turn (0.67 of a 9 degree cell) counts as 9 degrees.
     setup = SensorSetup(dt=1.0, bounds=(0.0, 0.0, 20.0, 20.0))
-    est = RatSLAM2(_report(cells_per_metre=1.0, margin=0.0))
+    est = RatSLAM2(_report(belief=BeliefConfig(cells_per_metre=1.0, margin=0.0)))
     est.reset(Pose2(5.0, 5.0, 0.0), 0, setup)  # cell 5: a one-hot belief
     for k in range(1, 7):
         out = est.step(Step(float(k), Odometry(dx, 0.0, 0.0)))
