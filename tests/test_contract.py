@@ -1,6 +1,7 @@
 """The contract suite over every built-in estimator and preset, and proof that it catches faults."""
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -24,10 +25,20 @@ def _cases():
     return out
 
 
+def _small_ratslam2(spec: EstimatorSpec):
+    """RatSLAM 2.0's preset on a small scaffold (modules 3x3x3 and 4x4x4, N_h = 100): the
+    contract is about the interface, and Table 3's 64,000-pattern scaffold takes seconds."""
+    cfg = spec.config()
+    small = replace(cfg, scaffold=replace(cfg.scaffold, modules=((3, 3, 3), (4, 4, 4)), n_h=100))
+    cls = spec.estimator_class()
+    return lambda: cls(small)
+
+
 @pytest.mark.parametrize("name, preset", _cases())
 def test_every_builtin_estimator_and_preset_passes_the_contract(name, preset):
     spec = EstimatorSpec(name, preset)
-    passed = check_estimator(spec.build, n_steps=10)
+    build = _small_ratslam2(spec) if name == "ratslam2" else spec.build
+    passed = check_estimator(build, n_steps=10)
     assert len(passed) == 4
 
 

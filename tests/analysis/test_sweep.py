@@ -143,16 +143,23 @@ def test_report_grid_ships_and_names_the_report_parameters():
     names = set()
     for block in data["estimators"]:
         assert block["estimator"] == "ratslam2" and block["preset"] == "report"
-        names |= set(block.get("params", {})) | set(block.get("grid", {}))
+        names |= set(sweep._flatten(block.get("params", {}))) | set(sweep._flatten(block.get("grid", {})))
     assert names == {
-        "smoothing",
-        "temperature",
-        "exponent",
-        "merge",
-        "store",
-        "store_policy",
-        "psi",
+        "belief.smoothing",
+        "belief.temperature",
+        "belief.exponent",
+        "policy.merge",
+        "policy.store",
+        "policy.store_policy",
+        "scaffold.psi",
     }
+    grid = sweep.load_grid(resources.files("analysis") / "sweeps" / "report-grid.toml")
+    assert len(grid.estimators) == 24
+    by_label = {spec.label: spec.config() for spec in grid.estimators}
+    cfg = by_label["ratslam2 store=soft on-change psi=0.9"]
+    assert (cfg.policy.store, cfg.policy.store_policy, cfg.scaffold.psi) == ("soft", "on-change", 0.9)
+    assert (cfg.belief.smoothing, cfg.belief.temperature) == ("softmax", 0.1)  # the block's params
+    assert cfg.scaffold.modules == ((5, 5, 5), (8, 8, 8))  # the rest is the report preset
 
 
 class _Interrupting(cf.Executor):

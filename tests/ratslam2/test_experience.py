@@ -7,7 +7,8 @@ import pytest
 from scipy.optimize import least_squares
 
 from ratslam2.angles import wrap_angle
-from ratslam2.experience import ExperienceMap, ExperienceMapConfig, between, compose, solve_pose_graph
+from ratslam2.experience import ExperienceMap, ExperienceMapConfig, solve_pose_graph
+from ratslam2.se2 import compose
 from ratslam2.interface import Odometry, Pose2
 
 
@@ -85,18 +86,6 @@ def test_a_loop_closure_removes_most_of_the_drift():
         errors.append([np.hypot(*(p[:, :2] - truth[:, :2]).T).mean() for p in (dead, out)])
     before, after = np.mean(errors, axis=0)
     assert after < 0.6 * before
-
-
-def test_compose_is_pose2_compose_and_between_undoes_it():
-    rng = np.random.default_rng(0)
-    for _ in range(20):
-        p, r = rng.normal(size=3) * [3, 3, 2], rng.normal(size=3) * [1, 1, 1]
-        expected = Pose2(*p).compose(Odometry(*r)).as_array()
-        np.testing.assert_allclose(compose(p, r), expected, atol=1e-12)
-        back = between(p, compose(p, r))
-        np.testing.assert_allclose(back[:2], r[:2], atol=1e-12)
-        assert abs(wrap_angle(back[2] - r[2])) < 1e-12
-        np.testing.assert_allclose(between(p, p), 0.0, atol=1e-12)
 
 
 def _wrapped(ranges):

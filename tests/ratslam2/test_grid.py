@@ -159,3 +159,46 @@ def test_decode_circular_of_a_peaked_belief():
     states = [st + 1e-3 for st in gm.split(g)]  # a peaked but not one-hot belief
     assert np.allclose(gm.decode(states, "argmax"), pos)
     assert np.allclose(gm.decode(states, "circular"), pos, atol=0.5)
+
+
+def test_crt_mean_ignores_the_ghost_peaks_of_two_cell_states():
+    # position 16.5 cells in modules of 5 and 8: the modules' local means are 1.5 and 0.5, and
+    # the product marginal of (0.5, 0.5) states has four equal peaks (16, 17, 32, 1); only 16.5
+    # is consistent with both phases
+    from ratslam2.grid import crt_mean, full_range_marginal
+
+    m5 = np.zeros(5)
+    m5[[1, 2]] = 0.5
+    m8 = np.zeros(8)
+    m8[[0, 1]] = 0.5
+    p = full_range_marginal([m5, m8])
+    assert sorted(np.flatnonzero(p == p.max()).tolist()) == [1, 16, 17, 32]
+    assert crt_mean([1.5, 0.5], [5, 8]) == pytest.approx(16.5)
+    assert crt_mean([4.5, 7.5], [5, 8]) == pytest.approx(39.5)  # wraps around R = 40
+
+
+def test_full_range_marginal_with_precomputed_indices_is_the_same():
+    from ratslam2.grid import full_range_marginal
+
+    mods = GridModules(((3, 4, 5), (4, 5, 7)))
+    rng = np.random.default_rng(2)
+    for axis in range(3):
+        margs = [rng.random(s[axis]) for s in mods.sizes]
+        np.testing.assert_array_equal(full_range_marginal(margs, mods.crt_indices[axis]),
+                                      full_range_marginal(margs))
+
+
+def test_module_marginals_and_certainty_of_a_known_state():
+    from ratslam2.grid import certainty, module_marginals
+
+    state = np.zeros((4, 5, 6))
+    state[1, 2, 3] = 0.6
+    state[2, 2, 0] = 0.4  # three cells away from theta = 3 on a circle of 6
+    px, py, pt = module_marginals(state)
+    np.testing.assert_allclose(px, [0, 0.6, 0.4, 0])
+    np.testing.assert_allclose(py, [0, 0, 1.0, 0, 0])
+    np.testing.assert_allclose(pt, [0.4, 0, 0, 0.6, 0, 0])
+    # x: the mean lies between cells 1 and 2, both within 1 cell of it; theta: cells 3 and 0 are
+    # opposite on the circle of 6, the circular mean is cell 3 and within k = 1 only its 0.6 lies
+    assert certainty([px, py], 1.0) == pytest.approx(1.0)
+    assert certainty([px, py, pt], 1.0) == pytest.approx(0.6)
