@@ -37,10 +37,8 @@ class ExperienceMapConfig:
     """Configuration of the experience map (our addition; off in the report's configuration).
 
     The drift model (variances of a link's odometry, and of the map pose since the last loop
-    closure) defaults to the Husky's skid-steer slip in the physics scenarios, fitted on 10-step
-    windows of ``square-loop``, ``long-tour`` and ``kidnap-revisit`` (seeds 0-3): heading error
-    variance 0.12 rad^2 per radian turned (turns on the spot are under-reported by up to 40 %)
-    and 4e-5 per metre driven straight, translation 0.02 m^2 per metre and 0.05 per radian.
+    closure) defaults to the Husky's skid-steer slip in the physics scenarios, fitted as
+    ``docs/findings.md`` says.
 
     Parameters
     ----------
@@ -50,8 +48,7 @@ class ExperienceMapConfig:
     recognition_sigma, recognition_heading : float
         Uncertainty (m, rad; > 0) of recognising a node: the label is a grid cell (0.3 m and 9
         degrees in Table 3's modules on a 10 m arena), and a view is recognised over a range of
-        headings (a heading of 0.1 rad bent ``square-loop``'s map by 0.3 m at its first
-        closure, made in a turn).
+        headings (``docs/findings.md``).
     drift, drift_turn : float
         Position variance per metre driven and per radian turned (m^2/m, m^2/rad; > 0).
     heading_drift, heading_drift_path : float
@@ -358,11 +355,9 @@ class ExperienceMap:
         ``states`` (one non-negative array per module) supports most.
 
         A node's support is ``prod_m g_m[label mod lambda_m] / max g_m``: the recalled code read
-        out at the node's label, as the full-range marginal (erratum 7) would be there. A view
-        that resembles several stored ones recalls a blend of their codes; the marginal's peak
-        over all ``R`` cells is then often a ghost (a Chinese remainder of phases from different
-        places, no node's label: 3 of 4 missed recognitions on ``long-tour``), while the blend
-        still supports the labels it came from.
+        out at the node's label, as the full-range marginal (erratum 7) would be there. A blend
+        of several stored codes still supports the labels it came from where the marginal's
+        peak can be a ghost (``docs/findings.md``).
         """
         old = self.made_before(before)
         if old.size == 0:

@@ -11,7 +11,7 @@ its length is ``N_g = sum_m prod_d lambda_d^(m)``.
 
 Continuous states (section 2.2): a module state is a non-negative array of the module's shape,
 read as a distribution over its cells. From it this module computes the marginal over the full
-range (ERRATA 7), circular means (ERRATA 6) and the certainty bound of eq. 10.
+range (erratum 7), circular means (erratum 6) and the certainty bound of eq. 10.
 
 Everything here is pure: functions and a frozen dataclass, no randomness.
 """
@@ -309,7 +309,7 @@ class GridModules:
         return out
 
     def marginal(self, states, axis: int) -> np.ndarray:
-        """Marginal over the full range of one axis (section 2.2, ERRATA 7).
+        """Marginal over the full range of one axis (section 2.2, erratum 7).
 
         .. math:: p(x = k) \\propto \\prod_m p^{(m)}(x = k \\bmod \\lambda_x^{(m)}),\\;
                   k \\in [0, R_x)
@@ -328,7 +328,7 @@ class GridModules:
         return full_range_marginal(self._module_axis_marginals(states, axis))
 
     def circular_mean(self, state, axis: int, module: int | None = None) -> np.ndarray:
-        """Mean cell of a module state along ``axis`` (ERRATA 6), in ``[0, lambda)``.
+        """Mean cell of a module state along ``axis`` (erratum 6), in ``[0, lambda)``.
 
         ``state`` is one module's state (..., *lambda^(m)); ``module`` says which (inferred from
         the shape when omitted and unique). Returns shape (...).
@@ -417,7 +417,7 @@ def module_marginals(state: np.ndarray, total: float | None = None) -> tuple[np.
 
 
 def full_range_marginal(module_marginals, index=None) -> np.ndarray:
-    """ERRATA 7: ``p(k) ∝ prod_m p_m[k mod lambda_m]`` for ``k in [0, prod lambda_m)``, normalised.
+    """erratum 7: ``p(k) ∝ prod_m p_m[k mod lambda_m]`` for ``k in [0, prod lambda_m)``, normalised.
 
     Parameters
     ----------
@@ -453,7 +453,7 @@ def _phasors(period: int) -> np.ndarray:
 
 
 def circular_mean_cells(p, period: int) -> np.ndarray:
-    """Circular mean cell of a distribution over ``period`` cells on a circle (ERRATA 6).
+    """Circular mean cell of a distribution over ``period`` cells on a circle (erratum 6).
 
     .. math:: m_1 = \\sum_k p_k e^{2\\pi i k/\\lambda},\\quad
               \\mu = \\frac{\\lambda}{2\\pi}\\operatorname{Arg}(m_1) \\bmod \\lambda
@@ -484,7 +484,7 @@ def certainty(marginals, k: float) -> float:
 
     ``marginals`` is a sequence of 1-D distributions (each module's normalised marginal along
     each axis); each is read on its circle (:func:`circular_mean_cells`,
-    :func:`circular_window_mass`, ERRATA 6). Marginals of equal length are evaluated together.
+    :func:`circular_window_mass`, erratum 6). Marginals of equal length are evaluated together.
     """
     groups: dict[int, list[np.ndarray]] = {}
     for p in marginals:
@@ -503,7 +503,7 @@ def crt_mean(phases, moduli) -> float:
     e.g. its local mean). For every integer candidate ``k`` of the full range ``[0, R)`` the
     position each module implies near ``k`` is ``c_m(k) = k + wrap(mu_m - k, lambda_m)``; the
     candidate whose modules agree best (smallest spread of ``c_m(k)``) wins and the decode is the
-    mean of its ``c_m(k)``, modulo ``R``. Unlike the peak of the product marginal (ERRATA 7),
+    mean of its ``c_m(k)``, modulo ``R``. Unlike the peak of the product marginal (erratum 7),
     this is not fooled by the ghost modes that two-cell module states create in the product:
     ``(0.5, 0.5)`` in every module makes four equal peaks, only one of which the modules agree on.
     """

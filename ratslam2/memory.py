@@ -11,16 +11,16 @@ Kinds (``MemoryConfig.kind``):
 ``hebbian``
     :math:`W_{sh} \\mathrel{+}= s h^T / \\lVert h\\rVert^2`,
     :math:`W_{hs} \\mathrel{+}= h s^T / \\lVert s\\rVert^2`. The report divides by the norm in the
-    rule but by the squared norm in its derivation (eq. 7-8); ERRATA point 8: the squared norm is
+    rule but by the squared norm in its derivation (eq. 7-8); erratum 8: the squared norm is
     used, so one stored pair is recalled exactly (``normalisation="report"`` gives the uncorrected
     rule, for comparison).
 ``hebbian-centred``
-    Zero-centring with :math:`\\bar h` (ERRATA point 4, :func:`rectified_normal_mean`):
+    Zero-centring with :math:`\\bar h` (erratum 4, :func:`rectified_normal_mean`):
     :math:`W_{sh} \\mathrel{+}= s (h-\\bar h)^T / \\lVert h-\\bar h\\rVert^2`,
     :math:`W_{hs} \\mathrel{+}= (h-\\bar h) s^T / \\lVert s\\rVert^2`, recall
     :math:`h = W_{hs} s + \\bar h` and :math:`s = W_{sh}(h-\\bar h)` (the report's modified recall
     equations). The report normalises by :math:`\\lVert h\\rVert`; the squared norm of the centred
-    vector is what makes one pair recall exactly (ERRATA point 8 applied to the centred rule).
+    vector is what makes one pair recall exactly (erratum 8 applied to the centred rule).
 ``hebbian-reinforced``
     Past-input reinforcement: learn the residual of the current map rather than the raw target,
     :math:`W_{sh} \\mathrel{+}= (s - W_{sh} h) h^T / \\lVert h\\rVert^2`,
@@ -96,13 +96,13 @@ def rectified_normal_mean(mu, sigma):
 
     .. math:: E[\\mathrm{ReLU}(X)] = \\mu\\,\\Phi(\\mu/\\sigma) + \\sigma\\,\\varphi(\\mu/\\sigma)
 
-    with :math:`\\Phi` the standard normal CDF and :math:`\\varphi` its density. ERRATA point 4: the
+    with :math:`\\Phi` the standard normal CDF and :math:`\\varphi` its density. erratum 4: the
     report's eq. 22 writes :math:`\\Phi^{-1}` (and an Erf form), both wrong. A threshold is handled
     by shifting the mean, :math:`\\mathrm{ReLU}(X - \\theta)` has mean
     ``rectified_normal_mean(mu - theta, sigma)`` (section 5.2). For the sparse initialisation
     (eq. 14-15) the pre-activation is approximately :math:`N(0, M\\gamma)`, so
     :math:`\\bar h` = ``rectified_normal_mean(-theta, sqrt(M * gamma))`` (an approximation, see
-    ERRATA point 2).
+    erratum 2).
 
     Parameters
     ----------
@@ -128,10 +128,10 @@ def hippocampal_mean(n_modules: int, theta: float, *, init: str = "sparse", gamm
 
     The pre-activation of a cell is the sum of one ``W_hg`` entry per module (g is one-hot per
     module): for the ``"sparse"`` init (entries ``N(0,1) Bern(gamma)``) the report approximates it
-    by :math:`N(0, M\gamma)` (eq. 14; only approximate, ERRATA point 2); for the ``"mean"`` init
+    by :math:`N(0, M\gamma)` (eq. 14; only approximate, erratum 2); for the ``"mean"`` init
     (entries ``N(mu, sigma^2)``) it is exactly :math:`N(M\mu, M\sigma^2)` (eq. 17). Then
     :math:`\bar h` = :func:`rectified_normal_mean` of that law shifted by ``-theta``
-    (section 5.2, ERRATA point 4).
+    (section 5.2, erratum 4).
     """
     if init == "sparse":
         return rectified_normal_mean(-theta, math.sqrt(n_modules * gamma))
@@ -252,9 +252,9 @@ class MemoryConfig:
         One of :data:`KINDS`.
     h_mean : float or None
         :math:`\\bar h`, the expected activity of one hippocampal cell, for the centred kinds
-        (required there). Compute it with :func:`rectified_normal_mean` (ERRATA point 4).
+        (required there). Compute it with :func:`rectified_normal_mean` (erratum 4).
     normalisation : {"squared", "report"}
-        Hebbian denominators: squared norm (ERRATA point 8, default) or the report's plain norm.
+        Hebbian denominators: squared norm (erratum 8, default) or the report's plain norm.
     reinforcement : {"delta", "literal"}
         Reading of past-input reinforcement (see the module docstring).
     rcond : float or None

@@ -1,6 +1,6 @@
 """The grid-hippocampal scaffold of VectorHaSH, extended to D-dimensional non-square modules.
 
-Report sections 2.1-2.3 and Appendix 5.1, with ERRATA points 1-3. The scaffold is a pair of
+Report sections 2.1-2.3 and Appendix 5.1, with errata 1-3. The scaffold is a pair of
 projections between the grid code ``g`` (:class:`ratslam2.grid.GridModules`, length ``N_g``) and
 ``N_h`` hippocampal cells:
 
@@ -17,12 +17,12 @@ and ``H = ReLU(W_hg G - theta)`` (N_h, N) their hippocampal states. Recall is
 ``W_hg`` initialisations (section 2.3, Appendix 5.1):
 
 - ``"sparse"`` (VectorHaSH): entries ``N(0, 1) Bern(gamma)``, threshold ``theta`` for a target
-  inactive fraction ``psi``: ``theta = sqrt(M gamma) Phi^-1(psi)`` (eq. 15, ERRATA 1). The normal
-  approximation behind it is poor for small ``M gamma`` (ERRATA 2), so ``calibration="exact"``
+  inactive fraction ``psi``: ``theta = sqrt(M gamma) Phi^-1(psi)`` (eq. 15, erratum 1). The normal
+  approximation behind it is poor for small ``M gamma`` (erratum 2), so ``calibration="exact"``
   takes ``theta`` from the quantile of the true pre-activation distribution, a binomial mixture
   of normals with an atom at zero.
 - ``"mean"``: entries ``N(mu, sigma^2)``, ``theta = 0``, ``mu = -sigma/sqrt(M) Phi^-1(psi)``
-  (eq. 19, ERRATA 3). Here the pre-activation is exactly ``N(M mu, M sigma^2)``, so the closed
+  (eq. 19, erratum 3). Here the pre-activation is exactly ``N(M mu, M sigma^2)``, so the closed
   form is already exact.
 
 ``psi`` is the fraction of *inactive* cells (the report's convention: psi = 0.9 means 10 % of h
@@ -76,7 +76,7 @@ __all__ = [
 def theta_sparse(n_modules: int, gamma: float, psi: float) -> float:
     """Threshold for inactive fraction ``psi`` under the normal approximation (eq. 15).
 
-    ERRATA 1: ``theta = sqrt(M gamma) Phi^-1(psi)``; the report's "or" form with Erf is
+    erratum 1: ``theta = sqrt(M gamma) Phi^-1(psi)``; the report's "or" form with Erf is
     ``Phi(psi)``, not its inverse.
     """
     return float(math.sqrt(n_modules * gamma) * stats.norm.ppf(psi))
@@ -85,13 +85,13 @@ def theta_sparse(n_modules: int, gamma: float, psi: float) -> float:
 def mu_mean(n_modules: int, sigma: float, psi: float) -> float:
     """Mean of ``W_hg`` entries for inactive fraction ``psi`` with ``theta = 0`` (eq. 19).
 
-    ERRATA 3: ``mu = -sigma / sqrt(M) Phi^-1(psi)``; the report's Erf form is wrong like eq. 15's.
+    erratum 3: ``mu = -sigma / sqrt(M) Phi^-1(psi)``; the report's Erf form is wrong like eq. 15's.
     """
     return float(-sigma / math.sqrt(n_modules) * stats.norm.ppf(psi))
 
 
 def _sparse_cdf(theta: float, n_modules: int, gamma: float) -> float:
-    """``P(a <= theta)`` for ``a`` a sum of ``M`` iid ``N(0,1) Bern(gamma)`` (ERRATA 2)."""
+    """``P(a <= theta)`` for ``a`` a sum of ``M`` iid ``N(0,1) Bern(gamma)`` (erratum 2)."""
     k = np.arange(n_modules + 1)
     w = stats.binom.pmf(k, n_modules, gamma)
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -110,7 +110,7 @@ def mean_active_fraction(mu: float, sigma: float, n_modules: int) -> float:
 
 
 def theta_sparse_exact(n_modules: int, gamma: float, psi: float) -> float:
-    """Threshold from the ``psi``-quantile of the true pre-activation distribution (ERRATA 2).
+    """Threshold from the ``psi``-quantile of the true pre-activation distribution (erratum 2).
 
     The pre-activation ``a = sum_m W_{i j_m}`` is a binomial mixture of ``N(0, k)``, ``k = 0..M``,
     with an atom of mass ``(1-gamma)^M`` at 0. Returns the smallest ``theta`` with
@@ -161,7 +161,7 @@ class ScaffoldConfig:
     sigma : float
         Standard deviation of the mean init's entries, > 0 (report's σ).
     calibration : {"closed-form", "exact"}
-        ``theta`` (sparse) from eq. 15 or from the exact mixture quantile (ERRATA 2). For the mean
+        ``theta`` (sparse) from eq. 15 or from the exact mixture quantile (erratum 2). For the mean
         init both give eq. 19, which is exact.
     w_gh : {"pinv", "hebbian"}
         ``W_gh = G H^+`` (report) or ``(1/N) G H^T`` (VectorHaSH code default).
@@ -438,7 +438,7 @@ class Scaffold:
     theta : float
     W_gh : numpy.ndarray, shape (N_g, N_h)
     active_fraction : float
-        Realised fraction of active h cells over the learned patterns (ERRATA 2).
+        Realised fraction of active h cells over the learned patterns (erratum 2).
     expected_active_fraction : float
         Its exact expectation for the drawn init (mixture / normal law), for comparison with
         ``1 - psi``.

@@ -9,9 +9,7 @@ are those of the ``ratslam2`` estimator; only recognition is replaced by the tru
 ATE bounds from below what any estimator that learns places from its own odometry can reach, and
 it is set beside dead reckoning and the ``ratslam2`` preset itself.
 
-On ``square-loop`` the bound is close to dead reckoning: half the run is the first lap, where
-there is nothing to close, and the first lap's error does not grow steadily (turn errors cancel),
-so the closure at its end cannot show the error in its middle.
+What it has shown is in ``docs/findings.md``.
 """
 
 from __future__ import annotations
