@@ -5,13 +5,15 @@ and ``kidnap-revisit`` (episodes cached in ``/tmp/model/cache``); ``--compare`` 
 pose difference (heading wrapped) per run and every other array that differs by more than 1e-9.
 Run it from each version's checkout (a refactoring must give identical traces)::
 
-    PYTHONPATH=/path/to/old python analysis/benchmarks/slam_trace.py /tmp/old.npz
+    (cd /path/to/old && PYTHONPATH=. python /path/to/new/analysis/benchmarks/slam_trace.py /tmp/old.npz)
     PYTHONPATH=. python analysis/benchmarks/slam_trace.py /tmp/new.npz
     python analysis/benchmarks/slam_trace.py --compare /tmp/old.npz /tmp/new.npz
 
 About two minutes on one core. Not a registered benchmark (it defines no ``BENCHMARKS``).
 """
 import sys
+from pathlib import Path
+
 import numpy as np
 
 SCEN = ("square-loop", "seed-kidnap", "kidnap-revisit")
@@ -19,7 +21,6 @@ PRESETS = ("report", "ratslam2")
 
 
 def run(out):
-    from pathlib import Path
     from scenarios.record import episode_for
     from ratslam2.slam import RatSLAM2
     data = {}
@@ -64,6 +65,9 @@ def compare(a, b):
 
 
 if __name__ == "__main__":
+    # run as a file, this folder would shadow the top-level ``scenarios`` package
+    here = Path(__file__).resolve().parent
+    sys.path = [p for p in sys.path if Path(p or ".").resolve() != here]
     if sys.argv[1] == "--compare":
         compare(sys.argv[2], sys.argv[3])
     else:
