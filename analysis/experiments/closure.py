@@ -14,7 +14,6 @@ What it has shown is in ``docs/findings.md``.
 
 from __future__ import annotations
 
-import math
 import time
 from pathlib import Path
 

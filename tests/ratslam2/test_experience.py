@@ -9,7 +9,6 @@ from scipy.optimize import least_squares
 from ratslam2.angles import wrap_angle
 from ratslam2.experience import ExperienceMap, ExperienceMapConfig, solve_pose_graph
 from ratslam2.se2 import compose
-from ratslam2.interface import Odometry, Pose2
 
 
 def _between(a, b):

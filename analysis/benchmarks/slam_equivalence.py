@@ -1,0 +1,62 @@
+"""Run RatSLAM2 presets on fixed episodes and save every step's pose, covariance and info.
+
+usage: PYTHONPATH=<root> python /tmp/model/before.py OUT.npz
+       python /tmp/model/before.py --compare A.npz B.npz
+"""
+import sys
+import numpy as np
+
+SCEN = ("square-loop", "seed-kidnap", "kidnap-revisit")
+PRESETS = ("report", "ratslam2")
+
+
+def run(out):
+    from pathlib import Path
+    from scenarios.record import episode_for
+    from ratslam2.slam import RatSLAM2
+    data = {}
+    for sc in SCEN:
+        ep = episode_for(sc, 0, Path("/tmp/model/cache"))
+        for pr in PRESETS:
+            est = RatSLAM2(RatSLAM2.presets.get(pr) or RatSLAM2.presets["default"])
+            est.reset(ep.initial_pose, np.random.SeedSequence(0).spawn(3)[2], ep.setup)
+            poses, covs, infos = [], [], {}
+            for i in range(len(ep)):
+                e = est.step(ep.step(i))
+                poses.append(e.pose.as_array())
+                covs.append(np.asarray(e.covariance))
+                for k, v in e.info.items():
+                    infos.setdefault(k, []).append(v)
+            data[f"{sc}/{pr}/pose"] = np.array(poses)
+            data[f"{sc}/{pr}/cov"] = np.array(covs)
+            for k, v in infos.items():
+                data[f"{sc}/{pr}/info/{k}"] = np.array(v, dtype=float)
+            print(sc, pr, len(ep), "steps", flush=True)
+    np.savez(out, **data)
+
+
+def compare(a, b):
+    A, B = np.load(a), np.load(b)
+    worst = 0.0
+    for key in sorted(set(A.files) | set(B.files)):
+        if key not in A.files or key not in B.files:
+            print("MISSING", key, key in A.files, key in B.files)
+            continue
+        x, y = A[key], B[key]
+        d = float(np.max(np.abs(x - y))) if x.size else 0.0
+        if key.endswith("/pose"):
+            dd = x - y
+            dd[:, 2] = (dd[:, 2] + np.pi) % (2 * np.pi) - np.pi
+            d = float(np.max(np.abs(dd)))
+            print(f"{key:45s} max |pose diff| {d:.3g}")
+            worst = max(worst, d)
+        elif d > 1e-9:
+            print(f"{key:45s} max |diff| {d:.3g}")
+    print("worst pose diff", worst)
+
+
+if __name__ == "__main__":
+    if sys.argv[1] == "--compare":
+        compare(sys.argv[2], sys.argv[3])
+    else:
+        run(sys.argv[1])
