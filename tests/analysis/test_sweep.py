@@ -259,3 +259,20 @@ def test_local_pool_and_dask_cluster_give_identical_tables(tiny_episodes, tmp_pa
 def test_address_without_dask_is_an_error(tiny_episodes, tmp_path):
     with pytest.raises(ValueError, match="--address needs --executor dask"):
         sweep.run_sweep(_grid(tiny_episodes), tmp_path, executor="local", address="tcp://x:1")
+
+
+def test_nested_config_sections_are_named_by_dotted_paths_in_params_and_grid():
+    block = {"estimator": "ratslam2", "preset": "report", "label": "T={temperature} {merge}",
+             "params": {"belief": {"smoothing": "softmax"}},
+             "grid": {"belief.temperature": [0.1, 0.5], "policy": {"merge": ["additive"]}}}
+    grid = sweep.expand_grid({"scenarios": ["tiny"], "seeds": 1, "estimators": [block]})
+    assert [s.label for s in grid.estimators] == ["T=0.1 additive", "T=0.5 additive"]
+    cfg = grid.estimators[1].config()
+    assert (cfg.belief.smoothing, cfg.belief.temperature, cfg.policy.merge) == ("softmax", 0.5, "additive")
+    assert cfg.belief.decode == "local-mean"  # the rest of the section is the preset's
+    clash = {**block, "params": {"belief": {"temperature": 0.2}}}
+    with pytest.raises(ValueError, match="both in params and in grid"):
+        sweep.expand_grid({"scenarios": ["tiny"], "seeds": 1, "estimators": [clash]})
+    wrong = {**block, "label": "", "grid": {"belief.temprature": [0.1]}}
+    with pytest.raises(ValueError, match="temprature"):
+        sweep.expand_grid({"scenarios": ["tiny"], "seeds": 1, "estimators": [wrong]})
