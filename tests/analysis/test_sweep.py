@@ -174,16 +174,23 @@ def test_report_grid_ships_and_names_the_report_parameters():
     names = set()
     for block in data["estimators"]:
         assert block["estimator"] == "ratslam2" and block["preset"] == "report"
-        names |= set(block.get("params", {})) | set(block.get("grid", {}))
+        names |= set(sweep._flatten(block.get("params", {}))) | set(sweep._flatten(block.get("grid", {})))
     assert names == {
-        "smoothing",
-        "temperature",
-        "exponent",
-        "merge",
-        "store",
-        "store_policy",
-        "psi",
+        "belief.smoothing",
+        "belief.temperature",
+        "belief.exponent",
+        "policy.merge",
+        "policy.store",
+        "policy.store_policy",
+        "scaffold.psi",
     }
+    grid = sweep.load_grid(resources.files("analysis") / "sweeps" / "report-grid.toml")
+    assert len(grid.estimators) == 24
+    by_label = {spec.label: spec.config() for spec in grid.estimators}
+    cfg = by_label["ratslam2 store=soft on-change psi=0.9"]
+    assert (cfg.policy.store, cfg.policy.store_policy, cfg.scaffold.psi) == ("soft", "on-change", 0.9)
+    assert (cfg.belief.smoothing, cfg.belief.temperature) == ("softmax", 0.1)  # the block's params
+    assert cfg.scaffold.modules == ((5, 5, 5), (8, 8, 8))  # the rest is the report preset
 
 
 class _Interrupting(cf.Executor):
@@ -303,3 +310,20 @@ def test_the_sweeps_own_dask_cluster_listens_on_loopback_only(tiny_episodes, tmp
     assert "://127.0.0.1:" in seen["dashboard"]
     with pytest.raises(ValueError, match="--dashboard needs --executor dask"):
         sweep.run_sweep(grid, tmp_path / "x", dashboard_address="0.0.0.0:8787", progress=False)
+
+
+def test_nested_config_sections_are_named_by_dotted_paths_in_params_and_grid():
+    block = {"estimator": "ratslam2", "preset": "report", "label": "T={temperature} {merge}",
+             "params": {"belief": {"smoothing": "softmax"}},
+             "grid": {"belief.temperature": [0.1, 0.5], "policy": {"merge": ["additive"]}}}
+    grid = sweep.expand_grid({"scenarios": ["tiny"], "seeds": 1, "estimators": [block]})
+    assert [s.label for s in grid.estimators] == ["T=0.1 additive", "T=0.5 additive"]
+    cfg = grid.estimators[1].config()
+    assert (cfg.belief.smoothing, cfg.belief.temperature, cfg.policy.merge) == ("softmax", 0.5, "additive")
+    assert cfg.belief.decode == "local-mean"  # the rest of the section is the preset's
+    clash = {**block, "params": {"belief": {"temperature": 0.2}}}
+    with pytest.raises(ValueError, match="both in params and in grid"):
+        sweep.expand_grid({"scenarios": ["tiny"], "seeds": 1, "estimators": [clash]})
+    wrong = {**block, "label": "", "grid": {"belief.temprature": [0.1]}}
+    with pytest.raises(ValueError, match="temprature"):
+        sweep.expand_grid({"scenarios": ["tiny"], "seeds": 1, "estimators": [wrong]})
