@@ -62,8 +62,10 @@ __all__ = [
     "load_spec",
     "parse_spec",
     "spec_to_dict",
+    "spec_to_toml",
     "shipped_scenarios",
     "DEFAULT_SCENARIOS",
+    "route_step_bounds",
 ]
 
 Color = tuple[float, float, float]
@@ -454,6 +456,31 @@ class KidnapEvent:
                 raise SpecError("visited_step", f"must be < step - 1 = {self.step - 1}, got {self.visited_step}")
 
 
+def route_step_bounds(segments, start: tuple[float, float] | None,
+                      dt: float) -> tuple[int, int | None]:
+    """Bounds ``(lo, hi)`` on the steps the trajectory ``segments`` take (hi None: unbounded).
+
+    Forward, turn and random-tour segments take exactly their ``steps``. A waypoints segment takes
+    at least its legs' length, less the tolerance at each end, at 1.1 times its ``speed`` (the
+    first leg counts only from the known ``start`` of the first segment), and at most
+    ``max_steps`` per point and lap (its controller gives up beyond that).
+    """
+    lo = hi = 0
+    for k, seg in enumerate(segments):
+        if not isinstance(seg, Waypoints):
+            lo += seg.steps
+            hi += seg.steps
+            continue
+        pts = list(seg.points) * seg.laps
+        legs = list(zip(pts[:-1], pts[1:]))
+        travel = sum(max(0.0, math.dist(a, b) - 2 * seg.tolerance) for a, b in legs)
+        if k == 0 and start is not None:
+            travel += max(0.0, math.dist(start, pts[0]) - seg.tolerance)
+        lo += int(travel / (1.1 * seg.speed * dt))
+        hi += seg.max_steps * len(pts)
+    return lo, hi
+
+
 # ------------------------------------------------------------------------------------- scenario
 
 
@@ -512,9 +539,24 @@ class ScenarioSpec:
         if len(set(keys)) != len(keys):
             raise SpecError("events", "has two kidnaps at the same moment")
         n = self.fixed_steps
+        start = (self.robot.start.x, self.robot.start.y)
+        _, most = route_step_bounds(self.trajectory, start, self.robot.dt)
         for i, e in enumerate(self.events):
             if e.step is not None and n is not None and e.step >= n:
                 raise SpecError(f"events[{i}].step", f"= {e.step} must be < the episode's {n} steps")
+            if e.step is not None and e.step >= most:
+                raise SpecError(f"events[{i}].step", f"= {e.step} is beyond the route's at most "
+                                f"{most} steps")
+            if e.after_segment is not None and e.to == "visited":
+                # The kidnap comes after the steps of segments 0..after_segment.
+                _, before = route_step_bounds(self.trajectory[:e.after_segment + 1], start,
+                                              self.robot.dt)
+                if e.visited_step >= before:
+                    exact = all(not isinstance(s, Waypoints)
+                                for s in self.trajectory[:e.after_segment + 1])
+                    raise SpecError(f"events[{i}].visited_step",
+                                    f"= {e.visited_step} is beyond the route before the kidnap "
+                                    f"({'exactly' if exact else 'at most'} {before} steps)")
             if e.after_segment is not None and e.after_segment >= len(self.trajectory) - 1:
                 raise SpecError(f"events[{i}].after_segment",
                                 f"= {e.after_segment} must be < {len(self.trajectory) - 1} "
@@ -607,6 +649,15 @@ def spec_to_dict(spec: ScenarioSpec) -> dict[str, Any]:
     return strip_none(to_mapping(spec))
 
 
+def spec_to_toml(spec: ScenarioSpec, header: str = "") -> str:
+    """The spec as a TOML document (``header`` lines become leading comments); loading it with
+    :func:`load_spec` gives an equal spec (floats are written exactly)."""
+    import tomli_w
+
+    comments = "".join(f"# {line}\n" for line in header.splitlines())
+    return comments + tomli_w.dumps(spec_to_dict(spec))
+
+
 def _specs_dir() -> Path:
     return Path(str(resources.files("scenarios") / "specs"))
 
@@ -617,7 +668,8 @@ def shipped_scenarios() -> list[str]:
 
 
 def load_spec(name_or_path: str | Path) -> ScenarioSpec:
-    """Load a shipped scenario by name, or a spec from a ``.toml`` path.
+    """Load a shipped scenario by name, a spec from a ``.toml`` path, or a drawn world by its
+    reference ``FAMILY:SPLIT:WORLD`` (see :mod:`scenarios.family`).
 
     Raises
     ------
@@ -625,6 +677,11 @@ def load_spec(name_or_path: str | Path) -> ScenarioSpec:
         For an unknown name (listing the known ones), malformed TOML or an invalid spec.
     """
     text = str(name_or_path)
+    from scenarios.family import load_family, parse_world_ref  # family imports this module
+
+    ref = parse_world_ref(text)
+    if ref is not None and not Path(text).is_file():
+        return load_family(ref.family).draw(ref.split, ref.world)
     path = Path(text)
     if text.endswith(".toml") or path.is_file():
         if not path.is_file():

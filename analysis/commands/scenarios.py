@@ -1,4 +1,8 @@
-"""``ratslam2 scenarios list | record NAME --seed N | show NAME [--seed N] [--out PNG]``."""
+"""``ratslam2 scenarios list | record NAME --seed N | show NAME [--seed N] [--out PNG] |
+draw FAMILY --split S --world N [--out TOML]``.
+
+NAME is a shipped scenario, a spec ``.toml`` or a drawn world ``FAMILY:SPLIT:WORLD``.
+"""
 
 from __future__ import annotations
 
@@ -27,6 +31,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     show.add_argument("--out", type=Path, default=None, help="PNG path (default NAME-sSEED.png)")
     show.add_argument("--cache", type=Path, default=None, help="cache folder")
     show.set_defaults(func=run_show)
+    draw = verbs.add_parser("draw", help="draw one world of a scenario family as a spec file")
+    draw.add_argument("family", help="shipped family name or path to a family .toml")
+    draw.add_argument("--split", choices=("tune", "test"), required=True,
+                      help="tune (for choosing constants) or test (for tables and claims)")
+    draw.add_argument("--world", type=int, required=True, help="world index (>= 0)")
+    draw.add_argument("--out", type=Path, default=None,
+                      help="spec .toml to write (default FAMILY-SPLIT-WORLD.toml)")
+    draw.set_defaults(func=run_draw)
 
 
 def run_list(args: argparse.Namespace) -> int:
@@ -39,6 +51,14 @@ def run_list(args: argparse.Namespace) -> int:
         mark = "*" if name in DEFAULT_SCENARIOS else " "
         print(f"{name:17s}{mark} {spec.robot.mode:10s} {steps if steps else '~':>6}  {spec.description}")
     print("* run by `ratslam2 compare` by default")
+    from scenarios.family import list_families, load_family
+
+    print(f"\n{'family':18s} {'modes':10s} {'steps':>10s}  description")
+    for name in list_families():
+        fam = load_family(name)
+        lo, hi = fam.route.steps
+        print(f"{name:18s} {','.join(fam.robot.modes):10s} {f'~{lo}-{hi}':>10s}  {fam.description}")
+    print("worlds: FAMILY:tune:N (choose constants) or FAMILY:test:N (score), e.g. rooms:test:7")
     return 0
 
 
@@ -79,4 +99,17 @@ def run_show(args: argparse.Namespace) -> int:
     save_figure(fig, out)
     plt.close(fig)
     print(f"wrote {out}")
+    return 0
+
+
+def run_draw(args: argparse.Namespace) -> int:
+    from scenarios.family import load_family, world_ref
+    from scenarios.spec import spec_to_toml
+
+    fam = load_family(args.family)
+    spec = fam.draw(args.split, args.world)
+    out = args.out or Path(f"{spec.name}.toml")
+    ref = world_ref(fam.name, args.split, args.world)
+    out.write_text(spec_to_toml(spec, header=f"World {ref}, drawn by `ratslam2 scenarios draw`."))
+    print(f"wrote {out} ({ref}, spec hash {spec.hash})")
     return 0

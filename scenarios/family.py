@@ -1,0 +1,346 @@
+"""Scenario families: distributions of worlds, drawn into ordinary :class:`ScenarioSpec`s.
+
+A family (``scenarios/specs/families/NAME.toml``) describes ranges and choices, not values: the
+arena's size, wall colours from a palette (with knobs for how alike walls may be), pillars
+(count, colours, placement), clutter, the route, kidnap events by kind, the robot's mode and the
+episode's length. :meth:`Family.draw` turns ``(split, world)`` into one spec, deterministically:
+the draw's generator is seeded by ``SeedSequence([family id, split code, world])`` with the
+family id taken from a SHA-256 of its name, so ``tune`` and ``test`` worlds come from separate
+streams and never coincide.
+
+Routes (``route.kind``)
+-----------------------
+- ``loops``: waypoints through random places in the arena; with probability ``route.revisit``
+  the next place is one visited before, so the route comes back to known ground (loop closures).
+  Legs keep ``route.clearance`` from every pillar. The route's length aims at ``route.steps``
+  steps (driven at ``route.speed``; ``STEPS_PER_LENGTH`` turns time into path length).
+- ``random_tour``: one ``random_tour`` segment of ``route.steps`` steps (the tour's waypoints are
+  drawn at recording time from the run seed's world stream, and avoid clutter).
+
+Clutter is placed at recording time (from the run seed) and only random tours steer around it, so
+``clutter.count`` above 0 needs ``route.kind = "random_tour"``.
+
+Kidnap kinds (``kidnap.kinds``; each world picks one uniformly)
+----------------------------------------------------------------
+- ``none``; ``visited``: after part of the route, to the true pose at a random earlier step
+  anywhere along the route so far (``to = "visited"``); ``unvisited``: to a pose far from the route
+  so far, a drive there, then the rest of the route, which returns to visited places; ``double``:
+  one of each, in random order, in one run. Kidnaps need ``route.kind = "loops"``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import re
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ratslam2.config import load_toml
+from ratslam2.interface import OdometryNoise
+from scenarios.spec import (Clutter, Color, RobotSpec, ScenarioSpec, SensorsSpec, SpecError,
+                            _build, _number, _rgb)
+
+__all__ = ["Family", "WorldRef", "list_families", "load_family", "world_ref", "parse_world_ref",
+           "SPLITS"]
+
+#: Split name -> the code mixed into the draw's seed.
+SPLITS: dict[str, int] = {"tune": 0, "test": 1}
+KIDNAP_KINDS = ("none", "visited", "unvisited", "double")
+STEPS_PER_LENGTH = 0.7  # share of a loops route's steps spent driving (the rest turning)
+DRAW_ATTEMPTS = 20  # draws of one world before giving up (each from its own child stream)
+
+
+def _range(owner: Any, name: str, lo: float, integer: bool = False) -> None:
+    """Validate ``[min, max]`` (a scalar means ``[v, v]``) with ``lo <= min <= max``."""
+    value = getattr(owner, name)
+    if not isinstance(value, (tuple, list)):
+        value = (value, value)
+    if len(value) != 2:
+        raise SpecError(name, f"must be [min, max], got {list(value)!r}")
+    for v in value:
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise SpecError(name, f"must be [min, max] of finite numbers, got {list(value)!r}")
+        if integer and not isinstance(v, int):
+            raise SpecError(name, f"must be [min, max] of integers, got {list(value)!r}")
+        if v < lo:
+            raise SpecError(name, f"must be >= {lo}, got {list(value)!r}")
+    if value[0] > value[1]:
+        raise SpecError(name, f"has min > max: {list(value)!r}")
+    object.__setattr__(owner, name, tuple(int(v) if integer else float(v) for v in value))
+
+
+def _probability(owner: Any, name: str) -> None:
+    _number(owner, name, lo=0.0, hi=1.0)
+
+
+def _palette(owner: Any, name: str) -> None:
+    value = getattr(owner, name)
+    if not isinstance(value, (tuple, list)) or not value:
+        raise SpecError(name, "must list at least one [r, g, b] colour")
+    object.__setattr__(owner, name, tuple(_rgb(c, f"{name}[{i}]") for i, c in enumerate(value)))
+
+
+_WALLS = ((0.85, 0.25, 0.20), (0.20, 0.60, 0.25), (0.20, 0.35, 0.85), (0.90, 0.80, 0.20),
+          (0.60, 0.30, 0.75), (0.20, 0.75, 0.75), (0.95, 0.55, 0.15), (0.55, 0.55, 0.55))
+_PILLARS = ((0.90, 0.10, 0.10), (0.10, 0.75, 0.20), (0.15, 0.30, 0.95), (0.95, 0.85, 0.10),
+            (0.85, 0.20, 0.85), (0.10, 0.85, 0.85), (0.95, 0.55, 0.10), (0.50, 0.50, 0.50))
+
+
+@dataclass(frozen=True)
+class ArenaDist:
+    """Arena width and height ranges (m) and the wall height (m)."""
+
+    width: tuple[float, float] = (8.0, 12.0)
+    height: tuple[float, float] = (6.0, 10.0)
+    wall_height: float = 1.5
+
+    def __post_init__(self) -> None:
+        _range(self, "width", lo=2.0)
+        _range(self, "height", lo=2.0)
+        _number(self, "wall_height", lo=0, lo_open=True)
+
+
+@dataclass(frozen=True)
+class WallsDist:
+    """Wall colours drawn from ``palette``; ``alike`` is the chance (0-1) that a wall repeats the
+    colour of an earlier one; ``mirror`` gives opposite walls one colour; ``panels`` a range."""
+
+    palette: tuple[Color, ...] = _WALLS
+    alike: float = 0.0
+    mirror: bool = False
+    panels: tuple[int, int] = (4, 6)
+
+    def __post_init__(self) -> None:
+        _palette(self, "palette")
+        _probability(self, "alike")
+        if not isinstance(self.mirror, bool):
+            raise SpecError("mirror", f"must be true or false, got {self.mirror!r}")
+        _range(self, "panels", lo=1, integer=True)
+
+
+@dataclass(frozen=True)
+class PillarsDist:
+    """Pillars: ``count`` range, colours from ``palette`` (``repeat``: chance 0-1 a pillar copies an
+    earlier one's colour), radius and height (m), ``margin`` (m) from the walls, ``min_spacing``
+    (m, centre to centre); ``mirror`` places them in pairs point-symmetric about the centre."""
+
+    count: tuple[int, int] = (4, 8)
+    palette: tuple[Color, ...] = _PILLARS
+    repeat: float = 0.0
+    mirror: bool = False
+    radius: float = 0.15
+    height: float = 1.5
+    margin: float = 1.0
+    min_spacing: float = 2.0
+
+    def __post_init__(self) -> None:
+        _range(self, "count", lo=0, integer=True)
+        _palette(self, "palette")
+        _probability(self, "repeat")
+        if not isinstance(self.mirror, bool):
+            raise SpecError("mirror", f"must be true or false, got {self.mirror!r}")
+        _number(self, "radius", lo=0, lo_open=True)
+        _number(self, "height", lo=0, lo_open=True)
+        _number(self, "margin", lo=0)
+        _number(self, "min_spacing", lo=0, lo_open=True)
+        if self.margin < self.radius:
+            raise SpecError("margin", f"must be >= radius ({self.radius}), got {self.margin}")
+
+
+@dataclass(frozen=True)
+class ClutterDist:
+    """Clutter boxes: ``count`` range; the rest as :class:`scenarios.spec.Clutter`."""
+
+    count: tuple[int, int] = (0, 0)
+    min_size: float = 0.2
+    max_size: float = 0.35
+    height: float = 0.4
+    clearance: float = 1.2
+
+    def __post_init__(self) -> None:
+        _range(self, "count", lo=0, integer=True)
+        Clutter(0, self.min_size, self.max_size, self.height, self.clearance)  # validates the rest
+
+
+@dataclass(frozen=True)
+class RouteDist:
+    """The route: ``kind`` (``loops`` or ``random_tour``), target ``steps`` range, ``revisit`` (chance
+    0-1 the next place is an earlier one), ``speed`` (m/s), ``margin`` (m from the walls),
+    ``clearance`` (m from pillars), ``tolerance`` (m, waypoint reached), ``min_leg`` (m)."""
+
+    kind: str = "loops"
+    steps: tuple[int, int] = (400, 900)
+    revisit: float = 0.35
+    speed: float = 0.5
+    margin: float = 1.0
+    clearance: float = 0.8
+    tolerance: float = 0.2
+    min_leg: float = 2.0
+
+    def __post_init__(self) -> None:
+        if self.kind not in ("loops", "random_tour"):
+            raise SpecError("kind", f"must be one of 'loops', 'random_tour', got {self.kind!r}")
+        _range(self, "steps", lo=10, integer=True)
+        _probability(self, "revisit")
+        for name in ("speed", "margin", "clearance", "tolerance", "min_leg"):
+            _number(self, name, lo=0, lo_open=name in ("speed", "tolerance"))
+
+
+@dataclass(frozen=True)
+class KidnapDist:
+    """Kidnaps: ``kinds`` to choose from (``none``, ``visited``, ``unvisited``, ``double``) and
+    ``at``, the range of the route's length (fraction 0-1) after which a kidnap happens."""
+
+    kinds: tuple[str, ...] = ("none",)
+    at: tuple[float, float] = (0.35, 0.65)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.kinds, (tuple, list)) or not self.kinds:
+            raise SpecError("kinds", f"must list one or more of {', '.join(KIDNAP_KINDS)}")
+        for i, k in enumerate(self.kinds):
+            if k not in KIDNAP_KINDS:
+                raise SpecError(f"kinds[{i}]", f"must be one of {', '.join(map(repr, KIDNAP_KINDS))}, "
+                                f"got {k!r}")
+        object.__setattr__(self, "kinds", tuple(self.kinds))
+        _range(self, "at", lo=0.05)
+        if self.at[1] > 0.95:
+            raise SpecError("at", f"must be <= 0.95, got {list(self.at)!r}")
+
+
+@dataclass(frozen=True)
+class RobotDist:
+    """Robot ``modes`` to choose from (``physics``, ``kinematic``), step ``dt`` (s), ``physics_hz``."""
+
+    modes: tuple[str, ...] = ("physics",)
+    dt: float = 0.25
+    physics_hz: int = RobotSpec.physics_hz
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.modes, (tuple, list)) or not self.modes:
+            raise SpecError("modes", "must list 'physics' and/or 'kinematic'")
+        object.__setattr__(self, "modes", tuple(self.modes))
+        for i, m in enumerate(self.modes):
+            if m not in ("physics", "kinematic"):
+                raise SpecError(f"modes[{i}]", f"must be 'physics' or 'kinematic', got {m!r}")
+        RobotSpec(mode="physics", dt=self.dt, physics_hz=self.physics_hz)  # validates dt, rate
+
+
+@dataclass(frozen=True)
+class Family:
+    """A distribution of scenarios; :meth:`draw` gives one :class:`ScenarioSpec` per (split, world)."""
+
+    name: str
+    description: str = ""
+    arena: ArenaDist = field(default_factory=ArenaDist)
+    walls: WallsDist = field(default_factory=WallsDist)
+    pillars: PillarsDist = field(default_factory=PillarsDist)
+    clutter: ClutterDist = field(default_factory=ClutterDist)
+    route: RouteDist = field(default_factory=RouteDist)
+    kidnap: KidnapDist = field(default_factory=KidnapDist)
+    robot: RobotDist = field(default_factory=RobotDist)
+    sensors: SensorsSpec = field(default_factory=SensorsSpec)
+    odometry: OdometryNoise = field(default_factory=OdometryNoise)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.name, str) or not re.fullmatch(r"[A-Za-z0-9_.-]+", self.name):
+            raise SpecError("name", f"must be letters, digits, '_', '.' or '-', got {self.name!r}")
+        p, a, r = self.pillars, self.arena, self.route
+        w, h = a.width[0], a.height[0]  # the smallest arena must hold the most pillars
+        free_w, free_h = w - 2 * p.margin, h - 2 * p.margin
+        if free_w < 0 or free_h < 0:
+            raise SpecError("pillars.margin", f"= {p.margin} leaves no room in a {w} x {h} m arena")
+        # Random placement reliably fills two thirds of what a square grid at min_spacing holds
+        # (random sequential packing jams near 0.55 of the area, the square grid covers 0.79).
+        grid = (math.floor(free_w / p.min_spacing) + 1) * (math.floor(free_h / p.min_spacing) + 1)
+        if p.count[1] > grid * 2 // 3:
+            raise SpecError("pillars.count", f"= {list(p.count)}: at most {grid * 2 // 3} pillars fit "
+                            f"{p.min_spacing} m apart and {p.margin} m from the walls in the "
+                            f"smallest arena ({w} x {h} m)")
+        if 2 * r.margin >= min(w, h) - 1.0:
+            raise SpecError("route.margin", f"= {r.margin} leaves no room in a {w} x {h} m arena")
+        if self.clutter.count[1] > 0 and r.kind != "random_tour":
+            raise SpecError("clutter.count", 'above 0 needs route.kind = "random_tour" (only random '
+                            "tours steer around clutter)")
+        if r.kind != "loops" and set(self.kidnap.kinds) != {"none"}:
+            raise SpecError("kidnap.kinds", 'other than "none" need route.kind = "loops"')
+        if r.speed > RobotSpec.max_speed:
+            raise SpecError("route.speed", f"must be <= the robot's max_speed {RobotSpec.max_speed}")
+
+    def draw(self, split: str, world: int) -> ScenarioSpec:
+        """The scenario of world ``world`` (an integer >= 0) of split ``split`` (tune or test)."""
+        if split not in SPLITS:
+            raise ValueError(f"split must be one of {', '.join(SPLITS)}, got {split!r}")
+        if isinstance(world, bool) or not isinstance(world, (int, np.integer)) or world < 0:
+            raise ValueError(f"world must be an integer >= 0, got {world!r}")
+        fid = int.from_bytes(hashlib.sha256(self.name.encode()).digest()[:8], "little")
+        from scenarios.family_draw import RouteError, draw_spec  # the drawing, kept apart from the schema
+
+        name = f"{self.name}-{split}-{int(world)}"
+        about = f"{self.description} [{world_ref(self.name, split, int(world))}]"
+        # A draw that boxes its route in (rare) starts again from the next child stream.
+        attempts = np.random.SeedSequence([fid, SPLITS[split], int(world)]).spawn(DRAW_ATTEMPTS)
+        for ss in attempts:
+            try:
+                return draw_spec(self, np.random.default_rng(ss), name, about)
+            except RouteError:
+                continue
+        raise ValueError(f"family {self.name}: world {world} of {split}: no route found in "
+                         f"{DRAW_ATTEMPTS} draws; lower route.clearance or pillars.count")
+
+
+@dataclass(frozen=True)
+class WorldRef:
+    """A reference ``FAMILY:SPLIT:WORLD`` to one drawn world."""
+
+    family: str
+    split: str
+    world: int
+
+
+def world_ref(family: str, split: str, world: int) -> str:
+    """``"FAMILY:SPLIT:WORLD"``, e.g. ``"rooms:test:7"``."""
+    return f"{family}:{split}:{int(world)}"
+
+
+_REF = re.compile(r"([A-Za-z0-9_.-]+):(tune|test):(\d+)")
+
+
+def parse_world_ref(text: str) -> WorldRef | None:
+    """The :class:`WorldRef` of ``text`` when it reads ``FAMILY:SPLIT:WORLD``, else None."""
+    m = _REF.fullmatch(str(text).strip())
+    return WorldRef(m[1], m[2], int(m[3])) if m else None
+
+
+def _families_dir() -> Path:
+    return Path(str(resources.files("scenarios") / "specs" / "families"))
+
+
+def list_families() -> list[str]:
+    """Names of the shipped families (sorted)."""
+    return sorted(p.stem for p in _families_dir().glob("*.toml"))
+
+
+def parse_family(data: dict) -> Family:
+    """Build a :class:`Family` from plain data (a TOML document)."""
+    return _build(Family, data, "")
+
+
+def load_family(name_or_path: str | Path) -> Family:
+    """Load a shipped family by name or one from a ``.toml`` path; a bad one raises ValueError."""
+    text = str(name_or_path)
+    path = Path(text)
+    if not (text.endswith(".toml") or path.is_file()):
+        path = _families_dir() / f"{text}.toml"
+        if not path.is_file():
+            raise ValueError(f"unknown family {text!r}; known: {', '.join(list_families())}")
+    elif not path.is_file():
+        raise ValueError(f"family file {text!r} does not exist")
+    try:
+        return parse_family(load_toml(path))
+    except ValueError as exc:
+        raise ValueError(f"family {text}: {exc}") from None
