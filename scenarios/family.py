@@ -41,8 +41,7 @@ from typing import Any
 import numpy as np
 
 from ratslam2.config import load_toml
-from ratslam2.interface import OdometryNoise
-from scenarios.spec import (Clutter, Color, RobotSpec, ScenarioSpec, SensorsSpec, SpecError,
+from scenarios.spec import (Clutter, Color, OdometrySpec, RobotSpec, ScenarioSpec, SensorsSpec, SpecError,
                             _build, _number, _rgb)
 
 __all__ = ["Family", "WorldRef", "list_families", "load_family", "world_ref", "parse_world_ref",
@@ -244,7 +243,7 @@ class Family:
     kidnap: KidnapDist = field(default_factory=KidnapDist)
     robot: RobotDist = field(default_factory=RobotDist)
     sensors: SensorsSpec = field(default_factory=SensorsSpec)
-    odometry: OdometryNoise = field(default_factory=OdometryNoise)
+    odometry: OdometrySpec = field(default_factory=OdometrySpec)
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not re.fullmatch(r"[A-Za-z0-9_.-]+", self.name):

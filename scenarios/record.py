@@ -22,15 +22,29 @@ from pathlib import Path
 
 import numpy as np
 
-from ratslam2.interface import CameraSetup, LandmarkSensorSetup, Pose2, SensorSetup
+from ratslam2.interface import CameraSetup, LandmarkSensorSetup, OdometryNoise, Pose2, SensorSetup
 from scenarios.bullet import connect
 from scenarios.episode import FORMAT_VERSION, Episode, Kidnap
+from scenarios.odometry_model import load_calibration
 from scenarios.robot import HUSKY_EFFECTIVE_TRACK, Controller, HuskyRobot, KinematicRobot
 from scenarios.sensors import noisy_odometry, render_camera, sense_landmarks
 from scenarios.spec import ScenarioSpec, load_spec, spec_to_dict
 from scenarios.world import build_world
 
-__all__ = ["record", "episode_for", "setup_for", "cache_path", "default_cache_dir"]
+__all__ = ["record", "record_many", "episode_for", "setup_for", "odometry_model",
+           "cache_path", "default_cache_dir"]
+
+
+def odometry_model(spec: ScenarioSpec) -> OdometryNoise:
+    """The odometry noise an estimator is told: the named calibration's fitted model, else the
+    spec's added noise (a plain :class:`OdometryNoise` either way)."""
+    odo = spec.odometry
+    name = getattr(odo, "calibration", None)
+    if name:
+        return load_calibration(name).noise
+    if type(odo) is OdometryNoise:
+        return odo
+    return odo.added_noise()
 
 
 def setup_for(spec: ScenarioSpec) -> SensorSetup:
@@ -40,7 +54,7 @@ def setup_for(spec: ScenarioSpec) -> SensorSetup:
     return SensorSetup(
         dt=spec.robot.dt,
         bounds=spec.world.bounds,
-        odometry_noise=spec.odometry,
+        odometry_noise=odometry_model(spec),
         landmark_sensor=LandmarkSensorSetup(
             max_range=lms.max_range,
             field_of_view=math.radians(lms.fov_deg),
@@ -191,3 +205,46 @@ def episode_for(name_or_path: str, seed: int, cache_dir: Path | None = None) -> 
     episode = record(spec, seed)
     episode.save(path)
     return episode
+
+
+def _record_job(job: tuple[str, int, str | None]) -> str:
+    name, seed, cache_dir = job
+    episode_for(name, seed, None if cache_dir is None else Path(cache_dir))
+    return str(cache_path(load_spec(name), seed, None if cache_dir is None else Path(cache_dir)))
+
+
+def record_many(jobs, cache_dir: Path | None = None, workers: int | None = None) -> list[Path]:
+    """Record every ``(scenario, seed)`` in ``jobs`` that is not cached yet, in parallel.
+
+    ``scenario`` is anything :func:`episode_for` takes (a shipped name, a spec ``.toml``, a world
+    reference ``FAMILY:SPLIT:WORLD``). Up to ``workers`` processes (default: the CPU count) record
+    one episode each at a time, longest scenarios first, into ``cache_dir``; every episode is the
+    one a serial :func:`episode_for` would record (same spec, same seed). Returns the cache paths,
+    in the order of ``jobs``.
+    """
+    from concurrent.futures import ProcessPoolExecutor
+    from multiprocessing import get_context
+
+    jobs = [(str(name), int(seed)) for name, seed in jobs]
+    folder = None if cache_dir is None else str(cache_dir)
+    specs = {name: load_spec(name) for name, _ in jobs}  # bad names fail here, before any work
+    paths = [cache_path(specs[name], seed, cache_dir) for name, seed in jobs]
+    todo = sorted({job for job, path in zip(jobs, paths) if not path.is_file()},
+                  key=lambda j: -_length(specs[j[0]]))
+    workers = max(1, min(workers or os.cpu_count() or 1, len(todo)))
+    if workers == 1:
+        for name, seed in todo:
+            _record_job((name, seed, folder))
+    elif todo:
+        with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
+            list(pool.map(_record_job, [(n, s, folder) for n, s in todo]))
+    return paths
+
+
+def _length(spec: ScenarioSpec) -> int:
+    """A guess at a spec's steps, to start the longest recordings first."""
+    from scenarios.spec import route_step_bounds
+
+    lo, _ = route_step_bounds(spec.trajectory, (spec.robot.start.x, spec.robot.start.y),
+                              spec.robot.dt)
+    return lo

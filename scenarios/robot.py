@@ -12,9 +12,14 @@ physics substep, so wheel slip shows up as odometry error:
 with the wheel radius :math:`r` and the *effective* track width :math:`B_{\\mathrm{eff}}`. The
 Husky is skid-steered: its wheels scrub sideways in a turn, so the geometric track (0.571 m)
 overstates the turn rate about threefold. :data:`HUSKY_EFFECTIVE_TRACK` is calibrated by
-:func:`calibrate_track_width` (least squares of encoder wheel-angle difference against the true
-heading change over a calibration course driven by the scenarios' own controller); rerun it
-after changing the model, the controller or the physics rate.
+:func:`scenarios.calibration.calibrate_track_width` (least squares of encoder wheel-angle difference against the true
+heading change over a calibration course driven by the scenarios' own controller, in
+:mod:`scenarios.calibration`); rerun it after changing the model, the controller or the physics
+rate.
+
+The Husky is loaded without its visual meshes (:func:`husky_urdf`): the forward camera never
+sees the robot, and TinyRenderer would otherwise rasterise its meshes every frame (about 8 ms of
+a 64 x 48 frame's 9.5 ms, for identical images). Collision shapes and inertias are unchanged.
 
 The drive ramps the wheel speed targets at :data:`WHEEL_ACCELERATION` (a step change would
 spin the wheels on the floor). Kinematic mode moves along exact unicycle arcs; its odometry is
@@ -27,15 +32,21 @@ for waypoints, coverage-seeking random waypoints (with via points around obstacl
 
 from __future__ import annotations
 
+import atexit
+import functools
 import math
+import re
+import shutil
+import tempfile
 from collections.abc import Callable, Iterator
+from pathlib import Path
 
 import numpy as np
 
 
 from ratslam2.angles import angle_diff
 from ratslam2.interface import Odometry, Pose2
-from scenarios.bullet import BulletClient, pybullet, quiet_c_output
+from scenarios.bullet import BulletClient, pybullet, pybullet_data, quiet_c_output
 from scenarios.spec import Forward, RandomTour, RobotSpec, Turn, Waypoints
 from scenarios.world import World, segment_clearance
 
@@ -46,20 +57,34 @@ __all__ = [
     "HuskyRobot",
     "KinematicRobot",
     "arc_increment",
-    "calibrate_track_width",
+    "husky_urdf",
     "Controller",
 ]
 
 HUSKY_WHEEL_RADIUS = 0.17775  # m, from husky.urdf (wheel cylinder radius)
 HUSKY_TRACK = 0.5708  # m, geometric distance between the left and right wheels (husky.urdf)
-#: Effective track width (m) of the skid-steered Husky at 240 Hz on ``plane.urdf`` with the
-#: controller below: ``calibrate_track_width()`` gives 1.692 (iterations=4; 1.712 with 3, 1.702
-#: with 5; about 50 s; ``ratslam2 bench husky-calibration`` reruns it). The geometric track is
-#: 0.571 m, so plain differential-drive odometry would overstate turns threefold.
-HUSKY_EFFECTIVE_TRACK = 1.70
+#: Effective track width (m) of the skid-steered Husky at 120 Hz on ``plane.urdf`` with the
+#: controller below: ``scenarios.calibration.calibrate_track_width()`` gives 1.716 (iterations=4,
+#: about 30 s; 1.689 at 240 Hz; ``ratslam2 bench husky-calibration`` reruns it). The geometric
+#: track is 0.571 m, so plain differential-drive odometry would overstate turns threefold.
+HUSKY_EFFECTIVE_TRACK = 1.72
 MOTOR_FORCE = 60.0  # N m, the velocity controllers' torque limit per wheel
 WHEEL_ACCELERATION = 1.0  # m/s^2 at the wheel rim: how fast the drive ramps wheel speed targets
 _WHEELS = ("front_left_wheel", "front_right_wheel", "rear_left_wheel", "rear_right_wheel")
+
+
+@functools.cache
+def husky_urdf() -> str:
+    """Path of ``husky/husky.urdf`` without its ``<visual>`` elements (a copy in a temporary
+    folder of this process, mesh paths made absolute; removed at exit)."""
+    data = Path(pybullet_data.getDataPath()) / "husky"
+    text = re.sub(r"<visual>.*?</visual>", "", (data / "husky.urdf").read_text(), flags=re.S)
+    text = text.replace('filename="meshes/', f'filename="{data / "meshes"}/')
+    folder = tempfile.mkdtemp(prefix="ratslam2-husky-")
+    atexit.register(shutil.rmtree, folder, True)
+    path = Path(folder) / "husky.urdf"
+    path.write_text(text)
+    return str(path)
 
 
 def arc_increment(ds: float, dtheta: float) -> tuple[float, float]:
@@ -120,7 +145,7 @@ class HuskyRobot:
         self.physics_hz = physics_hz
         client.setTimeStep(1.0 / physics_hz)
         with quiet_c_output():
-            self.body = client.loadURDF("husky/husky.urdf", [start.x, start.y, 0.05],
+            self.body = client.loadURDF(husky_urdf(), [start.x, start.y, 0.05],
                                         client.getQuaternionFromEuler([0, 0, start.theta]))
         names = {client.getJointInfo(self.body, j)[1].decode(): j
                  for j in range(client.getNumJoints(self.body))}
@@ -380,58 +405,3 @@ class Controller:
                     raise ValueError("random_tour: found no free waypoint; lower clearance or margin")
                 recent = (recent + [route[-1]])[-TOUR_MEMORY:]
             yield self._go_to(route[0], seg.speed)
-
-
-# -------------------------------------------------------------------------------- calibration
-
-
-#: The calibration course (waypoints in a 12 m x 12 m empty arena, start (2, 2) heading east):
-#: left and right turns of 45-180 degrees driven by the same controller as every scenario.
-CALIBRATION_COURSE: tuple[tuple[float, float], ...] = (
-    (8.0, 2.0), (10.0, 5.0), (6.0, 5.5), (9.0, 9.5), (3.0, 10.0), (5.0, 7.0),
-    (2.0, 6.0), (3.0, 3.0), (7.0, 8.0), (9.5, 2.5), (2.0, 2.0),
-)
-CALIBRATION_WINDOW = 8  # steps summed per fitted sample (a turn's wheel and body motion lag apart)
-
-
-def calibrate_track_width(physics_hz: int = 240, dt: float = 0.25, iterations: int = 4,
-                          laps: int = 1) -> float:
-    r"""Fit the Husky's effective track width (m) from a documented calibration run.
-
-    The Husky drives :data:`CALIBRATION_COURSE` (``laps`` times) with the scenarios' own waypoint
-    controller at 0.5 m/s, so the turns (their spin-up, scrubbing and coasting) are those of real
-    scenarios. Per window ``j`` of :data:`CALIBRATION_WINDOW` steps, with the wheel-angle
-    difference :math:`W_j = r \sum (\Delta\phi_r - \Delta\phi_l)` and the true heading change
-    :math:`\Theta_j`, the track is the least-squares fit of :math:`\Theta_j = W_j / B`:
-
-    .. math::  B = \frac{\sum_j W_j \Theta_j}{\sum_j \Theta_j^2}
-
-    The controller maps turn rates to wheel speeds with the track itself, so the fit is a fixed
-    point: start at the geometric :data:`HUSKY_TRACK`, drive with the current estimate, refit,
-    ``iterations`` times. :data:`HUSKY_EFFECTIVE_TRACK` is the result with default arguments.
-    """
-    from ratslam2.interface import OdometryNoise
-    from scenarios.record import record
-    from scenarios.spec import (CameraSpec, LandmarkSensorSpec, RobotSpec, ScenarioSpec,
-                                SensorsSpec, StartPose, WorldSpec)
-
-    spec = ScenarioSpec(
-        name="husky-calibration",
-        world=WorldSpec(width=12.0, height=12.0),
-        robot=RobotSpec(mode="physics", dt=dt, physics_hz=physics_hz, start=StartPose(2.0, 2.0, 0.0)),
-        sensors=SensorsSpec(CameraSpec(enabled=False), LandmarkSensorSpec(enabled=False)),
-        odometry=OdometryNoise(),
-        trajectory=(Waypoints(points=CALIBRATION_COURSE, speed=0.5, laps=laps),),
-    )
-    track = HUSKY_TRACK
-    for _ in range(iterations):
-        ep = record(spec, 0, track=track)
-        # The recorded heading increments are r (dphi_r - dphi_l) / track: undo the division.
-        wheel = ep.odometry[:, 2] * track
-        theta = np.r_[ep.initial_pose.theta, ep.truth[:, 2]]
-        true = np.asarray(angle_diff(theta[1:], theta[:-1]))
-        n = len(true) // CALIBRATION_WINDOW * CALIBRATION_WINDOW
-        W = wheel[:n].reshape(-1, CALIBRATION_WINDOW).sum(axis=1)
-        T = true[:n].reshape(-1, CALIBRATION_WINDOW).sum(axis=1)
-        track = float(W @ T / (T @ T))
-    return track

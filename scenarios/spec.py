@@ -58,6 +58,7 @@ __all__ = [
     "RandomTour",
     "Segment",
     "KidnapEvent",
+    "OdometrySpec",
     "ScenarioSpec",
     "load_spec",
     "parse_spec",
@@ -254,7 +255,7 @@ class RobotSpec:
     model: str = "husky"
     mode: str = "physics"
     dt: float = 0.25  # s per step
-    physics_hz: int = 240  # physics substeps per second (physics mode)
+    physics_hz: int = 120  # physics substeps per second (physics mode)
     max_speed: float = 1.0  # m/s
     max_turn_rate_deg: float = 90.0  # deg/s
     start: StartPose = field(default_factory=StartPose)
@@ -481,6 +482,35 @@ def route_step_bounds(segments, start: tuple[float, float] | None,
     return lo, hi
 
 
+@dataclass(frozen=True)
+class OdometrySpec(OdometryNoise):
+    """The odometry: the Gaussian noise added on top of the measured increment (the
+    :class:`~ratslam2.interface.OdometryNoise` fields, as before), and ``calibration``, a shipped
+    odometry calibration (``scenarios/specs/odometry/NAME.toml``) or a ``.toml`` path.
+
+    Estimators are told the calibration's fitted noise model when one is named (it covers the
+    wheel slip as well as the added noise), else the added noise itself.
+    """
+
+    calibration: str | None = None
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.calibration is not None:
+            if not isinstance(self.calibration, str) or not self.calibration:
+                raise SpecError("calibration", f"must name a calibration, got {self.calibration!r}")
+            from scenarios.odometry_model import calibration_path
+
+            try:
+                calibration_path(self.calibration)
+            except ValueError as exc:
+                raise SpecError("calibration", f"= {self.calibration!r}: {exc}") from None
+
+    def added_noise(self) -> OdometryNoise:
+        """The added noise alone, as a plain :class:`OdometryNoise`."""
+        return OdometryNoise(*(getattr(self, f.name) for f in dataclasses.fields(OdometryNoise)))
+
+
 # ------------------------------------------------------------------------------------- scenario
 
 
@@ -493,7 +523,7 @@ class ScenarioSpec:
     world: WorldSpec = field(default_factory=WorldSpec)
     robot: RobotSpec = field(default_factory=RobotSpec)
     sensors: SensorsSpec = field(default_factory=SensorsSpec)
-    odometry: OdometryNoise = field(default_factory=OdometryNoise)
+    odometry: OdometrySpec = field(default_factory=OdometrySpec)
     trajectory: tuple[Segment, ...] = ()
     events: tuple[KidnapEvent, ...] = ()
 

@@ -2,7 +2,7 @@
 
 ``scenario-record`` records ``long-tour`` (seed 0) into a temporary cache, then loads it back
 (what every later run does) and replays all its steps; it prints both times and the per-step
-costs. ``husky-calibration`` reruns :func:`scenarios.robot.calibrate_track_width`.
+costs. ``husky-calibration`` reruns :func:`scenarios.calibration.calibrate_track_width`.
 ``scenario-drift`` dead-reckons the noise-free wheel-encoder odometry of the physics run
 (the spec's odometry noise set to zero), so the drift shown is slip alone.
 """
@@ -89,7 +89,8 @@ def _drift(quick: bool) -> list[BenchResult]:
 
 
 def _calibration(quick: bool) -> list[BenchResult]:
-    from scenarios.robot import HUSKY_EFFECTIVE_TRACK, HUSKY_TRACK, calibrate_track_width
+    from scenarios.calibration import calibrate_track_width
+    from scenarios.robot import HUSKY_EFFECTIVE_TRACK, HUSKY_TRACK
 
     t0 = time.perf_counter()
     track = calibrate_track_width(iterations=1 if quick else 4)

@@ -149,7 +149,7 @@ def test_setup_exposes_what_an_estimator_may_know():
     setup = setup_for(spec)
     assert setup.bounds == (0.0, 0.0, 6.0, 6.0)
     assert setup.landmark_map == {l.id: (l.x, l.y) for l in spec.world.landmarks}
-    assert setup.camera.width == 32 and setup.odometry_noise == spec.odometry
+    assert setup.camera.width == 32 and setup.odometry_noise == spec.odometry.added_noise()
     assert setup.landmark_sensor.bearing_sigma == pytest.approx(math.radians(2.0))
 
 
