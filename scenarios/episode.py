@@ -38,7 +38,7 @@ __all__ = ["FORMAT_VERSION", "Kidnap", "Episode", "setup_to_dict", "setup_from_d
 #: episodes are keyed by it, so older ones are recorded again).
 # 2: the Husky's calibrated track and wheel-speed ramp changed what physics episodes contain.
 # 3: a random tour gives up a leg it is stuck on (backs off, draws a new waypoint).
-# 4: physics at 120 Hz (30 substeps a step, was 240 Hz), effective track 1.72 m (was 1.70).
+# 4: physics at 120 Hz (30 substeps a step, was 240 Hz).
 FORMAT_VERSION = 4
 
 

@@ -220,7 +220,8 @@ def record_many(jobs, cache_dir: Path | None = None, workers: int | None = None)
     reference ``FAMILY:SPLIT:WORLD``). Up to ``workers`` processes (default: the CPU count) record
     one episode each at a time, longest scenarios first, into ``cache_dir``; every episode is the
     one a serial :func:`episode_for` would record (same spec, same seed). Returns the cache paths,
-    in the order of ``jobs``.
+    in the order of ``jobs``. Workers are spawned (fresh interpreters), so a script that calls
+    this needs the usual ``if __name__ == "__main__":`` guard.
     """
     from concurrent.futures import ProcessPoolExecutor
     from multiprocessing import get_context

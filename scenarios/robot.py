@@ -63,11 +63,13 @@ __all__ = [
 
 HUSKY_WHEEL_RADIUS = 0.17775  # m, from husky.urdf (wheel cylinder radius)
 HUSKY_TRACK = 0.5708  # m, geometric distance between the left and right wheels (husky.urdf)
-#: Effective track width (m) of the skid-steered Husky at 120 Hz on ``plane.urdf`` with the
-#: controller below: ``scenarios.calibration.calibrate_track_width()`` gives 1.716 (iterations=4,
-#: about 30 s; 1.689 at 240 Hz; ``ratslam2 bench husky-calibration`` reruns it). The geometric
-#: track is 0.571 m, so plain differential-drive odometry would overstate turns threefold.
-HUSKY_EFFECTIVE_TRACK = 1.72
+#: Effective track width (m) of the skid-steered Husky on ``plane.urdf`` with the controller
+#: below: ``scenarios.calibration.calibrate_track_width()`` gives 1.716 at 120 Hz and 1.689 at
+#: 240 Hz (iterations=4, about 30 s; ``ratslam2 bench husky-calibration`` reruns it). The
+#: fixed-point iteration scatters by about 0.01 m from one iteration count to the next, so 1.70
+#: stands for both rates. The geometric track is 0.571 m, so plain differential-drive odometry
+#: would overstate turns threefold.
+HUSKY_EFFECTIVE_TRACK = 1.70
 MOTOR_FORCE = 60.0  # N m, the velocity controllers' torque limit per wheel
 WHEEL_ACCELERATION = 1.0  # m/s^2 at the wheel rim: how fast the drive ramps wheel speed targets
 _WHEELS = ("front_left_wheel", "front_right_wheel", "rear_left_wheel", "rear_right_wheel")

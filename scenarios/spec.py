@@ -24,6 +24,18 @@ Events (``[[events]]``, ``kind = "kidnap"``): before step ``step`` (or when traj
 moved to
 ``to = "start"`` (the initial pose), ``"pose"`` (``x``, ``y``, ``theta_deg``) or ``"visited"`` (the
 true pose after the earlier step ``visited_step``).
+
+A ``visited_step`` is checked when the spec is loaded against the most steps the route before the
+kidnap can take (:func:`route_step_bounds`): exactly when those segments have fixed lengths
+(forward, turn, random tour), else against the waypoint segments' ``max_steps``; a
+``visited_step`` the robot turns out not to have reached yet is reported by the recording, at
+the kidnap (waypoint segments last as long as the robot takes).
+
+Odometry (``[odometry]``): the noise added to the measured increments, and optionally
+``calibration``, a fitted error model (:mod:`scenarios.calibration`) that estimators are told.
+
+:func:`load_spec` also takes a drawn world's reference ``FAMILY:SPLIT:WORLD`` (see
+:mod:`scenarios.family`).
 """
 
 from __future__ import annotations

@@ -4,7 +4,8 @@
 (what every later run does) and replays all its steps; it prints both times and the per-step
 costs. ``husky-calibration`` reruns :func:`scenarios.calibration.calibrate_track_width`.
 ``scenario-drift`` dead-reckons the noise-free wheel-encoder odometry of the physics run
-(the spec's odometry noise set to zero), so the drift shown is slip alone.
+(the spec's odometry noise set to zero), so the drift shown is slip alone; it reports the mean
+and the spread over three seeds.
 """
 
 from __future__ import annotations
@@ -62,30 +63,43 @@ def _record(quick: bool) -> list[BenchResult]:
     return rows
 
 
-def _drift(quick: bool) -> list[BenchResult]:
-    name = "tiny" if quick else "long-tour"
-    spec = load_spec(name)
-    spec = dataclasses.replace(spec, odometry=OdometryNoise(),
-                               sensors=dataclasses.replace(
-                                   spec.sensors,
-                                   camera=dataclasses.replace(spec.sensors.camera, enabled=False)))
-    ep = record(spec, 0)
+DRIFT_SEEDS = (0, 1, 2)
+
+
+def _drift_one(spec, seed: int) -> dict[str, float]:
+    ep = record(spec, seed)
     est = dead_reckon(ep.initial_pose, ep.odometry)
     err = np.linalg.norm(est[:, :2] - ep.truth[:, :2], axis=1)
     herr = np.abs(angle_diff(est[:, 2], ep.truth[:, 2]))
     dist = float(np.sum(np.linalg.norm(np.diff(np.vstack([ep.initial_pose.as_array()[:2],
                                                           ep.truth[:, :2]]), axis=0), axis=1)))
     turned = float(np.sum(np.abs(angle_diff(ep.truth[:, 2], np.r_[ep.initial_pose.theta, ep.truth[:-1, 2]]))))
+    return {"distance driven (m)": dist, "total turned (deg)": np.degrees(turned),
+            "final position error (m)": err[-1], "max position error (m)": err.max(),
+            "final position error / distance (%)": 100 * err[-1] / dist,
+            "final heading error (deg)": np.degrees(herr[-1]),
+            "max heading error (deg)": np.degrees(herr.max())}
+
+
+def _drift(quick: bool) -> list[BenchResult]:
+    """Mean and standard deviation over :data:`DRIFT_SEEDS` (the seed spread) of each figure."""
+    name = "tiny" if quick else "long-tour"
+    spec = load_spec(name)
+    spec = dataclasses.replace(spec, odometry=OdometryNoise(),
+                               sensors=dataclasses.replace(
+                                   spec.sensors,
+                                   camera=dataclasses.replace(spec.sensors.camera, enabled=False)))
+    seeds = DRIFT_SEEDS[:1] if quick else DRIFT_SEEDS
+    runs = [_drift_one(spec, seed) for seed in seeds]
     b = "scenario-drift"
-    return [
-        BenchResult(b, f"{name}: distance driven", dist, "m", f"{len(ep)} steps"),
-        BenchResult(b, f"{name}: total turned", np.degrees(turned), "deg"),
-        BenchResult(b, "noise-free encoder odometry: final position error", err[-1], "m"),
-        BenchResult(b, "  ... max position error", err.max(), "m"),
-        BenchResult(b, "  ... final position error / distance", 100 * err[-1] / dist, "%"),
-        BenchResult(b, "  ... final heading error", np.degrees(herr[-1]), "deg"),
-        BenchResult(b, "  ... max heading error", np.degrees(herr.max()), "deg"),
-    ]
+    rows = []
+    for key in runs[0]:
+        values = np.array([r[key] for r in runs])
+        label, unit = key.rsplit(" (", 1)
+        spread = f"sd {values.std(ddof=1):.3g} over seeds {list(seeds)}" if len(values) > 1 else ""
+        rows.append(BenchResult(b, f"{name} noise-free encoder odometry: {label}", float(values.mean()),
+                                unit.rstrip(")"), spread))
+    return rows
 
 
 def _calibration(quick: bool) -> list[BenchResult]:
