@@ -19,6 +19,7 @@ from scenarios.world import segment_clearance
 __all__ = ["draw_spec"]
 
 _TRIES = 300
+COVERAGE_CANDIDATES = 4  # a new route place is the farthest from the known ones of this many
 
 
 def _r(v: float, nd: int = 3) -> float:
@@ -93,10 +94,10 @@ class _Planner:
     def clear(self, a, b) -> bool:
         return segment_clearance(np.asarray(a), np.asarray(b), self.obstacles) > self.r.clearance
 
-    def place(self, here=None, away_from=None):
+    def place(self, here=None, away_from=None, candidates: int = _TRIES):
         """A random clear place (a clear leg from ``here``, at least ``min_leg`` away); with
-        ``away_from`` (points), the farthest from them of a few candidates."""
-        best, score = None, -1.0
+        ``away_from`` (points), the farthest from them of up to ``candidates`` clear ones."""
+        best, score, found = None, -1.0, 0
         for _ in range(_TRIES):
             p = tuple(_r(v) for v in self.rng.uniform(self.lo, self.hi))
             if not self.clear(p, p):
@@ -108,21 +109,25 @@ class _Planner:
             s = min(math.dist(p, q) for q in away_from)
             if s > score:
                 best, score = p, s
+            found += 1
+            if found >= candidates:
+                break
         if best is None and here is None:
             raise RouteError("route: found no clear place")
         return best
 
     def tour(self, start, length: float, known: list) -> list:
         """Places from ``start`` whose legs add up to ``length`` m; with chance ``revisit`` the next
-        is one of ``known`` (not the last two), so the tour comes back to earlier ground."""
+        is one of ``known`` (not the last two), so the tour comes back to earlier ground, else the
+        new place farthest from the known ones of :data:`COVERAGE_CANDIDATES`, so it spreads."""
         pts, here, total = [], start, 0.0
         while total < length:
             nxt = None
             old = [q for q in known[:-2] if math.dist(q, here) >= self.r.min_leg and self.clear(here, q)]
             if old and self.rng.random() < self.r.revisit:
                 nxt = old[int(self.rng.integers(len(old)))]
-            else:
-                nxt = self.place(here)
+            else:  # a new place, the best for coverage of a few
+                nxt = self.place(here, away_from=known, candidates=COVERAGE_CANDIDATES)
             if nxt is None:  # boxed in by pillars: go back to a known place, or give up
                 back = [q for q in known if q != here and self.clear(here, q)]
                 if not back:

@@ -2,7 +2,7 @@
 
 ``scenario-record`` records ``long-tour`` (seed 0) into a temporary cache, then loads it back
 (what every later run does) and replays all its steps; it prints both times and the per-step
-costs. ``husky-calibration`` reruns :func:`scenarios.calibration.calibrate_track_width`.
+costs, and the cost of one physics step and one camera frame on their own. ``husky-calibration`` reruns :func:`scenarios.calibration.calibrate_track_width`.
 ``scenario-drift`` dead-reckons the noise-free wheel-encoder odometry of the physics run
 (the spec's odometry noise set to zero), so the drift shown is slip alone; it reports the mean
 and the spread over three seeds.
@@ -37,6 +37,34 @@ def dead_reckon(initial: Pose2, odometry: np.ndarray) -> np.ndarray:
     return out
 
 
+def _step_costs(spec, n: int = 40) -> tuple[float, float]:
+    """Mean cost (ms) of one physics step of the Husky and one camera frame in ``spec``'s world."""
+    import math
+
+    from scenarios.bullet import connect
+    from scenarios.robot import HuskyRobot
+    from scenarios.sensors import render_camera
+    from scenarios.world import build_world
+
+    client = connect()
+    try:
+        build_world(client, spec.world, spec.robot.start, np.random.default_rng(0))
+        s = spec.robot.start
+        robot = HuskyRobot(client, Pose2(s.x, s.y, math.radians(s.theta_deg)), spec.robot.dt,
+                           spec.robot.physics_hz)
+        t0 = time.perf_counter()
+        for k in range(n):
+            robot.drive(0.5, 0.3 * math.sin(k / 10))
+        physics = (time.perf_counter() - t0) / n
+        t0 = time.perf_counter()
+        for _ in range(n):
+            render_camera(client, robot.pose(), spec.sensors.camera)
+        render = (time.perf_counter() - t0) / n
+    finally:
+        client.disconnect()
+    return physics * 1e3, render * 1e3
+
+
 def _record(quick: bool) -> list[BenchResult]:
     name = "tiny" if quick else "long-tour"
     rows = []
@@ -52,7 +80,11 @@ def _record(quick: bool) -> list[BenchResult]:
         t_replay = time.perf_counter() - t0
         size = sum(p.stat().st_size for p in Path(tmp).glob("*.npz"))
     b = "scenario-record"
+    physics_ms, render_ms = _step_costs(load_spec(name))
     rows += [
+        BenchResult(b, "one physics step (drive for dt)", physics_ms, "ms",
+                    f"{load_spec(name).robot.substeps} substeps"),
+        BenchResult(b, "one camera render", render_ms, "ms"),
         BenchResult(b, f"record {name} (simulate+render+save)", t_rec, "s", f"{len(ep)} steps"),
         BenchResult(b, "record per step", t_rec / len(ep) * 1e3, "ms"),
         BenchResult(b, f"load {name} from cache", t_load, "s"),
