@@ -1,4 +1,5 @@
-"""``ratslam2 scenarios list | record NAME --seed N | show NAME [--seed N] [--out PNG] |
+"""``ratslam2 scenarios list | record NAME... [--seed N...] [--workers W] |
+show NAME [--seed N] [--out PNG] |
 draw FAMILY --split S --world N [--out TOML]``.
 
 NAME is a shipped scenario, a spec ``.toml`` or a drawn world ``FAMILY:SPLIT:WORLD``.
@@ -19,9 +20,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("scenarios", help="list, record or show scenarios")
     verbs = p.add_subparsers(dest="verb", required=True, metavar="VERB")
     verbs.add_parser("list", help="list the shipped scenarios").set_defaults(func=run_list)
-    rec = verbs.add_parser("record", help="record a scenario into the episode cache")
-    rec.add_argument("name", help="shipped scenario name or path to a spec .toml")
-    rec.add_argument("--seed", type=int, default=0, help="run seed (default 0)")
+    rec = verbs.add_parser("record", help="record scenarios into the episode cache")
+    rec.add_argument("name", nargs="+",
+                     help="shipped scenario name, spec .toml or world FAMILY:SPLIT:WORLD")
+    rec.add_argument("--seed", type=int, nargs="+", default=[0], help="run seed(s) (default 0)")
+    rec.add_argument("--workers", type=int, default=None,
+                     help="worker processes when recording several (default: the CPU count)")
     rec.add_argument("--cache", type=Path, default=None,
                      help="cache folder (default $RATSLAM2_CACHE or ~/.cache/ratslam2/episodes)")
     rec.set_defaults(func=run_record)
@@ -63,17 +67,25 @@ def run_list(args: argparse.Namespace) -> int:
 
 
 def run_record(args: argparse.Namespace) -> int:
-    from scenarios.record import cache_path, episode_for
+    from scenarios.record import cache_path, episode_for, record_many
     from scenarios.spec import load_spec
 
-    spec = load_spec(args.name)
-    path = cache_path(spec, args.seed, args.cache)
+    jobs = [(name, seed) for name in args.name for seed in args.seed]
+    if len(jobs) > 1:
+        t0 = time.perf_counter()
+        paths = record_many(jobs, cache_dir=args.cache, workers=args.workers)
+        print(f"{len(set(paths))} episode(s) cached in {time.perf_counter() - t0:.1f} s "
+              f"-> {paths[0].parent}")
+        return 0
+    name, seed = jobs[0]
+    spec = load_spec(name)
+    path = cache_path(spec, seed, args.cache)
     cached = path.is_file()
     t0 = time.perf_counter()
-    ep = episode_for(args.name, args.seed, args.cache)
+    ep = episode_for(name, seed, args.cache)
     took = time.perf_counter() - t0
     what = "loaded from cache" if cached else "recorded"
-    print(f"{spec.name} seed {args.seed}: {len(ep)} steps, {len(ep.kidnaps)} kidnap(s), "
+    print(f"{spec.name} seed {seed}: {len(ep)} steps, {len(ep.kidnaps)} kidnap(s), "
           f"{len(ep.landmarks)} landmark readings; {what} in {took:.2f} s -> {path}")
     return 0
 

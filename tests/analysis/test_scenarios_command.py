@@ -53,3 +53,11 @@ def test_arena_plots_draw_on_the_given_axes(tmp_path):
     assert plot_trajectory(b, ep.truth, label="estimate", color="r") is b
     assert len(a.patches) >= len(spec.world.landmarks) + 4
     plt.close(fig)
+
+
+def test_record_several_records_each_once(tmp_path, capsys):
+    args = ["scenarios", "record", "seed-kidnap", "--seed", "0", "1", "--workers", "1",
+            "--cache", str(tmp_path)]
+    assert main(args) == 0
+    assert "2 episode(s)" in capsys.readouterr().out
+    assert len(list(tmp_path.glob("seed-kidnap-*.npz"))) == 2
