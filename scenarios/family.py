@@ -281,11 +281,15 @@ class Family:
 
         name = f"{self.name}-{split}-{int(world)}"
         about = f"{self.description} [{world_ref(self.name, split, int(world))}]"
-        # A draw that boxes its route in (rare) starts again from the next child stream.
-        attempts = np.random.SeedSequence([fid, SPLITS[split], int(world)]).spawn(DRAW_ATTEMPTS)
+        # The kidnap kind comes from a stream of its own, so a draw that boxes its route in (rare)
+        # and starts again from the next child stream keeps the world's kind.
+        kind_ss, *attempts = np.random.SeedSequence(
+            [fid, SPLITS[split], int(world)]).spawn(DRAW_ATTEMPTS + 1)
+        kinds = self.kidnap.kinds
+        kind = kinds[int(np.random.default_rng(kind_ss).integers(len(kinds)))]
         for ss in attempts:
             try:
-                return draw_spec(self, np.random.default_rng(ss), name, about)
+                return draw_spec(self, np.random.default_rng(ss), name, about, kind)
             except RouteError:
                 continue
         raise ValueError(f"family {self.name}: world {world} of {split}: no route found in "

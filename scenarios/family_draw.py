@@ -91,8 +91,18 @@ class _Planner:
         self.hi = np.array([w - self.r.margin, h - self.r.margin])
         self.obstacles = np.array([(lm.x, lm.y, lm.radius) for lm in landmarks]).reshape(-1, 3)
 
-    def clear(self, a, b) -> bool:
-        return segment_clearance(np.asarray(a), np.asarray(b), self.obstacles) > self.r.clearance
+    def clear(self, a, b, extra: float = 0.0) -> bool:
+        need = self.r.clearance + extra
+        return segment_clearance(np.asarray(a), np.asarray(b), self.obstacles) > need
+
+    def landing(self, driven: np.ndarray):
+        """A place with a clear leg from every point of ``driven`` (where a visited kidnap may put
+        the robot); None if 60 draws fail."""
+        for _ in range(60):
+            p = self.place()
+            if all(self.clear(q, p) for q in driven):
+                return p
+        return None
 
     def place(self, here=None, away_from=None, candidates: int = _TRIES):
         """A random clear place (a clear leg from ``here``, at least ``min_leg`` away); with
@@ -175,12 +185,9 @@ def _loops(fam, rng, plan: _Planner, start, steps: int, kind: str):
                 # The robot lands somewhere on the route so far: the next place must be clear of
                 # every point of it; failing that, land on the first leg, seen from there.
                 step_hi = max(6, int(0.8 * lo))
-                here = next((p for p in (plan.place() for _ in range(60))
-                             if all(plan.clear(q, p) for q in driven)), None)
-                if here is None:
-                    first_leg = route_step_bounds(segments[:1], start, dt)[0]
-                    step_hi = max(6, min(step_hi, int(0.8 * first_leg)))
-                    here = plan.place(start)
+                # Head for a place clear of the whole route so far; the segment's via points
+                # take the robot round a pillar where the robot's true landing makes it needed.
+                here = plan.landing(driven) or plan.place()
                 events.append(KidnapEvent(after_segment=k - 1, to="visited",
                                           visited_step=int(rng.integers(5, step_hi))))
                 pts = [here] + plan.tour(here, part, known)
@@ -196,13 +203,17 @@ def _loops(fam, rng, plan: _Planner, start, steps: int, kind: str):
                         pts.append(back[int(rng.integers(len(back)))])
         else:
             pts = plan.tour(here, part, known)
-        segments.append(Waypoints(points=tuple(pts), speed=r.speed, tolerance=r.tolerance))
+        # After a kidnap the robot starts where the plan cannot know: let it go round pillars.
+        segments.append(Waypoints(points=tuple(pts), speed=r.speed, tolerance=r.tolerance,
+                                  via_clearance=r.clearance if k > 0 else None))
         here = pts[-1]
     return segments, events
 
 
-def draw_spec(fam, rng: np.random.Generator, name: str, description: str) -> ScenarioSpec:
-    """One scenario of ``fam`` (see :mod:`scenarios.family`), every choice from ``rng``."""
+def draw_spec(fam, rng: np.random.Generator, name: str, description: str,
+              kind: str) -> ScenarioSpec:
+    """One scenario of ``fam`` (see :mod:`scenarios.family`) with kidnaps of ``kind``, every
+    choice from ``rng``."""
     a, wd = fam.arena, fam.walls
     w, h = _r(rng.uniform(*a.width)), _r(rng.uniform(*a.height))
     if wd.mirror:
@@ -223,7 +234,6 @@ def draw_spec(fam, rng: np.random.Generator, name: str, description: str) -> Sce
     plan = _Planner(fam, rng, w, h, landmarks)
     start = plan.place()
     steps = int(rng.integers(r.steps[0], r.steps[1] + 1))
-    kind = fam.kidnap.kinds[int(rng.integers(len(fam.kidnap.kinds)))]
     segments, events = [], []
     if r.kind == "random_tour":
         segments.append(RandomTour(steps=steps, speed=r.speed, margin=r.margin,

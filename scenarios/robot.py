@@ -290,7 +290,12 @@ class Controller:
             elif isinstance(seg, Waypoints):
                 for _lap in range(seg.laps):
                     for pt in seg.points:
-                        yield from self._reach(np.array(pt), seg.speed, seg.tolerance, seg.max_steps)
+                        goal = np.array(pt)
+                        if seg.via_clearance is not None:
+                            via = self._via(goal, seg.via_clearance)
+                            if via is not None:
+                                yield from self._reach(via, seg.speed, seg.tolerance, seg.max_steps)
+                        yield from self._reach(goal, seg.speed, seg.tolerance, seg.max_steps)
             elif isinstance(seg, RandomTour):
                 yield from self._random_tour(seg)
 
@@ -333,6 +338,23 @@ class Controller:
                 return
             yield self._go_to(goal, speed)
         raise ValueError(f"waypoint {tuple(goal)} not reached within max_steps = {max_steps}")
+
+    def _via(self, goal: np.ndarray, need: float) -> np.ndarray | None:
+        """A via point for a waypoint whose straight leg from here passes within ``need`` m of
+        an obstacle: the first of :data:`TOUR_VIA_TRIES` random points (world stream) with both
+        legs clear; None when the leg is clear or no via point is found."""
+        here = np.array([self._pose.x, self._pose.y])
+        obstacles = self.world.obstacles
+        if segment_clearance(here, goal, obstacles) > need:
+            return None
+        w = self.world.spec
+        first = min(need, segment_clearance(here, here, obstacles) - 1e-6)
+        for via in self.rng.uniform([0.8, 0.8], [w.width - 0.8, w.height - 0.8],
+                                    size=(TOUR_VIA_TRIES, 2)):
+            if (segment_clearance(here, via, obstacles) > first
+                    and segment_clearance(via, goal, obstacles) > need):
+                return via
+        return None
 
     def _random_tour(self, seg: RandomTour) -> Iterator[tuple[float, float]]:
         """Drive between random waypoints for ``seg.steps`` steps.

@@ -376,7 +376,10 @@ class Turn:
 class Waypoints:
     """Drive through ``points`` in order at ``speed`` (m/s), ``laps`` times.
 
-    A point counts as reached within ``tolerance`` (m). ``max_steps`` bounds the segment.
+    A point counts as reached within ``tolerance`` (m). ``max_steps`` bounds each point's leg.
+    With ``via_clearance`` (m), a point whose straight leg from where the robot is passes closer
+    than that to a pillar or clutter box is reached through a random via point (world stream)
+    with clear legs (for routes whose start is not known in advance, e.g. after a kidnap).
     """
 
     points: tuple[tuple[float, float], ...]
@@ -384,6 +387,7 @@ class Waypoints:
     laps: int = 1
     tolerance: float = 0.15
     max_steps: int = 5_000
+    via_clearance: float | None = None
     kind: str = "waypoints"
 
     def __post_init__(self) -> None:
@@ -400,6 +404,8 @@ class Waypoints:
         _number(self, "laps", lo=1, integer=True)
         _number(self, "tolerance", lo=0, lo_open=True)
         _number(self, "max_steps", lo=1, integer=True)
+        if self.via_clearance is not None:
+            _number(self, "via_clearance", lo=0)
 
 
 @dataclass(frozen=True)
@@ -476,7 +482,7 @@ def route_step_bounds(segments, start: tuple[float, float] | None,
     Forward, turn and random-tour segments take exactly their ``steps``. A waypoints segment takes
     at least its legs' length, less the tolerance at each end, at 1.1 times its ``speed`` (the
     first leg counts only from the known ``start`` of the first segment), and at most
-    ``max_steps`` per point and lap (its controller gives up beyond that).
+    ``max_steps`` per point and lap (twice that with via points; the controller gives up beyond).
     """
     lo = hi = 0
     for k, seg in enumerate(segments):
@@ -490,7 +496,7 @@ def route_step_bounds(segments, start: tuple[float, float] | None,
         if k == 0 and start is not None:
             travel += max(0.0, math.dist(start, pts[0]) - seg.tolerance)
         lo += int(travel / (1.1 * seg.speed * dt))
-        hi += seg.max_steps * len(pts)
+        hi += seg.max_steps * len(pts) * (1 if seg.via_clearance is None else 2)
     return lo, hi
 
 
