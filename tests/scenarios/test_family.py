@@ -1,6 +1,5 @@
 """Scenario families: deterministic draws, disjoint splits, exact TOML round trips, bad input."""
 
-import dataclasses
 import math
 
 import numpy as np
@@ -8,7 +7,7 @@ import pytest
 
 from scenarios.family import list_families, load_family, parse_world_ref, world_ref
 from scenarios.record import record
-from scenarios.spec import (KidnapEvent, ScenarioSpec, Waypoints, load_spec, route_step_bounds,
+from scenarios.spec import (ScenarioSpec, Waypoints, load_spec, route_step_bounds,
                             spec_to_dict, spec_to_toml)
 
 SMALL = """

@@ -43,3 +43,27 @@ def test_a_random_tour_that_moves_never_backs_off():
         # an ideal unicycle follows the command for dt
         th = pose.theta + w * ctl.dt
         pose = Pose2(pose.x + v * ctl.dt * math.cos(th), pose.y + v * ctl.dt * math.sin(th), th)
+
+
+def test_waypoints_with_via_clearance_go_round_a_pillar_in_the_way():
+    import numpy as np
+
+    from scenarios.record import record
+    from scenarios.spec import parse_spec
+
+    def path(via):
+        leg = {"kind": "waypoints", "points": [[6.0, 2.0]], "speed": 0.5}
+        if via is not None:
+            leg["via_clearance"] = via
+        spec = parse_spec({
+            "name": "via", "world": {"width": 8.0, "height": 6.0,
+                                     "landmarks": [{"id": 0, "x": 4.0, "y": 2.0}]},
+            "robot": {"mode": "kinematic", "start": {"x": 1.5, "y": 2.0}},
+            "sensors": {"camera": {"enabled": False}},
+            "trajectory": [leg]})
+        ep = record(spec, 0)
+        assert np.hypot(*(ep.truth[-1, :2] - [6.0, 2.0])) < 0.2  # it got there
+        return np.hypot(ep.truth[:, 0] - 4.0, ep.truth[:, 1] - 2.0).min()
+
+    assert path(None) < 0.1  # straight through the pillar's axis
+    assert path(0.8) > 0.8
