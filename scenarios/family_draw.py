@@ -182,11 +182,11 @@ def _loops(fam, rng, plan: _Planner, start, steps: int, kind: str):
             lo, _ = route_step_bounds(segments, start, dt)
             driven = _samples(start, segments)
             if kidnaps[k - 1] == "visited":
-                # The robot lands somewhere on the route so far: the next place must be clear of
-                # every point of it; failing that, land on the first leg, seen from there.
+                # The robot lands at a random earlier step, anywhere on the route so far (0.8 of
+                # its fewest steps, so the step is surely driven). It heads for a place clear of
+                # every point of that route; the segment's via points take it round a pillar
+                # where its true landing pose makes that needed.
                 step_hi = max(6, int(0.8 * lo))
-                # Head for a place clear of the whole route so far; the segment's via points
-                # take the robot round a pillar where the robot's true landing makes it needed.
                 here = plan.landing(driven) or plan.place()
                 events.append(KidnapEvent(after_segment=k - 1, to="visited",
                                           visited_step=int(rng.integers(5, step_hi))))

@@ -622,8 +622,15 @@ class ScenarioSpec:
 
     @property
     def hash(self) -> str:
-        """A stable 16-hex-digit digest of the canonical spec (sorted-key JSON of every field)."""
-        canonical = json.dumps(spec_to_dict(self), sort_keys=True, separators=(",", ":"))
+        """A stable 16-hex-digit digest of the canonical spec (sorted-key JSON of every field,
+        and of the named odometry calibration's noise model, so refitting it changes the hash)."""
+        data = spec_to_dict(self)
+        name = getattr(self.odometry, "calibration", None)
+        if name:
+            from scenarios.odometry_model import load_calibration
+
+            data["odometry_calibration"] = dataclasses.asdict(load_calibration(name).noise)
+        canonical = json.dumps(data, sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(canonical.encode()).hexdigest()[:16]
 
 

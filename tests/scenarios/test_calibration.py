@@ -54,7 +54,12 @@ def test_a_spec_naming_a_calibration_tells_estimators_its_model(kinematic_calibr
     data = {"name": "t", "robot": {"mode": "kinematic", "start": {"x": 1.0, "y": 1.0}},
             "odometry": {"translation_fraction": 0.01, "calibration": str(path)},
             "trajectory": [{"kind": "forward", "steps": 4, "distance": 1.0}]}
-    assert setup_for(parse_spec(data)).odometry_noise == back.noise
+    spec = parse_spec(data)
+    assert setup_for(spec).odometry_noise == back.noise
+    old_hash = spec.hash
+    refit = dataclasses.replace(back, noise=dataclasses.replace(back.noise, rotation_floor=0.5))
+    save_calibration(refit, path)  # refitting the calibration changes the spec's hash (cache key)
+    assert parse_spec(data).hash != old_hash
     data["odometry"].pop("calibration")
     assert setup_for(parse_spec(data)).odometry_noise == OdometryNoise(translation_fraction=0.01)
     data["odometry"]["calibration"] = "no-such-robot"
