@@ -24,6 +24,18 @@ Events (``[[events]]``, ``kind = "kidnap"``): before step ``step`` (or when traj
 moved to
 ``to = "start"`` (the initial pose), ``"pose"`` (``x``, ``y``, ``theta_deg``) or ``"visited"`` (the
 true pose after the earlier step ``visited_step``).
+
+A ``visited_step`` is checked when the spec is loaded against the most steps the route before the
+kidnap can take (:func:`route_step_bounds`): exactly when those segments have fixed lengths
+(forward, turn, random tour), else against the waypoint segments' ``max_steps``; a
+``visited_step`` the robot turns out not to have reached yet is reported by the recording, at
+the kidnap (waypoint segments last as long as the robot takes).
+
+Odometry (``[odometry]``): the noise added to the measured increments, and optionally
+``calibration``, a fitted error model (:mod:`scenarios.calibration`) that estimators are told.
+
+:func:`load_spec` also takes a drawn world's reference ``FAMILY:SPLIT:WORLD`` (see
+:mod:`scenarios.family`).
 """
 
 from __future__ import annotations
@@ -58,12 +70,15 @@ __all__ = [
     "RandomTour",
     "Segment",
     "KidnapEvent",
+    "OdometrySpec",
     "ScenarioSpec",
     "load_spec",
     "parse_spec",
     "spec_to_dict",
+    "spec_to_toml",
     "shipped_scenarios",
     "DEFAULT_SCENARIOS",
+    "route_step_bounds",
 ]
 
 Color = tuple[float, float, float]
@@ -252,7 +267,7 @@ class RobotSpec:
     model: str = "husky"
     mode: str = "physics"
     dt: float = 0.25  # s per step
-    physics_hz: int = 240  # physics substeps per second (physics mode)
+    physics_hz: int = 120  # physics substeps per second (physics mode)
     max_speed: float = 1.0  # m/s
     max_turn_rate_deg: float = 90.0  # deg/s
     start: StartPose = field(default_factory=StartPose)
@@ -361,7 +376,10 @@ class Turn:
 class Waypoints:
     """Drive through ``points`` in order at ``speed`` (m/s), ``laps`` times.
 
-    A point counts as reached within ``tolerance`` (m). ``max_steps`` bounds the segment.
+    A point counts as reached within ``tolerance`` (m). ``max_steps`` bounds each point's leg.
+    With ``via_clearance`` (m), a point whose straight leg from where the robot is passes closer
+    than that to a pillar or clutter box is reached through a random via point (world stream)
+    with clear legs (for routes whose start is not known in advance, e.g. after a kidnap).
     """
 
     points: tuple[tuple[float, float], ...]
@@ -369,6 +387,7 @@ class Waypoints:
     laps: int = 1
     tolerance: float = 0.15
     max_steps: int = 5_000
+    via_clearance: float | None = None
     kind: str = "waypoints"
 
     def __post_init__(self) -> None:
@@ -385,6 +404,8 @@ class Waypoints:
         _number(self, "laps", lo=1, integer=True)
         _number(self, "tolerance", lo=0, lo_open=True)
         _number(self, "max_steps", lo=1, integer=True)
+        if self.via_clearance is not None:
+            _number(self, "via_clearance", lo=0)
 
 
 @dataclass(frozen=True)
@@ -454,6 +475,60 @@ class KidnapEvent:
                 raise SpecError("visited_step", f"must be < step - 1 = {self.step - 1}, got {self.visited_step}")
 
 
+def route_step_bounds(segments, start: tuple[float, float] | None,
+                      dt: float) -> tuple[int, int | None]:
+    """Bounds ``(lo, hi)`` on the steps the trajectory ``segments`` take (hi None: unbounded).
+
+    Forward, turn and random-tour segments take exactly their ``steps``. A waypoints segment takes
+    at least its legs' length, less the tolerance at each end, at 1.1 times its ``speed`` (the
+    first leg counts only from the known ``start`` of the first segment), and at most
+    ``max_steps`` per point and lap (twice that with via points; the controller gives up beyond).
+    """
+    lo = hi = 0
+    for k, seg in enumerate(segments):
+        if not isinstance(seg, Waypoints):
+            lo += seg.steps
+            hi += seg.steps
+            continue
+        pts = list(seg.points) * seg.laps
+        legs = list(zip(pts[:-1], pts[1:]))
+        travel = sum(max(0.0, math.dist(a, b) - 2 * seg.tolerance) for a, b in legs)
+        if k == 0 and start is not None:
+            travel += max(0.0, math.dist(start, pts[0]) - seg.tolerance)
+        lo += int(travel / (1.1 * seg.speed * dt))
+        hi += seg.max_steps * len(pts) * (1 if seg.via_clearance is None else 2)
+    return lo, hi
+
+
+@dataclass(frozen=True)
+class OdometrySpec(OdometryNoise):
+    """The odometry: the Gaussian noise added on top of the measured increment (the
+    :class:`~ratslam2.interface.OdometryNoise` fields, as before), and ``calibration``, a shipped
+    odometry calibration (``scenarios/specs/odometry/NAME.toml``) or a ``.toml`` path.
+
+    Estimators are told the calibration's fitted noise model when one is named (it covers the
+    wheel slip as well as the added noise), else the added noise itself.
+    """
+
+    calibration: str | None = None
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.calibration is not None:
+            if not isinstance(self.calibration, str) or not self.calibration:
+                raise SpecError("calibration", f"must name a calibration, got {self.calibration!r}")
+            from scenarios.odometry_model import calibration_path
+
+            try:
+                calibration_path(self.calibration)
+            except ValueError as exc:
+                raise SpecError("calibration", f"= {self.calibration!r}: {exc}") from None
+
+    def added_noise(self) -> OdometryNoise:
+        """The added noise alone, as a plain :class:`OdometryNoise`."""
+        return OdometryNoise(*(getattr(self, f.name) for f in dataclasses.fields(OdometryNoise)))
+
+
 # ------------------------------------------------------------------------------------- scenario
 
 
@@ -466,7 +541,7 @@ class ScenarioSpec:
     world: WorldSpec = field(default_factory=WorldSpec)
     robot: RobotSpec = field(default_factory=RobotSpec)
     sensors: SensorsSpec = field(default_factory=SensorsSpec)
-    odometry: OdometryNoise = field(default_factory=OdometryNoise)
+    odometry: OdometrySpec = field(default_factory=OdometrySpec)
     trajectory: tuple[Segment, ...] = ()
     events: tuple[KidnapEvent, ...] = ()
 
@@ -512,9 +587,24 @@ class ScenarioSpec:
         if len(set(keys)) != len(keys):
             raise SpecError("events", "has two kidnaps at the same moment")
         n = self.fixed_steps
+        start = (self.robot.start.x, self.robot.start.y)
+        _, most = route_step_bounds(self.trajectory, start, self.robot.dt)
         for i, e in enumerate(self.events):
             if e.step is not None and n is not None and e.step >= n:
                 raise SpecError(f"events[{i}].step", f"= {e.step} must be < the episode's {n} steps")
+            if e.step is not None and e.step >= most:
+                raise SpecError(f"events[{i}].step", f"= {e.step} is beyond the route's at most "
+                                f"{most} steps")
+            if e.after_segment is not None and e.to == "visited":
+                # The kidnap comes after the steps of segments 0..after_segment.
+                _, before = route_step_bounds(self.trajectory[:e.after_segment + 1], start,
+                                              self.robot.dt)
+                if e.visited_step >= before:
+                    exact = all(not isinstance(s, Waypoints)
+                                for s in self.trajectory[:e.after_segment + 1])
+                    raise SpecError(f"events[{i}].visited_step",
+                                    f"= {e.visited_step} is beyond the route before the kidnap "
+                                    f"({'exactly' if exact else 'at most'} {before} steps)")
             if e.after_segment is not None and e.after_segment >= len(self.trajectory) - 1:
                 raise SpecError(f"events[{i}].after_segment",
                                 f"= {e.after_segment} must be < {len(self.trajectory) - 1} "
@@ -532,8 +622,15 @@ class ScenarioSpec:
 
     @property
     def hash(self) -> str:
-        """A stable 16-hex-digit digest of the canonical spec (sorted-key JSON of every field)."""
-        canonical = json.dumps(spec_to_dict(self), sort_keys=True, separators=(",", ":"))
+        """A stable 16-hex-digit digest of the canonical spec (sorted-key JSON of every field,
+        and of the named odometry calibration's noise model, so refitting it changes the hash)."""
+        data = spec_to_dict(self)
+        name = getattr(self.odometry, "calibration", None)
+        if name:
+            from scenarios.odometry_model import load_calibration
+
+            data["odometry_calibration"] = dataclasses.asdict(load_calibration(name).noise)
+        canonical = json.dumps(data, sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(canonical.encode()).hexdigest()[:16]
 
 
@@ -607,6 +704,15 @@ def spec_to_dict(spec: ScenarioSpec) -> dict[str, Any]:
     return strip_none(to_mapping(spec))
 
 
+def spec_to_toml(spec: ScenarioSpec, header: str = "") -> str:
+    """The spec as a TOML document (``header`` lines become leading comments); loading it with
+    :func:`load_spec` gives an equal spec (floats are written exactly)."""
+    import tomli_w
+
+    comments = "".join(f"# {line}\n" for line in header.splitlines())
+    return comments + tomli_w.dumps(spec_to_dict(spec))
+
+
 def _specs_dir() -> Path:
     return Path(str(resources.files("scenarios") / "specs"))
 
@@ -617,7 +723,8 @@ def shipped_scenarios() -> list[str]:
 
 
 def load_spec(name_or_path: str | Path) -> ScenarioSpec:
-    """Load a shipped scenario by name, or a spec from a ``.toml`` path.
+    """Load a shipped scenario by name, a spec from a ``.toml`` path, or a drawn world by its
+    reference ``FAMILY:SPLIT:WORLD`` (see :mod:`scenarios.family`).
 
     Raises
     ------
@@ -625,6 +732,11 @@ def load_spec(name_or_path: str | Path) -> ScenarioSpec:
         For an unknown name (listing the known ones), malformed TOML or an invalid spec.
     """
     text = str(name_or_path)
+    from scenarios.family import load_family, parse_world_ref  # family imports this module
+
+    ref = parse_world_ref(text)
+    if ref is not None and not Path(text).is_file():
+        return load_family(ref.family).draw(ref.split, ref.world)
     path = Path(text)
     if text.endswith(".toml") or path.is_file():
         if not path.is_file():

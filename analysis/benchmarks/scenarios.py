@@ -2,9 +2,10 @@
 
 ``scenario-record`` records ``long-tour`` (seed 0) into a temporary cache, then loads it back
 (what every later run does) and replays all its steps; it prints both times and the per-step
-costs. ``husky-calibration`` reruns :func:`scenarios.robot.calibrate_track_width`.
+costs, and the cost of one physics step and one camera frame on their own. ``husky-calibration`` reruns :func:`scenarios.calibration.calibrate_track_width`.
 ``scenario-drift`` dead-reckons the noise-free wheel-encoder odometry of the physics run
-(the spec's odometry noise set to zero), so the drift shown is slip alone.
+(the spec's odometry noise set to zero), so the drift shown is slip alone; it reports the mean
+and the spread over three seeds.
 """
 
 from __future__ import annotations
@@ -36,6 +37,34 @@ def dead_reckon(initial: Pose2, odometry: np.ndarray) -> np.ndarray:
     return out
 
 
+def _step_costs(spec, n: int = 40) -> tuple[float, float]:
+    """Mean cost (ms) of one physics step of the Husky and one camera frame in ``spec``'s world."""
+    import math
+
+    from scenarios.bullet import connect
+    from scenarios.robot import HuskyRobot
+    from scenarios.sensors import render_camera
+    from scenarios.world import build_world
+
+    client = connect()
+    try:
+        build_world(client, spec.world, spec.robot.start, np.random.default_rng(0))
+        s = spec.robot.start
+        robot = HuskyRobot(client, Pose2(s.x, s.y, math.radians(s.theta_deg)), spec.robot.dt,
+                           spec.robot.physics_hz)
+        t0 = time.perf_counter()
+        for k in range(n):
+            robot.drive(0.5, 0.3 * math.sin(k / 10))
+        physics = (time.perf_counter() - t0) / n
+        t0 = time.perf_counter()
+        for _ in range(n):
+            render_camera(client, robot.pose(), spec.sensors.camera)
+        render = (time.perf_counter() - t0) / n
+    finally:
+        client.disconnect()
+    return physics * 1e3, render * 1e3
+
+
 def _record(quick: bool) -> list[BenchResult]:
     name = "tiny" if quick else "long-tour"
     rows = []
@@ -51,7 +80,11 @@ def _record(quick: bool) -> list[BenchResult]:
         t_replay = time.perf_counter() - t0
         size = sum(p.stat().st_size for p in Path(tmp).glob("*.npz"))
     b = "scenario-record"
+    physics_ms, render_ms = _step_costs(load_spec(name))
     rows += [
+        BenchResult(b, "one physics step (drive for dt)", physics_ms, "ms",
+                    f"{load_spec(name).robot.substeps} substeps"),
+        BenchResult(b, "one camera render", render_ms, "ms"),
         BenchResult(b, f"record {name} (simulate+render+save)", t_rec, "s", f"{len(ep)} steps"),
         BenchResult(b, "record per step", t_rec / len(ep) * 1e3, "ms"),
         BenchResult(b, f"load {name} from cache", t_load, "s"),
@@ -62,34 +95,48 @@ def _record(quick: bool) -> list[BenchResult]:
     return rows
 
 
-def _drift(quick: bool) -> list[BenchResult]:
-    name = "tiny" if quick else "long-tour"
-    spec = load_spec(name)
-    spec = dataclasses.replace(spec, odometry=OdometryNoise(),
-                               sensors=dataclasses.replace(
-                                   spec.sensors,
-                                   camera=dataclasses.replace(spec.sensors.camera, enabled=False)))
-    ep = record(spec, 0)
+DRIFT_SEEDS = (0, 1, 2)
+
+
+def _drift_one(spec, seed: int) -> dict[str, float]:
+    ep = record(spec, seed)
     est = dead_reckon(ep.initial_pose, ep.odometry)
     err = np.linalg.norm(est[:, :2] - ep.truth[:, :2], axis=1)
     herr = np.abs(angle_diff(est[:, 2], ep.truth[:, 2]))
     dist = float(np.sum(np.linalg.norm(np.diff(np.vstack([ep.initial_pose.as_array()[:2],
                                                           ep.truth[:, :2]]), axis=0), axis=1)))
     turned = float(np.sum(np.abs(angle_diff(ep.truth[:, 2], np.r_[ep.initial_pose.theta, ep.truth[:-1, 2]]))))
+    return {"distance driven (m)": dist, "total turned (deg)": np.degrees(turned),
+            "final position error (m)": err[-1], "max position error (m)": err.max(),
+            "final position error / distance (%)": 100 * err[-1] / dist,
+            "final heading error (deg)": np.degrees(herr[-1]),
+            "max heading error (deg)": np.degrees(herr.max())}
+
+
+def _drift(quick: bool) -> list[BenchResult]:
+    """Mean and standard deviation over :data:`DRIFT_SEEDS` (the seed spread) of each figure."""
+    name = "tiny" if quick else "long-tour"
+    spec = load_spec(name)
+    spec = dataclasses.replace(spec, odometry=OdometryNoise(),
+                               sensors=dataclasses.replace(
+                                   spec.sensors,
+                                   camera=dataclasses.replace(spec.sensors.camera, enabled=False)))
+    seeds = DRIFT_SEEDS[:1] if quick else DRIFT_SEEDS
+    runs = [_drift_one(spec, seed) for seed in seeds]
     b = "scenario-drift"
-    return [
-        BenchResult(b, f"{name}: distance driven", dist, "m", f"{len(ep)} steps"),
-        BenchResult(b, f"{name}: total turned", np.degrees(turned), "deg"),
-        BenchResult(b, "noise-free encoder odometry: final position error", err[-1], "m"),
-        BenchResult(b, "  ... max position error", err.max(), "m"),
-        BenchResult(b, "  ... final position error / distance", 100 * err[-1] / dist, "%"),
-        BenchResult(b, "  ... final heading error", np.degrees(herr[-1]), "deg"),
-        BenchResult(b, "  ... max heading error", np.degrees(herr.max()), "deg"),
-    ]
+    rows = []
+    for key in runs[0]:
+        values = np.array([r[key] for r in runs])
+        label, unit = key.rsplit(" (", 1)
+        spread = f"sd {values.std(ddof=1):.3g} over seeds {list(seeds)}" if len(values) > 1 else ""
+        rows.append(BenchResult(b, f"{name} noise-free encoder odometry: {label}", float(values.mean()),
+                                unit.rstrip(")"), spread))
+    return rows
 
 
 def _calibration(quick: bool) -> list[BenchResult]:
-    from scenarios.robot import HUSKY_EFFECTIVE_TRACK, HUSKY_TRACK, calibrate_track_width
+    from scenarios.calibration import calibrate_track_width
+    from scenarios.robot import HUSKY_EFFECTIVE_TRACK, HUSKY_TRACK
 
     t0 = time.perf_counter()
     track = calibrate_track_width(iterations=1 if quick else 4)

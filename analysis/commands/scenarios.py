@@ -1,4 +1,9 @@
-"""``ratslam2 scenarios list | record NAME --seed N | show NAME [--seed N] [--out PNG]``."""
+"""``ratslam2 scenarios list | record NAME... [--seed N...] [--workers W] |
+show NAME [--seed N] [--out PNG] |
+draw FAMILY --split S --world N [--out TOML]``.
+
+NAME is a shipped scenario, a spec ``.toml`` or a drawn world ``FAMILY:SPLIT:WORLD``.
+"""
 
 from __future__ import annotations
 
@@ -15,9 +20,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("scenarios", help="list, record or show scenarios")
     verbs = p.add_subparsers(dest="verb", required=True, metavar="VERB")
     verbs.add_parser("list", help="list the shipped scenarios").set_defaults(func=run_list)
-    rec = verbs.add_parser("record", help="record a scenario into the episode cache")
-    rec.add_argument("name", help="shipped scenario name or path to a spec .toml")
-    rec.add_argument("--seed", type=int, default=0, help="run seed (default 0)")
+    rec = verbs.add_parser("record", help="record scenarios into the episode cache")
+    rec.add_argument("name", nargs="+",
+                     help="shipped scenario name, spec .toml or world FAMILY:SPLIT:WORLD")
+    rec.add_argument("--seed", type=int, nargs="+", default=[0], help="run seed(s) (default 0)")
+    rec.add_argument("--workers", type=int, default=None,
+                     help="worker processes when recording several (default: the CPU count)")
     rec.add_argument("--cache", type=Path, default=None,
                      help="cache folder (default $RATSLAM2_CACHE or ~/.cache/ratslam2/episodes)")
     rec.set_defaults(func=run_record)
@@ -27,6 +35,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     show.add_argument("--out", type=Path, default=None, help="PNG path (default NAME-sSEED.png)")
     show.add_argument("--cache", type=Path, default=None, help="cache folder")
     show.set_defaults(func=run_show)
+    draw = verbs.add_parser("draw", help="draw one world of a scenario family as a spec file")
+    draw.add_argument("family", help="shipped family name or path to a family .toml")
+    draw.add_argument("--split", choices=("tune", "test"), required=True,
+                      help="tune (for choosing constants) or test (for tables and claims)")
+    draw.add_argument("--world", type=int, required=True, help="world index (>= 0)")
+    draw.add_argument("--out", type=Path, default=None,
+                      help="spec .toml to write (default FAMILY-SPLIT-WORLD.toml)")
+    draw.set_defaults(func=run_draw)
 
 
 def run_list(args: argparse.Namespace) -> int:
@@ -39,21 +55,37 @@ def run_list(args: argparse.Namespace) -> int:
         mark = "*" if name in DEFAULT_SCENARIOS else " "
         print(f"{name:17s}{mark} {spec.robot.mode:10s} {steps if steps else '~':>6}  {spec.description}")
     print("* run by `ratslam2 compare` by default")
+    from scenarios.family import list_families, load_family
+
+    print(f"\n{'family':18s} {'modes':10s} {'steps':>10s}  description")
+    for name in list_families():
+        fam = load_family(name)
+        lo, hi = fam.route.steps
+        print(f"{name:18s} {','.join(fam.robot.modes):10s} {f'~{lo}-{hi}':>10s}  {fam.description}")
+    print("worlds: FAMILY:tune:N (choose constants) or FAMILY:test:N (score), e.g. rooms:test:7")
     return 0
 
 
 def run_record(args: argparse.Namespace) -> int:
-    from scenarios.record import cache_path, episode_for
+    from scenarios.record import cache_path, episode_for, record_many
     from scenarios.spec import load_spec
 
-    spec = load_spec(args.name)
-    path = cache_path(spec, args.seed, args.cache)
+    jobs = [(name, seed) for name in args.name for seed in args.seed]
+    if len(jobs) > 1:
+        t0 = time.perf_counter()
+        paths = record_many(jobs, cache_dir=args.cache, workers=args.workers)
+        print(f"{len(set(paths))} episode(s) cached in {time.perf_counter() - t0:.1f} s "
+              f"-> {paths[0].parent}")
+        return 0
+    name, seed = jobs[0]
+    spec = load_spec(name)
+    path = cache_path(spec, seed, args.cache)
     cached = path.is_file()
     t0 = time.perf_counter()
-    ep = episode_for(args.name, args.seed, args.cache)
+    ep = episode_for(name, seed, args.cache)
     took = time.perf_counter() - t0
     what = "loaded from cache" if cached else "recorded"
-    print(f"{spec.name} seed {args.seed}: {len(ep)} steps, {len(ep.kidnaps)} kidnap(s), "
+    print(f"{spec.name} seed {seed}: {len(ep)} steps, {len(ep.kidnaps)} kidnap(s), "
           f"{len(ep.landmarks)} landmark readings; {what} in {took:.2f} s -> {path}")
     return 0
 
@@ -79,4 +111,17 @@ def run_show(args: argparse.Namespace) -> int:
     save_figure(fig, out)
     plt.close(fig)
     print(f"wrote {out}")
+    return 0
+
+
+def run_draw(args: argparse.Namespace) -> int:
+    from scenarios.family import load_family, world_ref
+    from scenarios.spec import spec_to_toml
+
+    fam = load_family(args.family)
+    spec = fam.draw(args.split, args.world)
+    out = args.out or Path(f"{spec.name}.toml")
+    ref = world_ref(fam.name, args.split, args.world)
+    out.write_text(spec_to_toml(spec, header=f"World {ref}, drawn by `ratslam2 scenarios draw`."))
+    print(f"wrote {out} ({ref}, spec hash {spec.hash})")
     return 0
