@@ -17,6 +17,7 @@ import importlib
 import pkgutil
 import sys
 import traceback
+import warnings
 import zipfile
 import zlib
 
@@ -55,7 +56,12 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _one_line_warning(message, category, filename, lineno, line=None) -> str:
+    return f"ratslam2: warning: {' '.join(str(message).split())}\n"
+
+
 def main(argv: list[str] | None = None) -> int:
+    warnings.formatwarning = _one_line_warning
     parser = build_parser()
     args = parser.parse_args(argv)
     try:

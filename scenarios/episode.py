@@ -15,6 +15,7 @@ Indexing convention: ``truth[i]`` is the true pose *after* step ``i``; the pose 
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import json
 import os
 import tempfile
@@ -43,6 +44,7 @@ __all__ = [
     "setup_from_dict",
     "save_arrays",
     "load_arrays",
+    "content_checksum",
 ]
 
 #: Bump when the recorded content or layout changes, the simulator's behaviour included (cached
@@ -57,6 +59,20 @@ def _umask() -> int:
     mask = os.umask(0)
     os.umask(mask)
     return mask
+
+
+def content_checksum(meta: Mapping, arrays: Mapping[str, np.ndarray]) -> str:
+    """SHA-256 of an episode's metadata (canonical JSON) and of every array's dtype, shape and bytes.
+
+    Stored in the file by :meth:`Episode.save` and checked by :meth:`Episode.load`, so a file
+    that was truncated, flipped or edited (say the truth moved by 1 m) is never used.
+    """
+    h = hashlib.sha256(json.dumps(meta, sort_keys=True, separators=(",", ":")).encode())
+    for name in sorted(arrays):
+        a = np.ascontiguousarray(arrays[name])
+        h.update(f"{name}:{a.dtype.str}:{a.shape}".encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
 
 
 def save_arrays(path: str | os.PathLike, arrays: Mapping[str, np.ndarray]) -> Path:
@@ -227,7 +243,6 @@ class Episode:
             "kidnaps": [[k.step, k.pose.x, k.pose.y, k.pose.theta] for k in self.kidnaps],
         }
         arrays = {
-            "meta": np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8),
             "times": self.times,
             "odometry": self.odometry,
             "truth": self.truth,
@@ -235,18 +250,24 @@ class Episode:
         }
         if self.images is not None:
             arrays["images"] = self.images
+        meta["checksum"] = content_checksum(meta, arrays)
+        arrays["meta"] = np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8)
         return save_arrays(path, arrays)
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> Episode:
         """Read an episode written by :meth:`save` (never unpickles)."""
         data = load_arrays(path, required=("meta", "times", "odometry", "truth", "landmarks"))
-        meta = json.loads(bytes(data["meta"]).decode())
+        meta = json.loads(bytes(data.pop("meta")).decode())
         if meta.get("format_version") != FORMAT_VERSION:
             raise ValueError(
                 f"episode {path} has format version {meta.get('format_version')}, "
                 f"expected {FORMAT_VERSION}"
             )
+        stored = meta.pop("checksum", None)
+        if stored is None or stored != content_checksum(meta, data):
+            raise ValueError(f"episode {path}: content checksum mismatch (the file was altered "
+                             "or written without one)")
         return cls(
             scenario=meta["scenario"],
             spec_hash=meta["spec_hash"],

@@ -18,11 +18,13 @@ from __future__ import annotations
 
 import math
 import os
+import warnings
 from pathlib import Path
 
 import numpy as np
 
 from ratslam2.interface import CameraSetup, LandmarkSensorSetup, OdometryNoise, Pose2, SensorSetup
+from ratslam2.paths import inside, safe_name
 from scenarios.bullet import connect
 from scenarios.episode import FORMAT_VERSION, Episode, Kidnap
 from scenarios.odometry_model import load_calibration
@@ -31,7 +33,7 @@ from scenarios.sensors import noisy_odometry, render_camera, sense_landmarks
 from scenarios.spec import ScenarioSpec, load_spec, spec_to_dict
 from scenarios.world import build_world
 
-__all__ = ["record", "record_many", "episode_for", "setup_for", "odometry_model",
+__all__ = ["record", "record_many", "episode_for", "CacheWarning", "setup_for", "odometry_model",
            "cache_path", "default_cache_dir"]
 
 
@@ -182,7 +184,8 @@ def default_cache_dir() -> Path:
 def cache_path(spec: ScenarioSpec, seed: int, cache_dir: Path | None = None) -> Path:
     """Where the episode of (spec, seed) is cached; keyed by spec hash, seed and format version."""
     folder = Path(cache_dir) if cache_dir is not None else default_cache_dir()
-    return folder / f"{spec.name}-{spec.hash}-s{int(seed)}-v{FORMAT_VERSION}.npz"
+    name = f"{safe_name(spec.name)}-{spec.hash}-s{int(seed)}-v{FORMAT_VERSION}.npz"
+    return inside(folder, name, what=f"scenario {spec.name!r}")
 
 
 def episode_for(name_or_path: str, seed: int, cache_dir: Path | None = None) -> Episode:
@@ -197,14 +200,24 @@ def episode_for(name_or_path: str, seed: int, cache_dir: Path | None = None) -> 
         return Episode.load(text)
     spec = load_spec(text)
     path = cache_path(spec, seed, cache_dir)
-    if path.is_file():
+    if path.exists():
         try:
-            return Episode.load(path)
-        except (ValueError, OSError, KeyError):
-            pass  # unreadable or an old format: record it again
+            episode = Episode.load(path)
+            if episode.spec_hash != spec.hash or int(episode.seed) != int(seed):
+                raise ValueError(f"it holds {episode.scenario!r} (spec {episode.spec_hash}, seed "
+                                 f"{episode.seed}), not spec {spec.hash}, seed {seed}")
+            return episode
+        except Exception as exc:  # truncated, flipped, tampered, another format: record it again
+            reason = " ".join(str(exc).split()) or type(exc).__name__
+            warnings.warn(f"cached episode {path} is unusable ({reason}); recording it again",
+                          CacheWarning, stacklevel=2)
     episode = record(spec, seed)
     episode.save(path)
     return episode
+
+
+class CacheWarning(UserWarning):
+    """A cached episode could not be used and is being recorded again."""
 
 
 def _record_job(job: tuple[str, int, str | None]) -> str:

@@ -53,6 +53,7 @@ from typing import Any
 
 from ratslam2.config import load_toml, to_mapping
 from ratslam2.interface import OdometryNoise
+from ratslam2.paths import safe_name
 
 __all__ = [
     "Color",
@@ -100,6 +101,16 @@ class SpecError(ValueError):
         super().__init__(f"{field_path} {message}")
         self.field = field_path
         self.detail = message
+
+
+#: Upper bounds that keep a spec within what this simulator can record in reasonable time and
+#: memory (a typo such as ``steps = 10000000`` fails at load time, not after hours).
+MAX_ARENA_M = 200.0  # m, arena width and height
+MAX_STEPS = 100_000  # steps, one segment's and the whole route's
+MAX_WALL_PANELS = 200  # panels per wall
+MAX_LANDMARKS = 500  # pillars in one world
+MAX_CLUTTER = 500  # clutter boxes in one world
+MAX_NAME_LENGTH = 100  # characters of a scenario name
 
 
 def _number(owner: Any, name: str, lo: float | None = None, hi: float | None = None,
@@ -157,8 +168,8 @@ class Landmark:
         _number(self, "x")
         _number(self, "y")
         _color(self, "color")
-        _number(self, "radius", lo=0, lo_open=True)
-        _number(self, "height", lo=0, lo_open=True)
+        _number(self, "radius", lo=0, lo_open=True, hi=5.0)
+        _number(self, "height", lo=0, lo_open=True, hi=20.0)
 
 
 @dataclass(frozen=True)
@@ -172,10 +183,10 @@ class Clutter:
     clearance: float = 1.0  # m kept free around the start pose and each landmark
 
     def __post_init__(self) -> None:
-        _number(self, "count", lo=0, integer=True)
-        _number(self, "min_size", lo=0, lo_open=True)
-        _number(self, "max_size", lo=0, lo_open=True)
-        _number(self, "height", lo=0, lo_open=True)
+        _number(self, "count", lo=0, hi=MAX_CLUTTER, integer=True)
+        _number(self, "min_size", lo=0, lo_open=True, hi=10.0)
+        _number(self, "max_size", lo=0, lo_open=True, hi=10.0)
+        _number(self, "height", lo=0, lo_open=True, hi=20.0)
         _number(self, "clearance", lo=0)
         if self.max_size < self.min_size:
             raise SpecError("max_size", f"must be >= min_size ({self.min_size}), got {self.max_size}")
@@ -207,15 +218,17 @@ class WorldSpec:
     clutter: Clutter = field(default_factory=Clutter)
 
     def __post_init__(self) -> None:
-        _number(self, "width", lo=0, lo_open=True)
-        _number(self, "height", lo=0, lo_open=True)
-        _number(self, "wall_height", lo=0, lo_open=True)
-        _number(self, "wall_panels", lo=1, integer=True)
+        _number(self, "width", lo=0, lo_open=True, hi=MAX_ARENA_M)
+        _number(self, "height", lo=0, lo_open=True, hi=MAX_ARENA_M)
+        _number(self, "wall_height", lo=0, lo_open=True, hi=20.0)
+        _number(self, "wall_panels", lo=1, hi=MAX_WALL_PANELS, integer=True)
         if not isinstance(self.wall_colors, (tuple, list)) or len(self.wall_colors) != 4:
             raise SpecError("wall_colors", "must list four colours (south, east, north, west)")
         object.__setattr__(self, "wall_colors", tuple(
             _rgb(c, f"wall_colors[{i}]") for i, c in enumerate(self.wall_colors)))
         object.__setattr__(self, "landmarks", tuple(self.landmarks))
+        if len(self.landmarks) > MAX_LANDMARKS:
+            raise SpecError("landmarks", f"holds {len(self.landmarks)} pillars, more than {MAX_LANDMARKS}")
         seen: set[int] = set()
         for i, lm in enumerate(self.landmarks):
             if not isinstance(lm, Landmark):
@@ -230,6 +243,10 @@ class WorldSpec:
             if lm.id in seen:
                 raise SpecError(f"landmarks[{i}].id", f"= {lm.id} is used twice; ids must be unique")
             seen.add(lm.id)
+            for j, other in enumerate(self.landmarks[:i]):
+                if math.hypot(lm.x - other.x, lm.y - other.y) < lm.radius + other.radius:
+                    raise SpecError(f"landmarks[{i}]", f"(id {lm.id}) overlaps landmarks[{j}] "
+                                    f"(id {other.id}): pillars may not intersect")
 
     @property
     def bounds(self) -> tuple[float, float, float, float]:
@@ -355,8 +372,8 @@ class Forward:
     kind: str = "forward"
 
     def __post_init__(self) -> None:
-        _number(self, "steps", lo=1, integer=True)
-        _number(self, "distance")
+        _number(self, "steps", lo=1, hi=MAX_STEPS, integer=True)
+        _number(self, "distance", lo=-MAX_ARENA_M * 100, hi=MAX_ARENA_M * 100)
 
 
 @dataclass(frozen=True)
@@ -368,8 +385,8 @@ class Turn:
     kind: str = "turn"
 
     def __post_init__(self) -> None:
-        _number(self, "steps", lo=1, integer=True)
-        _number(self, "angle_deg")
+        _number(self, "steps", lo=1, hi=MAX_STEPS, integer=True)
+        _number(self, "angle_deg", lo=-360.0 * 100, hi=360.0 * 100)
 
 
 @dataclass(frozen=True)
@@ -401,9 +418,9 @@ class Waypoints:
                 raise SpecError(f"points[{i}]", f"must be [x, y] (finite numbers), got {pt!r}")
         object.__setattr__(self, "points", tuple((float(a), float(b)) for a, b in pts))
         _number(self, "speed", lo=0, lo_open=True)
-        _number(self, "laps", lo=1, integer=True)
+        _number(self, "laps", lo=1, hi=1000, integer=True)
         _number(self, "tolerance", lo=0, lo_open=True)
-        _number(self, "max_steps", lo=1, integer=True)
+        _number(self, "max_steps", lo=1, hi=MAX_STEPS, integer=True)
         if self.via_clearance is not None:
             _number(self, "via_clearance", lo=0)
 
@@ -423,7 +440,7 @@ class RandomTour:
     kind: str = "random_tour"
 
     def __post_init__(self) -> None:
-        _number(self, "steps", lo=1, integer=True)
+        _number(self, "steps", lo=1, hi=MAX_STEPS, integer=True)
         _number(self, "speed", lo=0, lo_open=True)
         _number(self, "margin", lo=0)
         _number(self, "clearance", lo=0)
@@ -548,6 +565,9 @@ class ScenarioSpec:
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name.strip():
             raise SpecError("name", f"must be a non-empty string, got {self.name!r}")
+        if len(self.name) > MAX_NAME_LENGTH or safe_name(self.name) != self.name:
+            raise SpecError("name", f"must be a plain name of at most {MAX_NAME_LENGTH} letters, "
+                            f"digits, '.', '_' or '-' (it names files), got {self.name!r}")
         object.__setattr__(self, "trajectory", tuple(self.trajectory))
         object.__setattr__(self, "events", tuple(self.events))
         if not self.trajectory:
@@ -588,7 +608,9 @@ class ScenarioSpec:
             raise SpecError("events", "has two kidnaps at the same moment")
         n = self.fixed_steps
         start = (self.robot.start.x, self.robot.start.y)
-        _, most = route_step_bounds(self.trajectory, start, self.robot.dt)
+        least, most = route_step_bounds(self.trajectory, start, self.robot.dt)
+        if least > MAX_STEPS:
+            raise SpecError("trajectory", f"takes at least {least} steps, more than {MAX_STEPS}")
         for i, e in enumerate(self.events):
             if e.step is not None and n is not None and e.step >= n:
                 raise SpecError(f"events[{i}].step", f"= {e.step} must be < the episode's {n} steps")

@@ -13,7 +13,9 @@ from pathlib import Path
 
 import numpy as np
 
-from analysis.io import save_figure
+from analysis.io import atomic_write_text, save_figure
+from ratslam2.paths import safe_name
+from ratslam2.seeds import split_run_seed
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -32,7 +34,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     show = verbs.add_parser("show", help="draw the arena, landmarks, true path and kidnaps as a PNG")
     show.add_argument("name", help="shipped scenario name, spec .toml, or episode .npz")
     show.add_argument("--seed", type=int, default=0, help="run seed (default 0)")
-    show.add_argument("--out", type=Path, default=None, help="PNG path (default NAME-sSEED.png)")
+    show.add_argument("--out", type=Path, default=None,
+                      help="PNG path or folder (default results/scenarios/NAME-sSEED.png)")
     show.add_argument("--cache", type=Path, default=None, help="cache folder")
     show.set_defaults(func=run_show)
     draw = verbs.add_parser("draw", help="draw one world of a scenario family as a spec file")
@@ -103,11 +106,14 @@ def run_show(args: argparse.Namespace) -> int:
 
     ep = episode_for(args.name, args.seed, args.cache)
     spec = parse_spec(ep.spec)
-    world_ss = np.random.SeedSequence(ep.seed).spawn(3)[0]
+    world_ss = split_run_seed(int(ep.seed)).world
     clutter = place_clutter(spec.world, spec.robot.start, np.random.default_rng(world_ss))
     fig, ax = plt.subplots(figsize=(6.5, 6.5 * spec.world.height / spec.world.width + 0.5))
     plot_episode(ax, ep, clutter=clutter)
-    out = args.out or Path(f"{ep.scenario}-s{ep.seed}.png")
+    name = f"{safe_name(ep.scenario)}-s{ep.seed}.png"
+    out = Path("results") / "scenarios" / name if args.out is None else args.out
+    if out.is_dir():
+        out = out / name
     save_figure(fig, out)
     plt.close(fig)
     print(f"wrote {out}")
@@ -121,7 +127,9 @@ def run_draw(args: argparse.Namespace) -> int:
     fam = load_family(args.family)
     spec = fam.draw(args.split, args.world)
     out = args.out or Path(f"{spec.name}.toml")
+    if out.is_dir():
+        out = out / f"{spec.name}.toml"
     ref = world_ref(fam.name, args.split, args.world)
-    out.write_text(spec_to_toml(spec, header=f"World {ref}, drawn by `ratslam2 scenarios draw`."))
+    atomic_write_text(out, spec_to_toml(spec, header=f"World {ref}, drawn by `ratslam2 scenarios draw`."))
     print(f"wrote {out} ({ref}, spec hash {spec.hash})")
     return 0
