@@ -74,6 +74,11 @@ def check_scenario(scenario: str) -> None:
     load_spec(scenario)
 
 
+#: Bounds on the request sizes (a typo such as --seeds 100000000000 fails at once).
+MAX_SEEDS = 1000
+MAX_WORLDS = 10_000
+
+
 def expand_families(families: list[str], split: str, worlds: int) -> list[str]:
     """The world refs ``FAMILY:SPLIT:i`` of each family for ``i`` in ``range(worlds)`` (in order).
 
@@ -82,8 +87,8 @@ def expand_families(families: list[str], split: str, worlds: int) -> list[str]:
     """
     if split not in SPLITS:
         raise ValueError(f"--split must be one of {', '.join(SPLITS)}, got {split!r}")
-    if isinstance(worlds, bool) or not isinstance(worlds, int) or worlds < 1:
-        raise ValueError(f"--worlds must be an integer >= 1, got {worlds!r}")
+    if isinstance(worlds, bool) or not isinstance(worlds, int) or not 1 <= worlds <= MAX_WORLDS:
+        raise ValueError(f"--worlds must be an integer in 1..{MAX_WORLDS}, got {worlds!r}")
     if not families:
         return []
     try:
@@ -161,8 +166,8 @@ def run(args: argparse.Namespace) -> int:
     from analysis.estimators import DEFAULT_ESTIMATORS, parse_estimator
     from analysis.runner import RunSpec, run_many
 
-    if args.seeds < 1:
-        raise ValueError(f"--seeds must be >= 1, got {args.seeds}")
+    if not 1 <= args.seeds <= MAX_SEEDS:
+        raise ValueError(f"--seeds must be in 1..{MAX_SEEDS}, got {args.seeds}")
     if args.workers is not None and args.workers < 1:
         raise ValueError(f"--workers must be >= 1, got {args.workers}")
     refs = expand_families(args.family or [], args.split, args.worlds)

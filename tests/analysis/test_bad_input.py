@@ -1,0 +1,278 @@
+"""Bad input, table-driven: every case exits 2 with one line on stderr, no traceback, and leaves
+nothing new on disk (no results, no cache entry, no partial report)."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pandas as pd
+import pytest
+from synthetic_episode import make_episode
+
+from analysis.cli import main
+
+TINY = (Path(__file__).resolve().parents[2] / "scenarios" / "specs" / "tiny.toml").read_text()
+ROOMS = (Path(__file__).resolve().parents[2] / "scenarios" / "specs" / "families" / "rooms.toml").read_text()
+
+
+def _spec(old: str, new: str, base: str = TINY) -> str:
+    assert old in base, old
+    return base.replace(old, new, 1)
+
+
+# ------------------------------------------------------------------ inputs the cases refer to
+SPECS = {
+    "width-negative": _spec("width = 6.0", "width = -1.0"),
+    "width-huge": _spec("width = 6.0", "width = 1e308"),
+    "width-nan": _spec("width = 6.0", "width = nan"),
+    "steps-huge": _spec("steps = 4\n", "steps = 10000000\n"),
+    "panels-huge": _spec("height = 6.0", "height = 6.0\nwall_panels = 100000000"),
+    "panels-zero": _spec("height = 6.0", "height = 6.0\nwall_panels = 0"),
+    "landmarks-overlap": _spec("{ id = 1, x = 4.5, y = 4.5", "{ id = 1, x = 4.5, y = 1.6"),
+    "landmark-id-twice": _spec("{ id = 1,", "{ id = 0,"),
+    "landmark-outside": _spec("{ id = 1, x = 4.5", "{ id = 1, x = 7.5"),
+    "landmark-id-negative": _spec("{ id = 1,", "{ id = -1,"),
+    "color-out-of-range": _spec("color = [0.9, 0.1, 0.1]", "color = [2.0, 0.1, 0.1]"),
+    "unknown-top-key": _spec('name = "tiny"', 'name = "tiny"\nbogus = 1'),
+    "unknown-world-key": _spec("height = 6.0", "height = 6.0\nbogus = 1"),
+    "name-escapes": _spec('name = "tiny"', 'name = "../../../../elsewhere/x"'),
+    "name-absolute": _spec('name = "tiny"', 'name = "/tmp/x"'),
+    "name-empty": _spec('name = "tiny"', 'name = ""'),
+    "mode-unknown": _spec('mode = "physics"', 'mode = "flying"'),
+    "dt-zero": _spec("dt = 0.25", "dt = 0.0"),
+    "dt-huge": _spec("dt = 0.25", "dt = 5.0"),
+    "start-outside": _spec("start = { x = 1.5,", "start = { x = 9.5,"),
+    "camera-width-zero": _spec("width = 32", "width = 0"),
+    "camera-width-huge": _spec("width = 32", "width = 100000"),
+    "segment-unknown": _spec('kind = "forward"', 'kind = "teleport"'),
+    "forward-too-fast": _spec("distance = 0.5", "distance = 50.0"),
+    "turn-too-fast": _spec("angle_deg = 60.0", "angle_deg = 6000.0"),
+    "steps-zero": _spec("steps = 4\n", "steps = 0\n"),
+    "no-trajectory": TINY.split("[[trajectory]]")[0],
+    "kidnap-beyond-route": TINY + '\n[[events]]\nkind = "kidnap"\nstep = 500\nto = "start"\n',
+    "visited-beyond-route": TINY + ('\n[[events]]\nkind = "kidnap"\nafter_segment = 0\n'
+                                    'to = "visited"\nvisited_step = 40\n'),
+    "kidnap-two-moments": TINY + ('\n[[events]]\nkind = "kidnap"\nstep = 5\nto = "start"\n'
+                                  '\n[[events]]\nkind = "kidnap"\nstep = 5\nto = "start"\n'),
+    "kidnap-pose-missing": TINY + '\n[[events]]\nkind = "kidnap"\nstep = 5\nto = "pose"\n',
+    "malformed-toml": 'name = "tiny\n[world',
+    "not-a-table": "trajectory = 3\n" + TINY,
+}
+FAMILIES = {
+    "min-above-max": _spec("width = [10.0, 16.0]", "width = [16.0, 10.0]", ROOMS),
+    "pillars-cannot-fit": _spec("count = [4, 8]", "count = [400, 800]", ROOMS),
+    "unknown-route-kind": _spec('kind = "loops"', 'kind = "teleport"', ROOMS),
+    "unknown-key": _spec("[arena]", "[arena]\nbogus = 1", ROOMS),
+    "unknown-table": ROOMS + "\n[weather]\nrain = 1\n",
+    "negative-steps": _spec("steps = [450, 800]", "steps = [-5, 800]", ROOMS),
+    "empty-range": _spec("height = [7.0, 11.0]", "height = []", ROOMS),
+    "unknown-mode": _spec('modes = ["physics"]', 'modes = ["flying"]', ROOMS),
+}
+GRIDS = {
+    "params-not-table": 'scenarios = ["{ep}"]\nseeds = 1\n[[estimators]]\nestimator = "odometry"\nparams = 3\n',
+    "grid-not-table": 'scenarios = ["{ep}"]\nseeds = 1\n[[estimators]]\nestimator = "odometry"\ngrid = 3\n',
+    "label-attribute": ('scenarios = ["{ep}"]\nseeds = 1\n[[estimators]]\nestimator = "odometry"\n'
+                        'label = "{propagate_covariance.__class__}"\n'
+                        '[estimators.grid]\npropagate_covariance = [true]\n'),
+    "seeds-zero": 'scenarios = ["{ep}"]\nseeds = 0\n[[estimators]]\nestimator = "odometry"\n',
+    "seeds-huge": 'scenarios = ["{ep}"]\nseeds = 100000000000\n[[estimators]]\nestimator = "odometry"\n',
+    "unknown-estimator": 'scenarios = ["{ep}"]\nseeds = 1\n[[estimators]]\nestimator = "nope"\n',
+    "unknown-key": 'scenarios = ["{ep}"]\nseeds = 1\nbogus = 2\n[[estimators]]\nestimator = "odometry"\n',
+    "no-scenarios": 'scenarios = []\nseeds = 1\n[[estimators]]\nestimator = "odometry"\n',
+    "unknown-param": ('scenarios = ["{ep}"]\nseeds = 1\n[[estimators]]\nestimator = "odometry"\n'
+                      '[estimators.grid]\nbogus = [1]\n'),
+    "missing-episode": 'scenarios = ["nope.npz"]\nseeds = 1\n[[estimators]]\nestimator = "odometry"\n',
+    "malformed": 'scenarios = [\n',
+    "too-big": ('scenarios = ["{ep}"]\nseeds = 1000\n[[estimators]]\nestimator = "odometry"\n'
+                '[estimators.grid]\ninitial_sigma_xy = [' + ", ".join(["0.1"] * 200) + ']\n'),
+}
+ESTIMATOR_FILES = {
+    "unknown-key": 'estimator = "ekf"\nbogus = 1\n',
+    "unknown-param": 'estimator = "ekf"\n[params]\nbogus = 1\n',
+    "bad-value": 'estimator = "ekf"\n[params]\nrange_sigma = -1.0\n',
+    "unknown-preset": 'estimator = "ekf"\npreset = "nope"\n',
+    "unknown-estimator": 'estimator = "nope"\n',
+    "malformed": 'estimator = "ekf\n',
+    "bad-nested": 'estimator = "ratslam2"\n[params.belief]\nbogus = 1\n',
+}
+MODULES = {
+    "syntaxerr": "def broken(:\n",
+    "raiser": "raise RuntimeError('licence server down')\n",
+    "importer": "import module_that_is_not_there\n",
+    "notaclass": "Estimator = 3\n",
+    "halfclass": "class Estimator:\n    name = 'half'\n",
+}
+
+
+@pytest.fixture(scope="module")
+def inputs_root(tmp_path_factory):
+    """Every input file, written once for the module: ``ROOT/in/...``."""
+    tmp_path = tmp_path_factory.mktemp("bad-input")
+    inputs = tmp_path / "in"
+    inputs.mkdir()
+    ep = make_episode(n=20, kidnap_step=None, seed=0).save(inputs / "ep.npz")
+    for name, text in SPECS.items():
+        (inputs / f"spec-{name}.toml").write_text(text)
+    (inputs / "spec-nonutf8.toml").write_bytes(b'name = "\xff\xfe"\n')
+    for name, text in FAMILIES.items():
+        (inputs / f"family-{name}.toml").write_text(text)
+    for name, text in GRIDS.items():
+        (inputs / f"grid-{name}.toml").write_text(text.replace("{ep}", str(ep)))
+    for name, text in ESTIMATOR_FILES.items():
+        (inputs / f"est-{name}.toml").write_text(text)
+    for name, text in MODULES.items():
+        (inputs / f"{name}.py").write_text(text)
+    # results folders, one per kind of damage
+    main(["compare", "--scenarios", str(ep), "--estimators", "odometry", "--seeds", "1",
+          "--out", str(inputs / "good"), "--workers", "1", "--no-progress"])
+    for name in ("garbage", "no-ate", "run-id-out", "bad-json", "bad-trajectory"):
+        dst = inputs / name
+        dst.mkdir()
+        os.system(f"cp -r {inputs / 'good'}/. {dst}")  # noqa: S605 (a test's own files)
+    (inputs / "garbage" / "runs.csv").write_bytes(b"\xff\xfe\x00\x01garbage")
+    pd.read_csv(inputs / "no-ate" / "runs.csv").drop(columns="ate_m").to_csv(
+        inputs / "no-ate" / "runs.csv", index=False)
+    runs = pd.read_csv(inputs / "run-id-out" / "runs.csv")
+    runs.loc[0, "run_id"] = "../../../../etc"
+    runs.to_csv(inputs / "run-id-out" / "runs.csv", index=False)
+    next((inputs / "bad-json" / "runs").glob("*/run.json")).write_text("{nope")
+    next((inputs / "bad-trajectory" / "runs").glob("*/trajectory.csv")).write_bytes(b"\xff\x00")
+    (inputs / "empty").mkdir()
+    main(["regress", str(inputs / "good"), "--baseline", str(inputs / "baseline.csv"), "--update"])
+    base = pd.read_csv(inputs / "baseline.csv")
+    pd.concat([base, base.iloc[:1]]).to_csv(inputs / "baseline-dup.csv", index=False)
+    nan = base.copy()
+    nan.loc[nan.metric == "ate_m", "value"] = float("nan")
+    nan.to_csv(inputs / "baseline-nan.csv", index=False)
+    base.drop(columns="n_seeds").to_csv(inputs / "baseline-nocol.csv", index=False)
+    bad = base.copy()
+    bad.loc[0, "metric"] = "bogus"
+    bad.to_csv(inputs / "baseline-metric.csv", index=False)
+    (inputs / "baseline-garbage.csv").write_bytes(b'a,"b\n\x00\xff')
+    (inputs / "a-file").write_text("x")
+    return tmp_path
+
+
+@pytest.fixture
+def env(inputs_root, tmp_path, monkeypatch):
+    """The inputs, a fresh working folder as cwd and an empty episode cache inside ``tmp_path``."""
+    (tmp_path / "work").mkdir()
+    monkeypatch.chdir(tmp_path / "work")
+    monkeypatch.setenv("RATSLAM2_CACHE", str(tmp_path / "cache"))
+    monkeypatch.syspath_prepend(str(inputs_root / "in"))
+    for name in MODULES:  # a module that failed to import is not cached, but be sure
+        monkeypatch.delitem(__import__("sys").modules, name, raising=False)
+    return inputs_root, tmp_path
+
+
+def _cmp(*extra):
+    return ["compare", "--workers", "1", "--no-progress", "--out", "{tmp}/out", *extra]
+
+
+EP = "{tmp}/in/ep.npz"
+CASES: list[tuple[str, list[str]]] = []
+CASES += [(f"spec {k}", _cmp("--scenarios", f"{{tmp}}/in/spec-{k}.toml", "--estimators", "odometry"))
+          for k in [*SPECS, "nonutf8"]]
+CASES += [(f"show spec {k}", ["scenarios", "show", f"{{tmp}}/in/spec-{k}.toml"])
+          for k in ("width-huge", "landmarks-overlap", "name-escapes", "visited-beyond-route")]
+CASES += [(f"record spec {k}", ["scenarios", "record", f"{{tmp}}/in/spec-{k}.toml"])
+          for k in ("steps-huge", "panels-huge", "name-absolute")]
+CASES += [(f"family {k}", ["scenarios", "draw", f"{{tmp}}/in/family-{k}.toml", "--split", "test",
+                           "--world", "0", "--out", "{tmp}/out.toml"]) for k in FAMILIES]
+CASES += [(f"grid {k}", ["sweep", f"{{tmp}}/in/grid-{k}.toml", "--out", "{tmp}/out", "--workers", "1",
+                         "--no-progress"]) for k in GRIDS]
+CASES += [(f"estimator file {k}", _cmp("--scenarios", EP, "--estimators", f"{{tmp}}/in/est-{k}.toml"))
+          for k in ESTIMATOR_FILES]
+CASES += [(f"estimator module {k}", _cmp("--scenarios", EP, "--estimators", f"{k}:Estimator"))
+          for k in MODULES]
+CASES += [
+    ("compare unknown scenario", _cmp("--scenarios", "nope")),
+    ("compare missing toml", _cmp("--scenarios", "{tmp}/in/missing.toml")),
+    ("compare missing npz", _cmp("--scenarios", "{tmp}/in/missing.npz")),
+    ("compare unknown estimator", _cmp("--scenarios", EP, "--estimators", "nope")),
+    ("compare unknown preset", _cmp("--scenarios", EP, "--estimators", "ekf:nope")),
+    ("compare module missing", _cmp("--scenarios", EP, "--estimators", "no_such_module:X")),
+    ("compare class missing", _cmp("--scenarios", EP, "--estimators", "os.path:NoSuchClass")),
+    ("compare class path shape", _cmp("--scenarios", EP, "--estimators", "a:b:c")),
+    ("compare seeds zero", _cmp("--scenarios", EP, "--seeds", "0")),
+    ("compare seeds negative", _cmp("--scenarios", EP, "--seeds", "-1")),
+    ("compare seeds huge", _cmp("--scenarios", EP, "--seeds", "100000000000")),
+    ("compare seeds not a number", _cmp("--scenarios", EP, "--seeds", "x")),
+    ("compare workers zero", _cmp("--scenarios", EP, "--workers", "0")),
+    ("compare unknown family", _cmp("--family", "nope")),
+    ("compare bad split", _cmp("--family", "rooms", "--split", "train")),
+    ("compare worlds zero", _cmp("--family", "rooms", "--worlds", "0")),
+    ("compare worlds huge", _cmp("--family", "rooms", "--worlds", "100000000")),
+    ("compare world ref bad split", _cmp("--scenarios", "rooms:train:1")),
+    ("compare world ref unknown family", _cmp("--scenarios", "nope:test:1")),
+    ("compare unknown option", _cmp("--bogus")),
+    ("scenarios show unknown", ["scenarios", "show", "nope"]),
+    ("scenarios record unknown", ["scenarios", "record", "nope"]),
+    ("scenarios draw unknown family", ["scenarios", "draw", "nope", "--split", "test", "--world", "0"]),
+    ("scenarios draw bad split", ["scenarios", "draw", "rooms", "--split", "x", "--world", "0"]),
+    ("scenarios draw negative world", ["scenarios", "draw", "rooms", "--split", "test", "--world", "-1"]),
+    ("scenarios unknown action", ["scenarios", "nope"]),
+    ("estimators show unknown", ["estimators", "show", "nope"]),
+    ("report missing folder", ["report", "{tmp}/in/nope"]),
+    ("report empty folder", ["report", "{tmp}/in/empty"]),
+    ("report garbage runs.csv", ["report", "{tmp}/in/garbage", "--out", "{tmp}/out"]),
+    ("report runs.csv without ate_m", ["report", "{tmp}/in/no-ate", "--out", "{tmp}/out"]),
+    ("report run_id outside", ["report", "{tmp}/in/run-id-out", "--out", "{tmp}/out"]),
+    ("report bad run.json", ["report", "{tmp}/in/bad-json", "--out", "{tmp}/out"]),
+    ("report bad trajectory", ["report", "{tmp}/in/bad-trajectory", "--out", "{tmp}/out"]),
+    ("report out is a file", ["report", "{tmp}/in/good", "--out", "{tmp}/in/a-file"]),
+    ("regress missing results", ["regress", "{tmp}/in/nope", "--baseline", "{tmp}/in/baseline.csv"]),
+    ("regress missing baseline", ["regress", "{tmp}/in/good", "--baseline", "{tmp}/in/nope.csv"]),
+    ("regress duplicate rows", ["regress", "{tmp}/in/good", "--baseline", "{tmp}/in/baseline-dup.csv"]),
+    ("regress nan baseline", ["regress", "{tmp}/in/good", "--baseline", "{tmp}/in/baseline-nan.csv"]),
+    ("regress missing column", ["regress", "{tmp}/in/good", "--baseline", "{tmp}/in/baseline-nocol.csv"]),
+    ("regress unknown metric", ["regress", "{tmp}/in/good", "--baseline", "{tmp}/in/baseline-metric.csv"]),
+    ("regress garbage baseline", ["regress", "{tmp}/in/good", "--baseline", "{tmp}/in/baseline-garbage.csv"]),
+    ("regress garbage results", ["regress", "{tmp}/in/garbage", "--baseline", "{tmp}/in/baseline.csv"]),
+    ("regress tolerance not a number", ["regress", "{tmp}/in/good", "--baseline", "{tmp}/in/baseline.csv",
+                                        "--tolerance", "x"]),
+    ("regress tolerance negative", ["regress", "{tmp}/in/good", "--baseline", "{tmp}/in/baseline.csv",
+                                    "--tolerance", "-1"]),
+    ("regress tolerance unknown metric", ["regress", "{tmp}/in/good", "--baseline",
+                                          "{tmp}/in/baseline.csv", "--tolerance", "ate=0.1"]),
+    ("regress abs tolerance shape", ["regress", "{tmp}/in/good", "--baseline", "{tmp}/in/baseline.csv",
+                                     "--abs-tolerance", "ate_m"]),
+    ("regress update into a folder", ["regress", "{tmp}/in/good", "--baseline", "{tmp}/in/empty",
+                                      "--update"]),
+    ("sweep missing grid", ["sweep", "{tmp}/in/nope.toml"]),
+    ("sweep address without dask", ["sweep", "{tmp}/in/grid-seeds-zero.toml", "--address", "tcp://x:1"]),
+    ("scaffold too big", ["scaffold", "info", "--modules", "1000x1000x1000"]),
+    ("scaffold bad modules", ["scaffold", "info", "--modules", "abc"]),
+    ("scaffold nh zero", ["scaffold", "info", "--modules", "3x3x3", "--nh", "0"]),
+    ("scaffold bad init", ["scaffold", "info", "--init", "foo"]),
+    ("experiment unknown", ["experiment", "nope"]),
+    ("bench unknown", ["bench", "nope"]),
+    ("calibrate bad mode", ["calibrate", "--mode", "flying"]),
+    ("unknown command", ["nope"]),
+]
+
+
+def _tree(root: Path) -> set[str]:
+    return {str(p.relative_to(root)) for p in root.rglob("*")}
+
+
+@pytest.mark.parametrize("argv", [c[1] for c in CASES], ids=[c[0] for c in CASES])
+def test_bad_input_is_one_line_exit_2_and_leaves_nothing(env, capsys, argv):
+    inputs, here = env
+    argv = [a.replace("{tmp}", str(here if a.startswith("{tmp}/out") else inputs)) for a in argv]
+    before = _tree(inputs) | _tree(here)
+    capsys.readouterr()
+    try:
+        code = main(argv)
+    except SystemExit as exc:  # argparse's own usage errors
+        code = exc.code
+    err = capsys.readouterr().err
+    assert code == 2, err
+    assert err.count("\n") == 1 and err.startswith("ratslam2: error:"), err
+    assert "Traceback" not in err
+    after = _tree(inputs) | _tree(here)
+    assert after - before == set(), f"left behind: {sorted(after - before)}"
+
+def test_the_table_holds_at_least_a_hundred_cases():
+    assert len(CASES) >= 100
