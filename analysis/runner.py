@@ -20,6 +20,7 @@ import json
 import math
 import os
 import re
+import shutil
 import signal
 import sys
 import threading
@@ -37,6 +38,7 @@ from analysis.estimators import EstimatorSpec
 from analysis.threads import single_blas_thread
 from analysis.results import (
     finished_record,
+    folder_lock,
     load_runs,
     provenance,
     remove_stale_temporaries,
@@ -367,13 +369,20 @@ def run_many(
         # runs.csv may be missing or stale even though these run folders are finished
         update_runs_csv(out_dir, [rows[r] for r in order if r in rows])
 
-    # 3. Run the rest.
+    # 3. Run the rest, once we know the results folder can be written (else no run is made).
+    created = not out_dir.exists()
+    if todo:
+        _check_writable(out_dir)
     bar = _progress(len(todo), progress, f"runs ({len(rows)} done before)")
     try:
         for args, row in _imap(run_one, [(s, out_dir, cache_dir) for s in todo], executor, workers):
             rows[args[0].run_id] = row
             update_runs_csv(out_dir, [row])
             bar.update(1)
+    except BaseException:
+        if created and not rows:  # a folder this call made and no run finished: leave nothing
+            shutil.rmtree(out_dir, ignore_errors=True)
+        raise
     finally:
         bar.close()
     table = load_runs(out_dir)
@@ -429,6 +438,18 @@ def _imap(fn, arg_tuples, executor, workers, indexed: bool = False):
     finally:
         if own:
             pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _check_writable(out_dir: Path) -> None:
+    """Fail in one line, before any run, when ``out_dir`` cannot hold runs and ``runs.csv``."""
+    try:
+        (out_dir / "runs").mkdir(parents=True, exist_ok=True)
+        with folder_lock(out_dir):
+            probe = out_dir / f".write-probe-{os.getpid()}"
+            probe.write_bytes(b"")
+            probe.unlink()
+    except OSError as exc:
+        raise ValueError(f"results folder {out_dir} cannot be written ({exc.strerror or exc})") from None
 
 
 def exit_with_parent(parent_pid: int) -> None:

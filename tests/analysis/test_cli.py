@@ -88,3 +88,19 @@ def test_a_failing_estimator_is_one_line_naming_estimator_scenario_seed_and_step
     assert f"estimator '{label}'" in err and "seed 0" in err and "step " in err
     assert "scenario 'synthetic'" in err
     assert not (out / "runs.csv").exists() or "exit" not in (out / "runs.csv").read_text()
+
+
+def test_a_results_folder_that_cannot_be_written_fails_before_any_run(tmp_path, capsys, episode):
+    import os
+
+    if os.geteuid() == 0:
+        # root ignores permission bits: make the folder's place a file instead
+        out = tmp_path / "blocked" / "out"
+        (tmp_path / "blocked").write_text("a file where a folder should be")
+    else:
+        (tmp_path / "ro").mkdir(mode=0o555)
+        out = tmp_path / "ro" / "out"
+    assert cli.main(_compare(episode, "odometry", out)) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "cannot be written" in err
+    assert not out.exists()
