@@ -10,10 +10,18 @@ over runs and the runs with at least one). The paired table compares every pair 
 the worlds both ran (:func:`analysis.stats.paired_comparison`) and says "A beats B" only where
 the interval excludes zero and the Holm-corrected Wilcoxon p-value is below 0.05. Markdown,
 LaTeX (booktabs) and CSV, rendered as :mod:`analysis.tables` renders the per-scenario tables.
+
+Both tables are grouped by sensing (:mod:`analysis.groups`): the summary lays each group's rows
+out with dead reckoning repeated as its floor (best marked within a family, split and group),
+and the paired table compares the members of one group with each other and each member with the
+floor, never an estimator with one of another group; the Holm correction is over the pairs of
+one (family, split, group, metric). Where a (family, split) has kidnaps, the per-run kidnap
+recovery rate (:data:`RECOVERY_METRIC`, recovered / kidnaps) is compared beside ATE.
 """
 
 from __future__ import annotations
 
+import itertools
 import math
 import os
 from collections.abc import Sequence
@@ -22,16 +30,19 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from analysis import groups as sensing
 from analysis import stats
 from analysis.io import atomic_write_text
 from analysis.results import WORLD_COLUMNS, world_fields
-from analysis.tables import _decimals, latex_table, markdown_table
+from analysis.tables import _decimals, _label, _merge_group, grouped_markdown, latex_table
 
 __all__ = [
     "BOOTSTRAP_SEED",
     "FAMILY_METRICS",
     "COUNTS",
     "PAIRED_METRICS",
+    "RECOVERY_METRIC",
+    "group_pairs",
     "with_world_columns",
     "family_runs",
     "summarise_families",
@@ -64,6 +75,13 @@ COUNTS: dict[str, str] = {
 
 #: The metrics of the paired comparison table.
 PAIRED_METRICS: tuple[str, ...] = ("ate_m", "final_error_m")
+
+#: The per-run kidnap recovery rate (recovered / kidnaps; NaN without kidnaps), higher is better;
+#: compared in the paired table of a (family, split) with kidnaps.
+RECOVERY_METRIC = "recovery_rate"
+
+_METRIC_NAMES = {"ate_m": "ATE", "heading_rmse_deg": "Heading RMSE",
+                 "final_error_m": "Final error", RECOVERY_METRIC: "Recovery rate"}
 
 
 def with_world_columns(runs: pd.DataFrame) -> pd.DataFrame:
@@ -115,7 +133,7 @@ def summarise_families(
     numbers), so two estimators with the same results get the same interval.
     """
     fam = family_runs(runs)
-    names = list(dict.fromkeys(estimators)) if estimators is not None else sorted(set(fam["estimator"]))
+    names = list(dict.fromkeys([*(estimators or []), *map(str, fam["estimator"])]))
     rank = {e: i for i, e in enumerate(names)}
     common = int(rng.integers(2**63))  # one stream for every row: equal data, equal interval
     rows = []
@@ -149,7 +167,8 @@ def summarise_families(
     columns += ["kidnaps", "kidnaps_recovered", "recovery_rate", "recovery_low", "recovery_high"]
     for count in COUNTS:
         columns += [count, f"{count}_runs", f"{count}_n"]
-    return pd.DataFrame(rows, columns=columns)
+    summary = pd.DataFrame(rows, columns=columns)
+    return sensing.expand_groups(summary, sensing.estimator_groups(fam, names), ["family", "split"])
 
 
 def _interval_text(value: float, low: float, high: float) -> str:
@@ -176,18 +195,26 @@ def family_display_table(summary: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFr
 
     Columns ``Family, Estimator, Worlds, Runs``, one per metric (``mean [low, high]``), ``Kidnaps
     recovered`` (``k/n, rate [low, high]``) and one per count (``total in runs-with-any/runs``).
-    Best: the lowest mean, the highest rate, the fewest per run, within a (family, split).
+    Best: the lowest mean, the highest rate, the fewest per run, within a (family, split) and,
+    where ``summary`` has a ``group`` column, a sensing group (then ``Group`` comes first and
+    the floor rows read ``<label> (floor)``).
     """
     summary = summary.reset_index(drop=True)
-    headers = ["Family", "Estimator", "Worlds", "Runs"] + [h for h, _ in FAMILY_METRICS.values()]
+    grouped = "group" in summary.columns
+    headers = ["Group"] * grouped + ["Family", "Estimator", "Worlds", "Runs"]
+    headers += [h for h, _ in FAMILY_METRICS.values()]
     headers += ["Kidnaps recovered"] + list(COUNTS.values())
     cells = pd.DataFrame("", index=summary.index, columns=headers)
     best = pd.DataFrame(False, index=summary.index, columns=headers)
+    if grouped:
+        cells["Group"] = summary["group"].astype(str)
     cells["Family"] = [_group_label(f, s) for f, s in zip(summary["family"], summary["split"])]
-    cells["Estimator"] = summary["estimator"].astype(str)
+    floor = summary["floor"] if "floor" in summary.columns else [False] * len(summary)
+    cells["Estimator"] = [_label(e, f) for e, f in zip(summary["estimator"], floor)]
     cells["Worlds"] = summary["n_worlds"].astype(int).astype(str)
     cells["Runs"] = summary["n_runs"].astype(int).astype(str)
-    groups = [list(i) for i in summary.groupby(["family", "split"], sort=False).groups.values()]
+    keys = ["group", "family", "split"] if grouped else ["family", "split"]
+    groups = [list(i) for i in summary.groupby(keys, sort=False).groups.values()]
     for metric, (header, better) in FAMILY_METRICS.items():
         cells[header] = [_interval_text(v, lo, hi) for v, lo, hi in zip(
             summary[f"{metric}_mean"], summary[f"{metric}_low"], summary[f"{metric}_high"])]
@@ -211,31 +238,66 @@ def family_display_table(summary: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFr
     return cells, best
 
 
+def group_pairs(
+    groups: dict[str, str], present: Sequence[str]
+) -> list[tuple[str, list[tuple[str, str]]]]:
+    """The pairs compared per sensing group: ``(group, [(a, b), ...])`` in the groups' order.
+
+    Within a group every two members (``a`` before ``b`` in the order of ``groups``), then each
+    member against each floor estimator (``b`` the floor); only estimators in ``present``.
+    """
+    out = []
+    for name, members, floor in sensing.group_layout(groups):
+        members = [e for e in members if e in present]
+        floor = [e for e in floor if e in present]
+        pairs = list(itertools.combinations(members, 2)) + [(a, b) for a in members for b in floor]
+        if pairs:
+            out.append((name, pairs))
+    return out
+
+
+def _with_recovery(block: pd.DataFrame) -> pd.DataFrame:
+    kidnaps = _numbers(block, "kidnaps")
+    recovered = _numbers(block, "kidnaps_recovered")
+    return block.assign(**{RECOVERY_METRIC: (recovered / kidnaps).where(kidnaps > 0)})
+
+
 def paired_table(
     runs: pd.DataFrame,
     rng: np.random.Generator,
     estimators: Sequence[str] | None = None,
     metrics: Sequence[str] = PAIRED_METRICS,
+    recovery: bool = True,
 ) -> pd.DataFrame:
-    """:func:`analysis.stats.paired_comparison` for each (family, split) and metric.
+    """:func:`analysis.stats.paired_comparison` per (family, split), sensing group and metric.
 
-    Holm's correction is over the pairs of one (family, split) and metric. Columns ``family,
-    split`` then those of :func:`analysis.stats.paired_comparison`.
+    The pairs of a group are :func:`group_pairs`; Holm's correction is over the pairs of one
+    (family, split, group) and metric. With ``recovery``, :data:`RECOVERY_METRIC` (higher is
+    better) is compared too where the (family, split) has kidnaps. Columns ``family, split,
+    group`` then those of :func:`analysis.stats.paired_comparison`.
     """
     fam = family_runs(runs)
-    names = list(dict.fromkeys(estimators)) if estimators is not None else sorted(set(fam["estimator"]))
+    names = list(dict.fromkeys([*(estimators or []), *map(str, fam["estimator"])]))
+    groups = sensing.estimator_groups(fam, names)
     parts = []
     for (family, split), block in fam.groupby(["family", "split"], sort=True):
-        present = [e for e in names if e in set(block["estimator"])]
-        for metric in metrics:
-            better = FAMILY_METRICS.get(metric, (metric, "lower"))[1]
-            table = stats.paired_comparison(block, metric, rng, estimators=present, better=better)
-            parts.append(table.assign(family=family, split=split))
+        present = set(map(str, block["estimator"]))
+        chosen = list(metrics)
+        if recovery and _numbers(block, "kidnaps").fillna(0).sum() > 0:
+            chosen.append(RECOVERY_METRIC)
+        block = _with_recovery(block)
+        for group, pairs in group_pairs(groups, present):
+            for metric in chosen:
+                better = "higher" if metric == RECOVERY_METRIC else FAMILY_METRICS.get(
+                    metric, (metric, "lower"))[1]
+                table = stats.paired_comparison(block, metric, rng, pairs=pairs, better=better)
+                parts.append(table.assign(family=family, split=split, group=group))
+    lead = ["family", "split", "group"]
     if not parts:
-        return pd.DataFrame(columns=["family", "split", "a", "b", "metric", "n_worlds", "mean_diff",
-                                     "ci_low", "ci_high", "p_value", "p_holm", "winner"])
+        return pd.DataFrame(columns=lead + ["a", "b", "metric", "n_worlds", "mean_diff",
+                                            "ci_low", "ci_high", "p_value", "p_holm", "winner"])
     out = pd.concat(parts, ignore_index=True)
-    return out[["family", "split"] + [c for c in out.columns if c not in ("family", "split")]]
+    return out[lead + [c for c in out.columns if c not in lead]]
 
 
 def _p_text(p: float) -> str:
@@ -248,19 +310,21 @@ def paired_display_table(paired: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFra
     """Formatted cells of :func:`paired_table`; the verdict names the winner or says no difference.
 
     Columns ``Family, Comparison, Metric, Worlds, Mean A − B, 95 % interval, p (Wilcoxon),
-    p (Holm), Verdict``; the verdict is bold where a winner is called.
+    p (Holm), Verdict`` (``Group`` first where ``paired`` has a ``group`` column); the verdict is
+    bold where a winner is called.
     """
     paired = paired.reset_index(drop=True)
-    headers = ["Family", "Comparison", "Metric", "Worlds", "Mean A − B", "95 % interval",
+    grouped = "group" in paired.columns
+    headers = ["Group"] * grouped + ["Family", "Comparison", "Metric", "Worlds", "Mean A − B", "95 % interval",
                "p (Wilcoxon)", "p (Holm)", "Verdict"]
     cells = pd.DataFrame("", index=paired.index, columns=headers)
     best = pd.DataFrame(False, index=paired.index, columns=headers)
-    names = {m: h.split(" (")[0] for m, (h, _) in FAMILY_METRICS.items()}
+    names = _METRIC_NAMES
     for i, r in paired.iterrows():
         metric = names.get(r["metric"], str(r["metric"]))
         d = _decimals(r["mean_diff"])
         finite = math.isfinite(r["mean_diff"])
-        cells.loc[i] = [
+        cells.loc[i] = ([str(r["group"])] if grouped else []) + [
             _group_label(r["family"], r["split"]),
             f"A = {r['a']}, B = {r['b']}",
             metric,
@@ -278,22 +342,24 @@ def paired_display_table(paired: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFra
 
 def family_to_markdown(summary: pd.DataFrame) -> str:
     """The family summary as Markdown (best values bold)."""
-    return markdown_table(*family_display_table(summary), group="Family")
+    return grouped_markdown(*family_display_table(summary), "Family")
 
 
 def family_to_latex(summary: pd.DataFrame, caption: str | None = None, label: str | None = None) -> str:
     """The family summary as a booktabs table, one block per (family, split)."""
-    return latex_table(*family_display_table(summary), group="Family", caption=caption, label=label)
+    cells, best = _merge_group(*family_display_table(summary), "Family")
+    return latex_table(cells, best, group="Family", caption=caption, label=label)
 
 
 def paired_to_markdown(paired: pd.DataFrame) -> str:
     """The paired comparisons as Markdown (called verdicts bold)."""
-    return markdown_table(*paired_display_table(paired), group="Family")
+    return grouped_markdown(*paired_display_table(paired), "Family")
 
 
 def paired_to_latex(paired: pd.DataFrame, caption: str | None = None, label: str | None = None) -> str:
     """The paired comparisons as a booktabs table, one block per (family, split)."""
-    return latex_table(*paired_display_table(paired), group="Family", caption=caption, label=label)
+    cells, best = _merge_group(*paired_display_table(paired), "Family")
+    return latex_table(cells, best, group="Family", caption=caption, label=label)
 
 
 def write_family_tables(

@@ -5,6 +5,7 @@
     report.html          tables, figures (PNG embedded as base64), configurations, provenance
     report.md            the same text; figures referenced from figures/
     table.md/.tex/.csv   the comparison table (analysis.tables)
+    table-families*.*    the family and paired tables, where runs are on drawn worlds
     figures/*.png        ATE bars; per scenario the x, y, theta error over time; trajectories
                          over the arena; belief heat maps where runs saved one
     estimators/*.toml    one estimator file per table row: ``parse_estimator`` rebuilds it exactly
@@ -12,6 +13,12 @@
 Everything a reader needs to rerun any row is on the page: the estimator's class, preset, params
 and fully resolved configuration, the scenario and its spec hash, the seeds, the git commit (and
 whether the tree was dirty) and the package versions the runs recorded.
+
+The comparison has a section per sensing group (:mod:`analysis.groups`, what the estimators
+sense), dead reckoning repeated as the floor row of each; in it the group's table over the
+fixed scenarios, its family table and its paired comparisons (:mod:`analysis.family_tables`),
+each followed by a sentence saying which group its claims are about. Estimators keep the order
+of ``runs.csv`` (the order ``compare`` was given). Every heading is unique.
 
 Belief figures: a run folder may hold ``belief.npz`` with ``steps (k,)``, ``marginals (k, ny, nx)``
 and ``bounds (4,)`` (what RatSLAM 2.0 decodes as its x-y marginal); the report draws them.
@@ -39,7 +46,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from analysis import tables
+from analysis import family_tables, tables
+from analysis import groups as sensing
 from analysis.io import atomic_write_text, save_figure
 from scenarios.episode import load_arrays
 
@@ -70,7 +78,8 @@ def _error_figure(results: Path, scenario: str, path: Path, colors: Mapping[str,
     kid = kidnap_steps(results, scenario)
     for ax, axis in zip(axes, ("x", "y", "theta")):
         curves = error_curves(results, scenario, axis)
-        curves = {k: curves[k] for k in sorted(curves)}
+        rank = {k: i for i, k in enumerate(colors)}  # the tables' order
+        curves = {k: curves[k] for k in sorted(curves, key=lambda k: (rank.get(k, len(rank)), k))}
         plot_axis_error(ax, curves, axis=axis, kidnaps=kid, colors=colors, legend=axis == "x")
         if axis != "theta":
             ax.set_xlabel("")
@@ -107,7 +116,7 @@ def _trajectory_figure(
     ax = fig.subplots()
     plot_arena(ax, episode)
     breaks = [k.step for k in episode.kidnaps]
-    first = sel[sel["seed"] == seed].sort_values("estimator")
+    first = sel[sel["seed"] == seed]  # runs.csv order: the order the estimators were given
     for i, (label, run_id) in enumerate(zip(first["estimator"], first["run_id"])):
         traj = load_trajectory(results, run_id)
         plot_trajectory(
@@ -248,8 +257,25 @@ img{max-width:100%;height:auto;border:1px solid #eee}
 
 _TABLE_NOTE = (
     "Mean ± sample standard deviation over seeds; bold: the best of the column within a "
-    "scenario; kidnaps recovered counts events over all seeds; steps to recover averages the "
-    "recovered events (n = runs with one)."
+    "scenario of the group; kidnaps recovered counts events over all seeds; steps to recover "
+    "averages the recovered events (n = runs with one)."
+)
+_GROUPS_NOTE = (
+    "Estimators are grouped by what they sense (their uses): odometry; odometry + camera; "
+    "odometry + landmarks without ids; odometry + landmarks with ids. Dead reckoning (odometry "
+    "alone) is repeated as the floor row of every group, so each group is read against it; "
+    "best values and verdicts are within a group, never across groups."
+)
+_FAMILY_NOTE = (
+    "Mean over worlds [95 % nested bootstrap interval: worlds, then seeds inside them]; kidnaps "
+    "recovered with the Wilson interval of the rate; counts are the total in runs-with-any/runs; "
+    "bold: the best of the column within a family and group."
+)
+_PAIRED_NOTE = (
+    "A − B per world on the same episodes; 95 % nested bootstrap interval; Wilcoxon signed-rank "
+    "p-value, Holm-corrected over the pairs of one family, group and metric; a winner is called "
+    "only where the interval excludes zero and p (Holm) < 0.05. Recovery rate: recovered kidnaps "
+    "per kidnap of each run, higher is better."
 )
 _RERUN = (
     "from analysis.estimators import parse_estimator\n"
@@ -273,10 +299,14 @@ def _page(
             f"{len(runs)} runs: {n_est} estimators × {n_scn} scenarios; results folder "
             f"{results}{when}.",
         ),
-        ("h2", "Comparison"),
-        ("note", _TABLE_NOTE),
-        ("results", summary),
-        ("p", "Also as table.tex (LaTeX, booktabs) and table.csv beside this page."),
+        ("h2", "Comparison by sensing group"),
+        ("p", _GROUPS_NOTE),
+    ]
+    blocks += _comparison_blocks(summary)
+    blocks += [
+        ("p", "Also as table.tex (LaTeX, booktabs) and table.csv beside this page"
+              + (", and table-families.{md,tex,csv} and table-families-paired.{md,tex,csv}"
+                 if summary["families"] is not None else "") + "."),
         ("h2", "Figures"),
     ]
     for section, caption, path in figures:
@@ -285,12 +315,16 @@ def _page(
         blocks += [("h2", "Notes"), ("list", notes)]
     blocks.append(("h2", "Configurations"))
     for label, est in estimators.items():
+        uses = est.get("uses")
+        group = sensing.group_name("+".join(uses)) if uses else sensing.UNKNOWN
         blocks.append(("h3", label))
         blocks.append(
             (
                 "p",
                 f"class {est.get('class')}, preset {est.get('preset')}, "
-                f"params {json.dumps(est.get('params'), sort_keys=True)}",
+                f"params {json.dumps(est.get('params'), sort_keys=True)}; "
+                f"uses {', '.join(uses) if uses else 'unknown (not recorded)'} "
+                f"(sensing group {group})",
             )
         )
         if label in est_files:
@@ -342,19 +376,72 @@ def _page(
         ("code", ("python", _RERUN)),
         ("table", (["run", "estimator", "scenario", "seed", "spec hash", "git commit"], run_rows)),
     ]
+    return _unique_headings(blocks)
+
+
+def _unique_headings(blocks: list[tuple[str, Any]]) -> list[tuple[str, Any]]:
+    """``blocks`` with a repeated heading text numbered (`` (2)``, `` (3)``…), so none repeats."""
+    seen: dict[str, int] = {}
+    out = []
+    for kind, payload in blocks:
+        if kind in ("h1", "h2", "h3", "h4"):
+            text = str(payload)
+            seen[text] = seen.get(text, 0) + 1
+            while seen[text] > 1 and f"{text} ({seen[text]})" in seen:
+                seen[text] += 1
+            if seen[text] > 1:
+                payload = f"{text} ({seen[text]})"
+                seen[payload] = 1
+        out.append((kind, payload))
+    return out
+
+
+def _comparison_blocks(summary: Mapping[str, Any]) -> list[tuple[str, Any]]:
+    """Per sensing group: its fixed-scenario table, family table and paired comparisons."""
+    fixed, families, paired = summary["fixed"], summary["families"], summary["paired"]
+    blocks: list[tuple[str, Any]] = []
+    for group, _members, floor in sensing.group_layout(summary["groups"]):
+        blocks.append(("h3", f"Sensing group: {group}"))
+        sentence = sensing.group_sentence(group, floor)
+        if fixed is not None and (fixed["group"] == group).any():
+            rows = fixed[fixed["group"] == group].drop(columns="group")
+            blocks += [
+                ("h4", f"{group}: fixed scenarios"),
+                ("note", _TABLE_NOTE),
+                ("cells", (*tables.display_table(rows.reset_index(drop=True)), "Scenario")),
+                ("p", sentence),
+            ]
+        if families is not None and (families["group"] == group).any():
+            rows = families[families["group"] == group].drop(columns="group")
+            blocks += [
+                ("h4", f"{group}: scenario families"),
+                ("note", _FAMILY_NOTE),
+                ("cells", (*family_tables.family_display_table(rows), "Family")),
+                ("p", sentence),
+            ]
+        if paired is not None and (paired["group"] == group).any():
+            rows = paired[paired["group"] == group].drop(columns="group")
+            blocks += [
+                ("h4", f"{group}: paired comparisons"),
+                ("note", _PAIRED_NOTE),
+                ("cells", (*family_tables.paired_display_table(rows), "Family")),
+                ("p", f"Every verdict here compares two estimators of the group {group}"
+                      + (" or one of them with dead reckoning" if floor else "")
+                      + "; none crosses groups."),
+            ]
     return blocks
 
 
 def _render_markdown(blocks: list[tuple[str, Any]], out: Path) -> str:
     parts = []
     for kind, payload in blocks:
-        if kind in ("h1", "h2", "h3"):
+        if kind in ("h1", "h2", "h3", "h4"):
             parts.append("#" * int(kind[1]) + " " + _md_text(payload) + "\n")
         elif kind in ("p", "note"):
             text = _md_text(payload)
             parts.append(f"*{text}*\n" if kind == "note" else text + "\n")
-        elif kind == "results":
-            parts.append(tables.to_markdown(payload))
+        elif kind == "cells":
+            parts.append(tables.markdown_table(*payload))
         elif kind == "figure":
             path, caption = payload
             caption = _md_text(caption)
@@ -377,14 +464,14 @@ def _render_html(blocks: list[tuple[str, Any]], out: Path) -> str:
         f"<title>{esc(title)}</title><style>{_CSS}</style></head><body>",
     ]
     for kind, payload in blocks:
-        if kind in ("h1", "h2", "h3"):
+        if kind in ("h1", "h2", "h3", "h4"):
             parts.append(f"<{kind}>{esc(payload)}</{kind}>")
         elif kind == "p":
             parts.append(f"<p>{esc(payload)}</p>")
         elif kind == "note":
             parts.append(f"<p class='note'>{esc(payload)}</p>")
-        elif kind == "results":
-            parts.append(tables.to_html(payload))
+        elif kind == "cells":
+            parts.append(tables.html_table(*payload))
         elif kind == "figure":
             path, caption = payload
             data = base64.b64encode(path.read_bytes()).decode("ascii")
@@ -455,21 +542,45 @@ def _replace_folder(new: Path, final: Path) -> None:
         shutil.rmtree(old, ignore_errors=True)
 
 
+def _comparison(runs: pd.DataFrame, order: list[str]) -> dict[str, Any]:
+    """The grouped tables of the report: fixed scenarios, families, paired comparisons.
+
+    ``groups`` maps each estimator to its sensing group; ``fixed`` is the grouped summary of
+    the runs not on drawn worlds (None when there are none), ``families`` and ``paired`` the
+    family tables (None without runs on drawn worlds), seeded as the written tables are.
+    """
+    on_worlds = family_tables.family_runs(runs)
+    fixed_runs = runs[~runs["scenario"].isin(set(on_worlds["scenario"]))]
+    families = paired = None
+    if len(on_worlds):
+        rng = np.random.default_rng(family_tables.BOOTSTRAP_SEED)
+        families = family_tables.summarise_families(runs, rng, order)
+        paired = family_tables.paired_table(runs, rng, order)
+    return {
+        "groups": sensing.estimator_groups(runs, order),
+        "fixed": tables.group_summary(fixed_runs, order) if len(fixed_runs) else None,
+        "families": families,
+        "paired": paired,
+    }
+
+
 def _build(results: Path, out: Path, runs: pd.DataFrame, title: str | None) -> dict[str, Any]:
     from analysis.plots.summary import plot_metric_bars
     from analysis.results import load_run
 
     records = {str(r): load_run(results, str(r)) for r in runs["run_id"]}
     figures_dir = out / "figures"
-    summary = tables.summarise(runs)
-    table_paths = tables.write_tables(runs, out, caption=title or f"Results of {results.name}")
+    order = list(dict.fromkeys(map(str, runs["estimator"])))  # the order compare was given
+    summary = tables.summarise(runs, order)
+    table_paths = tables.write_tables(
+        runs, out, caption=title or f"Results of {results.name}", estimators=order
+    )
+    comparison = _comparison(runs, order)
 
     # ------------------------------------------------------------------ figures
     figures: list[tuple[str, str, Path]] = []  # (section, caption, path)
-    # one colour per estimator across every figure, in the tables' (sorted) order
-    colors = {
-        label: f"C{i % 10}" for i, label in enumerate(sorted(set(map(str, runs["estimator"]))))
-    }
+    # one colour per estimator across every figure, in the tables' order
+    colors = {label: f"C{i % 10}" for i, label in enumerate(order)}
     notes: list[str] = []
     # wide enough for the bars, but capped so the page shows it at a readable aspect ratio
     n_bars = summary["scenario"].nunique() * max(1, summary["estimator"].nunique())
@@ -479,7 +590,7 @@ def _build(results: Path, out: Path, runs: pd.DataFrame, title: str | None) -> d
     )
     figures.append(
         (
-            "summary",
+            "Summary: ATE per scenario",
             "ATE per scenario and estimator (mean ± 1 std over seeds).",
             save_figure(fig, figures_dir / "ate.png"),
         )
@@ -488,7 +599,7 @@ def _build(results: Path, out: Path, runs: pd.DataFrame, title: str | None) -> d
         slug = _slug(_scenario_title(scenario))
         figures.append(
             (
-                scenario,
+                f"{_scenario_title(scenario)}: error per axis",
                 "Absolute error in x, y (m) and θ (°) per step; dashed: kidnapping.",
                 _error_figure(results, scenario, figures_dir / f"errors_{slug}.png", colors),
             )
@@ -499,7 +610,7 @@ def _build(results: Path, out: Path, runs: pd.DataFrame, title: str | None) -> d
         if path is not None:
             figures.append(
                 (
-                    scenario,
+                    f"{_scenario_title(scenario)}: trajectories",
                     "Estimated and true trajectories over the arena (landmarks as markers).",
                     path,
                 )
@@ -507,7 +618,9 @@ def _build(results: Path, out: Path, runs: pd.DataFrame, title: str | None) -> d
         elif note:
             notes.append(f"{scenario}: {note}")
     for caption, path in _belief_figures(results, runs, figures_dir):
-        figures.append(("belief", f"Decoded x-y belief of {caption} (+ truth, x estimate).", path))
+        figures.append(
+            (f"Belief: {caption}", f"Decoded x-y belief of {caption} (+ truth, x estimate).", path)
+        )
 
     # ------------------------------------------------------------------ configurations
     estimators: dict[str, Mapping] = {}
@@ -536,7 +649,7 @@ def _build(results: Path, out: Path, runs: pd.DataFrame, title: str | None) -> d
         out=out,
         runs=runs,
         records=records,
-        summary=summary,
+        summary=comparison,
         figures=figures,
         notes=notes,
         estimators=estimators,

@@ -89,6 +89,7 @@ RUNS_COLUMNS = (
     "family",
     "split",
     "world",
+    "sensors",
 )
 
 #: The ``runs.csv`` columns naming a drawn world of a scenario family (empty for other scenarios).
@@ -101,7 +102,7 @@ TRAJECTORY_COLUMNS = (
 
 _STRING_COLUMNS = {
     "run_id": str, "estimator": str, "scenario": str, "spec_hash": str, "git_commit": str,
-    "family": str, "split": str,
+    "family": str, "split": str, "sensors": str,
 }
 _VERSIONED = ("numpy", "scipy", "pandas", "pybullet", "filterpy", "gtsam", "tqdm", "ratslam2")
 
@@ -249,6 +250,8 @@ def row_from_record(record: Mapping[str, Any]) -> dict[str, Any]:
         "relocalisations": num(m.get("relocalisations")),
         "divergences": num(m.get("divergences")),
         **world_fields(record["scenario"]),
+        # the estimator's uses joined by "+" (analysis.groups); "" for runs recorded without them
+        "sensors": "+".join(sorted(map(str, record["estimator"].get("uses") or []))),
     }
 
 
@@ -410,7 +413,7 @@ def load_runs(out_dir: str | os.PathLike) -> pd.DataFrame:
     missing = [c for c in _REQUIRED_COLUMNS if c not in frame.columns]
     if missing and len(frame.columns):
         raise ValueError(f"{path}: missing column {missing[0]!r} (expected {', '.join(RUNS_COLUMNS)})")
-    for column in ("family", "split"):
+    for column in ("family", "split", "sensors"):
         if column in frame:
             frame[column] = frame[column].fillna("")
     return frame

@@ -150,9 +150,9 @@ def run_one(spec: RunSpec, out_dir: Path, cache_dir: Path | None = None) -> dict
     n = len(episode)
     if n == 0:
         raise ValueError(f"run {run_id}: the episode has no steps")
-    poses, durations, infos = replay(spec.estimator, episode, spec.seed, run_id)
+    poses, durations, infos, uses = _replay_with_uses(spec.estimator, episode, spec.seed, run_id)
     truth = np.asarray(episode.truth, dtype=float)
-    record, trajectory = _score(spec, episode, poses, truth, durations, infos)
+    record, trajectory = _score(spec, episode, poses, truth, durations, infos, uses)
     write_run(
         out_dir,
         record,
@@ -190,6 +190,11 @@ def replay(estimator: EstimatorSpec, episode, seed: int, run_id: str = "replay")
     parallelised across processes, and the estimators' small matrix products only slow down
     with more threads.
     """
+    return _replay_with_uses(estimator, episode, seed, run_id)[:3]
+
+
+def _replay_with_uses(estimator: EstimatorSpec, episode, seed: int, run_id: str):
+    """:func:`replay`, and the built estimator's ``uses`` after the three arrays."""
     with single_blas_thread():
         return _replay(estimator, episode, seed, run_id)
 
@@ -223,10 +228,10 @@ def _replay(estimator: EstimatorSpec, episode, seed: int, run_id: str):
     except (Exception, SystemExit) as exc:
         where = f"estimator {estimator.label!r}, scenario {episode.scenario!r}, seed {seed}"
         raise ValueError(f"run {run_id} ({where}): step {i}: {_one_line(exc)}") from exc
-    return poses, durations, infos
+    return poses, durations, infos, uses
 
 
-def _score(spec, episode, poses, truth, durations, infos):
+def _score(spec, episode, poses, truth, durations, infos, uses=()):
     s = METRIC_SETTINGS
     err = metrics.error_series(poses, truth)
     pos_err = np.hypot(err[:, 0], err[:, 1])
@@ -260,7 +265,9 @@ def _score(spec, episode, poses, truth, durations, infos):
     ).to_dict())
     record = {
         "run_id": spec.run_id,
-        "estimator": spec.estimator.to_dict(),
+        # uses: what the built estimator consumed (sorted values); not part of the config key
+        "estimator": {**spec.estimator.to_dict(), "uses": sorted(
+            str(getattr(u, "value", u)) for u in uses)},
         "config_key": config_key(spec, str(episode.spec_hash)),
         "scenario": spec.scenario,
         "scenario_name": episode.scenario,

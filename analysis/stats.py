@@ -198,6 +198,7 @@ def paired_comparison(
     rng: np.random.Generator,
     *,
     estimators: Sequence[str] | None = None,
+    pairs: Sequence[tuple[str, str]] | None = None,
     better: str = "lower",
     n_boot: int = N_BOOT,
     level: float = LEVEL,
@@ -217,6 +218,9 @@ def paired_comparison(
         restarts from that seed (common random numbers across pairs).
     estimators : sequence of str, optional
         The estimators and their order (default: first appearance in ``runs``).
+    pairs : sequence of (str, str), optional
+        The pairs ``(a, b)`` to compare (default: every pair of ``estimators``, ``a`` first in
+        their order); the Holm correction is over these pairs.
     better : {"lower", "higher"}
         Which direction of ``metric`` is better.
     n_boot, level :
@@ -227,7 +231,8 @@ def paired_comparison(
     Returns
     -------
     pandas.DataFrame
-        One row per pair ``(a, b)``, ``a`` before ``b`` in the estimators' order: ``a, b,
+        One row per pair ``(a, b)`` (of ``pairs``, or ``a`` before ``b`` in the estimators'
+        order): ``a, b,
         metric, n_worlds`` (worlds with a finite value of both on some seed), ``mean_diff`` (mean
         over worlds of ``a - b``), ``ci_low, ci_high`` (nested bootstrap), ``p_value`` (Wilcoxon
         on per-world mean differences), ``p_holm``, and ``winner``: the better estimator's label
@@ -247,7 +252,8 @@ def paired_comparison(
     )
     common = int(rng.integers(2**63))  # each pair resamples from the same stream
     rows = []
-    for a, b in itertools.combinations(names, 2):
+    chosen = list(dict.fromkeys(map(tuple, pairs))) if pairs is not None else None
+    for a, b in chosen if chosen is not None else itertools.combinations(names, 2):
         if a not in wide or b not in wide:
             diff = pd.Series(dtype=float)
         else:

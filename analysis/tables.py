@@ -7,7 +7,13 @@ kidnap column counts recovered events over all seeds, ``k/n``.
 
 The input is the ``runs.csv`` table of a results folder (:func:`analysis.results.load_runs`), one
 row per run with the columns ``estimator, scenario, seed, ate_m, heading_rmse_deg, final_error_m,
-rpe_m, kidnaps, kidnaps_recovered, steps_to_recover, ms_per_step, ...``.
+rpe_m, kidnaps, kidnaps_recovered, steps_to_recover, ms_per_step, sensors, ...``.
+
+Grouped by sensing (:mod:`analysis.groups`, :func:`group_summary`): the rows of each sensing
+group, dead reckoning repeated as its floor row (shown as ``<label> (floor)``), best values
+marked within a (group, scenario); Markdown shows one table per group under a bold group line,
+LaTeX and HTML one block per (group, scenario), CSV adds the ``group`` and ``floor`` columns.
+Estimators keep the order given (default: first appearance in the runs table).
 """
 
 from __future__ import annotations
@@ -16,12 +22,14 @@ import html
 
 import math
 import os
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
+from analysis import groups as sensing
 from analysis.io import atomic_write_text
 
 __all__ = [
@@ -29,13 +37,16 @@ __all__ = [
     "COLUMNS",
     "MEAN_METRICS",
     "summarise",
+    "group_summary",
     "display_table",
     "to_markdown",
     "to_latex",
     "markdown_table",
+    "grouped_markdown",
     "latex_table",
     "to_csv",
     "to_html",
+    "html_table",
     "write_tables",
 ]
 
@@ -78,13 +89,15 @@ COLUMNS: tuple[Column, ...] = (
 )
 
 
-def summarise(runs: pd.DataFrame) -> pd.DataFrame:
+def summarise(runs: pd.DataFrame, estimators: Sequence[str] | None = None) -> pd.DataFrame:
     """Aggregate runs over seeds: one row per (scenario, estimator).
 
     Parameters
     ----------
     runs : pandas.DataFrame
         The runs table (one row per run).
+    estimators : sequence of str, optional
+        The estimators' order (default: first appearance in ``runs``; others follow).
 
     Returns
     -------
@@ -92,15 +105,21 @@ def summarise(runs: pd.DataFrame) -> pd.DataFrame:
         Columns ``scenario, estimator, n_seeds``, then ``<metric>_mean``, ``<metric>_std``
         (sample standard deviation, ddof=1; NaN for one value) and ``<metric>_n`` (how many runs
         had a value) for each of :data:`MEAN_METRICS`, then ``kidnaps`` and ``kidnaps_recovered``
-        (sums over seeds). Sorted by scenario, then estimator.
+        (sums over seeds). Scenarios in order of first appearance, estimators in the order of
+        ``estimators``.
     """
     missing = [c for c in ("estimator", "scenario", "seed") if c not in runs.columns]
     if missing:
         raise ValueError(
             f"runs table lacks column {missing[0]!r}; columns: {', '.join(runs.columns)}"
         )
+    order = list(dict.fromkeys([*(estimators or []), *map(str, runs["estimator"])]))
+    scenarios = list(dict.fromkeys(map(str, runs["scenario"])))
     rows = []
-    for (scenario, estimator), group in runs.groupby(["scenario", "estimator"], sort=True):
+    keys = [runs["scenario"].astype(str), runs["estimator"].astype(str)]
+    keyed = dict(list(runs.groupby(keys, sort=False)))
+    pairs = [(sc, e) for sc in scenarios for e in order if (sc, e) in keyed]
+    for (scenario, estimator), group in ((key, keyed[key]) for key in pairs):
         row: dict[str, object] = {
             "scenario": scenario,
             "estimator": estimator,
@@ -126,6 +145,25 @@ def summarise(runs: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows, columns=columns)
 
 
+def group_summary(runs: pd.DataFrame, estimators: Sequence[str] | None = None) -> pd.DataFrame:
+    """:func:`summarise` laid out by sensing group (:func:`analysis.groups.expand_groups`).
+
+    Adds ``group`` and ``floor`` (True on the dead-reckoning rows repeated in another group).
+    """
+    summary = summarise(runs, estimators)
+    return sensing.expand_groups(summary, sensing.estimator_groups(runs, estimators), ["scenario"])
+
+
+def _blocks(summary: pd.DataFrame) -> list[list]:
+    """Index lists of the rows compared for 'best': one per (group, scenario), or per scenario."""
+    keys = ["group", "scenario"] if "group" in summary.columns else "scenario"
+    return [list(i) for i in summary.groupby(keys, sort=False).groups.values()]
+
+
+def _label(estimator: object, floor: object) -> str:
+    return f"{estimator} (floor)" if bool(floor) else str(estimator)
+
+
 def _decimals(value: float) -> int:
     """Decimals that show three significant figures of ``value`` (0 to 4)."""
     if not math.isfinite(value) or value == 0:
@@ -149,17 +187,23 @@ def display_table(summary: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:
     Returns
     -------
     cells : pandas.DataFrame of str
-        Columns ``Scenario, Estimator, Seeds`` and one per :data:`COLUMNS` header.
+        Columns ``Scenario, Estimator, Seeds`` and one per :data:`COLUMNS` header; ``Group``
+        first where ``summary`` has a ``group`` column (:func:`group_summary`).
     best : pandas.DataFrame of bool
-        Same shape and labels: True where the cell holds its scenario's best value of the column
+        Same shape and labels: True where the cell holds its scenario's (its group and
+        scenario's, when grouped) best value of the column
         (equal means are all marked; a column with one row per scenario, or all rows equal, is
         not). Each cell shows three significant figures of its mean, the std to the same decimals.
     """
-    headers = ["Scenario", "Estimator", "Seeds"] + [c.header for c in COLUMNS]
+    grouped = "group" in summary.columns
+    headers = ["Group"] * grouped + ["Scenario", "Estimator", "Seeds"] + [c.header for c in COLUMNS]
     cells = pd.DataFrame("", index=summary.index, columns=headers)
     best = pd.DataFrame(False, index=summary.index, columns=headers)
+    if grouped:
+        cells["Group"] = summary["group"].astype(str)
     cells["Scenario"] = summary["scenario"].astype(str)
-    cells["Estimator"] = summary["estimator"].astype(str)
+    floor = summary["floor"] if "floor" in summary.columns else [False] * len(summary)
+    cells["Estimator"] = [_label(e, f) for e, f in zip(summary["estimator"], floor)]
     cells["Seeds"] = summary["n_seeds"].astype(int).astype(str)
     for column in COLUMNS:
         if column.key == "kidnaps":
@@ -188,8 +232,7 @@ def display_table(summary: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:
                 texts.append(text)
             cells[column.header] = texts
         score = _score(summary, column)
-        for _, idx in summary.groupby("scenario", sort=False).groups.items():
-            idx = list(idx)
+        for idx in _blocks(summary):
             values = score[summary.index.get_indexer(idx)]
             if len(idx) < 2 or not np.isfinite(values).any():
                 continue
@@ -206,8 +249,43 @@ def _markdown_escape(text: str) -> str:
 
 
 def to_markdown(summary: pd.DataFrame) -> str:
-    """A GitHub-flavoured Markdown table; best values in bold, the scenario on its first row."""
-    return markdown_table(*display_table(summary), group="Scenario")
+    """A GitHub-flavoured Markdown table; best values in bold, the scenario on its first row.
+
+    Grouped (a ``group`` column): one table per sensing group under a bold line naming it (no
+    line where every row's group is unknown).
+    """
+    cells, best = display_table(summary)
+    return grouped_markdown(cells, best, "Scenario")
+
+
+def grouped_markdown(cells: pd.DataFrame, best: pd.DataFrame, group: str) -> str:
+    """:func:`markdown_table` per value of a ``Group`` column (one table without it)."""
+    if "Group" not in cells.columns:
+        return markdown_table(cells, best, group=group)
+    names = list(dict.fromkeys(cells["Group"]))
+    if names == [sensing.UNKNOWN]:
+        return markdown_table(cells.drop(columns="Group"), best.drop(columns="Group"), group=group)
+    parts = []
+    for name in names:
+        rows = cells["Group"] == name
+        table = markdown_table(cells[rows].drop(columns="Group"), best[rows].drop(columns="Group"),
+                               group=group)
+        parts.append(f"**{_markdown_escape(name)}**\n\n{table}")
+    return "\n".join(parts)
+
+
+def _merge_group(cells: pd.DataFrame, best: pd.DataFrame, group: str):
+    """``cells`` and ``best`` with ``Group`` folded into the ``group`` column (``G: value``).
+
+    Where every row's group is unknown the ``Group`` column is dropped, not folded in.
+    """
+    if "Group" not in cells.columns:
+        return cells, best
+    if set(cells["Group"]) <= {sensing.UNKNOWN}:
+        return cells.drop(columns="Group"), best.drop(columns="Group")
+    cells = cells.copy()
+    cells[group] = [f"{g}: {v}" for g, v in zip(cells["Group"], cells[group])]
+    return cells.drop(columns="Group"), best.drop(columns="Group")
 
 
 def markdown_table(cells: pd.DataFrame, best: pd.DataFrame, group: str) -> str:
@@ -259,7 +337,8 @@ def to_latex(summary: pd.DataFrame, caption: str | None = None, label: str | Non
 
     Needs ``\\usepackage{booktabs}`` in the preamble.
     """
-    return latex_table(*display_table(summary), group="Scenario", caption=caption, label=label)
+    cells, best = _merge_group(*display_table(summary), "Scenario")
+    return latex_table(cells, best, group="Scenario", caption=caption, label=label)
 
 
 def latex_table(
@@ -301,29 +380,35 @@ def to_csv(summary: pd.DataFrame) -> str:
     """The numeric summary (means, standard deviations, counts, ``best_<metric>`` flags) as CSV."""
     _, best = display_table(summary)
     frame = summary.copy()
+    if "group" in frame.columns:  # the group first: a reader filters on it
+        frame = frame[["group", "floor"] + [c for c in frame.columns if c not in ("group", "floor")]]
     for column in COLUMNS:
         frame[f"best_{column.key}"] = best[column.header].to_numpy(dtype=bool)
     return frame.to_csv(index=False, float_format="%.10g")
 
 
 def to_html(summary: pd.DataFrame) -> str:
-    """An HTML ``<table>``; best values in ``<strong>``, one header row per scenario."""
-    from html import escape
+    """An HTML ``<table>``; best values in ``<strong>``, one header row per scenario (per group
+    and scenario when grouped)."""
+    return html_table(*_merge_group(*display_table(summary), "Scenario"), group="Scenario")
 
-    cells, best = display_table(summary)
-    headers = [h for h in cells.columns if h != "Scenario"]
+
+def html_table(cells: pd.DataFrame, best: pd.DataFrame, group: str) -> str:
+    """Render formatted ``cells`` as an HTML ``<table>``: a header row per value of ``group``."""
+    escape = html.escape
+    headers = [h for h in cells.columns if h != group]
     parts = ['<table class="results">', "<thead><tr>"]
     parts += [f"<th>{escape(h)}</th>" for h in headers]
     parts.append("</tr></thead><tbody>")
-    for scenario, idx in cells.groupby("Scenario", sort=False).groups.items():
+    for name, idx in cells.groupby(group, sort=False).groups.items():
         parts.append(
-            f'<tr class="group"><th colspan="{len(headers)}">{escape(str(scenario))}</th></tr>'
+            f'<tr class="group"><th colspan="{len(headers)}">{escape(str(name))}</th></tr>'
         )
         for i in idx:
             parts.append("<tr>")
             for h in headers:
-                text = escape(cells.at[i, h])
-                tag = "td" if h != "Estimator" else 'td class="name"'
+                text = escape(str(cells.at[i, h]))
+                tag = "td" if h not in ("Estimator", "Comparison", "Verdict") else 'td class="name"'
                 parts.append(
                     f"<{tag}>{'<strong>' + text + '</strong>' if best.at[i, h] else text}</td>"
                 )
@@ -333,21 +418,31 @@ def to_html(summary: pd.DataFrame) -> str:
 
 
 def write_tables(
-    runs: pd.DataFrame, out_dir: str | os.PathLike, stem: str = "table", caption: str | None = None
+    runs: pd.DataFrame,
+    out_dir: str | os.PathLike,
+    stem: str = "table",
+    caption: str | None = None,
+    estimators: Sequence[str] | None = None,
 ) -> dict[str, Path]:
     """Write ``<stem>.md``, ``<stem>.tex`` and ``<stem>.csv`` atomically; return their paths.
 
     Where ``runs`` holds runs on drawn worlds of scenario families, the family tables are written
     beside them (:func:`analysis.family_tables.write_family_tables`, stem ``<stem>-families``)
-    and their paths added under the ``family_*`` and ``paired_*`` keys.
+    and their paths added under the ``family_*`` and ``paired_*`` keys. Rows are grouped by
+    sensing (:func:`group_summary`), estimators in the order of ``estimators``. The per-scenario
+    files hold the runs that are not on drawn worlds (all runs when none is).
     """
     from analysis.family_tables import write_family_tables
 
+    from analysis.family_tables import family_runs
+
     out = Path(out_dir)
-    summary = summarise(runs)
+    on_worlds = set(family_runs(runs)["scenario"])
+    fixed = runs[~runs["scenario"].isin(on_worlds)]
+    summary = group_summary(fixed if len(fixed) else runs, estimators)
     return {
         "markdown": atomic_write_text(out / f"{stem}.md", to_markdown(summary)),
         "latex": atomic_write_text(out / f"{stem}.tex", to_latex(summary, caption=caption)),
         "csv": atomic_write_text(out / f"{stem}.csv", to_csv(summary)),
-        **write_family_tables(runs, out, stem=f"{stem}-families"),
+        **write_family_tables(runs, out, stem=f"{stem}-families", estimators=estimators),
     }

@@ -2,13 +2,15 @@
 
 Runs every (estimator, scenario, seed) with :func:`analysis.runner.run_many` (resuming finished
 runs), writes the results folder (``OUT/runs.csv`` and ``OUT/runs/<run_id>/``), and prints, per
-scenario, the mean ± std over seeds of ATE, heading RMSE, final error, kidnaps recovered (k/n),
-steps to recover and ms per step.
+sensing group (:mod:`analysis.groups`: what the estimators sense; dead reckoning repeated as
+each group's floor row) and scenario, the mean ± std over seeds of ATE, heading RMSE, final
+error, kidnaps recovered (k/n), steps to recover and ms per step, estimators in the order given.
 
 ``--family NAME ... --split test --worlds N`` adds the worlds ``0..N-1`` of each scenario family
 (:func:`scenarios.family.world_ref`, e.g. ``rooms:test:7``), run like any scenario; their results
 are printed per family (:mod:`analysis.family_tables`: means over worlds with 95 % bootstrap
-intervals, recovery rates, robustness counts, paired comparisons) and written to
+intervals, recovery rates, robustness counts, paired comparisons within each sensing group on
+ATE and, where the family has kidnaps, the recovery rate) and written to
 ``OUT/families.{md,tex,csv}`` and ``OUT/families-paired.{md,tex,csv}``. Fixed scenarios and
 families can be mixed; the fixed ones keep the per-scenario tables.
 """
@@ -35,7 +37,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         "compare",
         help="run estimators on scenarios over seeds and print the comparison table",
         description="Runs every (estimator, scenario, seed), resuming finished runs; writes OUT/runs.csv "
-        "and OUT/runs/<run_id>/; prints per scenario the mean ± std over seeds of ATE, heading RMSE, "
+        "and OUT/runs/<run_id>/; prints per sensing group (what the estimators sense; dead reckoning "
+        "as each group's floor row) and scenario the mean ± std over seeds of ATE, heading RMSE, "
         "final error, kidnaps recovered (k/n), steps to recover and ms per step.",
     )
     p.add_argument(
@@ -100,14 +103,29 @@ def expand_families(families: list[str], split: str, worlds: int) -> list[str]:
     return refs
 
 
-def format_family_tables(table: pd.DataFrame, estimators: list[str] | None = None, seed: int = 0) -> str:
-    """Plain-text tables of the family runs in ``table``: the summary, then the paired ATE table.
+def _group_heading(group: str, floor) -> str:
+    """The line above a sensing group's tables (none for runs whose sensors are unknown)."""
+    from analysis.groups import UNKNOWN
 
-    One block per (family, split); ``seed`` seeds the bootstrap (as in the written tables).
+    if group == UNKNOWN:
+        return "== sensors unknown (runs recorded without them): not grouped =="
+    text = f"== sensing group: {group}"
+    if len(floor):
+        text += f"; floor row: {', '.join(dict.fromkeys(floor))} (dead reckoning)"
+    return text + " =="
+
+
+def format_family_tables(table: pd.DataFrame, estimators: list[str] | None = None, seed: int = 0) -> str:
+    """Plain-text tables of the family runs in ``table``, per sensing group then (family, split).
+
+    Each block is the group's summary (dead reckoning as the floor row), then the group's paired
+    comparisons on ATE and, where the family has kidnaps, on the recovery rate; ``seed`` seeds
+    the bootstrap (as in the written tables).
     """
     import numpy as np
 
     from analysis.family_tables import (
+        RECOVERY_METRIC,
         family_display_table,
         paired_display_table,
         paired_table,
@@ -122,38 +140,49 @@ def format_family_tables(table: pd.DataFrame, estimators: list[str] | None = Non
     cells, _ = family_display_table(summary)
     pairs, _ = paired_display_table(paired)
     blocks = []
-    for group in dict.fromkeys(cells["Family"]):
-        block = cells[cells["Family"] == group].drop(columns="Family")
-        text = f"{group}\n{block.to_string(index=False)}"
-        comparisons = pairs[pairs["Family"] == group].drop(columns=["Family", "Metric"])
-        if not comparisons.empty:
-            text += f"\n\n{group}: paired comparisons on ATE (A − B per world; Holm over the pairs)\n"
-            text += comparisons.to_string(index=False)
-        blocks.append(text)
+    for group in dict.fromkeys(cells["Group"]):
+        in_group = cells["Group"] == group
+        floor = summary.loc[in_group & summary["floor"].to_numpy(dtype=bool), "estimator"]
+        texts = []
+        for family in dict.fromkeys(cells.loc[in_group, "Family"]):
+            block = cells[in_group & (cells["Family"] == family)].drop(columns=["Group", "Family"])
+            text = f"{family}\n{block.to_string(index=False)}"
+            mine = (pairs["Group"] == group) & (pairs["Family"] == family)
+            comparisons = pairs[mine].drop(columns=["Group", "Family"])
+            if not comparisons.empty:
+                recovery = (paired.loc[mine, "metric"] == RECOVERY_METRIC).any()
+                text += (f"\n\n{family}: paired comparisons on ATE"
+                         f"{' and recovery rate' if recovery else ''} within {group} "
+                         "(A − B per world; Holm over the pairs)\n")
+                text += comparisons.to_string(index=False)
+            texts.append(text)
+        blocks.append(_group_heading(group, floor) + "\n" + "\n\n".join(texts))
     return "\n\n".join(blocks)
 
 
 def format_tables(table: pd.DataFrame, scenarios: list[str] | None = None, estimators: list[str] | None = None) -> str:
-    """Plain-text tables, one per scenario, of a runs table (the rows of ``runs.csv``).
+    """Plain-text tables of a runs table (``runs.csv`` rows): per sensing group, per scenario.
 
-    Rows and blocks follow the order of ``estimators`` and ``scenarios`` (first appearance in
-    ``table`` where not given).
+    Each sensing group (:mod:`analysis.groups`) has a heading line and one table per scenario,
+    dead reckoning repeated as its floor row. Rows and blocks follow the order of
+    ``estimators`` and ``scenarios`` (first appearance in ``table`` where not given).
     """
-    from analysis.tables import display_table, summarise
+    from analysis.tables import display_table, group_summary
 
-    summary = summarise(table)
+    summary = group_summary(table, estimators)
     scenarios = list(dict.fromkeys(scenarios or table["scenario"]))
-    estimators = list(dict.fromkeys(estimators or table["estimator"]))
-    rank = {e: i for i, e in enumerate(estimators)}
-    summary = summary.assign(_rank=summary["estimator"].map(rank)).sort_values("_rank", kind="stable")
-    summary = summary.drop(columns="_rank").reset_index(drop=True)
     cells, _ = display_table(summary)
     blocks = []
-    for scenario in scenarios:
-        block = cells[cells["Scenario"] == scenario].drop(columns="Scenario")
-        if block.empty:
-            continue
-        blocks.append(f"{scenario}\n{block.to_string(index=False)}")
+    for group in dict.fromkeys(cells["Group"]):
+        in_group = cells["Group"] == group
+        floor = summary.loc[in_group & summary["floor"].to_numpy(dtype=bool), "estimator"]
+        texts = []
+        for scenario in scenarios:
+            block = cells[in_group & (cells["Scenario"] == scenario)].drop(columns=["Group", "Scenario"])
+            if not block.empty:
+                texts.append(f"{scenario}\n{block.to_string(index=False)}")
+        if texts:
+            blocks.append(_group_heading(group, floor) + "\n" + "\n\n".join(texts))
     return "\n\n".join(blocks)
 
 

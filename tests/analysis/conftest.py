@@ -24,6 +24,10 @@ def write_results(
 ) -> Path:
     """Write a results folder; each row needs estimator, scenario, seed and the metrics.
 
+    A row's ``sensors`` (e.g. ``"camera+odometry"``) is written to runs.csv and as
+    ``estimator.uses`` to run.json; without it the run looks like one recorded before the
+    sensors were (empty ``sensors``, no ``uses``).
+
     The trajectory of a run is a straight line with a constant error ``err`` (row key, default
     the row's ``ate_m``) on x, ``-err`` on y and ``err/10`` rad on theta.
     """
@@ -75,6 +79,7 @@ def write_results(
                 "params": {"gain": 1.0},
                 "label": r["estimator"],
                 "config": {"gain": 1.0, "name": name},
+                **({"uses": str(r["sensors"]).split("+")} if r.get("sensors") else {}),
             },
             "config_key": f"key-{r['estimator']}",
             "scenario": r["scenario"],
@@ -110,7 +115,7 @@ def write_results(
             }
         )
         traj.to_csv(folder / "trajectory.csv", index=False)
-    frame = pd.DataFrame(full)[RUN_COLUMNS]
+    frame = pd.DataFrame(full).reindex(columns=RUN_COLUMNS)  # no "sensors" key: an older run
     frame.to_csv(root / "runs.csv", index=False)
     return root
 

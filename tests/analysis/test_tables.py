@@ -203,7 +203,11 @@ def test_family_summary_means_over_worlds_with_intervals_rates_and_counts():
 
 def test_paired_table_calls_the_planted_difference_and_not_the_tie():
     paired = family_tables.paired_table(_family_runs(), np.random.default_rng(0), ["good", "bad", "twin"])
-    assert set(paired.metric) == {"ate_m", "final_error_m"}
+    # recovery is compared in the family with kidnaps only
+    assert set(paired.metric) == {"ate_m", "final_error_m", "recovery_rate"}
+    assert set(paired.metric[paired.family == "rooms"]) == {"ate_m", "final_error_m"}
+    rec = paired[(paired.family == "kidnap") & (paired.metric == "recovery_rate")].set_index(["a", "b"])
+    assert rec.loc[("good", "bad"), "winner"] == "good"  # 12 of 12 worlds against 3 of 12
     ate = paired[(paired.family == "rooms") & (paired.metric == "ate_m")].set_index(["a", "b"])
     assert ate.loc[("good", "bad"), "winner"] == "good"
     assert ate.loc[("bad", "twin"), "winner"] == "twin"
