@@ -203,6 +203,9 @@ def test_compare_expands_families_into_worlds_and_prints_family_tables(tmp_path,
     assert "0/12" not in rooms_block.split("paired")[0]  # no kidnaps in rooms: a dash, not 0/n
     kidnap_block = text[text.index("kidnap (test)"):text.index("rooms (test)")]
     assert "0/6" in kidnap_block  # dead reckoning recovers none of 3 worlds x 2 seeds
+    # recovery is compared beside ATE where the family has kidnaps, and only there
+    assert "paired comparisons on ATE and recovery rate within odometry" in kidnap_block
+    assert "Recovery rate" in kidnap_block and "ecovery rate" not in rooms_block
     # The two odometry presets give identical poses: no difference is called.
     assert "no clear difference" in text and " beats " not in text
     for name in ("families.md", "families.tex", "families.csv", "families-paired.md",
@@ -236,3 +239,54 @@ def test_family_without_the_families_module_exits_2_in_one_line(tmp_path, monkey
     out = tmp_path / "out"
     code = main(["compare", "--family", "rooms", "--out", str(out), "--no-progress"])
     _assert_failed_cleanly(capsys, code, out, "--family")
+
+
+
+class _Sensing:
+    """Dead reckoning that declares other sensors: a stand-in member of another sensing group."""
+
+    config_class = None
+    presets: dict = {}
+
+    def reset(self, initial_pose, seed, setup):
+        self.pose = initial_pose
+
+    def step(self, step):
+        from ratslam2.interface import Estimate, Odometry
+
+        self.pose = self.pose.compose(Odometry(step.odometry.dx, step.odometry.dy,
+                                               step.odometry.dtheta))
+        return Estimate(self.pose)
+
+
+class Seer(_Sensing):
+    from ratslam2.interface import Sensor
+
+    name = "seer"
+    uses = frozenset({Sensor.ODOMETRY, Sensor.LANDMARKS})
+
+
+class Looker(_Sensing):
+    from ratslam2.interface import Sensor
+
+    name = "looker"
+    uses = frozenset({Sensor.ODOMETRY, Sensor.CAMERA})
+
+
+def test_compare_prints_a_block_per_sensing_group_with_the_floor_row(tmp_path, episodes, capsys):
+    loop, _ = episodes
+    out = tmp_path / "out"
+    code = main(["compare", "--scenarios", loop, "--estimators", f"{__name__}:Seer",
+                 f"{__name__}:Looker", "odometry", "--seeds", "1", "--out", str(out),
+                 "--workers", "1", "--no-progress"])
+    assert code == 0
+    text = capsys.readouterr().out
+    assert list(load_runs(out).sensors) == ["landmarks+odometry", "camera+odometry", "odometry"]
+    # the groups in their fixed order, not the order given
+    odo, camera, ids = text.split("== sensing group: ")[1:4]
+    assert odo.startswith("odometry ==")
+    assert camera.startswith("odometry + camera; floor row: odometry (dead reckoning) ==")
+    assert ids.startswith("odometry + landmarks (ids); floor row: odometry (dead reckoning) ==")
+    rows = [line.split()[0] for line in ids.splitlines()[3:] if line.strip()]
+    assert rows[:2] == ["seer", "odometry"] and "odometry (floor)" in ids
+    assert "looker" not in ids and "seer" not in camera  # no row outside its group
