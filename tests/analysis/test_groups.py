@@ -207,3 +207,13 @@ def test_runner_records_the_estimators_uses(tmp_path):
     run_many([spec], tmp_path / "out", workers=1, progress=False)
     assert load_run(tmp_path / "out", spec.run_id)["estimator"]["uses"] == ["odometry"]
     assert list(load_runs(tmp_path / "out").sensors) == ["odometry"]
+
+
+def test_repeated_headings_are_numbered_so_none_repeats():
+    from analysis.report import _unique_headings
+
+    blocks = [("h3", "x: error per axis"), ("p", "x: error per axis"), ("h3", "x: error per axis"),
+              ("h4", "x: error per axis (2)"), ("h3", "x: error per axis")]
+    out = [p for k, p in _unique_headings(blocks) if k != "p"]
+    assert len(out) == len(set(out)) == 4
+    assert out[0] == "x: error per axis" and _unique_headings(blocks)[1] == blocks[1]
