@@ -131,3 +131,14 @@ def test_paired_comparison_pairs_only_shared_worlds():
     assert missing.n_worlds == 0 and math.isnan(missing.p_value) and missing.winner == ""
     with pytest.raises(ValueError, match="world"):
         stats.paired_comparison(runs.drop(columns="world"), "ate_m", np.random.default_rng(0))
+
+
+def test_paired_comparison_of_given_pairs_corrects_over_those_pairs_only():
+    runs = _paired_runs(0.2)
+    every = stats.paired_comparison(runs, "ate_m", np.random.default_rng(0), n_boot=200)
+    chosen = stats.paired_comparison(runs, "ate_m", np.random.default_rng(0), n_boot=200,
+                                     pairs=[("b", "a"), ("c", "a")])
+    assert list(zip(chosen.a, chosen.b)) == [("b", "a"), ("c", "a")]
+    np.testing.assert_allclose(chosen.p_holm, stats.holm(chosen.p_value))
+    assert chosen.winner.tolist() == ["a", ""]  # b is worse; c ties with a
+    assert chosen.mean_diff.iloc[0] == pytest.approx(-every.mean_diff.iloc[0])
