@@ -291,12 +291,15 @@ def _merge_group(cells: pd.DataFrame, best: pd.DataFrame, group: str):
 def markdown_table(cells: pd.DataFrame, best: pd.DataFrame, group: str) -> str:
     """Render formatted ``cells`` as Markdown: ``best`` cells bold, ``group`` on its first row.
 
-    The first two columns are left-aligned, the rest right-aligned.
+    The first two columns and the text columns ``Comparison``, ``Metric`` and ``Verdict`` are
+    left-aligned, the rest (numbers) right-aligned.
     """
     headers = list(cells.columns)
+    words = {"Comparison", "Metric", "Verdict"}
+    align = ["---" if k < 2 or h in words else "---:" for k, h in enumerate(headers)]
     lines = [
         "| " + " | ".join(headers) + " |",
-        "| " + " | ".join(["---", "---"] + ["---:"] * (len(headers) - 2)) + " |",
+        "| " + " | ".join(align) + " |",
     ]
     previous = None
     for i in cells.index:
