@@ -63,6 +63,7 @@ __all__ = [
     "unexplained_motion",
     "after_kidnap",
     "robustness",
+    "association_scores",
 ]
 
 #: A step's estimate that lands farther than this from the previous estimate composed with the
@@ -515,3 +516,48 @@ def robustness(
 
     divergences = _divergences(err > divergence_m, divergence_steps, explained)
     return Robustness(false_jumps, false_rel, all_rel, divergences)
+
+
+def association_scores(assigned, true_ids, labels: str = "own") -> tuple[float, float]:
+    """Share of landmark readings associated correctly, and share dropped, over a run.
+
+    Parameters
+    ----------
+    assigned : array_like, shape (k,)
+        The estimator's association of each reading (NaN where it dropped the reading).
+    true_ids : array_like, shape (k,)
+        The true landmark id of each reading.
+    labels : str
+        ``"map"``: the associations are landmark-map ids, so a reading is right when its
+        association equals its true id. ``"own"``: they are the estimator's own landmark
+        indices (SLAM), so each index stands for the true id most of its readings have
+        (majority purity) and a reading is right when its true id is its index's majority id.
+
+    Returns
+    -------
+    correct, dropped : float
+        Fractions of all readings (NaN when there are none); a dropped reading is not correct.
+    """
+    a = np.asarray(assigned, dtype=float).reshape(-1)
+    t = np.asarray(true_ids, dtype=float).reshape(-1)
+    if a.shape != t.shape:
+        raise ValueError(f"assigned and true_ids must have one entry per reading, got {a.shape} and {t.shape}")
+    if labels not in ("own", "map"):
+        raise ValueError(f"labels must be 'own' or 'map', got {labels!r}")
+    if a.size == 0:
+        return math.nan, math.nan
+    kept = ~np.isnan(a)
+    if labels == "map":
+        right = kept & (a == t)
+    else:
+        right = np.zeros(a.size, dtype=bool)
+        if kept.any():
+            pairs = np.column_stack([a[kept], t[kept]])
+            uniq, counts = np.unique(pairs, axis=0, return_counts=True)
+            # the majority true id of each label: the most frequent (label, id) pair per label
+            order = np.lexsort((-counts, uniq[:, 0]))
+            first = np.r_[True, uniq[order][1:, 0] != uniq[order][:-1, 0]]
+            majority = dict(zip(uniq[order][first, 0], uniq[order][first, 1]))
+            right[kept] = np.array([majority[x] for x in a[kept]]) == t[kept]
+    return float(right.mean()), float((~kept).mean())
+

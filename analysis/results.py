@@ -248,6 +248,7 @@ def row_from_record(record: Mapping[str, Any]) -> dict[str, Any]:
         "false_relocalisations": num(m.get("false_relocalisations")),
         "relocalisations": num(m.get("relocalisations")),
         "divergences": num(m.get("divergences")),
+        "association_correct": num(m.get("association_correct")),
         **world_fields(record["scenario"]),
     }
 

@@ -150,9 +150,10 @@ def run_one(spec: RunSpec, out_dir: Path, cache_dir: Path | None = None) -> dict
     n = len(episode)
     if n == 0:
         raise ValueError(f"run {run_id}: the episode has no steps")
-    poses, durations, infos = replay(spec.estimator, episode, spec.seed, run_id)
+    poses, durations, infos, associations = replay(spec.estimator, episode, spec.seed, run_id,
+                                                   associations=True)
     truth = np.asarray(episode.truth, dtype=float)
-    record, trajectory = _score(spec, episode, poses, truth, durations, infos)
+    record, trajectory = _score(spec, episode, poses, truth, durations, infos, associations)
     write_run(
         out_dir,
         record,
@@ -163,7 +164,8 @@ def run_one(spec: RunSpec, out_dir: Path, cache_dir: Path | None = None) -> dict
     return row_from_record(record)
 
 
-def replay(estimator: EstimatorSpec, episode, seed: int, run_id: str = "replay"):
+def replay(estimator: EstimatorSpec, episode, seed: int, run_id: str = "replay", *,
+           associations: bool = False):
     """Build the estimator, reset it at the episode's start and feed it every step, timing each.
 
     Each step is checked once (:func:`ratslam2.interface.validate_step`) and handed over with only
@@ -178,6 +180,12 @@ def replay(estimator: EstimatorSpec, episode, seed: int, run_id: str = "replay")
         Wall time of each ``step`` call (s, ``time.perf_counter``).
     infos : list of dict
         ``Estimate.info`` of each step.
+    associations : tuple (assigned, labels) or None
+        Only with ``associations=True``: for an estimator that reported
+        ``Estimate.associations``, its association of every landmark reading of the episode
+        (float array aligned with ``episode.landmarks``' rows, NaN where dropped or not given)
+        and what its labels are (the estimator's ``association_ids``, ``"own"`` unless it says
+        ``"map"``); None for one that never did.
 
     Raises
     ------
@@ -191,7 +199,8 @@ def replay(estimator: EstimatorSpec, episode, seed: int, run_id: str = "replay")
     with more threads.
     """
     with single_blas_thread():
-        return _replay(estimator, episode, seed, run_id)
+        out = _replay(estimator, episode, seed, run_id)
+    return out if associations else out[:3]
 
 
 def _replay(estimator: EstimatorSpec, episode, seed: int, run_id: str):
@@ -205,6 +214,9 @@ def _replay(estimator: EstimatorSpec, episode, seed: int, run_id: str):
     poses = np.empty((n, 3))
     durations = np.empty(n)
     infos: list[dict[str, float]] = []
+    bounds = np.searchsorted(np.asarray(episode.landmarks[:, 0], dtype=np.int64), np.arange(n + 1))
+    assigned = np.full(len(episode.landmarks), np.nan)
+    associates = False
     clock = time.perf_counter
     i = -1
     try:
@@ -215,6 +227,15 @@ def _replay(estimator: EstimatorSpec, episode, seed: int, run_id: str):
             durations[i] = clock() - t0
             if not isinstance(estimate, Estimate):
                 raise ValueError(f"step returned {type(estimate).__name__}, not an Estimate")
+            if estimate.associations is not None:
+                given = len(step.landmarks)
+                if len(estimate.associations) != given:
+                    raise ValueError(f"Estimate.associations has {len(estimate.associations)} entries "
+                                     f"for the step's {given} landmark readings")
+                if given:  # readings are handed over in the episode's order
+                    assigned[bounds[i]:bounds[i] + given] = [
+                        np.nan if a is None else a for a in estimate.associations]
+                associates = True
             for key, value in estimate.info.items():
                 if not isinstance(value, (int, float, np.number)):
                     raise ValueError(f"Estimate.info[{key!r}] must be a number, got {type(value).__name__}")
@@ -223,10 +244,11 @@ def _replay(estimator: EstimatorSpec, episode, seed: int, run_id: str):
     except (Exception, SystemExit) as exc:
         where = f"estimator {estimator.label!r}, scenario {episode.scenario!r}, seed {seed}"
         raise ValueError(f"run {run_id} ({where}): step {i}: {_one_line(exc)}") from exc
-    return poses, durations, infos
+    labels = "map" if getattr(est, "association_ids", "own") == "map" else "own"
+    return poses, durations, infos, ((assigned, labels) if associates else None)
 
 
-def _score(spec, episode, poses, truth, durations, infos):
+def _score(spec, episode, poses, truth, durations, infos, associations=None):
     s = METRIC_SETTINGS
     err = metrics.error_series(poses, truth)
     pos_err = np.hypot(err[:, 0], err[:, 1])
@@ -251,6 +273,10 @@ def _score(spec, episode, poses, truth, durations, infos):
         "ms_per_step_p95": 1e3 * float(np.percentile(durations, 95)),
         "n_steps": len(truth),
     }
+    if associations is not None:  # only estimators that associate readings themselves
+        assigned, labels = associations
+        m["association_correct"], m["association_dropped"] = metrics.association_scores(
+            assigned, episode.landmarks[:, 1], labels)
     flags = [info.get("relocalised", np.nan) for info in infos]
     m.update(metrics.robustness(
         poses, truth, episode.odometry, episode.initial_pose.as_array(), kidnap_steps,

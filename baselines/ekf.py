@@ -1,10 +1,18 @@
 """EKF SLAM and map-given EKF localisation on filterpy's :class:`ExtendedKalmanFilter`.
 
 The state is the robot pose followed, in SLAM mode, by one ``(m_x, m_y)`` block per landmark in
-the order the landmarks were first seen (known data association; Probabilistic Robotics
-Table 10.2, with landmarks initialised from their first reading instead of at infinity). In map
-mode the state is the pose alone and the landmark positions come from
-:attr:`ratslam2.interface.SensorSetup.landmark_map` (Table 7.2).
+the order the landmarks were first seen (Probabilistic Robotics Table 10.2, with landmarks
+initialised from their first reading instead of at infinity). In map mode the state is the pose
+alone and the landmark positions come from :attr:`ratslam2.interface.SensorSetup.landmark_map`
+(Table 7.2).
+
+Data association (the ``association`` section, :mod:`baselines.association`): ``known`` uses the
+readings' ids; ``nn`` (nearest neighbour) and ``jcbc`` (joint compatibility branch and bound)
+pair anonymous readings with the landmarks in the state (SLAM) or on the map, from the predicted
+readings and the innovation covariances ``H P H^T + R`` of the predicted state. In SLAM an
+unpaired reading with no landmark inside the rejection gate starts a new landmark; one that is
+near a landmark but not paired with it is dropped. The paired readings then update the filter one
+after another, in the order they were read.
 
 filterpy's EKF is used for the measurement update (gain, Joseph-form covariance), and its four
 gaps are filled deliberately, each covered by a test:
@@ -32,6 +40,16 @@ import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter
 from scipy.stats import chi2
 
+from baselines.association import (
+    NEW,
+    AssociationConfig,
+    check_identities,
+    jcbb,
+    landmark_uses,
+    mahalanobis_table,
+    nearest_neighbour,
+    unassigned_kind,
+)
 from baselines.models import (
     NoiseConfig,
     inverse_observation,
@@ -39,6 +57,7 @@ from baselines.models import (
     jacobian_inverse_pose,
     jacobian_observation_landmark,
     jacobian_observation_pose,
+    observation_jacobians,
     observation_model,
 )
 from ratslam2 import se2
@@ -70,6 +89,8 @@ class EKFConfig:
         Standard deviation of the start position (m, > 0); small because the start is known.
     initial_heading_sigma : float
         Standard deviation of the start heading (rad, > 0).
+    association : AssociationConfig
+        How readings are paired with landmarks: ``known`` ids, ``nn`` or ``jcbc``.
     """
 
     mode: str = "slam"
@@ -77,11 +98,16 @@ class EKFConfig:
     gate_probability: float = 1.0
     initial_position_sigma: float = 1e-3  # m: the start pose is known
     initial_heading_sigma: float = 1e-3  # rad
+    association: AssociationConfig = field(default_factory=AssociationConfig)
 
     def __post_init__(self) -> None:
         check_choice("EKFConfig", "mode", self.mode, _MODES)
         if not isinstance(self.noise, NoiseConfig):
             raise ValueError(f"EKFConfig.noise must be a NoiseConfig, got {type(self.noise).__name__}")
+        if not isinstance(self.association, AssociationConfig):
+            raise ValueError(
+                f"EKFConfig.association must be an AssociationConfig, got {type(self.association).__name__}"
+            )
         require_positive("EKFConfig", self, ("initial_position_sigma", "initial_heading_sigma"))
         check_range("EKFConfig", "gate_probability", self.gate_probability, 0.0, 1.0, low_open=True)
 
@@ -190,9 +216,12 @@ def _H_map(x, landmark):
 class EKF:
     """Extended Kalman filter: EKF SLAM (``mode="slam"``) or localisation on a given map.
 
-    Consumes odometry and landmark observations. ``Estimate.info`` carries ``n_landmarks``
-    (in the state or the map), ``n_updates`` and ``n_gated`` (readings used / rejected this step)
-    and ``nis`` (the sum of this step's normalised innovations squared).
+    Consumes odometry and landmark readings (with ids for ``association.method = "known"``,
+    anonymous otherwise: ``uses`` follows the configuration). ``Estimate.info`` carries
+    ``n_landmarks`` (in the state or the map), ``n_updates`` and ``n_gated`` (readings used /
+    rejected this step), ``nis`` (the sum of this step's normalised innovations squared) and, when
+    it associates, ``n_dropped`` (readings left unpaired); ``Estimate.associations`` gives the
+    map id (map mode) or the state's landmark index (SLAM) of each reading, None where dropped.
     """
 
     config_class: ClassVar[type] = EKFConfig
@@ -202,15 +231,25 @@ class EKF:
         # the sensors' nominal noise, uninflated (exact for kinematic scenarios, not for physics)
         "nominal": EKFConfig(noise=NoiseConfig(motion_noise_scale=1.0, turn_translation_sigma=0.0,
                                                turn_rotation_sigma=0.0)),
+        # anonymous readings: the filter associates them itself
+        "nn": EKFConfig(association=AssociationConfig(method="nn")),
+        "jcbc": EKFConfig(association=AssociationConfig(method="jcbc")),
+        "map-nn": EKFConfig(mode="map", association=AssociationConfig(method="nn")),
+        "map-jcbc": EKFConfig(mode="map", association=AssociationConfig(method="jcbc")),
     }
     name: ClassVar[str] = "ekf"
+    #: The default configuration's sensors; an instance's ``uses`` follows its association.
     uses: ClassVar[frozenset] = frozenset({Sensor.ODOMETRY, Sensor.LANDMARKS})
+    #: What ``Estimate.associations`` holds: "map" ids or the estimator's "own" landmark indices.
+    association_ids: str = "own"
 
     def __init__(self, config: EKFConfig | None = None) -> None:
         config = EKFConfig() if config is None else config
         if not isinstance(config, EKFConfig):
             raise ValueError(f"EKF config must be an EKFConfig, got {type(config).__name__}")
         self.config = config
+        self.uses = landmark_uses(config.association)
+        self.association_ids = "map" if config.mode == "map" else "own"
         self._filter: _SlamEKF | None = None
 
     def reset(self, initial_pose: Pose2, seed, setup: SensorSetup) -> None:
@@ -220,6 +259,7 @@ class EKF:
             raise ValueError("EKF needs SensorSetup.landmark_sensor (range and bearing noise)")
         if cfg.mode == "map" and not setup.landmark_map:
             raise ValueError("EKF mode 'map' needs a non-empty SensorSetup.landmark_map")
+        check_identities("EKF", "EKFConfig", "ekf:nn", cfg.association, setup)
         sr, sb = cfg.noise.measurement_sigmas(setup.landmark_sensor)
         self._R = np.diag([sr * sr, sb * sb])
         self._noise = setup.odometry_noise
@@ -236,42 +276,94 @@ class EKF:
         u = step.odometry.as_array()
         s = cfg.noise.motion_sigmas(self._noise, u)
         kf.predict(u, np.diag(s * s))
-        n_updates = n_gated = 0
-        nis = 0.0
-        for obs in step.landmarks:
-            z = np.array([[obs.range], [obs.bearing]])
-            if cfg.mode == "map":
-                landmark = self._map.get(obs.id)
-                if landmark is None:
-                    continue  # not on the map: nothing to localise against
-                h, H, args = _h_map, _H_map, (landmark,)
-            else:
-                offset = self._slots.get(obs.id)
-                if offset is None:
-                    position = inverse_observation(kf.x[:3, 0], z[:, 0])
-                    self._slots[obs.id] = kf.add_landmark(position, z[:, 0], self._R)
-                    continue  # the first reading only places the landmark
-                h, H, args = _h_slam, _H_slam, (offset,)
-            Hm = H(kf.x, *args)
-            y = range_bearing_residual(z, h(kf.x, *args))
-            d2 = mahalanobis_squared(y, Hm @ kf.P @ Hm.T + self._R)
-            if d2 > self._gate:
-                n_gated += 1
-                continue
-            kf.update(z, H, h, R=self._R, args=args, hx_args=args, residual=range_bearing_residual)
-            kf.x[2, 0] = wrap_angle(kf.x[2, 0])  # filterpy never wraps the heading
-            n_updates += 1
-            nis += d2
+        self._n_updates = self._n_gated = 0
+        self._nis = 0.0
+        associations = None
+        if cfg.association.known:
+            for obs in step.landmarks:
+                z = np.array([obs.range, obs.bearing])
+                if cfg.mode == "map":
+                    if obs.id in self._map:  # a landmark not on the map gives nothing to localise against
+                        self._update(z, self._map[obs.id])
+                elif obs.id in self._slots:
+                    self._update(z, self._slots[obs.id])
+                else:  # the first reading only places the landmark
+                    self._slots[obs.id] = kf.add_landmark(inverse_observation(kf.x[:3, 0], z), z, self._R)
+        else:
+            associations = self._associate_and_update(step) if step.landmarks else ()
         P = kf.P
         kf.P = 0.5 * (P + P.T)  # keep the covariance exactly symmetric
         cov = kf.P[:3, :3].copy()
         n_landmarks = len(self._map) if cfg.mode == "map" else len(self._slots)
-        return Estimate(
-            Pose2.from_array(kf.x[:3, 0]),
-            cov,
-            {"n_landmarks": float(n_landmarks), "n_updates": float(n_updates),
-             "n_gated": float(n_gated), "nis": nis},
-        )
+        info = {"n_landmarks": float(n_landmarks), "n_updates": float(self._n_updates),
+                "n_gated": float(self._n_gated), "nis": self._nis}
+        if not cfg.association.known:
+            info["n_dropped"] = float(sum(a is None for a in associations))
+        return Estimate(Pose2.from_array(kf.x[:3, 0]), cov, info, associations)
+
+    def _update(self, z: np.ndarray, landmark) -> None:
+        """One reading's update against a map position (2,) or a state offset (int), gated."""
+        kf = self._filter
+        if self.config.mode == "map":
+            h, H, args = _h_map, _H_map, (landmark,)
+        else:
+            h, H, args = _h_slam, _H_slam, (landmark,)
+        zc = z.reshape(2, 1)
+        Hm = H(kf.x, *args)
+        y = range_bearing_residual(zc, h(kf.x, *args))
+        d2 = mahalanobis_squared(y, Hm @ kf.P @ Hm.T + self._R)
+        if d2 > self._gate:
+            self._n_gated += 1
+            return
+        kf.update(zc, H, h, R=self._R, args=args, hx_args=args, residual=range_bearing_residual)
+        kf.x[2, 0] = wrap_angle(kf.x[2, 0])  # filterpy never wraps the heading
+        self._n_updates += 1
+        self._nis += d2
+
+    def _associate_and_update(self, step: Step) -> tuple[int | None, ...]:
+        """Pair the anonymous readings with landmarks (NN or JCBB), then update; the pairing."""
+        cfg, kf = self.config, self._filter
+        assoc = cfg.association
+        z = np.array([[o.range, o.bearing] for o in step.landmarks])
+        pose = kf.x[:3, 0]
+        n = kf.dim_x
+        if cfg.mode == "map":
+            keys = list(self._map)
+            positions = np.array([self._map[k] for k in keys]).reshape(-1, 2)
+            H, _ = observation_jacobians(pose, positions)
+            P = kf.P[:3, :3]
+        else:
+            keys = list(self._slots)
+            offsets = [self._slots[k] for k in keys]
+            positions = np.array([kf.x[o:o + 2, 0] for o in offsets]).reshape(-1, 2)
+            Hp, Hm = observation_jacobians(pose, positions)
+            H = np.zeros((len(keys), 2, n))
+            H[:, :, :3] = Hp
+            for i, o in enumerate(offsets):
+                H[i, :, o:o + 2] = Hm[i]
+            P = kf.P
+        zhat = observation_model(pose, positions).reshape(-1, 2)
+        S = np.einsum("lin,nm,ljm->lij", H, P, H) + self._R
+        d2 = mahalanobis_table(z, zhat, S)
+        if assoc.method == "jcbc":
+            pairing = jcbb(z, zhat, H, P, self._R, assoc.gate, assoc.joint_probability, assoc.max_nodes)
+        else:
+            pairing = nearest_neighbour(d2, assoc.gate)
+        if cfg.mode != "map":
+            pairing = unassigned_kind(d2, pairing, assoc.new_landmark_gate)
+        out: list[int | None] = []
+        for k, a in enumerate(pairing):
+            if a >= 0:
+                key = keys[a]
+                self._update(z[k], self._map[key] if cfg.mode == "map" else self._slots[key])
+                out.append(int(key))
+            elif a == NEW:
+                key = len(self._slots)
+                self._slots[key] = kf.add_landmark(inverse_observation(kf.x[:3, 0], z[k]), z[k], self._R)
+                out.append(key)
+            else:
+                out.append(None)
+        return tuple(out)
 
     @property
     def state(self) -> tuple[np.ndarray, np.ndarray]:

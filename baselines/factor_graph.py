@@ -16,6 +16,15 @@ reads landmarks already in the graph and that guess explains them badly, the ini
 replaced by the pose that fits those readings best (a small front-end step, needed because the
 bearing-range factors are far from linear around a guess that is metres off).
 
+Without identities (``association.method = "nn"``) each step's readings are paired by nearest
+neighbour (:mod:`baselines.association`) with the landmarks in the graph, from the new pose's
+initial guess: the innovation covariance is ``H_x Sigma_x H_x^T + H_m Sigma_m H_m^T + R``, with
+``Sigma_x`` the previous pose's marginal propagated by the odometry noise and ``Sigma_m`` each
+nearby landmark's marginal (landmarks predicted beyond the sensor's range plus a margin are not
+candidates). An unpaired reading with no landmark inside the rejection gate becomes a new
+landmark; one near a landmark but not paired is dropped. The kidnap re-guess of the ``robust``
+preset needs known landmarks and is not done without identities.
+
 References
 ----------
 M. Kaess et al., "iSAM2: Incremental smoothing and mapping using the Bayes tree", IJRR 31(2), 2012.
@@ -31,7 +40,16 @@ import gtsam
 import numpy as np
 from gtsam.symbol_shorthand import L, X
 
-from baselines.models import NoiseConfig, inverse_observation, observation_model
+from baselines.association import (
+    NEW,
+    AssociationConfig,
+    check_identities,
+    landmark_uses,
+    mahalanobis_table,
+    nearest_neighbour,
+    unassigned_kind,
+)
+from baselines.models import NoiseConfig, inverse_observation, observation_jacobians, observation_model
 from ratslam2 import se2
 from ratslam2.angles import angle_diff, wrap_angle
 from ratslam2.config import check_choice, check_integer, require_positive
@@ -63,6 +81,11 @@ class FactorGraphConfig:
     reinit_threshold : float
         Mean chi-square per reading of known landmarks above which a new pose's initial guess is
         taken from the landmarks instead of the odometry (> 0; ours).
+    association : AssociationConfig
+        ``known`` ids or ``nn``; ``jcbc`` is not offered.
+    candidate_margin : float
+        Landmarks predicted farther than the sensor's range plus this are not association
+        candidates (m, > 0; ours).
     """
 
     noise: NoiseConfig = field(default_factory=NoiseConfig)
@@ -73,8 +96,17 @@ class FactorGraphConfig:
     relinearize_threshold: float = 0.01  # iSAM2: relinearise variables whose delta exceeds this
     relinearize_skip: int = 1  # iSAM2: check for relinearisation every this many updates
     reinit_threshold: float = 9.0  # mean chi-square per reading above which a new pose is re-guessed
+    association: AssociationConfig = field(default_factory=AssociationConfig)
+    candidate_margin: float = 2.0  # m beyond the sensor's range
 
     def __post_init__(self) -> None:
+        if not isinstance(self.association, AssociationConfig):
+            raise ValueError(
+                f"FactorGraphConfig.association must be an AssociationConfig, got {type(self.association).__name__}"
+            )
+        if self.association.method == "jcbc":
+            raise ValueError("FactorGraphConfig.association.method must be 'known' or 'nn', got 'jcbc'")
+        require_positive("FactorGraphConfig", self, ("candidate_margin",))
         if not isinstance(self.noise, NoiseConfig):
             raise ValueError(f"FactorGraphConfig.noise must be a NoiseConfig, got {type(self.noise).__name__}")
         require_positive("FactorGraphConfig", self, (
@@ -144,15 +176,21 @@ class FactorGraph:
     presets: ClassVar[dict] = {
         "default": FactorGraphConfig(),
         "robust": FactorGraphConfig(odometry_kernel="cauchy"),
+        # anonymous readings, nearest-neighbour association
+        "nn": FactorGraphConfig(association=AssociationConfig(method="nn")),
     }
     name: ClassVar[str] = "factor-graph"
+    #: The default configuration's sensors; an instance's ``uses`` follows its association.
     uses: ClassVar[frozenset] = frozenset({Sensor.ODOMETRY, Sensor.LANDMARKS})
+    #: ``Estimate.associations`` holds the graph's own landmark indices.
+    association_ids: ClassVar[str] = "own"
 
     def __init__(self, config: FactorGraphConfig | None = None) -> None:
         config = FactorGraphConfig() if config is None else config
         if not isinstance(config, FactorGraphConfig):
             raise ValueError(f"FactorGraph config must be a FactorGraphConfig, got {type(config).__name__}")
         self.config = config
+        self.uses = landmark_uses(config.association)
         self._isam: gtsam.ISAM2 | None = None
 
     def reset(self, initial_pose: Pose2, seed, setup: SensorSetup) -> None:
@@ -160,6 +198,8 @@ class FactorGraph:
         cfg = self.config
         if setup.landmark_sensor is None:
             raise ValueError("FactorGraph needs SensorSetup.landmark_sensor (range and bearing noise)")
+        check_identities("FactorGraph", "FactorGraphConfig", "factor-graph:nn", cfg.association, setup)
+        self._max_range = setup.landmark_sensor.max_range
         params = gtsam.ISAM2Params()
         params.setRelinearizeThreshold(cfg.relinearize_threshold)
         params.relinearizeSkip = cfg.relinearize_skip
@@ -183,6 +223,7 @@ class FactorGraph:
         self._initial.insert(X(0), gtsam.Pose2(*pose))
         self._isam.update(graph, values)
         self._pose = pose
+        self._pose_cov = np.diag([cfg.prior_position_sigma**2] * 2 + [cfg.prior_heading_sigma**2])
 
     def _odometry_noise(self, u: np.ndarray):
         cfg = self.config
@@ -219,13 +260,20 @@ class FactorGraph:
                 reinitialised = 1.0
         values.insert(X(k), gtsam.Pose2(*guess))
         self._initial.insert(X(k), gtsam.Pose2(*guess))
-        for obs in step.landmarks:
-            if obs.id not in self._landmarks:
+        associations = None
+        if cfg.association.known:
+            keys = [obs.id for obs in step.landmarks]
+        else:
+            keys = associations = self._associate(step, guess, u)
+        for obs, key in zip(step.landmarks, keys):
+            if key is None:
+                continue
+            if key not in self._landmarks:
                 position = inverse_observation(guess, (obs.range, obs.bearing))
-                values.insert(L(obs.id), position)
-                self._initial.insert(L(obs.id), position)
-                self._landmarks.add(obs.id)
-            graph.add(gtsam.BearingRangeFactor2D(X(k), L(obs.id), gtsam.Rot2(obs.bearing), obs.range,
+                values.insert(L(key), position)
+                self._initial.insert(L(key), position)
+                self._landmarks.add(key)
+            graph.add(gtsam.BearingRangeFactor2D(X(k), L(key), gtsam.Rot2(obs.bearing), obs.range,
                                                  self._meas_noise))
         self._isam.update(graph, values)
         self._n_factors += graph.size()
@@ -233,12 +281,52 @@ class FactorGraph:
         pose = self._isam.calculateEstimatePose2(X(k))
         self._pose = np.array([pose.x(), pose.y(), pose.theta()])
         cov = body_to_world_covariance(self._isam.marginalCovariance(X(k)), pose.theta())
-        return Estimate(
-            Pose2.from_array(self._pose),
-            cov,
-            {"n_poses": float(k + 1), "n_landmarks": float(len(self._landmarks)),
-             "n_factors": float(self._n_factors), "reinitialised": reinitialised},
-        )
+        self._pose_cov = cov
+        info = {"n_poses": float(k + 1), "n_landmarks": float(len(self._landmarks)),
+                "n_factors": float(self._n_factors), "reinitialised": reinitialised}
+        if associations is not None:
+            info["n_dropped"] = float(sum(a is None for a in associations))
+        return Estimate(Pose2.from_array(self._pose), cov, info, associations)
+
+    def _associate(self, step: Step, guess: np.ndarray, u: np.ndarray) -> tuple[int | None, ...]:
+        """Nearest-neighbour pairing of anonymous readings with the graph's landmarks (see module doc).
+
+        Returns the landmark index of each reading (a new index for a new landmark), None where
+        dropped.
+        """
+        assoc = self.config.association
+        if not step.landmarks:
+            return ()
+        z = np.array([[o.range, o.bearing] for o in step.landmarks])
+        known = sorted(self._landmarks)
+        positions = np.array([self._isam.calculateEstimatePoint2(L(j)) for j in known]).reshape(-1, 2)
+        zhat = observation_model(guess, positions).reshape(-1, 2)
+        near = np.flatnonzero(zhat[:, 0] <= self._max_range + self.config.candidate_margin)
+        keys = [known[i] for i in near]
+        positions, zhat = positions[near], zhat[near]
+        # the new pose's covariance: the last marginal propagated by the odometry noise
+        G = se2.jacobian_compose_pose(self._pose, u)
+        V = se2.jacobian_compose_increment(self._pose)
+        sig = self.config.noise.motion_sigmas(self._noise, u)
+        Px = G @ self._pose_cov @ G.T + V @ np.diag(sig * sig) @ V.T
+        Hp, Hm = observation_jacobians(guess, positions)
+        Pm = np.array([self._isam.marginalCovariance(L(j)) for j in keys]).reshape(-1, 2, 2)
+        sb, sr = self._meas_sigmas
+        R = np.diag([sr * sr, sb * sb])
+        S = (np.einsum("lia,ab,ljb->lij", Hp, Px, Hp) + np.einsum("lia,lab,ljb->lij", Hm, Pm, Hm) + R)
+        d2 = mahalanobis_table(z, zhat, S)
+        pairing = unassigned_kind(d2, nearest_neighbour(d2, assoc.gate), assoc.new_landmark_gate)
+        out: list[int | None] = []
+        next_key = len(self._landmarks)
+        for a in pairing:
+            if a >= 0:
+                out.append(int(keys[a]))
+            elif a == NEW:
+                out.append(next_key)
+                next_key += 1
+            else:
+                out.append(None)
+        return tuple(out)
 
     @property
     def graph(self) -> tuple[gtsam.NonlinearFactorGraph, gtsam.Values]:

@@ -17,6 +17,14 @@ because the number of visible landmarks varies from step to step and a raw produ
 averages jump with the count rather than with the fit. Steps without mapped readings leave the
 averages alone.
 
+Without identities (``association.method = "nn"``) each particle pairs each reading with the map
+landmark that explains it best from that particle's pose (maximum-likelihood association, per
+particle, as in FastSLAM's per-particle association); a reading that no landmark explains within
+the individual gate contributes the gate's likelihood instead (an outlier floor), so one stray
+reading cannot wipe out the right particles. ``Estimate.associations`` reports, per reading, the
+landmark most of the posterior weight pairs it with (None where most of the weight finds it
+outside every landmark's gate).
+
 filterpy's resamplers draw from numpy's global generator and can index past the end when the
 weights sum to slightly under one; :func:`systematic_resample` takes the run's generator and is
 tested against ``filterpy.monte_carlo.systematic_resample`` on the same uniform draw.
@@ -33,6 +41,7 @@ from typing import ClassVar
 
 import numpy as np
 
+from baselines.association import AssociationConfig, check_identities, landmark_uses
 from baselines.models import NoiseConfig, observation_model
 from ratslam2 import se2
 from ratslam2.angles import angle_diff, circular_mean, wrap_angle
@@ -47,6 +56,7 @@ __all__ = [
     "effective_sample_size",
     "log_likelihood",
     "weighted_pose",
+    "associated_log_likelihood",
 ]
 
 
@@ -75,6 +85,9 @@ class MCLConfig:
         Spread of the particles around the known start position (m, > 0).
     initial_heading_sigma : float
         Spread of their headings (rad, > 0).
+    association : AssociationConfig
+        ``known`` ids, or ``nn`` (per-particle maximum likelihood with the individual gate as
+        an outlier floor); ``jcbc`` is not offered.
     """
 
     n_particles: int = 1000  # M
@@ -84,9 +97,16 @@ class MCLConfig:
     alpha_fast: float = 0.0  # short-term rate; 0 <= alpha_slow < alpha_fast to inject
     initial_position_sigma: float = 0.02  # m: spread of the particles around the known start
     initial_heading_sigma: float = 0.01  # rad
+    association: AssociationConfig = field(default_factory=AssociationConfig)
 
     def __post_init__(self) -> None:
         check_integer("MCLConfig", "n_particles", self.n_particles, minimum=1)
+        if not isinstance(self.association, AssociationConfig):
+            raise ValueError(
+                f"MCLConfig.association must be an AssociationConfig, got {type(self.association).__name__}"
+            )
+        if self.association.method == "jcbc":
+            raise ValueError("MCLConfig.association.method must be 'known' or 'nn', got 'jcbc'")
         if not isinstance(self.noise, NoiseConfig):
             raise ValueError(f"MCLConfig.noise must be a NoiseConfig, got {type(self.noise).__name__}")
         require_positive("MCLConfig", self, ("initial_position_sigma", "initial_heading_sigma"))
@@ -177,6 +197,44 @@ def log_likelihood(particles, landmarks, measurements, sigmas) -> np.ndarray:
     return -0.5 * np.sum(dr * dr + db * db, axis=1) - z.shape[0] * np.log(2 * np.pi * sr * sb)
 
 
+def associated_log_likelihood(particles, landmarks, measurements, sigmas, gate: float):
+    """Per-particle maximum-likelihood association of anonymous readings and its log density.
+
+    For particle i and reading k, the landmark j minimising the whitened squared residual
+    ``d2_ikj`` is chosen; ``min(d2_ikj, gate)`` enters the Gaussian log density of
+    :func:`log_likelihood` (the gate is the outlier floor).
+
+    Parameters
+    ----------
+    particles : array_like, shape (M, 3)
+    landmarks : array_like, shape (L, 2)
+        Map positions of every landmark (L >= 1).
+    measurements : array_like, shape (K, 2)
+    sigmas : array_like, shape (2,)
+    gate : float
+        Floor of the per-reading log density, as a whitened squared residual.
+
+    Returns
+    -------
+    log_like : numpy.ndarray, shape (M,)
+    choice : numpy.ndarray of int, shape (M, K)
+        The landmark index each particle pairs each reading with, -1 beyond the gate.
+    """
+    p = np.asarray(particles, dtype=float)
+    m = np.asarray(landmarks, dtype=float)
+    z = np.asarray(measurements, dtype=float)
+    sr, sb = (float(v) for v in sigmas)
+    zhat = observation_model(p[:, None, :], m[None, :, :])  # (M, L, 2)
+    dr = (z[None, :, None, 0] - zhat[:, None, :, 0]) / sr  # (M, K, L)
+    db = angle_diff(z[None, :, None, 1], zhat[:, None, :, 1]) / sb
+    d2 = dr * dr + db * db
+    choice = np.argmin(d2, axis=2)
+    best = np.take_along_axis(d2, choice[..., None], axis=2)[..., 0]
+    choice = np.where(best <= gate, choice, -1)
+    ll = -0.5 * np.sum(np.minimum(best, gate), axis=1) - z.shape[0] * np.log(2 * np.pi * sr * sb)
+    return ll, choice
+
+
 def weighted_pose(particles, weights) -> tuple[np.ndarray, np.ndarray]:
     """Weighted mean pose (circular mean heading) and covariance (3, 3) of a particle set."""
     p = np.asarray(particles, dtype=float)
@@ -203,15 +261,22 @@ class MCL:
     presets: ClassVar[dict] = {
         "default": MCLConfig(),
         "augmented": MCLConfig(alpha_slow=0.001, alpha_fast=0.05),
+        # anonymous readings, associated per particle
+        "nn": MCLConfig(association=AssociationConfig(method="nn")),
+        "augmented-nn": MCLConfig(alpha_slow=0.001, alpha_fast=0.05, association=AssociationConfig(method="nn")),
     }
     name: ClassVar[str] = "mcl"
+    #: The default configuration's sensors; an instance's ``uses`` follows its association.
     uses: ClassVar[frozenset] = frozenset({Sensor.ODOMETRY, Sensor.LANDMARKS})
+    #: ``Estimate.associations`` holds landmark-map ids.
+    association_ids: ClassVar[str] = "map"
 
     def __init__(self, config: MCLConfig | None = None) -> None:
         config = MCLConfig() if config is None else config
         if not isinstance(config, MCLConfig):
             raise ValueError(f"MCL config must be an MCLConfig, got {type(config).__name__}")
         self.config = config
+        self.uses = landmark_uses(config.association)
         self._particles: np.ndarray | None = None
 
     def reset(self, initial_pose: Pose2, seed, setup: SensorSetup) -> None:
@@ -220,10 +285,14 @@ class MCL:
             raise ValueError("MCL needs SensorSetup.landmark_sensor (range and bearing noise)")
         if not setup.landmark_map:
             raise ValueError("MCL needs a non-empty SensorSetup.landmark_map (localisation on a given map)")
+        check_identities("MCL", "MCLConfig", "mcl:nn", cfg.association, setup)
         self._rng = np.random.default_rng(seed)
         self._sigmas = cfg.noise.measurement_sigmas(setup.landmark_sensor)
         self._noise = setup.odometry_noise
         self._map = {k: np.asarray(v, dtype=float) for k, v in setup.landmark_map.items()}
+        self._map_ids = np.array(list(self._map), dtype=int)
+        self._map_xy = np.array([self._map[k] for k in self._map_ids]).reshape(-1, 2)
+        self._gate = cfg.association.gate
         self._bounds = setup.bounds
         m = cfg.n_particles
         spread = np.array([cfg.initial_position_sigma] * 2 + [cfg.initial_heading_sigma])
@@ -250,14 +319,19 @@ class MCL:
         sig = cfg.noise.motion_sigmas(self._noise, u)
         self._particles = se2.compose(self._particles, u + rng.normal(size=(m, 3)) * sig)
 
-        seen = [o for o in step.landmarks if o.id in self._map]
+        known = cfg.association.known
+        seen = [o for o in step.landmarks if o.id in self._map] if known else list(step.landmarks)
         injected = 0
         resampled = 0
         ratio = 1.0
+        choice = None
         if seen:
-            lm = np.array([self._map[o.id] for o in seen])
             z = np.array([[o.range, o.bearing] for o in seen])
-            ll = log_likelihood(self._particles, lm, z, self._sigmas)
+            if known:
+                lm = np.array([self._map[o.id] for o in seen])
+                ll = log_likelihood(self._particles, lm, z, self._sigmas)
+            else:
+                ll, choice = associated_log_likelihood(self._particles, self._map_xy, z, self._sigmas, self._gate)
             log_w = self._log_w + ll
             # log of the predictive likelihood sum_i w_i p(z|x_i), per reading (see module doc)
             top = log_w.max()
@@ -278,6 +352,7 @@ class MCL:
         total = w_belief.sum()
         w_belief = w if total <= 0 else w_belief / total
         mean, cov = weighted_pose(self._particles, w_belief)
+        associations = None if known else self._vote(choice, w_belief, len(step.landmarks))
         ess = effective_sample_size(w)
         p_inject = max(0.0, 1.0 - ratio) if cfg.augmented else 0.0
         if p_inject > 0.0 or ess < cfg.resample_threshold * m:
@@ -296,7 +371,20 @@ class MCL:
             cov,
             {"ess": ess, "resampled": float(resampled),
              "injected": float(injected), "likelihood_ratio": float(ratio)},
+            associations,
         )
+
+    def _vote(self, choice, weights, n_readings: int) -> tuple[int | None, ...]:
+        """Per reading, the map id with the most posterior weight behind it (None: outside the gates)."""
+        if choice is None:
+            return (None,) * n_readings
+        n_map = len(self._map_ids)
+        out: list[int | None] = []
+        for k in range(choice.shape[1]):
+            votes = np.bincount(choice[:, k] + 1, weights=weights, minlength=n_map + 1)
+            top = int(np.argmax(votes))
+            out.append(None if top == 0 else int(self._map_ids[top - 1]))
+        return tuple(out)
 
     @property
     def particles(self) -> tuple[np.ndarray, np.ndarray]:

@@ -32,6 +32,7 @@ __all__ = [
     "observation_model",
     "jacobian_observation_pose",
     "jacobian_observation_landmark",
+    "observation_jacobians",
     "inverse_observation",
     "jacobian_inverse_pose",
     "jacobian_inverse_measurement",
@@ -147,6 +148,25 @@ def jacobian_observation_landmark(pose, landmark) -> np.ndarray:
     """:math:`\\partial h / \\partial (m_x, m_y)`, shape (2, 2), for one landmark."""
     ddx, ddy, q, r = _deltas(pose, landmark)
     return np.array([[ddx / r, ddy / r], [-ddy / q, ddx / q]])
+
+
+def observation_jacobians(pose, landmarks) -> tuple[np.ndarray, np.ndarray]:
+    """Both Jacobians for many landmarks from one pose: ``(H_pose (L, 2, 3), H_landmark (L, 2, 2))``.
+
+    The vectorised :func:`jacobian_observation_pose` and :func:`jacobian_observation_landmark`.
+    """
+    p = np.asarray(pose, dtype=float).reshape(3)
+    m = np.asarray(landmarks, dtype=float).reshape(-1, 2)
+    ddx, ddy = m[:, 0] - p[0], m[:, 1] - p[1]
+    q = ddx * ddx + ddy * ddy
+    r = np.sqrt(q)
+    Hm = np.empty((len(m), 2, 2))
+    Hm[:, 0, 0], Hm[:, 0, 1] = ddx / r, ddy / r
+    Hm[:, 1, 0], Hm[:, 1, 1] = -ddy / q, ddx / q
+    Hp = np.zeros((len(m), 2, 3))
+    Hp[:, :, :2] = -Hm
+    Hp[:, 1, 2] = -1.0
+    return Hp, Hm
 
 
 def inverse_observation(pose, measurement) -> np.ndarray:

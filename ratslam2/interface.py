@@ -124,12 +124,15 @@ class Odometry:
 
 @dataclass(frozen=True)
 class LandmarkObservation:
-    """A range-bearing reading of a landmark with known identity (known data association).
+    """A range-bearing reading of a landmark, with its identity or without one.
 
-    ``range`` in metres (> 0); ``bearing`` in radians, counter-clockwise from the robot's heading.
+    ``id`` is the landmark's identity (known data association), or None for an anonymous
+    reading (the sensor withholds identities, or :func:`restrict_step` removed it for an
+    estimator that uses :attr:`Sensor.ANONYMOUS_LANDMARKS`). ``range`` in metres (> 0);
+    ``bearing`` in radians, counter-clockwise from the robot's heading.
     """
 
-    id: int
+    id: int | None
     range: float
     bearing: float
 
@@ -137,17 +140,24 @@ class LandmarkObservation:
         _finite("LandmarkObservation", range=self.range, bearing=self.bearing)
         if self.range <= 0:
             raise ValueError(f"LandmarkObservation.range must be > 0 m, got {self.range!r}")
-        object.__setattr__(self, "id", int(self.id))
+        if self.id is not None:
+            object.__setattr__(self, "id", int(self.id))
         object.__setattr__(self, "range", float(self.range))
         object.__setattr__(self, "bearing", wrap_angle(self.bearing))
 
 
 class Sensor(str, Enum):
-    """The kinds of data a :class:`Step` carries; an estimator's ``uses`` names a subset."""
+    """The kinds of data a :class:`Step` carries; an estimator's ``uses`` names a subset.
+
+    ``LANDMARKS`` are the range-bearing readings as the sensor gives them (with identities where
+    it has them); ``ANONYMOUS_LANDMARKS`` are the same readings with every ``id`` None, for an
+    estimator that does its own data association.
+    """
 
     ODOMETRY = "odometry"
     CAMERA = "camera"
     LANDMARKS = "landmarks"
+    ANONYMOUS_LANDMARKS = "anonymous-landmarks"
 
 
 @dataclass(frozen=True)
@@ -210,9 +220,10 @@ def validate_step(step: object) -> Step:
 def restrict_step(step: Step, uses: frozenset[Sensor]) -> Step:
     """The step as an estimator that consumes ``uses`` is given it: other sensors' data removed.
 
-    Without :attr:`Sensor.CAMERA` in ``uses`` the image is None; without
-    :attr:`Sensor.LANDMARKS` the landmarks are empty. Odometry is always kept (every step has
-    it). The step itself is returned when nothing has to be removed.
+    Without :attr:`Sensor.CAMERA` in ``uses`` the image is None. With :attr:`Sensor.LANDMARKS`
+    the landmark readings are kept as they are; with :attr:`Sensor.ANONYMOUS_LANDMARKS` alone
+    they are kept with their ids set to None; with neither they are empty. Odometry is always
+    kept (every step has it). The step itself is returned when nothing has to be removed.
 
     Parameters
     ----------
@@ -222,14 +233,15 @@ def restrict_step(step: Step, uses: frozenset[Sensor]) -> Step:
         The estimator's ``uses``.
     """
     drop_image = step.image is not None and Sensor.CAMERA not in uses
-    drop_landmarks = bool(step.landmarks) and Sensor.LANDMARKS not in uses
-    if not (drop_image or drop_landmarks):
+    landmarks = step.landmarks
+    if landmarks and Sensor.LANDMARKS not in uses:
+        if Sensor.ANONYMOUS_LANDMARKS not in uses:
+            landmarks = ()
+        elif any(o.id is not None for o in landmarks):
+            landmarks = tuple(replace(o, id=None) for o in landmarks)
+    if not drop_image and landmarks is step.landmarks:
         return step
-    return replace(
-        step,
-        image=None if drop_image else step.image,
-        landmarks=() if drop_landmarks else step.landmarks,
-    )
+    return replace(step, image=None if drop_image else step.image, landmarks=landmarks)
 
 
 @dataclass(frozen=True)
@@ -245,11 +257,18 @@ class Estimate:
     info : Mapping[str, float]
         What the estimator knows about itself, e.g. ``entropy``, ``relocalised`` (0/1),
         ``n_memories``. Values are numbers so they can be tabulated.
+    associations : tuple of (int or None), or None
+        For an estimator that does its own data association: one entry per landmark reading of
+        the step it was given, in order: the landmark the reading was associated with (a
+        ``SensorSetup.landmark_map`` id for map-based localisation, the estimator's own landmark
+        index for SLAM), or None where the reading was dropped. None (the default) for an
+        estimator that does not associate. The runner scores it against the true identities.
     """
 
     pose: Pose2
     covariance: np.ndarray | None = None
     info: Mapping[str, float] = field(default_factory=dict)
+    associations: tuple[int | None, ...] | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.pose, Pose2):
@@ -260,6 +279,12 @@ class Estimate:
                 raise ValueError(f"Estimate.covariance must be 3x3, got shape {cov.shape}")
             object.__setattr__(self, "covariance", cov)
         object.__setattr__(self, "info", dict(self.info))
+        if self.associations is not None:
+            assoc = tuple(self.associations)
+            for a in assoc:
+                if a is not None and (isinstance(a, bool) or not isinstance(a, (int, np.integer))):
+                    raise ValueError(f"Estimate.associations must hold int or None, got {a!r}")
+            object.__setattr__(self, "associations", tuple(None if a is None else int(a) for a in assoc))
 
 
 @dataclass(frozen=True)
@@ -306,12 +331,17 @@ class OdometryNoise:
 
 @dataclass(frozen=True)
 class LandmarkSensorSetup:
-    """Nominal range-bearing landmark sensor: limits and Gaussian noise."""
+    """Nominal range-bearing landmark sensor: limits, Gaussian noise, whether it gives identities.
+
+    ``identities`` is False when the sensor withholds landmark identities (every reading's
+    ``id`` is None); an estimator that needs known association then refuses to reset.
+    """
 
     max_range: float  # m
     field_of_view: float  # rad, full angle, centred on the heading
     range_sigma: float  # m
     bearing_sigma: float  # rad
+    identities: bool = True  # the readings carry the landmark's id
 
 
 @dataclass(frozen=True)
@@ -401,7 +431,9 @@ class EstimatorFamily(Protocol):
     name : str
         The estimator's name; it labels the class's rows in tables unless a label is given.
     uses : frozenset of Sensor
-        The sensors its instances consume; the runner hands them only these.
+        The sensors its default configuration's instances consume. An instance's own ``uses``
+        may depend on its configuration (a preset that does its own data association uses
+        :attr:`Sensor.ANONYMOUS_LANDMARKS`); the runner and the contract read the instance's.
     config_class : type or None
         The frozen configuration dataclass the constructor takes, or None for a class that takes
         no configuration (it is then built with no arguments and accepts no params).

@@ -148,7 +148,8 @@ class Episode:
     truth : numpy.ndarray, shape (n, 3)
         True ``x, y, theta`` after each step.
     landmarks : numpy.ndarray, shape (k, 4)
-        Every landmark reading as ``step, id, range, bearing``, sorted by step.
+        Every landmark reading as ``step, id, range, bearing``, sorted by step; ``id`` is the
+        true identity even where the sensor withholds it from the steps.
     images : numpy.ndarray or None, shape (n, height, width, 3), uint8
         The camera image of each step, or None if the camera was off.
     kidnaps : tuple of Kidnap
@@ -183,15 +184,24 @@ class Episode:
             raise ValueError("Episode.landmarks must be sorted by step")
         # Per-step slices into the landmark table, so step(i) costs O(observations).
         object.__setattr__(self, "_lm_bounds", np.searchsorted(rows, np.arange(n + 1)))
+        sensor = self.setup.landmark_sensor
+        object.__setattr__(self, "_ids_shown", sensor is None or sensor.identities)
 
     def __len__(self) -> int:
         return len(self.times)
 
     def step(self, i: int) -> Step:
-        """The :class:`Step` the robot perceives at index ``i``."""
+        """The :class:`Step` the robot perceives at index ``i``.
+
+        Readings carry their landmark's id unless the landmark sensor withholds identities
+        (``setup.landmark_sensor.identities`` False): then every id is None (the true ids stay in
+        :attr:`landmarks`, for scoring).
+        """
         lo, hi = self._lm_bounds[i], self._lm_bounds[i + 1]
+        shown = self._ids_shown
         obs = tuple(
-            LandmarkObservation(int(r[1]), float(r[2]), float(r[3])) for r in self.landmarks[lo:hi]
+            LandmarkObservation(int(r[1]) if shown else None, float(r[2]), float(r[3]))
+            for r in self.landmarks[lo:hi]
         )
         o = self.odometry[i]
         return Step(

@@ -60,6 +60,7 @@ def setup_for(spec: ScenarioSpec) -> SensorSetup:
             field_of_view=math.radians(lms.fov_deg),
             range_sigma=lms.range_sigma,
             bearing_sigma=math.radians(lms.bearing_sigma_deg),
+            identities=lms.identities,
         ) if lms.enabled else None,
         camera=CameraSetup(cam.width, cam.height, math.radians(cam.fov_deg)) if cam.enabled else None,
         landmark_map={lm.id: (lm.x, lm.y) for lm in spec.world.landmarks},

@@ -318,6 +318,8 @@ class LandmarkSensorSpec:
 
     A landmark is seen when its centre is within ``max_range`` and ``|bearing| <= fov_deg / 2`` and
     a ray from the sensor to the pillar's axis at mount height hits that pillar first.
+    ``identities = false`` records readings without the landmark's id (the episode keeps the true
+    ids for scoring only; no estimator is given them).
     """
 
     enabled: bool = True
@@ -326,10 +328,13 @@ class LandmarkSensorSpec:
     range_sigma: float = 0.05
     bearing_sigma_deg: float = 2.0
     mount_height: float = 0.7
+    identities: bool = True  # readings carry the landmark's id
 
     def __post_init__(self) -> None:
         if not isinstance(self.enabled, bool):
             raise SpecError("enabled", f"must be true or false, got {self.enabled!r}")
+        if not isinstance(self.identities, bool):
+            raise SpecError("identities", f"must be true or false, got {self.identities!r}")
         _number(self, "max_range", lo=0, lo_open=True)
         _number(self, "fov_deg", lo=0, lo_open=True, hi=360.0)
         _number(self, "range_sigma", lo=0)
@@ -625,6 +630,8 @@ class ScenarioSpec:
         """A stable 16-hex-digit digest of the canonical spec (sorted-key JSON of every field,
         and of the named odometry calibration's noise model, so refitting it changes the hash)."""
         data = spec_to_dict(self)
+        if self.sensors.landmarks.identities:  # the default: specs from before the option keep their hash
+            del data["sensors"]["landmarks"]["identities"]
         name = getattr(self.odometry, "calibration", None)
         if name:
             from scenarios.odometry_model import load_calibration

@@ -375,3 +375,22 @@ def test_the_runner_scores_robustness_for_any_estimator(tmp_path):
     dead = run_one(RunSpec(EstimatorSpec("odometry"), path, 0), tmp_path / "out")
     assert dead["false_jumps"] == 0 and math.isnan(dead["false_relocalisations"])
     assert dead["family"] == "" and math.isnan(dead["world"])
+
+
+def test_association_scores_by_map_id_and_by_majority_purity():
+    from analysis.metrics import association_scores
+
+    truth = [5, 5, 7, 7, 7, 9]
+    # map ids: right, right, wrong (5), right, dropped, right -> 4 of 6 right, 1 of 6 dropped
+    correct, dropped = association_scores([5, 5, 5, 7, np.nan, 9], truth, "map")
+    assert correct == pytest.approx(4 / 6) and dropped == pytest.approx(1 / 6)
+    # own labels: label 0 holds ids {5, 5, 7} (majority 5), label 1 holds {7, 7}, label 2 {9}:
+    # the reading of 7 under label 0 is the only wrong one
+    correct, dropped = association_scores([0, 0, 0, 1, 1, 2], truth, "own")
+    assert correct == pytest.approx(5 / 6) and dropped == 0.0
+    # a consistent relabelling is perfect by purity, wrong by map id
+    assert association_scores([1, 1, 2, 2, 2, 3], truth, "own")[0] == 1.0
+    assert association_scores([1, 1, 2, 2, 2, 3], truth, "map")[0] == 0.0
+    assert np.isnan(association_scores([], [], "own")[0])
+    with pytest.raises(ValueError, match="one entry per reading"):
+        association_scores([1], [1, 2])

@@ -254,3 +254,43 @@ def test_estimator_gets_the_third_spawned_seed(tmp_path, episode_path, monkeypat
     (pose, seed), = seen
     assert pose == Pose2(1.0, 1.0, 0.0)
     assert seed.entropy == 9 and seed.spawn_key == (2,)
+
+
+def _landmark_episode(identities: bool = True):
+    """The contract's synthetic world as a recorded Episode (true ids kept in the table)."""
+    from dataclasses import replace
+
+    from ratslam2.contract import synthetic_episode
+    from scenarios.episode import Episode
+
+    syn = synthetic_episode(60, 2)
+    setup = replace(syn.setup, camera=None,
+                    landmark_sensor=replace(syn.setup.landmark_sensor, identities=identities))
+    rows = [[k, o.id, o.range, o.bearing] for k, s in enumerate(syn.steps) for o in s.landmarks]
+    return Episode(
+        scenario="synthetic-landmarks", spec_hash=f"lm-{identities}", seed=0, spec={"name": "lm"},
+        setup=setup, initial_pose=syn.initial_pose, times=np.array([s.t for s in syn.steps]),
+        odometry=np.array([[*s.odometry.as_array(), s.odometry.dt] for s in syn.steps]),
+        truth=syn.truth, landmarks=np.array(rows, dtype=float).reshape(-1, 4),
+    )
+
+
+def test_association_correct_is_scored_for_estimators_that_associate(tmp_path):
+    path = str(_landmark_episode().save(tmp_path / "lm.npz"))
+    specs = [RunSpec(EstimatorSpec("ekf", p), path, 0) for p in ("map", "map-nn", "nn")]
+    table = run_many(specs, tmp_path / "out", workers=1, progress=False).set_index("estimator")
+    assert math.isnan(table.loc["ekf:map", "association_correct"])
+    assert 0.9 < table.loc["ekf:map-nn", "association_correct"] <= 1.0
+    assert 0.9 < table.loc["ekf:nn", "association_correct"] <= 1.0
+    record = load_run(tmp_path / "out", specs[1].run_id)
+    assert 0.0 <= record["metrics"]["association_dropped"] < 0.1
+
+
+def test_an_episode_without_identities_hides_ids_and_a_known_id_estimator_fails_at_reset(tmp_path):
+    ep = _landmark_episode(identities=False)
+    assert all(o.id is None for s in ep.steps() for o in s.landmarks)
+    path = str(ep.save(tmp_path / "blind.npz"))
+    with pytest.raises(ValueError, match="building the estimator: ValueError: EKF with EKFConfig.association"):
+        run_one(RunSpec(EstimatorSpec("ekf", "map"), path, 0), tmp_path / "out")
+    row = run_one(RunSpec(EstimatorSpec("ekf", "map-nn"), path, 0), tmp_path / "out")
+    assert row["association_correct"] > 0.9

@@ -209,3 +209,16 @@ def test_kidnap_after_a_segment_happens_between_its_last_step_and_the_next_segme
     np.testing.assert_allclose(ep.truth[k.step - 1, :2], [3.0, 3.0], atol=0.15)  # waypoint reached
     np.testing.assert_allclose(ep.odometry[k.step, :3], [0.2, 0.0, 0.0], atol=1e-12)
     np.testing.assert_allclose(ep.truth[-1], [5.4, 4.0, math.pi], atol=1e-9)
+
+
+def test_a_sensor_without_identities_records_readings_without_ids():
+    import dataclasses
+
+    spec = load_spec("tiny")
+    blind = dataclasses.replace(spec, sensors=dataclasses.replace(
+        spec.sensors, landmarks=dataclasses.replace(spec.sensors.landmarks, identities=False)))
+    ep = record(blind, 3)
+    readings = [o for s in ep.steps() for o in s.landmarks]
+    assert readings and all(o.id is None for o in readings)
+    assert ep.setup.landmark_sensor.identities is False
+    assert set(ep.landmarks[:, 1].astype(int)) <= {lm.id for lm in spec.world.landmarks}  # the truth stays

@@ -1,6 +1,7 @@
 """Scenario specs: validation names the bad field; round trips; shipped specs load."""
 
 import dataclasses
+from pathlib import Path
 
 import pytest
 
@@ -125,3 +126,15 @@ def test_spec_from_a_user_toml_file(tmp_path):
     path = tmp_path / "mine.toml"
     path.write_bytes(tomli_w.dumps(_base()).encode())
     assert load_spec(str(path)) == parse_spec(_base())
+
+
+def test_landmark_identities_option_is_validated_and_changes_the_hash_only_when_off():
+    spec = parse_spec(_base())
+    assert spec.sensors.landmarks.identities is True
+    # the gate's baseline holds the hash recorded before the option existed
+    assert load_spec("seed-kidnap").hash in (Path(__file__).parents[2] / "analysis" / "gate" / "baseline.csv").read_text()
+    blind = parse_spec(_with("sensors.landmarks.identities", False))
+    assert blind.sensors.landmarks.identities is False and blind.hash != spec.hash
+    assert parse_spec(spec_to_dict(blind)).hash == blind.hash
+    with pytest.raises(ValueError, match="sensors.landmarks.identities must be true or false"):
+        parse_spec(_with("sensors.landmarks.identities", "no"))
