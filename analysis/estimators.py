@@ -56,6 +56,7 @@ BUILTIN: dict[str, str] = {
 #: What ``ratslam2 compare`` runs when no ``--estimators`` are given.
 DEFAULT_ESTIMATORS: tuple[str, ...] = (
     "odometry", "ekf", "ekf:map", "mcl", "mcl:augmented", "factor-graph", "factor-graph:robust",
+    "ekf:nn", "ekf:map-nn", "mcl:nn", "mcl:augmented-nn", "factor-graph:nn",
     "ratslam2:report", "ratslam2",
 )
 

@@ -18,10 +18,9 @@ bearing-range factors are far from linear around a guess that is metres off).
 
 Without identities (``association.method = "nn"``) each step's readings are paired by nearest
 neighbour (:mod:`baselines.association`) with the landmarks in the graph, from the new pose's
-initial guess: the innovation covariance is ``H_x Sigma_x H_x^T + H_m Sigma_m H_m^T + R``, with
-``Sigma_x`` the previous pose's marginal propagated by the odometry noise and ``Sigma_m`` each
-nearby landmark's marginal (landmarks predicted beyond the sensor's range plus a margin are not
-candidates). An unpaired reading with no landmark inside the rejection gate becomes a new
+initial guess: the innovation covariance is ``H C H^T + R``, with ``C`` iSAM2's joint marginal
+covariance of the previous pose and the nearby landmarks propagated by the odometry (landmarks
+predicted beyond the sensor's range plus a margin are not candidates). An unpaired reading with no landmark inside the rejection gate becomes a new
 landmark; one near a landmark but not paired is dropped. The kidnap re-guess of the ``robust``
 preset needs known landmarks and is not done without identities.
 
@@ -223,7 +222,6 @@ class FactorGraph:
         self._initial.insert(X(0), gtsam.Pose2(*pose))
         self._isam.update(graph, values)
         self._pose = pose
-        self._pose_cov = np.diag([cfg.prior_position_sigma**2] * 2 + [cfg.prior_heading_sigma**2])
 
     def _odometry_noise(self, u: np.ndarray):
         cfg = self.config
@@ -264,7 +262,7 @@ class FactorGraph:
         if cfg.association.known:
             keys = [obs.id for obs in step.landmarks]
         else:
-            keys = associations = self._associate(step, guess, u)
+            keys = associations = self._associate(step, guess, u, self._pose)
         for obs, key in zip(step.landmarks, keys):
             if key is None:
                 continue
@@ -281,14 +279,41 @@ class FactorGraph:
         pose = self._isam.calculateEstimatePose2(X(k))
         self._pose = np.array([pose.x(), pose.y(), pose.theta()])
         cov = body_to_world_covariance(self._isam.marginalCovariance(X(k)), pose.theta())
-        self._pose_cov = cov
         info = {"n_poses": float(k + 1), "n_landmarks": float(len(self._landmarks)),
                 "n_factors": float(self._n_factors), "reinitialised": reinitialised}
         if associations is not None:
             info["n_dropped"] = float(sum(a is None for a in associations))
         return Estimate(Pose2.from_array(self._pose), cov, info, associations)
 
-    def _associate(self, step: Step, guess: np.ndarray, u: np.ndarray) -> tuple[int | None, ...]:
+    def _innovation_covariances(self, keys, positions, guess, u, prev) -> np.ndarray:
+        """``S_j = H_j C H_j^T + R`` (L, 2, 2), C the joint covariance of the new pose and landmarks.
+
+        C comes from iSAM2's joint marginal of the previous pose and the candidate landmarks
+        (the pose block rotated from the body to the world frame), propagated through the
+        odometry: ``x_k = x_{k-1} (+) u``, so the pose-landmark correlations are kept.
+        """
+        n_lm = len(keys)
+        sb, sr = self._meas_sigmas
+        R = np.diag([sr * sr, sb * sb])
+        if n_lm == 0:
+            return np.zeros((0, 2, 2))
+        joint = self._isam.jointMarginalCovariance([X(self._k)] + [L(j) for j in keys]).fullMatrix()
+        T = np.eye(3 + 2 * n_lm)
+        T[:3, :3] = se2.jacobian_compose_increment(np.array([0.0, 0.0, prev[2]]))  # body -> world
+        A = np.eye(3 + 2 * n_lm)
+        A[:3, :3] = se2.jacobian_compose_pose(prev, u)
+        C = (A @ T) @ joint @ (A @ T).T
+        V = se2.jacobian_compose_increment(prev)
+        sig = self.config.noise.motion_sigmas(self._noise, u)
+        C[:3, :3] += V @ np.diag(sig * sig) @ V.T
+        Hp, Hm = observation_jacobians(guess, positions)
+        H = np.zeros((n_lm, 2, 3 + 2 * n_lm))
+        H[:, :, :3] = Hp
+        for i in range(n_lm):
+            H[i, :, 3 + 2 * i:5 + 2 * i] = Hm[i]
+        return np.einsum("lia,ab,ljb->lij", H, C, H) + R
+
+    def _associate(self, step: Step, guess: np.ndarray, u: np.ndarray, prev: np.ndarray) -> tuple[int | None, ...]:
         """Nearest-neighbour pairing of anonymous readings with the graph's landmarks (see module doc).
 
         Returns the landmark index of each reading (a new index for a new landmark), None where
@@ -304,16 +329,7 @@ class FactorGraph:
         near = np.flatnonzero(zhat[:, 0] <= self._max_range + self.config.candidate_margin)
         keys = [known[i] for i in near]
         positions, zhat = positions[near], zhat[near]
-        # the new pose's covariance: the last marginal propagated by the odometry noise
-        G = se2.jacobian_compose_pose(self._pose, u)
-        V = se2.jacobian_compose_increment(self._pose)
-        sig = self.config.noise.motion_sigmas(self._noise, u)
-        Px = G @ self._pose_cov @ G.T + V @ np.diag(sig * sig) @ V.T
-        Hp, Hm = observation_jacobians(guess, positions)
-        Pm = np.array([self._isam.marginalCovariance(L(j)) for j in keys]).reshape(-1, 2, 2)
-        sb, sr = self._meas_sigmas
-        R = np.diag([sr * sr, sb * sb])
-        S = (np.einsum("lia,ab,ljb->lij", Hp, Px, Hp) + np.einsum("lia,lab,ljb->lij", Hm, Pm, Hm) + R)
+        S = self._innovation_covariances(keys, positions, guess, u, prev)
         d2 = mahalanobis_table(z, zhat, S)
         pairing = unassigned_kind(d2, nearest_neighbour(d2, assoc.gate), assoc.new_landmark_gate)
         out: list[int | None] = []

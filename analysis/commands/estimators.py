@@ -71,7 +71,11 @@ def catalogue() -> list[dict[str, str]]:
                 detail = f"(cannot compare with default: {exc})"
             if len(detail) > 70:
                 detail = detail[:67] + "..."
-            rows.append({"label": f"{name}:{preset}", "uses": uses, "summary": detail, "error": ""})
+            try:  # an instance's uses can follow its configuration (e.g. anonymous landmarks)
+                preset_uses = ", ".join(sorted(s.value for s in cls(config).uses)) or "nothing"
+            except Exception:
+                preset_uses = uses
+            rows.append({"label": f"{name}:{preset}", "uses": preset_uses, "summary": detail, "error": ""})
     return rows
 
 

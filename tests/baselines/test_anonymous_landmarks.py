@@ -122,3 +122,13 @@ def test_jcbc_is_offered_for_the_ekf_only(cls, config):
 
 def test_landmark_sensor_setup_defaults_to_identities():
     assert LandmarkSensorSetup(4.0, 3.0, 0.1, 0.1).identities is True
+
+
+def test_factor_graph_gates_with_the_pose_landmark_correlation_under_large_drift():
+    # noisy odometry: the pose and the landmarks it placed are uncertain together; gating on
+    # their separate marginals (no correlation) pairs only about 90 % of these readings right
+    from ratslam2.interface import OdometryNoise
+
+    ep = synthetic_episode(200, 1, n_landmarks=12, odometry_noise=OdometryNoise(0.01, 0.1, 0.01, 0.05, 0.05))
+    _, assigned, truth = _run(FactorGraph(replace(FactorGraph.presets["nn"], noise=NOMINAL)), ep)
+    assert association_scores(assigned, truth, "own")[0] > 0.97
