@@ -11,7 +11,8 @@ that is not on the map), handing each step over as the runner does: validated on
 - ``step`` before the first ``reset`` raises :class:`~ratslam2.interface.NotResetError`;
 - every step returns an :class:`~ratslam2.interface.Estimate` with a finite pose, a heading in
   (-pi, pi], a covariance that is None or a finite, symmetric, positive semi-definite 3×3 matrix,
-  and ``info`` values that are finite numbers;
+  ``info`` values that are finite numbers, and ``associations`` (where given) one per landmark
+  reading the estimator was handed;
 - the same seed gives the same estimates bit for bit (on a reset of the same instance, a fresh
   instance, and with an ``int`` or a :class:`numpy.random.SeedSequence`).
 
@@ -232,6 +233,11 @@ def _trace(est: Estimator, episode: SyntheticEpisode, steps: list[Step], seed) -
     for k, s in enumerate(steps):
         e = feed(est, s)
         _check_estimate(e, f"step {k}")
+        given = len(restrict_step(s, est.uses).landmarks)
+        if e.associations is not None and len(e.associations) != given:
+            raise ContractError(
+                f"step {k}: Estimate.associations has {len(e.associations)} entries for {given} readings"
+            )
         cov = np.full(9, np.nan) if e.covariance is None else np.asarray(e.covariance).reshape(9)
         rows.append(np.concatenate([e.pose.as_array(), cov]))
     return np.array(rows)

@@ -237,3 +237,30 @@ def test_a_malformed_step_is_rejected_before_the_estimator_sees_it(bad, message)
     with pytest.raises(ValueError, match=message):
         validate_step(bad)
     assert spy.seen == []
+
+
+class _MisAssociates(_Good):
+    uses = frozenset({Sensor.ODOMETRY, Sensor.ANONYMOUS_LANDMARKS})
+
+    def step(self, step):
+        est = super().step(step)
+        return Estimate(est.pose, None, {}, (None,) * (len(step.landmarks) + 1))
+
+
+def test_associations_must_match_the_readings_handed_over():
+    with pytest.raises(ContractError, match="Estimate.associations has"):
+        check_estimator(_MisAssociates)
+
+
+def test_an_anonymous_landmark_estimator_sees_readings_without_ids():
+    anon = _Spy({Sensor.ODOMETRY, Sensor.ANONYMOUS_LANDMARKS})
+    ids = []
+    original = anon.step
+
+    def step(s):
+        ids.extend(o.id for o in s.landmarks)
+        return original(s)
+
+    anon.step = step
+    check_estimator(anon)
+    assert ids and all(i is None for i in ids)
