@@ -131,3 +131,16 @@ def test_uses_and_the_identity_check_follow_the_method():
     with pytest.raises(ValueError, match="needs landmark ids.*ekf:nn"):
         check_identities("EKF", "EKFConfig", "ekf:nn", AssociationConfig(), blind)
     check_identities("EKF", "EKFConfig", "ekf:nn", AssociationConfig(method="nn"), blind)
+
+
+def test_jcbb_within_a_small_search_budget_still_returns_a_valid_hypothesis():
+    # ten readings of ten landmarks stacked on one spot: every pairing is compatible
+    zhat = np.zeros((10, 2)) + [3.0, 0.0]
+    H = np.tile(np.eye(2), (10, 1, 1))
+    P, R = 0.01 * np.eye(2), 0.01 * np.eye(2)
+    z = zhat + 0.001
+    gate = chi2.ppf(0.99, 2)
+    out = jcbb(z, zhat, H, P, R, gate, 0.99, max_nodes=50)
+    paired = out[out >= 0]
+    assert len(set(paired.tolist())) == len(paired)  # one-to-one
+    assert joint_mahalanobis(z, zhat, H, P, R, out) <= chi2.ppf(0.99, 2 * max(1, len(paired)))
