@@ -51,6 +51,7 @@ BUILTIN: dict[str, str] = {
     "mcl": "baselines.mcl:MCL",
     "factor-graph": "baselines.factor_graph:FactorGraph",
     "ratslam2": "ratslam2.slam:RatSLAM2",
+    "ratslam": "baselines.ratslam:RatSLAM",
 }
 
 #: What ``ratslam2 compare`` runs when no ``--estimators`` are given.

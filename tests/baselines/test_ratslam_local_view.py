@@ -1,0 +1,79 @@
+"""The original RatSLAM's local view cells: templates re-activated by a repeated view."""
+
+import numpy as np
+import pytest
+
+from baselines.ratslam.local_view import LocalView, LocalViewConfig, template_errors
+
+
+def _scene(seed, width=72, height=48):
+    """A random scene of 2 x 2 pixel blocks, so a 2-pixel image shift is 1 template column."""
+    rng = np.random.default_rng(seed)
+    blocks = rng.integers(0, 256, size=(height // 2, width // 2, 3), dtype=np.uint8)
+    return np.repeat(np.repeat(blocks, 2, axis=0), 2, axis=1)
+
+
+def _noisy(img, seed, amp=3):
+    rng = np.random.default_rng(seed)
+    return np.clip(img.astype(int) + rng.integers(-amp, amp + 1, size=img.shape), 0, 255).astype(np.uint8)
+
+
+def test_a_repeated_view_reactivates_its_template_and_makes_no_new_one():
+    lv = LocalView(LocalViewConfig(), decay_floor=1.0)
+    a, b = _scene(1)[:, :64], _scene(2)[:, :64]
+    assert lv.observe(a, np.zeros(3))[::2] == (0, True)
+    assert lv.observe(b, np.ones(3))[::2] == (1, True)
+    vt, err, new = lv.observe(_noisy(a, 3), np.full(3, 5.0))
+    assert (vt, new) == (0, False) and err <= 0.03
+    assert lv.n == 2 and np.allclose(lv.cells[0], 0.0)  # learned where it was first seen
+
+
+def test_a_view_shifted_sideways_matches_within_vt_shift_match_only():
+    scene = _scene(4)
+    left, right = scene[:, 4:68], scene[:, 0:64]  # 4 px = 2 template columns apart
+    lv = LocalView(LocalViewConfig(vt_shift_match=2), decay_floor=1.0)
+    lv.observe(left, np.zeros(3))
+    assert lv.observe(right, np.zeros(3))[::2] == (0, False)
+    rigid = LocalView(LocalViewConfig(vt_shift_match=0), decay_floor=1.0)
+    rigid.observe(left, np.zeros(3))
+    assert rigid.observe(right, np.zeros(3))[::2] == (1, True)
+
+
+def test_template_errors_is_the_mean_absolute_difference_at_the_best_shift():
+    rng = np.random.default_rng(0)
+    view = rng.random((4, 10))
+    shifted = np.roll(view, 1, axis=1)
+    out = template_errors(np.stack([view, view + 0.1, shifted]), view, shift=2, step=1)
+    assert out[0] == pytest.approx(0.0) and out[1] == pytest.approx(0.1)
+    assert out[2] == pytest.approx(0.0)  # shift 1 is within +-2
+    assert template_errors(shifted[None], view, shift=0, step=1)[0] == pytest.approx(np.abs(shifted - view).mean())
+
+
+def test_an_active_template_injects_less_each_step_and_a_recent_one_none():
+    lv = LocalView(LocalViewConfig(), decay_floor=1.0)
+    for k in range(12):
+        lv.observe(_scene(10 + k)[:, :64], np.zeros(3))
+    assert lv.energy(11, None, 0.15, 10) == 0.0  # among the 10 newest
+    first = lv.energy(0, None, 0.15, 10)
+    assert first == pytest.approx(0.15 * (30 - np.exp(1.2)) / 30)
+    again = lv.energy(0, 0, 0.15, 10)
+    third = lv.energy(0, 0, 0.15, 10)
+    assert first > again > 0 and third == 0.0
+    for _ in range(100):
+        lv.restore(0.05)
+    assert lv.energy(0, None, 0.15, 10) == pytest.approx(first)
+
+
+@pytest.mark.parametrize(
+    "field, value, message",
+    [
+        ("vt_shift_match", 16, r"ratslam\.local_view\.vt_shift_match must be an integer in \[0, 15\]"),
+        ("image_crop_x_max", 0, r"ratslam\.local_view\.image_crop_x_max must be -1 or > image_crop_x_min"),
+        ("vt_match_threshold", -0.1, r"ratslam\.local_view\.vt_match_threshold must be >= 0"),
+        ("template_x_size", 0, r"ratslam\.local_view\.template_x_size must be an integer >= 1"),
+    ],
+)
+def test_bad_local_view_settings_are_one_line_errors(field, value, message):
+    with pytest.raises(ValueError, match=message) as err:
+        LocalViewConfig(**{field: value})
+    assert "\n" not in str(err.value)
