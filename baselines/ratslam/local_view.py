@@ -56,7 +56,9 @@ class LocalViewConfig:
     vt_step_match : int
         Step between the shifts tried, pixels (iRat and St Lucia: 1).
     vt_match_threshold : float
-        Largest mean absolute difference (grey levels in [0, 1]) of a match (default 0.03).
+        Largest mean absolute difference (grey levels in [0, 1]) of a match. Tuned: 0.02 on the
+        ``rooms`` family's ``tune`` split (3 worlds; OpenRatSLAM's default 0.03 gave a slightly
+        larger ATE and heading error there, within the spread of the worlds).
     vt_normalisation : float
         Target mean of the global normalisation; 0 disables it (default 0).
     """
@@ -69,7 +71,7 @@ class LocalViewConfig:
     template_y_size: int = 12  # px; scaled (see above)
     vt_shift_match: int = 2  # px; scaled (see above)
     vt_step_match: int = 1  # px; OpenRatSLAM dataset configs
-    vt_match_threshold: float = 0.03  # grey level; OpenRatSLAM default
+    vt_match_threshold: float = 0.02  # grey level; tuned on rooms:tune (OpenRatSLAM 0.03)
     vt_normalisation: float = 0.0  # grey level; OpenRatSLAM default (off)
 
     def __post_init__(self) -> None:
