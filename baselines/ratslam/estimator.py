@@ -47,6 +47,8 @@ class RatSLAMConfig:
     ``[params.pose_cells] pc_cell_x_size = 0.5`` (or, in a sweep, ``"pose_cells.pc_cell_x_size"``)
     sets a field.
 
+    Presets: ``default`` (OpenRatSLAM's grey templates) and ``colour`` (colour templates, ours).
+
     Parameters
     ----------
     pose_cells : PoseCellConfig
@@ -75,7 +77,10 @@ class RatSLAM:
     name = "ratslam"
     uses = frozenset({Sensor.ODOMETRY, Sensor.CAMERA})
     config_class = RatSLAMConfig
-    presets = {"default": RatSLAMConfig()}
+    presets = {
+        "default": RatSLAMConfig(),
+        "colour": RatSLAMConfig(local_view=LocalViewConfig(vt_colour=True)),
+    }
 
     def __init__(self, config: RatSLAMConfig | None = None) -> None:
         if config is None:

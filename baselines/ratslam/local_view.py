@@ -3,7 +3,8 @@
 Each image becomes a template (OpenRatSLAM's ``LocalViewMatch``, Ball et al. 2013, section 4.1):
 
 1. grey level (:func:`ratslam2.senses.grey`, ITU-R BT.601 luma in [0, 1]; OpenRatSLAM averages
-   R, G and B);
+   R, G and B), or, with ``vt_colour`` (ours, off by default), the R, G and B channels in [0, 1]
+   each handled as below and stacked as rows (a template of ``3 template_y_size`` rows);
 2. crop to ``[image_crop_x_min, image_crop_x_max) x [image_crop_y_min, image_crop_y_max)`` pixels
    (``-1``: to the image's edge);
 3. area downsampling to ``template_y_size x template_x_size`` (:func:`ratslam2.senses.area_matrix`;
@@ -28,7 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ratslam2.config import check_integer, check_positive
+from ratslam2.config import check_bool, check_integer, check_positive
 from ratslam2.senses import area_matrix, grey
 
 __all__ = ["LocalViewConfig", "LocalView", "template_errors"]
@@ -61,6 +62,9 @@ class LocalViewConfig:
         larger ATE and heading error there, within the spread of the worlds).
     vt_normalisation : float
         Target mean of the global normalisation; 0 disables it (default 0).
+    vt_colour : bool
+        Keep the colour channels instead of the grey level (ours; OpenRatSLAM is grey, the
+        default). Tells apart places that look alike in grey, as in a point-symmetric arena.
     """
 
     image_crop_x_min: int = 0  # px; OpenRatSLAM default
@@ -73,6 +77,7 @@ class LocalViewConfig:
     vt_step_match: int = 1  # px; OpenRatSLAM dataset configs
     vt_match_threshold: float = 0.02  # grey level; tuned on rooms:tune (OpenRatSLAM 0.03)
     vt_normalisation: float = 0.0  # grey level; OpenRatSLAM default (off)
+    vt_colour: bool = False  # ours; OpenRatSLAM default is grey
 
     def __post_init__(self) -> None:
         for name in ("image_crop_x_min", "image_crop_y_min"):
@@ -89,6 +94,12 @@ class LocalViewConfig:
         check_integer(_OWNER, "vt_step_match", self.vt_step_match, minimum=1, unit="px")
         check_positive(_OWNER, "vt_match_threshold", self.vt_match_threshold, allow_zero=True)
         check_positive(_OWNER, "vt_normalisation", self.vt_normalisation, allow_zero=True)
+        check_bool(_OWNER, "vt_colour", self.vt_colour)
+
+    @property
+    def rows(self) -> int:
+        """Rows of a template: ``template_y_size``, three times that in colour."""
+        return self.template_y_size * (3 if self.vt_colour else 1)
 
     def crop(self, height: int, width: int) -> tuple[int, int, int, int]:
         """The crop ``(y0, y1, x0, x1)`` for an image of that size; ``ValueError`` if it is empty."""
@@ -133,7 +144,7 @@ class LocalView:
     def __init__(self, config: LocalViewConfig, decay_floor: float) -> None:
         self.config = config
         self.n = 0
-        rows, cols = config.template_y_size, config.template_x_size
+        rows, cols = config.rows, config.template_x_size
         self._cap = 256
         self.templates = np.empty((self._cap, rows, cols))
         self.means = np.empty(self._cap)
@@ -155,7 +166,12 @@ class LocalView:
             self._cols_t = area_matrix(x1 - x0, cfg.template_x_size).T
             self._shape = shape
         y0, y1, x0, x1 = self._crop
-        out = self._rows @ grey(image[y0:y1, x0:x1]) @ self._cols_t
+        crop = image[y0:y1, x0:x1]
+        if cfg.vt_colour:
+            channels = np.moveaxis(crop.astype(float) / 255.0, 2, 0)  # (3, h, w)
+            out = (self._rows @ channels @ self._cols_t).reshape(cfg.rows, cfg.template_x_size)
+        else:
+            out = self._rows @ grey(crop) @ self._cols_t
         if cfg.vt_normalisation > 0:
             mean = float(out.mean())
             if mean > 0:

@@ -77,3 +77,17 @@ def test_bad_local_view_settings_are_one_line_errors(field, value, message):
     with pytest.raises(ValueError, match=message) as err:
         LocalViewConfig(**{field: value})
     assert "\n" not in str(err.value)
+
+
+def test_colour_templates_tell_apart_views_that_look_alike_in_grey():
+    from ratslam2.senses import grey
+
+    red = np.zeros((48, 64, 3), dtype=np.uint8)
+    red[..., 0] = 200
+    level = int(round(255 * grey(red)[0, 0]))  # a grey of the same luma
+    flat = np.full((48, 64, 3), level, dtype=np.uint8)
+    for colour, expected in ((False, (0, False)), (True, (1, True))):
+        lv = LocalView(LocalViewConfig(vt_colour=colour), decay_floor=1.0)
+        lv.observe(red, np.zeros(3))
+        assert lv.observe(flat, np.zeros(3))[::2] == expected
+    assert LocalView(LocalViewConfig(vt_colour=True), 1.0).view(red).shape == (36, 32)
