@@ -99,8 +99,7 @@ class Experiences:
         self.config = config
         self.map = ExperienceMap(config.map_config(), 0, keep_views=False)
         self.dims = dims
-        self.template = np.empty(64, dtype=np.int64)  # template of each experience
-        self.by_template: dict[int, list[int]] = {}
+        self.by_template: dict[int, list[int]] = {}  # template -> its experiences
         self.current: int | None = None
         self._origin = np.asarray(initial_pose, dtype=float).copy()
         self._since = np.zeros(3)  # odometry since the current experience (its frame)
@@ -150,9 +149,6 @@ class Experiences:
         m = self.map
         pose = self.pose()
         k = m.add(pose, peak, step, None)
-        if k >= len(self.template):
-            self.template = np.resize(self.template, 2 * len(self.template))
-        self.template[k] = vt
         self.by_template.setdefault(vt, []).append(k)
         if self.current is not None:
             m.link(self.current, k, self._since, self._path, self._turn, closure=False)
