@@ -57,9 +57,8 @@ class LocalViewConfig:
     vt_step_match : int
         Step between the shifts tried, pixels (iRat and St Lucia: 1).
     vt_match_threshold : float
-        Largest mean absolute difference (grey levels in [0, 1]) of a match. Tuned: 0.02 on the
-        ``rooms`` family's ``tune`` split (3 worlds; OpenRatSLAM's default 0.03 gave a slightly
-        larger ATE and heading error there, within the spread of the worlds).
+        Largest mean absolute difference (grey levels in [0, 1]) of a match. Tuned: 0.02, chosen
+        from 0.015, 0.02 and 0.03 (OpenRatSLAM's default) on the ``rooms`` family's ``tune`` split.
     vt_normalisation : float
         Target mean of the global normalisation; 0 disables it (default 0).
     vt_colour : bool
