@@ -50,13 +50,14 @@ BUILTIN: dict[str, str] = {
     "ekf": "baselines.ekf:EKF",
     "mcl": "baselines.mcl:MCL",
     "factor-graph": "baselines.factor_graph:FactorGraph",
+    "visual-graph": "baselines.visual_graph:VisualGraph",
     "ratslam2": "ratslam2.slam:RatSLAM2",
 }
 
 #: What ``ratslam2 compare`` runs when no ``--estimators`` are given.
 DEFAULT_ESTIMATORS: tuple[str, ...] = (
     "odometry", "ekf", "ekf:map", "mcl", "mcl:augmented", "factor-graph", "factor-graph:robust",
-    "ratslam2:report", "ratslam2",
+    "visual-graph", "ratslam2:report", "ratslam2",
 )
 
 

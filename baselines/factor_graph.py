@@ -37,9 +37,12 @@ from ratslam2.angles import angle_diff, wrap_angle
 from ratslam2.config import check_choice, check_integer, require_positive
 from ratslam2.interface import Estimate, NotResetError, Pose2, Sensor, SensorSetup, Step
 
-__all__ = ["FactorGraphConfig", "FactorGraph", "body_to_world_covariance", "pose_from_landmarks"]
+__all__ = ["FactorGraphConfig", "FactorGraph", "KERNELS", "body_to_world_covariance", "robust_noise",
+           "pose_from_landmarks"]
 
-_KERNELS = ("none", "cauchy", "huber")
+#: The robust kernels :func:`robust_noise` knows ("none": the Gaussian itself).
+KERNELS = ("none", "cauchy", "huber")
+_KERNELS = KERNELS
 
 
 @dataclass(frozen=True)
@@ -89,6 +92,20 @@ def body_to_world_covariance(covariance, theta: float) -> np.ndarray:
     R = se2.jacobian_compose_increment(np.array([0.0, 0.0, theta]))  # diag(R(theta), 1)
     out = R @ np.asarray(covariance, dtype=float) @ R.T
     return 0.5 * (out + out.T)
+
+
+def robust_noise(base, kernel: str, width: float):
+    """``base`` (a GTSAM Gaussian noise model) wrapped in a robust kernel of :data:`KERNELS`.
+
+    ``width`` is the kernel's k in units of the whitened error (sigmas).
+    """
+    if kernel == "cauchy":
+        return gtsam.noiseModel.Robust.Create(gtsam.noiseModel.mEstimator.Cauchy.Create(width), base)
+    if kernel == "huber":
+        return gtsam.noiseModel.Robust.Create(gtsam.noiseModel.mEstimator.Huber.Create(width), base)
+    if kernel == "none":
+        return base
+    raise ValueError(f"kernel must be one of {', '.join(KERNELS)}, got {kernel!r}")
 
 
 def pose_from_landmarks(landmarks, measurements, guess, iterations: int = 10) -> np.ndarray:
@@ -187,12 +204,7 @@ class FactorGraph:
     def _odometry_noise(self, u: np.ndarray):
         cfg = self.config
         sig = cfg.noise.motion_sigmas(self._noise, u)
-        base = gtsam.noiseModel.Diagonal.Sigmas(sig)
-        if cfg.odometry_kernel == "cauchy":
-            return gtsam.noiseModel.Robust.Create(gtsam.noiseModel.mEstimator.Cauchy.Create(cfg.kernel_width), base)
-        if cfg.odometry_kernel == "huber":
-            return gtsam.noiseModel.Robust.Create(gtsam.noiseModel.mEstimator.Huber.Create(cfg.kernel_width), base)
-        return base
+        return robust_noise(gtsam.noiseModel.Diagonal.Sigmas(sig), cfg.odometry_kernel, cfg.kernel_width)
 
     def step(self, step: Step) -> Estimate:
         if self._isam is None:
