@@ -72,11 +72,11 @@ class PlaceRecognitionConfig:
     rows: int = 6
     cols: int = 16
     colour: bool = True
-    crop: tuple[float, float] = (0.0, 1.0)  # fractions of the image height, from the top
+    crop: tuple[float, float] = (0.0, 0.6)  # fractions of the image height, from the top
     max_shift: int = 2  # descriptor columns
-    sequence_length: int = 4  # views
+    sequence_length: int = 3  # views
     threshold: float = 0.9  # cosine similarity, every view of the run
-    exclude_recent: int = 40  # views
+    exclude_recent: int = 20  # views
 
     def __post_init__(self) -> None:
         owner = "PlaceRecognitionConfig"

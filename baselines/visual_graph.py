@@ -19,7 +19,7 @@ Each step, in order:
 3. a proposed closure is *absorbable* when the pose it implies, ``X(j) (+) (0, 0, dtheta)``,
    lies within the gate ``closure.gate_chi2`` (chi-square, 3 degrees of freedom) of the
    prediction, measured with the world-frame marginal covariance of ``X(k-1)`` plus the
-   closure noise; then the odometry factor and the closure factor are added;
+   closure noise, and within ``closure.gate_distance`` of it; then the odometry factor and the closure factor are added;
 4. otherwise the closure is held as *pending* evidence (its implied pose carried forward by the
    odometry); when ``closure.relocalise_after`` rejected closures in a row (each within
    ``closure.confirm_steps`` steps of the last) agree with each other within
@@ -85,6 +85,11 @@ class ClosureConfig:
     gate_chi2 : float
         Chi-square (3 degrees of freedom) under which a closure is absorbed by the graph
         (> 0; 16.3 is the 99.9 % quantile).
+    gate_distance : float
+        ... and distance from the prediction under which it is absorbed (m, > 0; ours, chosen on
+        the ``tune`` split: above the drift between revisits, below the kidnaps' jumps; the
+        baselines' odometry noise is wide enough that the chi-square gate alone admits a
+        kidnap).
     relocalise_after : int
         Rejected closures in a row that must agree before a new segment starts (>= 1; ours,
         chosen on the ``tune`` split).
@@ -104,7 +109,8 @@ class ClosureConfig:
     kernel: str = "cauchy"
     kernel_width: float = 1.0  # sigmas
     gate_chi2: float = 16.3  # chi-square, 3 dof, 99.9 %
-    relocalise_after: int = 3  # rejected closures in a row
+    gate_distance: float = 2.0  # m
+    relocalise_after: int = 2  # rejected closures in a row
     confirm_steps: int = 3  # steps
     confirm_distance: float = 1.0  # m
     confirm_heading: float = 0.35  # rad
@@ -113,7 +119,7 @@ class ClosureConfig:
     def __post_init__(self) -> None:
         owner = "ClosureConfig"
         require_positive(owner, self, (
-            "position_sigma", "heading_sigma", "kernel_width", "gate_chi2", "confirm_distance",
+            "position_sigma", "heading_sigma", "kernel_width", "gate_chi2", "gate_distance", "confirm_distance",
             "confirm_heading"))
         check_choice(owner, "kernel", self.kernel, KERNELS)
         check_integer(owner, "relocalise_after", self.relocalise_after, minimum=1)
@@ -173,8 +179,8 @@ class VisualGraph:
         "default": VisualGraphConfig(),
         # longer runs of matching views and more agreeing evidence before a relocalisation
         "strict": VisualGraphConfig(
-            recognition=PlaceRecognitionConfig(sequence_length=8),
-            closure=ClosureConfig(relocalise_after=5),
+            recognition=PlaceRecognitionConfig(sequence_length=6),
+            closure=ClosureConfig(relocalise_after=4),
         ),
     }
     name: ClassVar[str] = "visual-graph"
@@ -227,7 +233,8 @@ class VisualGraph:
         G = se2.jacobian_compose_increment(self._pose)
         cov = self._cov + G @ motion @ G.T + self._closure_cov
         e = se2.difference(implied, guess)
-        return float(e @ np.linalg.solve(cov, e)) <= self.config.closure.gate_chi2
+        c = self.config.closure
+        return float(e @ np.linalg.solve(cov, e)) <= c.gate_chi2 and float(np.hypot(e[0], e[1])) <= c.gate_distance
 
     def _confirms(self, implied: np.ndarray, k: int) -> bool:
         """Record a rejected closure; True when enough agreeing ones call for a relocalisation."""
