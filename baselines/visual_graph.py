@@ -31,10 +31,13 @@ Each step, in order:
    the estimate is ``X(k)`` and its marginal covariance rotated to the world frame
    (:func:`baselines.factor_graph.body_to_world_covariance`).
 
-Constants: the recognition threshold, sequence length and wake and the closure gate were chosen
-on the ``rooms`` and ``kidnap`` families' ``tune`` split (worlds 0-1, seed 0) by ATE and
-kidnap recovery with no false relocalisation; the closure noise is ours (a matched view is taken
-within about half a metre of the stored one).
+Constants: the recognition threshold (0.9), sequence length (3 views), wake (20 views), crop
+(the upper 60 % of the image) and the closure gate (2 m) and confirmation count (6) were chosen
+on the ``rooms`` and ``kidnap`` families' ``tune`` split (seed 0; rooms worlds 0-5, kidnap
+worlds 0-2): the threshold and run length so that no pair of runs more than 1.5 m apart matched
+while most revisits of the same place and heading did, the rest by ATE, kidnap recovery and
+false relocalisations. The closure noise is ours (a matched
+view is taken within about half a metre of the stored one).
 
 ``Estimate.info``: ``n_poses``, ``n_views`` (stored descriptors), ``n_closures`` (closure
 factors in the graph), ``closure`` (1 where this step added one), ``match_score`` (the mean
@@ -110,7 +113,7 @@ class ClosureConfig:
     kernel_width: float = 1.0  # sigmas
     gate_chi2: float = 16.3  # chi-square, 3 dof, 99.9 %
     gate_distance: float = 2.0  # m
-    relocalise_after: int = 2  # rejected closures in a row
+    relocalise_after: int = 6  # rejected closures in a row
     confirm_steps: int = 3  # steps
     confirm_distance: float = 1.0  # m
     confirm_heading: float = 0.35  # rad
@@ -180,7 +183,7 @@ class VisualGraph:
         # longer runs of matching views and more agreeing evidence before a relocalisation
         "strict": VisualGraphConfig(
             recognition=PlaceRecognitionConfig(sequence_length=6),
-            closure=ClosureConfig(relocalise_after=4),
+            closure=ClosureConfig(relocalise_after=6),
         ),
     }
     name: ClassVar[str] = "visual-graph"
