@@ -2,9 +2,11 @@
 
 Each view becomes a global descriptor: the image, cropped to a band of rows (as OpenRatSLAM crops
 its views), area-downsampled to a few rows and columns (:func:`ratslam2.senses.area_matrix`;
-colour channels kept by default), each row of each channel made zero-mean across the columns
+colour channels kept by default, else the grey level of
+:func:`ratslam2.senses.grey`), each row of each channel made zero-mean across the columns
 (what is the same in every direction, such as the sky and the floor, says nothing about the
 place), and the whole scaled to unit norm.
+
 Two descriptors are compared by their cosine similarity over the columns they share when one is
 shifted sideways by up to ``max_shift`` columns (a small turn moves the scene sideways in the
 image); the best shift gives the heading difference between the two views,
@@ -34,9 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ratslam2.config import check_bool, check_integer, check_range
-from ratslam2.senses import area_matrix
-
-_LUMA = np.array([0.299, 0.587, 0.114])  # ITU-R BT.601, as ratslam2.senses
+from ratslam2.senses import area_matrix, grey
 
 __all__ = ["PlaceRecognitionConfig", "PlaceMatch", "PlaceRecognizer", "shifted_similarities"]
 
@@ -181,9 +181,8 @@ class PlaceRecognizer:
         img = np.asarray(image)
         if img.shape != self._image_shape + (3,):
             raise ValueError(f"image must have shape {self._image_shape + (3,)}, got {img.shape}")
-        band = img[self._r0:self._r1].astype(float) / 255.0
-        if not self.config.colour:
-            band = (band @ _LUMA)[:, :, None]
+        band = img[self._r0:self._r1]
+        band = band.astype(float) / 255.0 if self.config.colour else grey(band)[:, :, None]
         # (rows, cols, channels): area averages of the band
         small = np.einsum("rh,hwc,kw->rkc", self._A_r, band, self._A_c)
         small = small - small.mean(axis=1, keepdims=True)  # each row of each channel zero-mean
