@@ -39,6 +39,10 @@ while most revisits of the same place and heading did, the rest by ATE, kidnap r
 false relocalisations. The closure noise is ours (a matched
 view is taken within about half a metre of the stored one).
 
+A view is recognised only when the robot faces the way it faced before (a forward camera sees
+other things the other way round), and a relocalisation needs a revisit of that kind after the
+kidnap.
+
 ``Estimate.info``: ``n_poses``, ``n_views`` (stored descriptors), ``n_closures`` (closure
 factors in the graph), ``closure`` (1 where this step added one), ``match_score`` (the mean
 similarity of this step's recognised place, 0 where none), ``relocalised`` (1 where this step
@@ -47,7 +51,6 @@ started a new segment).
 References
 ----------
 M. Kaess et al., "iSAM2: Incremental smoothing and mapping using the Bayes tree", IJRR 31(2), 2012.
-N. Suenderhauf, P. Protzel, "Switchable constraints for robust pose graph SLAM", IROS 2012.
 J. McDonald et al., "Real-time 6-DOF multi-session visual SLAM over large-scale
 environments", RAS 61(10), 2013 (anchoring a new session to the old map).
 """
