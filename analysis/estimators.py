@@ -50,6 +50,7 @@ BUILTIN: dict[str, str] = {
     "ekf": "baselines.ekf:EKF",
     "mcl": "baselines.mcl:MCL",
     "factor-graph": "baselines.factor_graph:FactorGraph",
+    "visual-graph": "baselines.visual_graph:VisualGraph",
     "ratslam2": "ratslam2.slam:RatSLAM2",
     "ratslam": "baselines.ratslam:RatSLAM",
 }
@@ -58,7 +59,7 @@ BUILTIN: dict[str, str] = {
 DEFAULT_ESTIMATORS: tuple[str, ...] = (
     "odometry", "ekf", "ekf:map", "mcl", "mcl:augmented", "factor-graph", "factor-graph:robust",
     "ekf:nn", "ekf:map-nn", "mcl:nn", "mcl:augmented-nn", "factor-graph:nn",
-    "ratslam2:report", "ratslam2",
+    "ratslam", "visual-graph", "ratslam2:report", "ratslam2",
 )
 
 
