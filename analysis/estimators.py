@@ -59,7 +59,7 @@ BUILTIN: dict[str, str] = {
 DEFAULT_ESTIMATORS: tuple[str, ...] = (
     "odometry", "ekf", "ekf:map", "mcl", "mcl:augmented", "factor-graph", "factor-graph:robust",
     "ekf:nn", "ekf:map-nn", "mcl:nn", "mcl:augmented-nn", "factor-graph:nn",
-    "ratslam", "visual-graph", "ratslam2:report", "ratslam2",
+    "ratslam", "ratslam2:report", "ratslam2",
 )
 
 
