@@ -207,6 +207,7 @@ class VisualGraph:
         params = gtsam.ISAM2Params()
         params.setRelinearizeThreshold(cfg.relinearize_threshold)
         params.relinearizeSkip = cfg.relinearize_skip
+        params.setFactorization("QR")  # robust to the ill-conditioning robust closures can leave
         self._isam = gtsam.ISAM2(params)
         cam = setup.camera
         self._places = PlaceRecognizer(cfg.recognition, (cam.height, cam.width), cam.field_of_view)
