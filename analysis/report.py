@@ -36,7 +36,6 @@ import base64
 import html
 import json
 import os
-import re
 import shutil
 import uuid
 from collections.abc import Mapping
@@ -49,16 +48,10 @@ import pandas as pd
 from analysis import family_tables, tables
 from analysis import groups as sensing
 from analysis.io import atomic_write_text, save_figure
+from ratslam2.paths import slug
 from scenarios.episode import load_arrays
 
 __all__ = ["build_report"]
-
-_SAFE = re.compile(r"[^A-Za-z0-9._-]+")
-
-
-def _slug(text: str) -> str:
-    return _SAFE.sub("-", text).strip("-.") or "x"
-
 
 def _figure(width: float, height: float):
     from matplotlib.figure import Figure
@@ -172,7 +165,7 @@ def _belief_figures(results: Path, runs: pd.DataFrame, figures: Path) -> list[tu
         out.append(
             (
                 f"{label} on {scenario}",
-                save_figure(fig, figures / f"belief_{_slug(str(run_id))}.png"),
+                save_figure(fig, figures / f"belief_{slug(str(run_id))}.png"),
             )
         )
     return out
@@ -596,16 +589,16 @@ def _build(results: Path, out: Path, runs: pd.DataFrame, title: str | None) -> d
         )
     )
     for scenario in dict.fromkeys(summary["scenario"]):
-        slug = _slug(_scenario_title(scenario))
+        stem = slug(_scenario_title(scenario))
         figures.append(
             (
                 f"{_scenario_title(scenario)}: error per axis",
                 "Absolute error in x, y (m) and θ (°) per step; dashed: kidnapping.",
-                _error_figure(results, scenario, figures_dir / f"errors_{slug}.png", colors),
+                _error_figure(results, scenario, figures_dir / f"errors_{stem}.png", colors),
             )
         )
         path, note = _trajectory_figure(
-            results, runs, scenario, figures_dir / f"trajectories_{slug}.png", colors
+            results, runs, scenario, figures_dir / f"trajectories_{stem}.png", colors
         )
         if path is not None:
             figures.append(
@@ -635,7 +628,7 @@ def _build(results: Path, out: Path, runs: pd.DataFrame, title: str | None) -> d
     for label, est in estimators.items():
         text = _estimator_toml(est)
         if text is not None:
-            est_files[label] = atomic_write_text(out / "estimators" / f"{_slug(label)}.toml", text)
+            est_files[label] = atomic_write_text(out / "estimators" / f"{slug(label)}.toml", text)
         if len(config_keys[label]) > 1:
             notes.append(
                 f"estimator label {label!r} covers {len(config_keys[label])} different "

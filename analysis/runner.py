@@ -19,7 +19,6 @@ import hashlib
 import json
 import math
 import os
-import re
 import shutil
 import signal
 import sys
@@ -48,6 +47,7 @@ from analysis.results import (
     write_run,
 )
 from ratslam2.interface import Estimate, restrict_step, validate_step
+from ratslam2.paths import slug
 from ratslam2.seeds import split_run_seed
 
 __all__ = ["METRIC_SETTINGS", "RunSpec", "config_key", "run_one", "run_many", "replay", "load_episode"]
@@ -66,19 +66,12 @@ METRIC_SETTINGS: dict[str, Any] = {
     "version": 2,
 }
 
-_UNSAFE = re.compile(r"[^A-Za-z0-9._-]+")
-
-
-def _slug(text: str) -> str:
-    return _UNSAFE.sub("-", text).strip("-.") or "x"
-
-
 def _scenario_slug(scenario: str) -> str:
     """A folder-safe name: a shipped name as is; a path as its stem plus a hash of the path."""
     if "/" in scenario or os.sep in scenario or scenario.endswith((".toml", ".npz")):
         digest = hashlib.sha256(str(Path(scenario).expanduser().resolve()).encode()).hexdigest()[:6]
-        return f"{_slug(Path(scenario).stem)}-{digest}"
-    return _slug(scenario)
+        return f"{slug(Path(scenario).stem)}-{digest}"
+    return slug(scenario)
 
 
 @dataclass(frozen=True)
@@ -101,7 +94,7 @@ class RunSpec:
     @property
     def run_id(self) -> str:
         """Folder-safe id, e.g. ``ekf-map__long-tour__s0``."""
-        return f"{_slug(self.estimator.label)}__{_scenario_slug(self.scenario)}__s{self.seed}"
+        return f"{slug(self.estimator.label)}__{_scenario_slug(self.scenario)}__s{self.seed}"
 
 
 def config_key(spec: RunSpec, spec_hash: str) -> str:

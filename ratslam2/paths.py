@@ -13,12 +13,20 @@ import os
 import re
 from pathlib import Path
 
-__all__ = ["safe_name", "inside", "MAX_NAME"]
+__all__ = ["slug", "safe_name", "inside", "MAX_NAME"]
 
 #: Longest file name produced (characters); longer names are cut and keep a hash of the whole.
 MAX_NAME = 120
 
 _UNSAFE = re.compile(r"[^A-Za-z0-9._-]+")
+
+
+def slug(text: str) -> str:
+    """``text`` with every run of characters other than letters, digits, ``.``, ``_`` and ``-``
+    replaced by one ``-``, leading and trailing ``-`` and ``.`` dropped (``"x"`` if nothing is
+    left). Readable and deterministic, but two names may share a slug: where that matters, use
+    :func:`safe_name`."""
+    return _UNSAFE.sub("-", str(text)).strip("-.") or "x"
 
 
 def safe_name(text: str) -> str:
@@ -31,12 +39,11 @@ def safe_name(text: str) -> str:
     deterministic.
     """
     text = str(text)
-    slug = _UNSAFE.sub("-", text)
-    slug = re.sub(r"\.{2,}", "-", slug).strip("-.")
-    if slug == text and 0 < len(slug) <= MAX_NAME:
-        return slug
+    plain = re.sub(r"\.{2,}", "-", slug(text)).strip("-.") or "x"
+    if plain == text and len(plain) <= MAX_NAME:
+        return plain
     digest = hashlib.sha256(text.encode("utf-8", "surrogatepass")).hexdigest()[:8]
-    return f"{slug[: MAX_NAME - 9]}-{digest}" if slug else f"x-{digest}"
+    return f"{plain[: MAX_NAME - 9]}-{digest}"
 
 
 def inside(folder: str | os.PathLike, path: str | os.PathLike, what: str = "path") -> Path:

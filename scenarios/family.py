@@ -41,6 +41,7 @@ from typing import Any
 import numpy as np
 
 from ratslam2.config import load_toml
+from ratslam2.paths import safe_name
 from scenarios.spec import (Clutter, Color, OdometrySpec, RobotSpec, ScenarioSpec, SensorsSpec, SpecError,
                             _build, _number, _rgb)
 
@@ -246,7 +247,7 @@ class Family:
     odometry: OdometrySpec = field(default_factory=OdometrySpec)
 
     def __post_init__(self) -> None:
-        if not isinstance(self.name, str) or not re.fullmatch(r"[A-Za-z0-9_.-]+", self.name):
+        if not isinstance(self.name, str) or safe_name(self.name) != self.name:
             raise SpecError("name", f"must be letters, digits, '_', '.' or '-', got {self.name!r}")
         p, a, r = self.pillars, self.arena, self.route
         w, h = a.width[0], a.height[0]  # the smallest arena must hold the most pillars

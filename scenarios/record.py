@@ -25,6 +25,7 @@ import numpy as np
 
 from ratslam2.interface import CameraSetup, LandmarkSensorSetup, OdometryNoise, Pose2, SensorSetup
 from ratslam2.paths import inside, safe_name
+from ratslam2.seeds import split_run_seed
 from scenarios.bullet import connect
 from scenarios.episode import FORMAT_VERSION, Episode, Kidnap
 from scenarios.odometry_model import load_calibration
@@ -82,9 +83,9 @@ def record(spec: ScenarioSpec, seed: int, *, track: float | None = None) -> Epis
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
     seed = int(seed)
-    world_ss, sensor_ss, _estimator_ss = np.random.SeedSequence(seed).spawn(3)
-    world_rng = np.random.default_rng(world_ss)
-    sensor_rng = np.random.default_rng(sensor_ss)
+    seeds = split_run_seed(seed)
+    world_rng = np.random.default_rng(seeds.world)
+    sensor_rng = np.random.default_rng(seeds.sensors)
     physics = spec.robot.mode == "physics"
     start = _start_pose(spec)
     cam, lms = spec.sensors.camera, spec.sensors.landmarks

@@ -13,8 +13,6 @@ from __future__ import annotations
 
 import time
 
-import numpy as np
-
 from analysis.benchmarks import Benchmark, BenchResult
 from analysis.threads import single_blas_thread
 
@@ -22,11 +20,12 @@ __all__ = ["BENCHMARKS", "run"]
 
 
 def _time(preset: str, episode, repeats: int) -> tuple[float, float, float, int]:
+    from ratslam2.seeds import split_run_seed
     from ratslam2.slam import RatSLAM2
 
     est = RatSLAM2(RatSLAM2.presets[preset])
     t0 = time.perf_counter()
-    est.reset(episode.initial_pose, np.random.SeedSequence(0).spawn(3)[2], episode.setup)
+    est.reset(episode.initial_pose, split_run_seed(0).estimator, episode.setup)
     build = time.perf_counter() - t0
     steps = [episode.step(i) for i in range(len(episode))]
     for s in steps[: min(20, len(steps))]:  # warm-up

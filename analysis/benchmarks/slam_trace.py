@@ -22,13 +22,14 @@ PRESETS = ("report", "ratslam2")
 
 def run(out):
     from scenarios.record import episode_for
+    from ratslam2.seeds import split_run_seed
     from ratslam2.slam import RatSLAM2
     data = {}
     for sc in SCEN:
         ep = episode_for(sc, 0, Path("/tmp/model/cache"))
         for pr in PRESETS:
             est = RatSLAM2(RatSLAM2.presets.get(pr) or RatSLAM2.presets["default"])
-            est.reset(ep.initial_pose, np.random.SeedSequence(0).spawn(3)[2], ep.setup)
+            est.reset(ep.initial_pose, split_run_seed(0).estimator, ep.setup)
             poses, covs, infos = [], [], {}
             for i in range(len(ep)):
                 e = est.step(ep.step(i))
