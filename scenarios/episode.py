@@ -166,8 +166,12 @@ class Episode:
     landmarks : numpy.ndarray, shape (k, 4)
         Every landmark reading as ``step, id, range, bearing``, sorted by step; ``id`` is the
         true identity even where the sensor withholds it from the steps.
-    images : numpy.ndarray or None, shape (n, height, width, 3), uint8
-        The camera image of each step, or None if the camera was off.
+    images : numpy.ndarray or None, shape (m, height, width, 3), uint8
+        The camera images, or None if the camera was off: one per step (``m == n``) unless
+        ``image_steps`` says which steps have one.
+    image_steps : numpy.ndarray or None, shape (m,), int
+        The step of each image, strictly increasing (a camera slower than the odometry, as in a
+        robot's log); the other steps have no image. None: image ``i`` is step ``i``'s.
     kidnaps : tuple of Kidnap
         The kidnapping events.
     """
@@ -184,6 +188,7 @@ class Episode:
     landmarks: np.ndarray = field(default_factory=lambda: np.zeros((0, 4)))
     images: np.ndarray | None = None
     kidnaps: tuple[Kidnap, ...] = ()
+    image_steps: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         n = len(self.times)
@@ -193,8 +198,17 @@ class Episode:
             raise ValueError(f"Episode.truth must have shape ({n}, 3), got {self.truth.shape}")
         if self.landmarks.ndim != 2 or self.landmarks.shape[1] != 4:
             raise ValueError(f"Episode.landmarks must have shape (k, 4), got {self.landmarks.shape}")
-        if self.images is not None and (self.images.shape[0] != n or self.images.dtype != np.uint8):
-            raise ValueError("Episode.images must be uint8 with one image per step")
+        if self.image_steps is None:
+            if self.images is not None and (self.images.shape[0] != n or self.images.dtype != np.uint8):
+                raise ValueError("Episode.images must be uint8 with one image per step")
+        else:
+            at = np.asarray(self.image_steps)
+            if self.images is None or self.images.dtype != np.uint8 or at.shape != self.images.shape[:1]:
+                raise ValueError("Episode.images must be uint8 with one image per entry of image_steps")
+            if at.size and (not np.issubdtype(at.dtype, np.integer) or at[0] < 0 or at[-1] >= n
+                            or np.any(np.diff(at) <= 0)):
+                raise ValueError(f"Episode.image_steps must be strictly increasing step indices in "
+                                 f"0..{n - 1}")
         rows = self.landmarks[:, 0].astype(np.int64)
         if rows.size and np.any(np.diff(rows) < 0):
             raise ValueError("Episode.landmarks must be sorted by step")
@@ -202,6 +216,12 @@ class Episode:
         object.__setattr__(self, "_lm_bounds", np.searchsorted(rows, np.arange(n + 1)))
         sensor = self.setup.landmark_sensor
         object.__setattr__(self, "_ids_shown", sensor is None or sensor.identities)
+        if self.image_steps is None:
+            image_of = None
+        else:  # step -> index into images, -1 where the step has none
+            image_of = np.full(n, -1, dtype=np.int64)
+            image_of[np.asarray(self.image_steps, dtype=np.int64)] = np.arange(len(self.image_steps))
+        object.__setattr__(self, "_image_of", image_of)
 
     def __len__(self) -> int:
         return len(self.times)
@@ -220,10 +240,17 @@ class Episode:
             for r in self.landmarks[lo:hi]
         )
         o = self.odometry[i]
+        if self.images is None:
+            image = None
+        elif self._image_of is None:
+            image = self.images[i]
+        else:
+            k = self._image_of[i]
+            image = None if k < 0 else self.images[k]
         return Step(
             t=float(self.times[i]),
             odometry=Odometry(float(o[0]), float(o[1]), float(o[2]), float(o[3])),
-            image=None if self.images is None else self.images[i],
+            image=image,
             landmarks=obs,
         )
 
@@ -260,6 +287,8 @@ class Episode:
         }
         if self.images is not None:
             arrays["images"] = self.images
+        if self.image_steps is not None:
+            arrays["image_steps"] = np.asarray(self.image_steps, dtype=np.int64)
         meta["checksum"] = content_checksum(meta, arrays)
         arrays["meta"] = np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8)
         return save_arrays(path, arrays)
@@ -290,5 +319,6 @@ class Episode:
             truth=data["truth"],
             landmarks=data["landmarks"],
             images=data.get("images"),
+            image_steps=data.get("image_steps"),
             kidnaps=tuple(Kidnap(int(k[0]), Pose2(k[1], k[2], k[3])) for k in meta["kidnaps"]),
         )

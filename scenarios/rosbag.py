@@ -1,0 +1,410 @@
+"""A user's ROS 1 or ROS 2 bag as an :class:`~scenarios.episode.Episode` every estimator replays.
+
+:func:`read_bag` reads a bag with the pure-Python ``rosbags`` package (the ``bag`` extra:
+``pip install 'ratslam2[bag]'``); a ROS 1 bag is a ``.bag`` file, a ROS 2 bag its folder (with
+``metadata.yaml``) or one ``.db3`` / ``.mcap`` storage file. Bags without embedded message
+definitions (ROS 2 before Iron) are decoded with the standard ROS 2 message types.
+
+Topics and their message types (:data:`ALLOWED_TYPES`):
+
+- **odometry** ``nav_msgs/msg/Odometry``: one step per message after the first, in the bag's
+  order. Step ``i`` carries the increment from pose ``i`` to pose ``i + 1`` in the robot frame of
+  pose ``i`` (planar: ``x``, ``y`` and the yaw of the quaternion), ``dt`` the difference of the
+  two header stamps; its time is its message's stamp minus the first message's. The twist is
+  not read.
+- **image** ``sensor_msgs/msg/Image`` (encodings ``rgb8``, ``bgr8``, ``mono8``, ``rgba8``,
+  ``bgra8``) or ``sensor_msgs/msg/CompressedImage`` (any format Pillow decodes); stored as RGB
+  uint8 at the bag's size, which must be the same for every image.
+- **truth** ``nav_msgs/msg/Odometry`` or ``geometry_msgs/msg/PoseStamped``: interpolated
+  linearly (the yaw unwrapped) at the first odometry stamp (the episode's known start pose) and
+  at every step; used by the metrics only. Odometry messages outside the truth's time span are
+  dropped, so the episode covers the time both exist.
+- **landmarks** ``visualization_msgs/msg/MarkerArray``: each marker with action ``ADD`` is one
+  landmark, ``id`` its identity and ``pose.position`` its position in the robot's frame (m), read
+  as range and bearing; an array's stamp is its first marker's (an empty array is skipped); the sensor therefore gives identities
+  (``LandmarkSensorSetup.identities`` True). Markers of other actions are ignored. A
+  ``geometry_msgs/msg/PoseArray`` is not accepted: it has no identities, and the episode's table
+  needs the true ones for scoring.
+
+Attachment rule (images and landmark arrays): a message goes to the step whose time is nearest
+its header stamp (a tie to the earlier step); messages more than half the median odometry period
+before the first step or after the last are dropped; where several messages of one topic land on
+one step, the one nearest in time is kept (a tie: the earlier).
+
+Every topic's header stamps must increase strictly in the bag's order. Header stamps, not the
+bag's receive times, are the time base throughout.
+
+The :class:`~ratslam2.interface.SensorSetup`: ``dt`` the median odometry period; ``bounds`` the
+truth's extent plus :attr:`BagImportConfig.margin`; the odometry noise
+:attr:`BagImportConfig.odometry_noise` (unknown from a bag: zero unless a calibration is named,
+then every baseline's floors apply); the camera's size from the images and its field of view
+:attr:`BagImportConfig.camera_field_of_view`; the landmark sensor's range limit the largest
+range read and its field of view twice the largest bearing read (capped at a full turn).
+
+Every failure is a ``ValueError`` (or an ``ImportError`` without ``rosbags``) of one line naming
+the file and, where one is at fault, the topic.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ratslam2 import se2
+from ratslam2.angles import wrap_angle
+from ratslam2.config import check_positive, check_range
+from ratslam2.interface import (CameraSetup, LandmarkSensorSetup, OdometryNoise, Pose2,
+                                SensorSetup)
+from scenarios.episode import Episode
+
+__all__ = ["BagTopics", "BagImportConfig", "ALLOWED_TYPES", "IMAGE_ENCODINGS", "read_bag",
+           "bag_topics"]
+
+ODOMETRY = "nav_msgs/msg/Odometry"
+IMAGE = "sensor_msgs/msg/Image"
+COMPRESSED_IMAGE = "sensor_msgs/msg/CompressedImage"
+POSE_STAMPED = "geometry_msgs/msg/PoseStamped"
+MARKER_ARRAY = "visualization_msgs/msg/MarkerArray"
+
+#: The message types each role accepts.
+ALLOWED_TYPES = {
+    "odometry": (ODOMETRY,),
+    "image": (IMAGE, COMPRESSED_IMAGE),
+    "truth": (ODOMETRY, POSE_STAMPED),
+    "landmarks": (MARKER_ARRAY,),
+}
+
+#: ``sensor_msgs/msg/Image`` encodings read, and how each becomes RGB: (channels, channel order).
+IMAGE_ENCODINGS = {"rgb8": (3, [0, 1, 2]), "bgr8": (3, [2, 1, 0]), "mono8": (1, [0, 0, 0]),
+                   "rgba8": (4, [0, 1, 2]), "bgra8": (4, [2, 1, 0])}
+
+_INSTALL = "reading bags needs the rosbags package: pip install 'ratslam2[bag]'"
+
+
+@dataclass(frozen=True)
+class BagTopics:
+    """The topics of a bag that make an episode.
+
+    Parameters
+    ----------
+    odometry : str
+        The odometry topic (``nav_msgs/msg/Odometry``); one step per message after the first.
+    truth : str
+        The ground-truth topic (``nav_msgs/msg/Odometry`` or ``geometry_msgs/msg/PoseStamped``).
+    image : str or None
+        The camera topic (``sensor_msgs/msg/Image`` or ``sensor_msgs/msg/CompressedImage``).
+    landmarks : str or None
+        The landmark topic (``visualization_msgs/msg/MarkerArray``, robot frame).
+    """
+
+    odometry: str
+    truth: str
+    image: str | None = None
+    landmarks: str | None = None
+
+    def roles(self) -> dict[str, str]:
+        """``role -> topic`` for the topics given."""
+        return {role: topic for role, topic in (("odometry", self.odometry), ("truth", self.truth),
+                                                ("image", self.image),
+                                                ("landmarks", self.landmarks)) if topic}
+
+
+@dataclass(frozen=True)
+class BagImportConfig:
+    """What a bag does not say and the episode's :class:`SensorSetup` needs.
+
+    Parameters
+    ----------
+    margin : float
+        Added on every side of the truth's extent to make ``SensorSetup.bounds`` (m, >= 0; ours).
+    odometry_noise : OdometryNoise
+        The odometry's nominal noise (unknown from a bag; zero by default, or a calibration's,
+        :func:`scenarios.odometry_model.load_calibration`).
+    camera_field_of_view : float
+        The camera's horizontal field of view (rad, in (0, 2 pi]; an image message does not carry
+        it; 90 degrees by default, ours).
+    range_sigma : float
+        The landmark sensor's nominal range noise (m, > 0; unknown from a bag, ours: 0.1 m).
+    bearing_sigma : float
+        Its nominal bearing noise (rad, > 0; ours: 0.05 rad).
+    """
+
+    margin: float = 1.0
+    odometry_noise: OdometryNoise = field(default_factory=OdometryNoise)
+    camera_field_of_view: float = math.radians(90.0)
+    range_sigma: float = 0.1
+    bearing_sigma: float = 0.05
+
+    def __post_init__(self) -> None:
+        check_positive("BagImportConfig", "margin", self.margin, allow_zero=True)
+        check_range("BagImportConfig", "camera_field_of_view", self.camera_field_of_view,
+                    0.0, 2 * math.pi, low_open=True)
+        check_positive("BagImportConfig", "range_sigma", self.range_sigma)
+        check_positive("BagImportConfig", "bearing_sigma", self.bearing_sigma)
+        if not isinstance(self.odometry_noise, OdometryNoise):
+            raise ValueError("BagImportConfig.odometry_noise must be an OdometryNoise, got "
+                             f"{type(self.odometry_noise).__name__}")
+
+
+def _stamp(msg) -> int:
+    """A message's header stamp in nanoseconds."""
+    s = msg.header.stamp
+    return int(s.sec) * 1_000_000_000 + int(s.nanosec)
+
+
+def _yaw(q) -> float:
+    """The yaw (rad) of a ``geometry_msgs/msg/Quaternion``."""
+    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+
+
+def _planar(pose) -> tuple[float, float, float]:
+    """``(x, y, yaw)`` of a ``geometry_msgs/msg/Pose``."""
+    return float(pose.position.x), float(pose.position.y), _yaw(pose.orientation)
+
+
+def _image(msg, msgtype: str) -> np.ndarray:
+    """An image message as an RGB uint8 array ``(height, width, 3)``."""
+    if msgtype == COMPRESSED_IMAGE:
+        from PIL import Image, UnidentifiedImageError
+
+        try:
+            with Image.open(io.BytesIO(bytes(msg.data))) as img:
+                return np.asarray(img.convert("RGB"), dtype=np.uint8)
+        except (UnidentifiedImageError, OSError) as exc:
+            raise ValueError(f"a {msg.format!r} image Pillow cannot decode ({exc})") from None
+    enc = str(msg.encoding).lower()
+    if enc not in IMAGE_ENCODINGS:
+        raise ValueError(f"image encoding {msg.encoding!r} is not read; allowed: "
+                         f"{', '.join(IMAGE_ENCODINGS)}")
+    channels, order = IMAGE_ENCODINGS[enc]
+    h, w, row = int(msg.height), int(msg.width), int(msg.step)
+    data = np.asarray(msg.data, dtype=np.uint8)
+    if h < 1 or w < 1 or row < w * channels or data.size < h * row:
+        raise ValueError(f"a {h}x{w} {enc} image with step {row} and {data.size} bytes")
+    pixels = data[: h * row].reshape(h, row)[:, : w * channels].reshape(h, w, channels)
+    return np.ascontiguousarray(pixels[:, :, order])
+
+
+def _landmarks(msg) -> np.ndarray:
+    """A MarkerArray's ``ADD`` markers as rows ``id, range, bearing`` (robot frame)."""
+    rows = []
+    for m in msg.markers:
+        if int(m.action) != 0:  # ADD (0); MODIFY is ADD's alias in ROS 2
+            continue
+        x, y = float(m.pose.position.x), float(m.pose.position.y)
+        r = math.hypot(x, y)
+        if r > 0:
+            rows.append((float(m.id), r, math.atan2(y, x)))
+    return np.array(rows, dtype=float).reshape(-1, 3)
+
+
+def _open(path: Path):
+    """An opened ``rosbags`` AnyReader on ``path``; ValueError one line when it is not a bag."""
+    try:
+        from rosbags.highlevel import AnyReader
+        from rosbags.typesys import Stores, get_typestore
+    except ImportError as exc:
+        raise ImportError(f"{_INSTALL} ({exc})") from None
+    if not path.exists():
+        raise ValueError(f"bag {str(path)!r}: no such file or folder")
+    try:
+        reader = AnyReader([path], default_typestore=get_typestore(Stores.LATEST))
+        reader.open()
+    except Exception as exc:  # the reader's own errors, and a file its parsers choke on
+        raise ValueError(f"bag {str(path)!r}: not a ROS 1 or ROS 2 bag "
+                         f"({' '.join(str(exc).split()) or type(exc).__name__})") from None
+    return reader
+
+
+def bag_topics(path: str | Path) -> dict[str, str]:
+    """Every topic of a bag and its message type (``None`` where connections disagree)."""
+    reader = _open(Path(path))
+    try:
+        return {name: info.msgtype for name, info in reader.topics.items()}
+    finally:
+        reader.close()
+
+
+def _read_topic(reader, path: Path, role: str, topic: str, convert: Callable):
+    """``(stamps (ns, int64), [convert(msg, msgtype)])`` of one topic, checked."""
+    topics = reader.topics
+    if topic not in topics:
+        present = ", ".join(f"{t} ({i.msgtype})" for t, i in sorted(topics.items())) or "none"
+        raise ValueError(f"bag {str(path)!r}: no {role} topic {topic!r}; topics present: {present}")
+    allowed = ALLOWED_TYPES[role]
+    found = topics[topic].msgtype
+    if found not in allowed:
+        raise ValueError(f"bag {str(path)!r}: {role} topic {topic!r} has type {found}; "
+                         f"allowed: {', '.join(allowed)}")
+    stamps, values = [], []
+    connections = [c for c in reader.connections if c.topic == topic]
+    for k, (con, _, raw) in enumerate(reader.messages(connections=connections)):
+        try:
+            msg = reader.deserialize(raw, con.msgtype)
+            stamp = _stamp(msg) if hasattr(msg, "header") else None
+            values.append(convert(msg, con.msgtype))
+        except ValueError as exc:
+            raise ValueError(f"bag {str(path)!r}: {role} topic {topic!r}, message {k}: {exc}") from None
+        except Exception as exc:  # a corrupt message: the reader's own errors
+            raise ValueError(f"bag {str(path)!r}: {role} topic {topic!r}, message {k} does not "
+                             f"decode ({' '.join(str(exc).split()) or type(exc).__name__})") from None
+        stamps.append(stamp)
+    if not values:
+        raise ValueError(f"bag {str(path)!r}: {role} topic {topic!r} has no messages")
+    return stamps, values
+
+
+def _check_monotonic(path: Path, role: str, topic: str, stamps: np.ndarray) -> None:
+    back = np.flatnonzero(np.diff(stamps) <= 0)
+    if back.size:
+        k = int(back[0]) + 1
+        raise ValueError(
+            f"bag {str(path)!r}: {role} topic {topic!r}: header stamps must increase, message {k} "
+            f"is at {stamps[k] * 1e-9:.9f} s after {stamps[k - 1] * 1e-9:.9f} s")
+
+
+def _attach(step_ns: np.ndarray, stamps: np.ndarray, half: float) -> tuple[np.ndarray, np.ndarray]:
+    """``(message index, step index)`` of the messages kept by the attachment rule."""
+    j = np.clip(np.searchsorted(step_ns, stamps), 1, len(step_ns) - 1) if len(step_ns) > 1 \
+        else np.zeros(len(stamps), dtype=np.int64)
+    if len(step_ns) > 1:  # nearest of the two neighbours, a tie to the earlier
+        earlier = (stamps - step_ns[j - 1]) <= (step_ns[j] - stamps)
+        j = np.where(earlier, j - 1, j)
+    gap = np.abs(stamps - step_ns[j]).astype(float)
+    inside = (stamps >= step_ns[0] - half) & (stamps <= step_ns[-1] + half)
+    idx = np.flatnonzero(inside)
+    # per step, the nearest message (a tie: the earlier, which lexsort's stability keeps first)
+    order = idx[np.lexsort((gap[idx], j[idx]))]
+    first = np.r_[True, j[order][1:] != j[order][:-1]] if order.size else np.zeros(0, bool)
+    chosen = np.sort(order[first])
+    return chosen, j[chosen]
+
+
+def read_bag(path: str | Path, topics: BagTopics, config: BagImportConfig | None = None,
+             name: str | None = None) -> Episode:
+    """Read a bag into an :class:`Episode` (see the module docstring for every rule).
+
+    Parameters
+    ----------
+    path : path-like
+        A ROS 1 ``.bag`` file, a ROS 2 bag folder, or a ROS 2 ``.db3`` / ``.mcap`` file.
+    topics : BagTopics
+        Which topic is which.
+    config : BagImportConfig, optional
+        What the bag does not say (defaults: :class:`BagImportConfig`).
+    name : str, optional
+        The episode's scenario name (default: the bag's file or folder name without suffix).
+
+    Returns
+    -------
+    Episode
+        Seed 0, no kidnaps; ``spec`` records the bag, its topics and the first odometry stamp.
+    """
+    path = Path(path)
+    config = config or BagImportConfig()
+    name = name or path.stem or "bag"
+    reader = _open(path)
+    try:
+        read = {}
+        odo_s, odo = _read_topic(reader, path, "odometry", topics.odometry,
+                                 lambda m, t: _planar(m.pose.pose))
+        truth_s, truth = _read_topic(reader, path, "truth", topics.truth,
+                                     lambda m, t: _planar(m.pose.pose if t == ODOMETRY else m.pose))
+        read["odometry"] = (np.asarray(odo_s, dtype=np.int64), np.asarray(odo, dtype=float))
+        read["truth"] = (np.asarray(truth_s, dtype=np.int64), np.asarray(truth, dtype=float))
+        if topics.image:
+            img_s, imgs = _read_topic(reader, path, "image", topics.image, _image)
+            read["image"] = (np.asarray(img_s, dtype=np.int64), imgs)
+        if topics.landmarks:
+            _, arrays = _read_topic(reader, path, "landmarks", topics.landmarks,
+                                    lambda m, t: (_stamp(m.markers[0]), _landmarks(m))
+                                    if m.markers else None)
+            arrays = [a for a in arrays if a is not None]  # an empty array has no stamp
+            read["landmarks"] = (np.array([a[0] for a in arrays], dtype=np.int64),
+                                 [a[1] for a in arrays])
+    finally:
+        reader.close()
+    roles = topics.roles()
+    for role, (stamps, _) in read.items():
+        _check_monotonic(path, role, roles[role], stamps)
+    return _episode(path, topics, config, name, read)
+
+
+def _episode(path: Path, topics: BagTopics, config: BagImportConfig, name: str, read) -> Episode:
+    """The episode from the checked streams (``role -> (stamps ns, values)``)."""
+    where = f"bag {str(path)!r}"
+    odo_s, odo = read["odometry"]
+    truth_s, truth = read["truth"]
+    within = (odo_s >= truth_s[0]) & (odo_s <= truth_s[-1])
+    odo_s, odo = odo_s[within], odo[within]
+    if len(odo_s) < 2:
+        raise ValueError(f"{where}: fewer than two odometry messages ({topics.odometry!r}) lie "
+                         f"within the truth's time span ({topics.truth!r}), so there is no step")
+    t0 = odo_s[0]
+    increments = se2.between(odo[:-1], odo[1:])
+    dt = np.diff(odo_s) * 1e-9
+    times = (odo_s[1:] - t0) * 1e-9
+    truth_t = (truth_s - t0) * 1e-9
+    yaw = np.unwrap(truth[:, 2])
+    at = np.r_[0.0, times]
+    poses = np.column_stack([np.interp(at, truth_t, truth[:, 0]), np.interp(at, truth_t, truth[:, 1]),
+                             wrap_angle(np.interp(at, truth_t, yaw))])
+    n = len(times)
+    step_ns = odo_s[1:]
+    half = 0.5 * float(np.median(np.diff(odo_s)))
+    images = image_steps = None
+    camera = None
+    if "image" in read:
+        img_s, imgs = read["image"]
+        shapes = {im.shape for im in imgs}
+        if len(shapes) > 1:
+            raise ValueError(f"{where}: image topic {topics.image!r} has images of several sizes "
+                             f"({', '.join(f'{s[1]}x{s[0]}' for s in sorted(shapes))}); all must "
+                             "be one size")
+        kept, image_steps = _attach(step_ns, img_s, half)
+        if kept.size:
+            images = np.stack([imgs[k] for k in kept])
+            camera = CameraSetup(int(images.shape[2]), int(images.shape[1]),
+                                 config.camera_field_of_view)
+        else:
+            image_steps = None
+    table = np.zeros((0, 4))
+    sensor = None
+    if "landmarks" in read:
+        lm_s, lms = read["landmarks"]
+        kept, at_step = _attach(step_ns, lm_s, half)
+        parts = [np.column_stack([np.full(len(lms[k]), float(s)), lms[k]])
+                 for k, s in zip(kept, at_step)]
+        table = np.concatenate(parts) if parts else table
+        if len(table):
+            sensor = LandmarkSensorSetup(
+                max_range=float(table[:, 2].max()),
+                field_of_view=float(min(2 * math.pi, max(2 * np.abs(table[:, 3]).max(), 1e-6))),
+                range_sigma=config.range_sigma, bearing_sigma=config.bearing_sigma,
+                identities=True)
+    x0, y0 = poses[:, :2].min(axis=0) - config.margin
+    x1, y1 = poses[:, :2].max(axis=0) + config.margin
+    if x1 <= x0:
+        x0, x1 = x0 - 0.5, x1 + 0.5
+    if y1 <= y0:
+        y0, y1 = y0 - 0.5, y1 + 0.5
+    setup = SensorSetup(dt=float(np.median(dt)), bounds=(x0, y0, x1, y1),
+                        odometry_noise=config.odometry_noise, landmark_sensor=sensor,
+                        camera=camera)
+    spec = {"name": name, "source": "rosbag", "bag": str(path.resolve()),
+            "topics": topics.roles(), "start_stamp_ns": int(t0)}
+    digest = hashlib.sha256(json.dumps(spec, sort_keys=True).encode())
+    for a in (times, increments, poses, table) + (() if images is None else (images, image_steps)):
+        digest.update(np.ascontiguousarray(a).tobytes())
+    return Episode(
+        scenario=name, spec_hash=digest.hexdigest()[:16], seed=0, spec=spec, setup=setup,
+        initial_pose=Pose2.from_array(poses[0]), times=times,
+        odometry=np.column_stack([increments, dt]), truth=poses[1:], landmarks=table,
+        images=images, image_steps=image_steps)
