@@ -105,10 +105,15 @@ def run_show(args: argparse.Namespace) -> int:
     from scenarios.world import place_clutter
 
     ep = episode_for(args.name, args.seed, args.cache)
-    spec = parse_spec(ep.spec)
-    world_ss = split_run_seed(int(ep.seed)).world
-    clutter = place_clutter(spec.world, spec.robot.start, np.random.default_rng(world_ss))
-    fig, ax = plt.subplots(figsize=(6.5, 6.5 * spec.world.height / spec.world.width + 0.5))
+    if "source" in ep.spec:  # imported from a log (scenarios.rosbag): no world to draw
+        x0, y0, x1, y1 = ep.setup.bounds
+        clutter, aspect = None, (y1 - y0) / (x1 - x0)
+    else:
+        spec = parse_spec(ep.spec)
+        world_ss = split_run_seed(int(ep.seed)).world
+        clutter = place_clutter(spec.world, spec.robot.start, np.random.default_rng(world_ss))
+        aspect = spec.world.height / spec.world.width
+    fig, ax = plt.subplots(figsize=(6.5, 6.5 * aspect + 0.5))
     plot_episode(ax, ep, clutter=clutter)
     name = f"{safe_name(ep.scenario)}-s{ep.seed}.png"
     out = Path("results") / "scenarios" / name if args.out is None else args.out

@@ -22,8 +22,8 @@ __all__ = ["plot_arena", "plot_trajectory", "plot_kidnaps", "plot_episode"]
 def _as_spec(arena) -> ScenarioSpec | None:
     if isinstance(arena, ScenarioSpec):
         return arena
-    if isinstance(arena, Episode):
-        return parse_spec(arena.spec)
+    if isinstance(arena, Episode):  # a log's episode (scenarios.rosbag) has no scenario spec
+        return None if "source" in arena.spec else parse_spec(arena.spec)
     if isinstance(arena, Mapping):
         return parse_spec(arena)
     return None
@@ -38,13 +38,15 @@ def plot_arena(ax, arena: ScenarioSpec | SensorSetup | Episode | Mapping,
     ax : matplotlib.axes.Axes
     arena : ScenarioSpec, SensorSetup, Episode or spec mapping
         A spec (or an episode's) gives wall colours, pillar colours and sizes; a
-        :class:`~ratslam2.interface.SensorSetup` gives only the bounds and the landmark map.
+        :class:`~ratslam2.interface.SensorSetup` (or the setup of an episode imported from a
+        log) gives only the bounds and the landmark map.
     clutter : numpy.ndarray, shape (c, 3), optional
         ``x, y, side`` of clutter boxes (:func:`scenarios.world.place_clutter`).
     """
     spec = _as_spec(arena)
     t = WALL_THICKNESS
     if spec is not None:
+        x0 = y0 = 0.0
         w, h = spec.world.width, spec.world.height
         walls = [((-t, -t), (w + 2 * t, t), 0), ((w, -t), (t, h + 2 * t), 1),
                  ((-t, h), (w + 2 * t, t), 2), ((-t, -t), (t, h + 2 * t), 3)]
@@ -60,10 +62,11 @@ def plot_arena(ax, arena: ScenarioSpec | SensorSetup | Episode | Mapping,
                     ax.add_patch(Rectangle((x0, y0 + j * dy / n), dx, dy / n, color=c, lw=0))
         landmarks = [(lm.id, lm.x, lm.y, lm.radius, lm.color) for lm in spec.world.landmarks]
     else:
-        x0, y0, x1, y1 = arena.bounds
+        setup = arena.setup if isinstance(arena, Episode) else arena
+        x0, y0, x1, y1 = setup.bounds
         w, h = x1 - x0, y1 - y0
         ax.add_patch(Rectangle((x0, y0), w, h, fill=False, ec="0.3", lw=2))
-        landmarks = [(i, x, y, 0.15, (0.3, 0.3, 0.3)) for i, (x, y) in arena.landmark_map.items()]
+        landmarks = [(i, x, y, 0.15, (0.3, 0.3, 0.3)) for i, (x, y) in setup.landmark_map.items()]
     for lid, x, y, r, color in landmarks:
         ax.add_patch(Circle((x, y), r, color=color, ec="k", lw=0.6, zorder=3))
         if landmark_labels:
@@ -71,8 +74,8 @@ def plot_arena(ax, arena: ScenarioSpec | SensorSetup | Episode | Mapping,
     if clutter is not None:
         for x, y, side in np.asarray(clutter).reshape(-1, 3):
             ax.add_patch(Rectangle((x - side / 2, y - side / 2), side, side, color="0.45", zorder=2))
-    ax.set_xlim(-t - 0.2, w + t + 0.2)
-    ax.set_ylim(-t - 0.2, h + t + 0.2)
+    ax.set_xlim(x0 - t - 0.2, x0 + w + t + 0.2)
+    ax.set_ylim(y0 - t - 0.2, y0 + h + t + 0.2)
     ax.set_aspect("equal")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")

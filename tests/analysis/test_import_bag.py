@@ -45,6 +45,11 @@ def test_import_then_compare_replays_the_bag(tmp_path, bag, capsys):
     # the bag's odometry is exact and the truth starts where the estimator does: no error
     np.testing.assert_allclose(runs.ate_m, 0.0, atol=1e-6)
     assert str(out) in capsys.readouterr().out
+    # the figures draw an imported episode from its setup's bounds (it has no scenario spec)
+    png = tmp_path / "drive.png"
+    assert main(["scenarios", "show", str(out), "--out", str(png)]) == 0 and png.stat().st_size > 0
+    assert main(["report", str(results)]) == 0
+    assert "figures/trajectories_drive.png" in (results / "report" / "report.md").read_text()
 
 
 def test_out_folder_and_name_stay_inside_the_folder(tmp_path, bag, capsys):
