@@ -10,7 +10,7 @@ Topics and their message types (:data:`ALLOWED_TYPES`):
 - **odometry** ``nav_msgs/msg/Odometry``: one step per message after the first, in the bag's
   order. Step ``i`` carries the increment from pose ``i`` to pose ``i + 1`` in the robot frame of
   pose ``i`` (planar: ``x``, ``y`` and the yaw of the quaternion), ``dt`` the difference of the
-  two header stamps; its time is its message's stamp minus the first message's. The twist is
+  two stamps; its time is its message's stamp minus the first message's. The twist is
   not read.
 - **image** ``sensor_msgs/msg/Image`` (encodings ``rgb8``, ``bgr8``, ``mono8``, ``rgba8``,
   ``bgra8``) or ``sensor_msgs/msg/CompressedImage`` (any format Pillow decodes); stored as RGB
@@ -21,8 +21,8 @@ Topics and their message types (:data:`ALLOWED_TYPES`):
   dropped, so the episode covers the time both exist.
 - **landmarks** ``visualization_msgs/msg/MarkerArray``: each marker with action ``ADD`` is one
   landmark, ``id`` its identity and ``pose.position`` its position in the robot's frame (m), read
-  as range and bearing; an array's stamp is its first marker's (an empty array is skipped); the sensor therefore gives identities
-  (``LandmarkSensorSetup.identities`` True). Markers of other actions are ignored. A
+  as range and bearing; an array's stamp is its first marker's (an empty array is skipped); the
+  sensor therefore gives identities (``LandmarkSensorSetup.identities`` True). Markers of other actions are ignored. A
   ``geometry_msgs/msg/PoseArray`` is not accepted: it has no identities, and the episode's table
   needs the true ones for scoring.
 
@@ -31,8 +31,9 @@ its header stamp (a tie to the earlier step); messages more than half the median
 before the first step or after the last are dropped; where several messages of one topic land on
 one step, the one nearest in time is kept (a tie: the earlier).
 
-Every topic's header stamps must increase strictly in the bag's order. Header stamps, not the
-bag's receive times, are the time base throughout.
+Every topic's stamps must increase strictly in the bag's order. The stamps are the header stamps
+(:attr:`BagImportConfig.time_base` ``"header"``, the default) or, for a log whose headers are not
+stamped, the times the bag recorded each message at (``"log"``); one time base throughout.
 
 The :class:`~ratslam2.interface.SensorSetup`: ``dt`` the median odometry period; ``bounds`` the
 truth's extent plus :attr:`BagImportConfig.margin`; the odometry noise
@@ -59,13 +60,13 @@ import numpy as np
 
 from ratslam2 import se2
 from ratslam2.angles import wrap_angle
-from ratslam2.config import check_positive, check_range
+from ratslam2.config import check_choice, check_positive, check_range
 from ratslam2.interface import (CameraSetup, LandmarkSensorSetup, OdometryNoise, Pose2,
                                 SensorSetup)
 from scenarios.episode import Episode
 
-__all__ = ["BagTopics", "BagImportConfig", "ALLOWED_TYPES", "IMAGE_ENCODINGS", "read_bag",
-           "bag_topics"]
+__all__ = ["BagTopics", "BagImportConfig", "ALLOWED_TYPES", "IMAGE_ENCODINGS", "TIME_BASES",
+           "read_bag", "bag_topics"]
 
 ODOMETRY = "nav_msgs/msg/Odometry"
 IMAGE = "sensor_msgs/msg/Image"
@@ -84,6 +85,9 @@ ALLOWED_TYPES = {
 #: ``sensor_msgs/msg/Image`` encodings read, and how each becomes RGB: (channels, channel order).
 IMAGE_ENCODINGS = {"rgb8": (3, [0, 1, 2]), "bgr8": (3, [2, 1, 0]), "mono8": (1, [0, 0, 0]),
                    "rgba8": (4, [0, 1, 2]), "bgra8": (4, [2, 1, 0])}
+
+#: What a message's time is: its header stamp, or the time the bag recorded it at.
+TIME_BASES = ("header", "log")
 
 _INSTALL = "reading bags needs the rosbags package: pip install 'ratslam2[bag]'"
 
@@ -134,6 +138,9 @@ class BagImportConfig:
         The landmark sensor's nominal range noise (m, > 0; unknown from a bag, ours: 0.1 m).
     bearing_sigma : float
         Its nominal bearing noise (rad, > 0; ours: 0.05 rad).
+    time_base : str
+        ``"header"``: every message's time is its header stamp; ``"log"``: the time the bag
+        recorded it at (for headers left unstamped).
     """
 
     margin: float = 1.0
@@ -141,8 +148,10 @@ class BagImportConfig:
     camera_field_of_view: float = math.radians(90.0)
     range_sigma: float = 0.1
     bearing_sigma: float = 0.05
+    time_base: str = "header"
 
     def __post_init__(self) -> None:
+        check_choice("BagImportConfig", "time_base", self.time_base, TIME_BASES)
         check_positive("BagImportConfig", "margin", self.margin, allow_zero=True)
         check_range("BagImportConfig", "camera_field_of_view", self.camera_field_of_view,
                     0.0, 2 * math.pi, low_open=True)
@@ -232,8 +241,9 @@ def bag_topics(path: str | Path) -> dict[str, str]:
         reader.close()
 
 
-def _read_topic(reader, path: Path, role: str, topic: str, convert: Callable):
-    """``(stamps (ns, int64), [convert(msg, msgtype)])`` of one topic, checked."""
+def _read_topic(reader, path: Path, role: str, topic: str, convert: Callable, log_time: bool):
+    """``(stamps, [convert(msg, msgtype)])`` of one topic, checked; a stamp is the header's (a
+    MarkerArray's: its first marker's, None without markers) or, with ``log_time``, the bag's."""
     topics = reader.topics
     if topic not in topics:
         present = ", ".join(f"{t} ({i.msgtype})" for t, i in sorted(topics.items())) or "none"
@@ -245,10 +255,15 @@ def _read_topic(reader, path: Path, role: str, topic: str, convert: Callable):
                          f"allowed: {', '.join(allowed)}")
     stamps, values = [], []
     connections = [c for c in reader.connections if c.topic == topic]
-    for k, (con, _, raw) in enumerate(reader.messages(connections=connections)):
+    for k, (con, logged, raw) in enumerate(reader.messages(connections=connections)):
         try:
             msg = reader.deserialize(raw, con.msgtype)
-            stamp = _stamp(msg) if hasattr(msg, "header") else None
+            if log_time:
+                stamp = int(logged)
+            elif hasattr(msg, "header"):
+                stamp = _stamp(msg)
+            else:
+                stamp = _stamp(msg.markers[0]) if msg.markers else None
             values.append(convert(msg, con.msgtype))
         except ValueError as exc:
             raise ValueError(f"bag {str(path)!r}: {role} topic {topic!r}, message {k}: {exc}") from None
@@ -266,7 +281,7 @@ def _check_monotonic(path: Path, role: str, topic: str, stamps: np.ndarray) -> N
     if back.size:
         k = int(back[0]) + 1
         raise ValueError(
-            f"bag {str(path)!r}: {role} topic {topic!r}: header stamps must increase, message {k} "
+            f"bag {str(path)!r}: {role} topic {topic!r}: stamps must increase, message {k} "
             f"is at {stamps[k] * 1e-9:.9f} s after {stamps[k - 1] * 1e-9:.9f} s")
 
 
@@ -313,22 +328,22 @@ def read_bag(path: str | Path, topics: BagTopics, config: BagImportConfig | None
     reader = _open(path)
     try:
         read = {}
+        log = config.time_base == "log"
         odo_s, odo = _read_topic(reader, path, "odometry", topics.odometry,
-                                 lambda m, t: _planar(m.pose.pose))
+                                 lambda m, t: _planar(m.pose.pose), log)
         truth_s, truth = _read_topic(reader, path, "truth", topics.truth,
-                                     lambda m, t: _planar(m.pose.pose if t == ODOMETRY else m.pose))
+                                     lambda m, t: _planar(m.pose.pose if t == ODOMETRY else m.pose), log)
         read["odometry"] = (np.asarray(odo_s, dtype=np.int64), np.asarray(odo, dtype=float))
         read["truth"] = (np.asarray(truth_s, dtype=np.int64), np.asarray(truth, dtype=float))
         if topics.image:
-            img_s, imgs = _read_topic(reader, path, "image", topics.image, _image)
+            img_s, imgs = _read_topic(reader, path, "image", topics.image, _image, log)
             read["image"] = (np.asarray(img_s, dtype=np.int64), imgs)
         if topics.landmarks:
-            _, arrays = _read_topic(reader, path, "landmarks", topics.landmarks,
-                                    lambda m, t: (_stamp(m.markers[0]), _landmarks(m))
-                                    if m.markers else None)
-            arrays = [a for a in arrays if a is not None]  # an empty array has no stamp
-            read["landmarks"] = (np.array([a[0] for a in arrays], dtype=np.int64),
-                                 [a[1] for a in arrays])
+            lm_s, lms = _read_topic(reader, path, "landmarks", topics.landmarks,
+                                    lambda m, t: _landmarks(m), log)
+            kept = [k for k, rows in enumerate(lms) if len(rows)]  # an empty array: no readings
+            read["landmarks"] = (np.array([lm_s[k] for k in kept], dtype=np.int64),
+                                 [lms[k] for k in kept])
     finally:
         reader.close()
     roles = topics.roles()

@@ -1,5 +1,6 @@
 """``ratslam2 import bag FILE --odometry TOPIC --image TOPIC --truth TOPIC [--landmarks TOPIC]
-[--out FILE.npz | --out FOLDER] [--name NAME] [--odometry-noise CALIBRATION]``.
+[--out FILE.npz | --out FOLDER] [--name NAME] [--odometry-noise CALIBRATION] [--camera-fov DEG]
+[--time-base header|log]``.
 
 Reads a ROS 1 or ROS 2 bag (:func:`scenarios.rosbag.read_bag`, which states every rule) and
 writes it as an episode ``.npz`` that ``ratslam2 compare --scenarios FILE.npz`` replays. Needs
@@ -42,6 +43,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                           "see `ratslam2 calibrate`); default: unknown, zero")
     bag.add_argument("--camera-fov", type=float, default=90.0, metavar="DEG",
                      help="the camera's horizontal field of view in degrees (default 90)")
+    bag.add_argument("--time-base", choices=("header", "log"), default="header",
+                     help="a message's time: its header stamp (default) or the time the bag "
+                          "recorded it at (for unstamped headers)")
     bag.set_defaults(func=run_bag)
 
 
@@ -63,7 +67,8 @@ def run_bag(args: argparse.Namespace) -> int:
         from scenarios.odometry_model import load_calibration
 
         noise = {"odometry_noise": load_calibration(args.odometry_noise).noise}
-    config = BagImportConfig(camera_field_of_view=math.radians(args.camera_fov), **noise)
+    config = BagImportConfig(camera_field_of_view=math.radians(args.camera_fov),
+                             time_base=args.time_base, **noise)
     name = args.name or args.file.stem or "bag"
     target = output_path(args.out, name)
     topics = BagTopics(odometry=args.odometry, truth=args.truth, image=args.image,

@@ -105,7 +105,7 @@ def test_bad_input_is_one_line_exit_2(tmp_path, bag, capsys):
     backwards = bag_writer.write_bag(tmp_path / "back.bag", "ros1",
                                      bag_writer.stream_topics("ros1", {**s, "odo_ns_header": stamps}))
     _fails(capsys, ["import", "bag", str(backwards), *TOPICS, "--out", str(out)],
-           "odometry topic '/odom': header stamps must increase, message 3")
+           "odometry topic '/odom': stamps must increase, message 3")
     assert not out.exists()
 
 

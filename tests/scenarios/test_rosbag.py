@@ -189,7 +189,7 @@ def test_non_monotonic_header_stamps(tmp_path, role):
     with pytest.raises(ValueError) as exc:
         read_bag(path, TOPICS)
     text = _one_line(exc)
-    assert f"{role} topic" in text and "header stamps must increase, message 2" in text
+    assert f"{role} topic" in text and "stamps must increase, message 2" in text
 
 
 def test_repeated_odometry_stamp(tmp_path):
@@ -291,3 +291,18 @@ def test_episode_image_steps_are_checked(tmp_path):
         Episode(**fields, images=ep.images[:1], image_steps=ep.image_steps)
     with pytest.raises(ValueError, match="strictly increasing step indices"):
         Episode(**fields, images=ep.images, image_steps=ep.image_steps + len(ep))
+
+
+def test_log_time_base_for_unstamped_headers(tmp_path):
+    s = stream()
+    zero = {f"{k}_header": np.zeros_like(s[k]) for k in ("odo_ns", "truth_ns", "img_ns", "lm_ns")}
+    unstamped, _ = _bag(tmp_path, "ros2-mcap", s={**s, **zero})
+    with pytest.raises(ValueError, match="stamps must increase, message 1"):
+        read_bag(unstamped, TOPICS)
+    by_log = read_bag(unstamped, TOPICS, BagImportConfig(time_base="log"))
+    stamped, _ = _bag(tmp_path, "ros2-sqlite3", s=s)  # logged at the times it is stamped with
+    by_header = read_bag(stamped, TOPICS)
+    for name in ("times", "odometry", "truth", "landmarks", "images", "image_steps"):
+        np.testing.assert_array_equal(getattr(by_log, name), getattr(by_header, name))
+    with pytest.raises(ValueError, match="BagImportConfig.time_base must be one of"):
+        BagImportConfig(time_base="receive")
