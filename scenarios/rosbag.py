@@ -276,12 +276,16 @@ def _read_topic(reader, path: Path, role: str, topic: str, convert: Callable, lo
     return stamps, values
 
 
-def _check_monotonic(path: Path, role: str, topic: str, stamps: np.ndarray) -> None:
+def _check_monotonic(path: Path, role: str, topic: str, stamps: np.ndarray,
+                     index: np.ndarray | None = None) -> None:
+    """ValueError naming the first message (its index in the topic, ``index[k]`` if given)
+    whose stamp is not after the one before."""
     back = np.flatnonzero(np.diff(stamps) <= 0)
     if back.size:
         k = int(back[0]) + 1
+        where = k if index is None else int(index[k])
         raise ValueError(
-            f"bag {str(path)!r}: {role} topic {topic!r}: stamps must increase, message {k} "
+            f"bag {str(path)!r}: {role} topic {topic!r}: stamps must increase, message {where} "
             f"is at {stamps[k] * 1e-9:.9f} s after {stamps[k - 1] * 1e-9:.9f} s")
 
 
@@ -343,12 +347,12 @@ def read_bag(path: str | Path, topics: BagTopics, config: BagImportConfig | None
                                     lambda m, t: _landmarks(m), log)
             kept = [k for k, rows in enumerate(lms) if len(rows)]  # an empty array: no readings
             read["landmarks"] = (np.array([lm_s[k] for k in kept], dtype=np.int64),
-                                 [lms[k] for k in kept])
+                                 [lms[k] for k in kept], np.array(kept, dtype=np.int64))
     finally:
         reader.close()
     roles = topics.roles()
-    for role, (stamps, _) in read.items():
-        _check_monotonic(path, role, roles[role], stamps)
+    for role, (stamps, _, *index) in read.items():
+        _check_monotonic(path, role, roles[role], stamps, *index)
     return _episode(path, topics, config, name, read)
 
 
@@ -393,7 +397,7 @@ def _episode(path: Path, topics: BagTopics, config: BagImportConfig, name: str, 
     table = np.zeros((0, 4))
     sensor = None
     if "landmarks" in read:
-        lm_s, lms = read["landmarks"]
+        lm_s, lms, _ = read["landmarks"]
         kept, at_step = _attach(step_ns, lm_s, half)
         parts = [np.column_stack([np.full(len(lms[k]), float(s)), lms[k]])
                  for k, s in zip(kept, at_step)]

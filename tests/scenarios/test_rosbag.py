@@ -306,3 +306,18 @@ def test_log_time_base_for_unstamped_headers(tmp_path):
         np.testing.assert_array_equal(getattr(by_log, name), getattr(by_header, name))
     with pytest.raises(ValueError, match="BagImportConfig.time_base must be one of"):
         BagImportConfig(time_base="receive")
+
+
+def test_a_backward_landmark_stamp_is_named_by_its_index_in_the_topic(tmp_path):
+    s = stream()
+    kind = "ros2-sqlite3"
+    ts = typestore(kind)
+    topics = stream_topics(kind, s)
+    t = s["lm_ns"]
+    topics["/landmarks"] = ("visualization_msgs/msg/MarkerArray", [
+        (t[0], marker_array(ts, t[0], [])),  # no markers: no readings, but message 0
+        (t[1], marker_array(ts, t[2], [(1, 1.0, 0.0)])),
+        (t[2], marker_array(ts, t[1], [(1, 1.0, 0.0)]))])  # stamped before message 1
+    path = write_bag(tmp_path / "back", kind, topics)
+    with pytest.raises(ValueError, match="landmarks topic '/landmarks': stamps must increase, message 2"):
+        read_bag(path, TOPICS)
