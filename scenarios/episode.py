@@ -158,7 +158,8 @@ class Episode:
     initial_pose : Pose2
         The true (and known) pose before step 0.
     times : numpy.ndarray, shape (n,)
-        Time of each step (s).
+        Time of each step (s); a robot's log spaces them unevenly (each step's own ``dt`` is in
+        ``odometry``).
     odometry : numpy.ndarray, shape (n, 4)
         ``dx, dy, dtheta, dt`` per step, robot frame (what the robot measured, noise included).
     truth : numpy.ndarray, shape (n, 3)

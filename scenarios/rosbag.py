@@ -36,7 +36,7 @@ Every topic's stamps must increase strictly in the bag's order. The stamps are t
 stamped, the times the bag recorded each message at (``"log"``); one time base throughout.
 
 The :class:`~ratslam2.interface.SensorSetup`: ``dt`` the median odometry period; ``bounds`` the
-truth's extent plus :attr:`BagImportConfig.margin`; the odometry noise
+true path's extent (at the steps) plus :attr:`BagImportConfig.margin`; the odometry noise
 :attr:`BagImportConfig.odometry_noise` (unknown from a bag: zero unless a calibration is named,
 then every baseline's floors apply); the camera's size from the images and its field of view
 :attr:`BagImportConfig.camera_field_of_view`; the landmark sensor's range limit the largest
@@ -375,7 +375,6 @@ def _episode(path: Path, topics: BagTopics, config: BagImportConfig, name: str, 
     at = np.r_[0.0, times]
     poses = np.column_stack([np.interp(at, truth_t, truth[:, 0]), np.interp(at, truth_t, truth[:, 1]),
                              wrap_angle(np.interp(at, truth_t, yaw))])
-    n = len(times)
     step_ns = odo_s[1:]
     half = 0.5 * float(np.median(np.diff(odo_s)))
     images = image_steps = None
