@@ -3,15 +3,14 @@
 :func:`read_bag` reads a bag with the pure-Python ``rosbags`` package (the ``bag`` extra:
 ``pip install 'ratslam2[bag]'``); a ROS 1 bag is a ``.bag`` file, a ROS 2 bag its folder (with
 ``metadata.yaml``) or one ``.db3`` / ``.mcap`` storage file. Bags without embedded message
-definitions (ROS 2 before Iron) are decoded with the standard ROS 2 message types.
+definitions (older ROS 2 bags) are decoded with rosbags' standard ROS 2 message types.
 
 Topics and their message types (:data:`ALLOWED_TYPES`):
 
 - **odometry** ``nav_msgs/msg/Odometry``: one step per message after the first, in the bag's
   order. Step ``i`` carries the increment from pose ``i`` to pose ``i + 1`` in the robot frame of
   pose ``i`` (planar: ``x``, ``y`` and the yaw of the quaternion), ``dt`` the difference of the
-  two stamps; its time is its message's stamp minus the first message's. The twist is
-  not read.
+  two stamps; its time is its message's stamp minus the first message's. The twist is not read.
 - **image** ``sensor_msgs/msg/Image`` (encodings ``rgb8``, ``bgr8``, ``mono8``, ``rgba8``,
   ``bgra8``) or ``sensor_msgs/msg/CompressedImage`` (any format Pillow decodes); stored as RGB
   uint8 at the bag's size, which must be the same for every image.
@@ -21,13 +20,13 @@ Topics and their message types (:data:`ALLOWED_TYPES`):
   dropped, so the episode covers the time both exist.
 - **landmarks** ``visualization_msgs/msg/MarkerArray``: each marker with action ``ADD`` is one
   landmark, ``id`` its identity and ``pose.position`` its position in the robot's frame (m), read
-  as range and bearing; an array's stamp is its first marker's (an empty array is skipped); the
-  sensor therefore gives identities (``LandmarkSensorSetup.identities`` True). Markers of other actions are ignored. A
-  ``geometry_msgs/msg/PoseArray`` is not accepted: it has no identities, and the episode's table
-  needs the true ones for scoring.
+  as range and bearing, so the sensor gives identities (``LandmarkSensorSetup.identities`` True).
+  Markers of other actions are ignored; an array's stamp is its first marker's, and an array
+  without readings is skipped. A ``geometry_msgs/msg/PoseArray`` is not accepted: it has no
+  identities, and the episode's table needs the true ones for scoring.
 
 Attachment rule (images and landmark arrays): a message goes to the step whose time is nearest
-its header stamp (a tie to the earlier step); messages more than half the median odometry period
+its stamp (a tie to the earlier step); messages more than half the median odometry period
 before the first step or after the last are dropped; where several messages of one topic land on
 one step, the one nearest in time is kept (a tie: the earlier).
 
@@ -37,10 +36,14 @@ stamped, the times the bag recorded each message at (``"log"``); one time base t
 
 The :class:`~ratslam2.interface.SensorSetup`: ``dt`` the median odometry period; ``bounds`` the
 true path's extent (at the steps) plus :attr:`BagImportConfig.margin`; the odometry noise
-:attr:`BagImportConfig.odometry_noise` (unknown from a bag: zero unless a calibration is named,
-then every baseline's floors apply); the camera's size from the images and its field of view
+:attr:`BagImportConfig.odometry_noise` (unknown from a bag: zero by default, so every baseline's
+own floors apply, or a calibration's); the camera's size from the images and its field of view
 :attr:`BagImportConfig.camera_field_of_view`; the landmark sensor's range limit the largest
 range read and its field of view twice the largest bearing read (capped at a full turn).
+
+Every image of the topic is decoded and held in memory while the bag is read (the episode keeps
+the attached ones: steps with an image x height x width x 3 bytes), so a long log wants its images
+downscaled first.
 
 Every failure is a ``ValueError`` (or an ``ImportError`` without ``rosbags``) of one line naming
 the file and, where one is at fault, the topic.
@@ -266,10 +269,12 @@ def _read_topic(reader, path: Path, role: str, topic: str, convert: Callable, lo
                 stamp = _stamp(msg.markers[0]) if msg.markers else None
             values.append(convert(msg, con.msgtype))
         except ValueError as exc:
-            raise ValueError(f"bag {str(path)!r}: {role} topic {topic!r}, message {k}: {exc}") from None
+            raise ValueError(f"bag {str(path)!r}: {role} topic {topic!r}, message {k}: "
+                             f"{exc}") from None
         except Exception as exc:  # a corrupt message: the reader's own errors
+            text = " ".join(str(exc).split()) or type(exc).__name__
             raise ValueError(f"bag {str(path)!r}: {role} topic {topic!r}, message {k} does not "
-                             f"decode ({' '.join(str(exc).split()) or type(exc).__name__})") from None
+                             f"decode ({text})") from None
         stamps.append(stamp)
     if not values:
         raise ValueError(f"bag {str(path)!r}: {role} topic {topic!r} has no messages")
@@ -335,8 +340,9 @@ def read_bag(path: str | Path, topics: BagTopics, config: BagImportConfig | None
         log = config.time_base == "log"
         odo_s, odo = _read_topic(reader, path, "odometry", topics.odometry,
                                  lambda m, t: _planar(m.pose.pose), log)
-        truth_s, truth = _read_topic(reader, path, "truth", topics.truth,
-                                     lambda m, t: _planar(m.pose.pose if t == ODOMETRY else m.pose), log)
+        truth_s, truth = _read_topic(
+            reader, path, "truth", topics.truth,
+            lambda m, t: _planar(m.pose.pose if t == ODOMETRY else m.pose), log)
         read["odometry"] = (np.asarray(odo_s, dtype=np.int64), np.asarray(odo, dtype=float))
         read["truth"] = (np.asarray(truth_s, dtype=np.int64), np.asarray(truth, dtype=float))
         if topics.image:
@@ -373,7 +379,8 @@ def _episode(path: Path, topics: BagTopics, config: BagImportConfig, name: str, 
     truth_t = (truth_s - t0) * 1e-9
     yaw = np.unwrap(truth[:, 2])
     at = np.r_[0.0, times]
-    poses = np.column_stack([np.interp(at, truth_t, truth[:, 0]), np.interp(at, truth_t, truth[:, 1]),
+    poses = np.column_stack([np.interp(at, truth_t, truth[:, 0]),
+                             np.interp(at, truth_t, truth[:, 1]),
                              wrap_angle(np.interp(at, truth_t, yaw))])
     step_ns = odo_s[1:]
     half = 0.5 * float(np.median(np.diff(odo_s)))

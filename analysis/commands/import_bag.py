@@ -26,12 +26,15 @@ def register(sub: argparse._SubParsersAction) -> None:
         "CompressedImage), ground truth (nav_msgs/msg/Odometry or geometry_msgs/msg/PoseStamped) "
         "and optionally landmarks (visualization_msgs/msg/MarkerArray, robot frame) from a bag "
         "and writes an episode that `ratslam2 compare --scenarios FILE.npz` replays.")
-    bag.add_argument("file", type=Path, help="a ROS 1 .bag, a ROS 2 bag folder, or a .db3/.mcap file")
-    bag.add_argument("--odometry", required=True, metavar="TOPIC", help="nav_msgs/msg/Odometry topic")
+    bag.add_argument("file", type=Path,
+                     help="a ROS 1 .bag, a ROS 2 bag folder, or a .db3/.mcap file")
+    bag.add_argument("--odometry", required=True, metavar="TOPIC",
+                     help="nav_msgs/msg/Odometry topic")
     bag.add_argument("--image", required=True, metavar="TOPIC",
                      help="sensor_msgs/msg/Image or sensor_msgs/msg/CompressedImage topic")
     bag.add_argument("--truth", required=True, metavar="TOPIC",
-                     help="nav_msgs/msg/Odometry or geometry_msgs/msg/PoseStamped topic (metrics only)")
+                     help="nav_msgs/msg/Odometry or geometry_msgs/msg/PoseStamped topic "
+                          "(metrics only)")
     bag.add_argument("--landmarks", default=None, metavar="TOPIC",
                      help="visualization_msgs/msg/MarkerArray topic: landmark positions in the "
                           "robot frame, marker ids as identities")
