@@ -52,7 +52,6 @@ the file and, where one is at fault, the topic.
 from __future__ import annotations
 
 import hashlib
-import io
 import json
 import math
 from collections.abc import Callable
@@ -67,15 +66,12 @@ from ratslam2.config import check_choice, check_positive, check_range
 from ratslam2.interface import (CameraSetup, LandmarkSensorSetup, OdometryNoise, Pose2,
                                 SensorSetup)
 from scenarios.episode import Episode
+from scenarios.ros_messages import (COMPRESSED_IMAGE, IMAGE, IMAGE_ENCODINGS, MARKER_ARRAY,
+                                    ODOMETRY, POSE_STAMPED, image_rgb, marker_readings,
+                                    planar_pose, stamp_ns)
 
 __all__ = ["BagTopics", "BagImportConfig", "ALLOWED_TYPES", "IMAGE_ENCODINGS", "TIME_BASES",
            "read_bag", "bag_topics"]
-
-ODOMETRY = "nav_msgs/msg/Odometry"
-IMAGE = "sensor_msgs/msg/Image"
-COMPRESSED_IMAGE = "sensor_msgs/msg/CompressedImage"
-POSE_STAMPED = "geometry_msgs/msg/PoseStamped"
-MARKER_ARRAY = "visualization_msgs/msg/MarkerArray"
 
 #: The message types each role accepts.
 ALLOWED_TYPES = {
@@ -84,10 +80,6 @@ ALLOWED_TYPES = {
     "truth": (ODOMETRY, POSE_STAMPED),
     "landmarks": (MARKER_ARRAY,),
 }
-
-#: ``sensor_msgs/msg/Image`` encodings read, and how each becomes RGB: (channels, channel order).
-IMAGE_ENCODINGS = {"rgb8": (3, [0, 1, 2]), "bgr8": (3, [2, 1, 0]), "mono8": (1, [0, 0, 0]),
-                   "rgba8": (4, [0, 1, 2]), "bgra8": (4, [2, 1, 0])}
 
 #: What a message's time is: its header stamp, or the time the bag recorded it at.
 TIME_BASES = ("header", "log")
@@ -165,58 +157,6 @@ class BagImportConfig:
                              f"{type(self.odometry_noise).__name__}")
 
 
-def _stamp(msg) -> int:
-    """A message's header stamp in nanoseconds."""
-    s = msg.header.stamp
-    return int(s.sec) * 1_000_000_000 + int(s.nanosec)
-
-
-def _yaw(q) -> float:
-    """The yaw (rad) of a ``geometry_msgs/msg/Quaternion``."""
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
-
-
-def _planar(pose) -> tuple[float, float, float]:
-    """``(x, y, yaw)`` of a ``geometry_msgs/msg/Pose``."""
-    return float(pose.position.x), float(pose.position.y), _yaw(pose.orientation)
-
-
-def _image(msg, msgtype: str) -> np.ndarray:
-    """An image message as an RGB uint8 array ``(height, width, 3)``."""
-    if msgtype == COMPRESSED_IMAGE:
-        from PIL import Image, UnidentifiedImageError
-
-        try:
-            with Image.open(io.BytesIO(bytes(msg.data))) as img:
-                return np.asarray(img.convert("RGB"), dtype=np.uint8)
-        except (UnidentifiedImageError, OSError) as exc:
-            raise ValueError(f"a {msg.format!r} image Pillow cannot decode ({exc})") from None
-    enc = str(msg.encoding).lower()
-    if enc not in IMAGE_ENCODINGS:
-        raise ValueError(f"image encoding {msg.encoding!r} is not read; allowed: "
-                         f"{', '.join(IMAGE_ENCODINGS)}")
-    channels, order = IMAGE_ENCODINGS[enc]
-    h, w, row = int(msg.height), int(msg.width), int(msg.step)
-    data = np.asarray(msg.data, dtype=np.uint8)
-    if h < 1 or w < 1 or row < w * channels or data.size < h * row:
-        raise ValueError(f"a {h}x{w} {enc} image with step {row} and {data.size} bytes")
-    pixels = data[: h * row].reshape(h, row)[:, : w * channels].reshape(h, w, channels)
-    return np.ascontiguousarray(pixels[:, :, order])
-
-
-def _landmarks(msg) -> np.ndarray:
-    """A MarkerArray's ``ADD`` markers as rows ``id, range, bearing`` (robot frame)."""
-    rows = []
-    for m in msg.markers:
-        if int(m.action) != 0:  # ADD (0); MODIFY is ADD's alias in ROS 2
-            continue
-        x, y = float(m.pose.position.x), float(m.pose.position.y)
-        r = math.hypot(x, y)
-        if r > 0:
-            rows.append((float(m.id), r, math.atan2(y, x)))
-    return np.array(rows, dtype=float).reshape(-1, 3)
-
-
 def _open(path: Path):
     """An opened ``rosbags`` AnyReader on ``path``; ValueError one line when it is not a bag."""
     try:
@@ -264,9 +204,9 @@ def _read_topic(reader, path: Path, role: str, topic: str, convert: Callable, lo
             if log_time:
                 stamp = int(logged)
             elif hasattr(msg, "header"):
-                stamp = _stamp(msg)
+                stamp = stamp_ns(msg)
             else:
-                stamp = _stamp(msg.markers[0]) if msg.markers else None
+                stamp = stamp_ns(msg.markers[0]) if msg.markers else None
             values.append(convert(msg, con.msgtype))
         except ValueError as exc:
             raise ValueError(f"bag {str(path)!r}: {role} topic {topic!r}, message {k}: "
@@ -339,18 +279,18 @@ def read_bag(path: str | Path, topics: BagTopics, config: BagImportConfig | None
         read = {}
         log = config.time_base == "log"
         odo_s, odo = _read_topic(reader, path, "odometry", topics.odometry,
-                                 lambda m, t: _planar(m.pose.pose), log)
+                                 lambda m, t: planar_pose(m.pose.pose), log)
         truth_s, truth = _read_topic(
             reader, path, "truth", topics.truth,
-            lambda m, t: _planar(m.pose.pose if t == ODOMETRY else m.pose), log)
+            lambda m, t: planar_pose(m.pose.pose if t == ODOMETRY else m.pose), log)
         read["odometry"] = (np.asarray(odo_s, dtype=np.int64), np.asarray(odo, dtype=float))
         read["truth"] = (np.asarray(truth_s, dtype=np.int64), np.asarray(truth, dtype=float))
         if topics.image:
-            img_s, imgs = _read_topic(reader, path, "image", topics.image, _image, log)
+            img_s, imgs = _read_topic(reader, path, "image", topics.image, image_rgb, log)
             read["image"] = (np.asarray(img_s, dtype=np.int64), imgs)
         if topics.landmarks:
             lm_s, lms = _read_topic(reader, path, "landmarks", topics.landmarks,
-                                    lambda m, t: _landmarks(m), log)
+                                    lambda m, t: marker_readings(m), log)
             kept = [k for k, rows in enumerate(lms) if len(rows)]  # an empty array: no readings
             read["landmarks"] = (np.array([lm_s[k] for k in kept], dtype=np.int64),
                                  [lms[k] for k in kept], np.array(kept, dtype=np.int64))
