@@ -12,7 +12,8 @@ overrides. Three spellings reach one:
       [params]                   # optional: overrides of the preset's configuration fields
       range_sigma = 0.05
 
-- a user's class, ``mypkg.mymodule:MyEstimator``.
+- a user's class, ``mypkg.mymodule:MyEstimator``: importable from the search path, or from the
+  current directory (tried when the module is not found elsewhere, as ``python -m`` would).
 
 Every estimator class (built-in or a user's) satisfies
 :class:`ratslam2.interface.EstimatorFamily`, checked when it is loaded (:func:`load_family`, a
@@ -26,6 +27,8 @@ from __future__ import annotations
 
 import importlib
 import json
+import os
+import sys
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -63,13 +66,37 @@ DEFAULT_ESTIMATORS: tuple[str, ...] = (
 )
 
 
+def _import_module(module_name: str):
+    """Import ``module_name``; if its top-level package is not found, retry from the cwd.
+
+    As ``python -m`` does, the current working directory is then put first on ``sys.path``, so
+    ``ratslam2 compare --estimators mymodule:MyEstimator`` run beside ``mymodule.py`` (or a
+    package folder ``mymodule/``) imports it; worker processes inherit the search path. A module
+    found elsewhere (installed, or on ``PYTHONPATH``) is imported as it is.
+    """
+    try:
+        return importlib.import_module(module_name)
+    except ModuleNotFoundError as exc:
+        top = module_name.split(".", 1)[0]
+        cwd = os.getcwd()
+        if exc.name != top or cwd in sys.path or "" in sys.path:
+            raise
+        sys.path.insert(0, cwd)
+        importlib.invalidate_caches()
+        return importlib.import_module(module_name)
+
+
 def load_class(path: str) -> type:
-    """Import ``"package.module:ClassName"``; a failure is a ``ValueError`` naming the path."""
+    """Import ``"package.module:ClassName"``; a failure is a ``ValueError`` naming the path.
+
+    A module not found on the search path is looked for in the current directory
+    (:func:`_import_module`).
+    """
     module_name, sep, attr = path.partition(":")
     if not sep or not module_name or not attr:
         raise ValueError(f"estimator class path {path!r} must look like 'package.module:ClassName'")
     try:
-        module = importlib.import_module(module_name)
+        module = _import_module(module_name)
     except Exception as exc:  # any failure of a user's module at import time is the user's
         raise ValueError(
             f"estimator {path!r}: cannot import module {module_name!r} "

@@ -220,6 +220,9 @@ def run(args: argparse.Namespace) -> int:
         specs, args.out, workers=args.workers, progress=not args.no_progress, cache_dir=args.cache
     )
     labels = [e.label for e in estimators]
+    from analysis.report import record_order
+
+    record_order(args.out, labels, scenarios)  # the report keeps the order given here
     from analysis.family_tables import family_runs, write_family_tables
 
     on_worlds = set(family_runs(table)["scenario"])

@@ -9,10 +9,11 @@ class does not import, or lacks one of those attributes, is listed as unavailabl
 from __future__ import annotations
 
 import argparse
+import re
 from collections.abc import Mapping
 from typing import Any
 
-__all__ = ["register", "run", "catalogue", "preset_differences"]
+__all__ = ["register", "run", "catalogue", "plain_text", "preset_differences"]
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -41,9 +42,24 @@ def preset_differences(default: Any, preset: Any) -> dict[str, Any]:
     return {k: v for k, v in b.items() if a.get(k, object()) != v}
 
 
+_ROLE = re.compile(r":[a-z]+(?::[a-z]+)?:`~?([^`<]*?)(?:\s*<[^>]*>)?`")
+_LITERAL = re.compile(r"``([^`]*)``")
+
+
+def plain_text(text: str) -> str:
+    """``text`` without reST markup: roles (``:class:`x```, ``:func:`~a.b```) become their target
+    (the last dotted name with ``~``), ``````literals`````` their content."""
+
+    def role(m: re.Match) -> str:
+        target = m.group(1).strip()
+        return target.rsplit(".", 1)[-1] if m.group(0).split("`", 1)[1].startswith("~") else target
+
+    return _LITERAL.sub(r"\1", _ROLE.sub(role, text))
+
+
 def _summary(cls: type) -> str:
     doc = (cls.__doc__ or "").strip()
-    return doc.splitlines()[0].rstrip(".") if doc else cls.__name__
+    return plain_text(doc.splitlines()[0].rstrip(".")) if doc else cls.__name__
 
 
 def catalogue() -> list[dict[str, str]]:
@@ -62,7 +78,7 @@ def catalogue() -> list[dict[str, str]]:
         rows.append({"label": name, "uses": uses, "summary": _summary(cls), "error": ""})
         default = presets.get("default")
         for preset, config in presets.items():
-            if preset == "default":
+            if preset in ("default", name):  # NAME:NAME would only repeat NAME's line
                 continue
             try:
                 diff = preset_differences(default, config) if default is not None else {}

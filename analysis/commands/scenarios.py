@@ -35,7 +35,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     show.add_argument("name", help="shipped scenario name, spec .toml, or episode .npz")
     show.add_argument("--seed", type=int, default=0, help="run seed (default 0)")
     show.add_argument("--out", type=Path, default=None,
-                      help="PNG path or folder (default results/scenarios/NAME-sSEED.png)")
+                      help="PNG path or folder (default results/scenarios/NAME-sSEED.png, "
+                           "under the current directory)")
     show.add_argument("--cache", type=Path, default=None, help="cache folder")
     show.set_defaults(func=run_show)
     draw = verbs.add_parser("draw", help="draw one world of a scenario family as a spec file")
@@ -51,13 +52,24 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run_list(args: argparse.Namespace) -> int:
     from scenarios.spec import DEFAULT_SCENARIOS, load_spec, shipped_scenarios
 
+    from scenarios.spec import route_step_bounds
+
     print(f"{'scenario':18s} {'mode':10s} {'steps':>6s}  description")
+    routed = False
     for name in shipped_scenarios():
         spec = load_spec(name)
         steps = spec.fixed_steps
+        if steps is None:  # a waypoint route: the steps follow how the robot drives it
+            start = (spec.robot.start.x, spec.robot.start.y)
+            steps = f"≥{route_step_bounds(spec.trajectory, start, spec.robot.dt)[0]}"
+            routed = True
         mark = "*" if name in DEFAULT_SCENARIOS else " "
-        print(f"{name:17s}{mark} {spec.robot.mode:10s} {steps if steps else '~':>6}  {spec.description}")
+        print(f"{name:17s}{mark} {spec.robot.mode:10s} {steps:>6}  {spec.description}")
     print("* run by `ratslam2 compare` by default")
+    if routed:
+        print("≥N: a waypoint route; the robot steers to each waypoint under closed-loop control, "
+              "so its steps depend on the run (N: the least the route can take; "
+              "`ratslam2 scenarios record NAME` prints a run's count)")
     from scenarios.family import list_families, load_family
 
     print(f"\n{'family':18s} {'modes':10s} {'steps':>10s}  description")
@@ -65,6 +77,7 @@ def run_list(args: argparse.Namespace) -> int:
         fam = load_family(name)
         lo, hi = fam.route.steps
         print(f"{name:18s} {','.join(fam.robot.modes):10s} {f'~{lo}-{hi}':>10s}  {fam.description}")
+    print("~A-B: the steps of a world's route lie between A and B, drawn with the world")
     print("worlds: FAMILY:tune:N (choose constants) or FAMILY:test:N (score), e.g. rooms:test:7")
     return 0
 
@@ -94,10 +107,7 @@ def run_record(args: argparse.Namespace) -> int:
 
 
 def run_show(args: argparse.Namespace) -> int:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure
 
     from analysis.plots.arena import plot_episode
     from scenarios.record import episode_for
@@ -108,14 +118,14 @@ def run_show(args: argparse.Namespace) -> int:
     spec = parse_spec(ep.spec)
     world_ss = split_run_seed(int(ep.seed)).world
     clutter = place_clutter(spec.world, spec.robot.start, np.random.default_rng(world_ss))
-    fig, ax = plt.subplots(figsize=(6.5, 6.5 * spec.world.height / spec.world.width + 0.5))
+    fig = Figure(figsize=(6.5, 6.5 * spec.world.height / spec.world.width + 0.5))
+    ax = fig.subplots()
     plot_episode(ax, ep, clutter=clutter)
     name = f"{safe_name(ep.scenario)}-s{ep.seed}.png"
     out = Path("results") / "scenarios" / name if args.out is None else args.out
     if out.is_dir():
         out = out / name
     save_figure(fig, out)
-    plt.close(fig)
     print(f"wrote {out}")
     return 0
 

@@ -83,7 +83,7 @@ def test_a_failed_report_leaves_the_previous_one_whole(results_factory, tmp_path
     def fail(*args, **kwargs):
         raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr(report, "_render_html", fail)
+    monkeypatch.setattr(report, "render_html", fail)
     assert main(["report", str(root), "--out", str(out)]) == 2
     after = {p.relative_to(out): p.read_bytes() for p in out.rglob("*") if p.is_file()}
     assert after == before

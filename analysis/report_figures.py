@@ -1,0 +1,314 @@
+"""The figures of the report (:mod:`analysis.report`), each with its caption and a note on how to
+read it.
+
+:func:`report_figures` makes, from a results folder: the summary figure of the fixed scenarios
+(every seed's ATE and final error per estimator, :func:`analysis.plots.summary.plot_metric_strip`);
+one figure per scenario family and split (every world's mean, a box over worlds and the 95 %
+nested bootstrap interval of :func:`analysis.family_tables.summarise_families`); per fixed
+scenario, and for the first world of each family, the x, y and heading error over time and the
+trajectories as small multiples (one panel per estimator, every seed, the lowest highlighted);
+and the belief heat maps of runs that saved one. Scenarios are named by their spec's ``name``
+(:func:`scenario_labels`); figure files by :func:`ratslam2.paths.slug` of that name. Figures are
+:class:`matplotlib.figure.Figure` objects: no pyplot state or GUI backend is touched.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from analysis import family_tables
+from analysis.io import save_figure
+from ratslam2.paths import slug
+from scenarios.episode import load_arrays
+
+__all__ = ["ReportFigure", "report_figures", "scenario_labels"]
+
+
+@dataclass(frozen=True)
+class ReportFigure:
+    """A figure of the report: its section heading, caption, reading note and PNG file."""
+
+    section: str
+    caption: str
+    how_to_read: str
+    path: Path
+
+
+_HOW_SUMMARY = (
+    "How to read this: one panel per scenario and metric; one row per estimator (the order of "
+    "the comparison); each dot is one seed's run, the black diamond the mean over seeds. Lower "
+    "is better. The value axis turns logarithmic when the values span more than a decade."
+)
+_HOW_FAMILY = (
+    "How to read this: one row per estimator; each dot is one world's mean over its seeds, the "
+    "grey box the quartiles over worlds (with three worlds or more), the black bar and diamond "
+    "the mean over worlds with its 95 % nested bootstrap interval (the family table's numbers). "
+    "Lower is better; rows that overlap are not told apart by these worlds."
+)
+_HOW_ERRORS = (
+    "How to read this: the line is the mean absolute error over seeds at each step, the band "
+    "one standard deviation (kept inside the error's range, 0-180° for the heading, whose error "
+    "is wrapped); dashed crimson lines mark kidnaps. A logarithmic axis (marked 'log') is used "
+    "when the curves span more than a decade, so accurate estimators do not collapse onto zero."
+)
+_HOW_TRAJECTORIES = (
+    "How to read this: one panel per estimator over the arena (walls, landmark pillars). The "
+    "thick line is the lowest seed's estimate, the faint lines the other seeds', the dashed black "
+    "line the true path of the lowest seed; crimson arrows and crosses mark kidnaps. Each panel's "
+    "axes cover the arena and every estimate, so one that leaves the arena stays in view."
+)
+_HOW_BELIEF = (
+    "How to read this: the estimator's belief over position at a few steps (brighter is more "
+    "probable); + is the true position, x the estimate."
+)
+
+
+def _figure(width: float, height: float):
+    from matplotlib.figure import Figure
+
+    return Figure(figsize=(width, height), layout="constrained")
+
+
+def scenario_labels(scenarios: Sequence[str]) -> dict[str, str]:
+    """Scenario -> the name shown: a spec file's ``name``, an episode file's stem, else itself.
+
+    A name two different scenarios would share keeps the scenario as given instead.
+    """
+    from scenarios.spec import load_spec
+
+    names: dict[str, str] = {}
+    for scenario in dict.fromkeys(map(str, scenarios)):
+        name = scenario
+        if scenario.endswith(".toml"):
+            try:
+                name = load_spec(scenario).name
+            except (ValueError, OSError):
+                name = Path(scenario).stem
+        elif scenario.endswith(".npz"):
+            name = Path(scenario).stem
+        names[scenario] = name
+    counts = pd.Series(list(names.values())).value_counts()
+    return {s: (n if counts[n] == 1 or n == s else s) for s, n in names.items()}
+
+
+def _arena(scenario: str, seed: int):
+    """What the arena is drawn from: the spec, or a saved episode (which carries its spec)."""
+    if scenario.endswith(".npz"):
+        from analysis.runner import load_episode
+
+        return load_episode(scenario, seed)
+    from scenarios.spec import load_spec
+
+    return load_spec(scenario)
+
+
+def _error_figure(results: Path, scenario: str, title: str, path: Path, colors) -> Path:
+    from analysis.plots.errors import error_curves, kidnap_steps, plot_axis_error
+
+    fig = _figure(10, 8)
+    axes = fig.subplots(3, 1, sharex=True)
+    kid = kidnap_steps(results, scenario)
+    rank = {k: i for i, k in enumerate(colors)}  # the comparison's order
+    for ax, axis in zip(axes, ("x", "y", "theta")):
+        curves = error_curves(results, scenario, axis)
+        curves = {k: curves[k] for k in sorted(curves, key=lambda k: (rank.get(k, len(rank)), k))}
+        plot_axis_error(ax, curves, axis=axis, kidnaps=kid, colors=colors, legend=axis == "x")
+        if axis != "theta":
+            ax.set_xlabel("")
+    fig.suptitle(f"{title}: absolute error per axis, mean ± 1 std over seeds")
+    return save_figure(fig, path)
+
+
+def _trajectory_figure(
+    results: Path, runs: pd.DataFrame, scenario: str, title: str, path: Path, colors, groups
+) -> tuple[Path | None, str]:
+    from analysis.plots.errors import kidnap_steps
+    from analysis.plots.trajectories import plot_trajectory_panels
+    from analysis.results import load_trajectory
+    from scenarios.spec import parse_spec
+
+    sel = runs[runs["scenario"] == scenario]
+    seed = int(sel["seed"].min())
+    try:
+        arena = _arena(scenario, seed)
+    except Exception as exc:  # a scenario that cannot be loaded here still gets its other figures
+        return None, f"trajectory figure skipped: cannot load the scenario ({' '.join(str(exc).split())})"
+    panels: dict[str, dict[int, np.ndarray]] = {}
+    truth: dict[int, np.ndarray] = {}
+    labels = [e for e in colors if e in set(sel["estimator"])]
+    for label in labels:
+        for r in sel[sel["estimator"] == label].itertuples():
+            traj = load_trajectory(results, r.run_id)
+            panels.setdefault(label, {})[int(r.seed)] = traj[["x", "y"]].to_numpy(float)
+            truth.setdefault(int(r.seed), traj[["true_x", "true_y"]].to_numpy(float))
+    n = max(1, len(panels))
+    rows = -(-n // 4)
+    cols = -(-n // rows)  # rows as full as they can be: 5 panels as 3 + 2, not 4 + 1
+    world = getattr(arena, "world", None) or parse_spec(arena.spec).world  # a spec or an episode
+    ratio = world.width / world.height
+    # tall enough for the equal-aspect panels, their two-line titles and the legend below
+    fig = _figure(3.3 * cols + 0.4, rows * (2.8 / ratio + 1.2) + 0.8)
+    titles = {e: f"{e}\n({groups.get(e, '?')})" for e in panels}
+    plot_trajectory_panels(
+        fig, arena, panels, truth=truth, highlight=seed, breaks=kidnap_steps(results, scenario),
+        colors=colors, titles=titles, ncols=cols,
+    )
+    fig.suptitle(f"{title}: trajectories of every seed (seed {seed} highlighted)")
+    return save_figure(fig, path), ""
+
+
+def _summary_figure(runs: pd.DataFrame, labels: Mapping[str, str], order, colors, path: Path):
+    from analysis.plots.summary import METRIC_LABELS, plot_metric_strip
+
+    scenarios = list(dict.fromkeys(runs["scenario"]))
+    metrics = ("ate_m", "final_error_m")
+    estimators = [e for e in order if e in set(runs["estimator"])]
+    cols = len(scenarios)
+    fig = _figure(min(16.0, 2.6 * cols + 2.2), len(metrics) * (0.32 * len(estimators) + 1.3))
+    axes = fig.subplots(len(metrics), cols, squeeze=False)
+    for j, scenario in enumerate(scenarios):
+        sel = runs[runs["scenario"] == scenario]
+        for i, metric in enumerate(metrics):
+            values = {
+                e: pd.to_numeric(sel.loc[sel["estimator"] == e, metric], errors="coerce").to_numpy()
+                for e in estimators
+            }
+            means = {e: (float(np.nanmean(v)) if np.isfinite(v).any() else np.nan, np.nan, np.nan)
+                     for e, v in values.items()}
+            plot_metric_strip(
+                axes[i, j], values, intervals=means, colors=colors,
+                xlabel=METRIC_LABELS.get(metric, metric), ticklabels=j == 0,
+                title=labels.get(scenario, scenario) if i == 0 else None,
+            )
+    fig.suptitle("Fixed scenarios: every seed (dots) and the mean over seeds (diamond)")
+    return save_figure(fig, path)
+
+
+def _family_figures(runs: pd.DataFrame, families: pd.DataFrame, order, colors, figures: Path):
+    from analysis.plots.summary import METRIC_LABELS, plot_metric_strip
+
+    fam = family_tables.family_runs(runs)
+    out = []
+    metrics = ("ate_m", "final_error_m")
+    for (family, split), block in fam.groupby(["family", "split"], sort=True):
+        estimators = [e for e in order if e in set(block["estimator"])]
+        rows = families[(families["family"] == family) & (families["split"] == split)
+                        & ~families["floor"].astype(bool)].set_index("estimator")
+        fig = _figure(11, 0.34 * len(estimators) + 1.6)
+        axes = fig.subplots(1, len(metrics), squeeze=False)[0]
+        for j, metric in enumerate(metrics):
+            per_world = (
+                block.assign(v=pd.to_numeric(block[metric], errors="coerce"))
+                .groupby(["estimator", "world"])["v"].mean()
+            )
+            values = {e: per_world.loc[e].to_numpy() if e in per_world.index.get_level_values(0)
+                      else np.empty(0) for e in estimators}
+            intervals = {e: tuple(rows.loc[e, [f"{metric}_mean", f"{metric}_low", f"{metric}_high"]])
+                         for e in estimators if e in rows.index}
+            plot_metric_strip(
+                axes[j], values, intervals=intervals, box=True, colors=colors,
+                xlabel=METRIC_LABELS.get(metric, metric) + ", mean over seeds per world",
+                ticklabels=j == 0,
+            )
+        n_worlds = int(block["world"].nunique())
+        name = f"{family} ({split})"
+        fig.suptitle(f"Family {name}: distribution over {n_worlds} worlds")
+        out.append((name, save_figure(fig, figures / f"family_{slug(f'{family}-{split}')}.png")))
+    return out
+
+
+def _belief_figures(results: Path, runs: pd.DataFrame, labels, figures: Path):
+    from analysis.plots.summary import plot_belief
+    from analysis.results import load_trajectory
+
+    out = []
+    for run_id, label, scenario in zip(runs["run_id"], runs["estimator"], runs["scenario"]):
+        source = results / "runs" / str(run_id) / "belief.npz"
+        if not source.is_file():
+            continue
+        data = load_arrays(source, required=("steps", "marginals", "bounds"))
+        steps, marginals, bounds = data["steps"], data["marginals"], data["bounds"]
+        traj = load_trajectory(results, run_id).set_index("step")
+        k = len(steps)
+        fig = _figure(4.2 * k, 4.2)
+        axes = np.atleast_1d(fig.subplots(1, k))
+        for ax, step, marginal in zip(axes, steps, marginals):
+            row = traj.loc[int(step)] if int(step) in traj.index else None
+            plot_belief(
+                ax, marginal, bounds, step=int(step),
+                truth=None if row is None else (row["true_x"], row["true_y"]),
+                estimate=None if row is None else (row["x"], row["y"]),
+            )
+        name = f"{label} on {labels.get(scenario, scenario)}"
+        fig.suptitle(f"{name}: decoded x-y belief")
+        out.append((name, save_figure(fig, figures / f"belief_{slug(str(run_id))}.png")))
+    return out
+
+
+def _example_scenarios(runs: pd.DataFrame) -> list[str]:
+    """The fixed scenarios, then the lowest world of each (family, split), in order of appearance."""
+    fam = family_tables.family_runs(runs)
+    on_worlds = set(fam["scenario"])
+    fixed = [s for s in dict.fromkeys(map(str, runs["scenario"])) if s not in on_worlds]
+    firsts = [
+        str(block.sort_values("world")["scenario"].iloc[0])
+        for _, block in fam.groupby(["family", "split"], sort=True)
+    ]
+    return fixed + firsts
+
+
+def report_figures(
+    results: Path,
+    runs: pd.DataFrame,
+    order: Sequence[str],
+    groups: Mapping[str, str],
+    families: pd.DataFrame | None,
+    figures: Path,
+) -> tuple[list[ReportFigure], list[str]]:
+    """Every figure of the report, written under ``figures``, and notes on figures skipped.
+
+    ``order`` is the estimators' order (one colour each, the same in every figure), ``groups``
+    their sensing groups, ``families`` the family summary (None without runs on drawn worlds).
+    """
+    labels = scenario_labels(runs["scenario"])
+    colors = {label: f"C{i % 10}" for i, label in enumerate(order)}
+    out: list[ReportFigure] = []
+    notes: list[str] = []
+    on_worlds = set(family_tables.family_runs(runs)["scenario"])
+    fixed = runs[~runs["scenario"].isin(on_worlds)]
+    if len(fixed):
+        out.append(ReportFigure(
+            "Summary: fixed scenarios", "ATE and final error of every run, per scenario and "
+            "estimator.", _HOW_SUMMARY, _summary_figure(fixed, labels, order, colors,
+                                                        figures / "summary.png")))
+    if families is not None and len(families):
+        for name, path in _family_figures(runs, families, order, colors, figures):
+            out.append(ReportFigure(
+                f"Family {name}: distribution over worlds",
+                f"ATE and final error per world of the family {name}.", _HOW_FAMILY, path))
+    for scenario in _example_scenarios(runs):
+        title = labels.get(scenario, scenario)
+        example = " (the family's first world, as an example)" if scenario in on_worlds else ""
+        stem = slug(title)
+        out.append(ReportFigure(
+            f"{title}: error per axis", f"Absolute error in x, y (m) and θ (°) per step{example}.",
+            _HOW_ERRORS,
+            _error_figure(results, scenario, title, figures / f"errors_{stem}.png", colors)))
+        path, note = _trajectory_figure(results, runs, scenario, title,
+                                        figures / f"trajectories_{stem}.png", colors, groups)
+        if path is not None:
+            out.append(ReportFigure(
+                f"{title}: trajectories",
+                f"Estimated and true trajectories over the arena{example}.", _HOW_TRAJECTORIES,
+                path))
+        elif note:
+            notes.append(f"{title}: {note}")
+    for name, path in _belief_figures(results, runs, labels, figures):
+        out.append(ReportFigure(f"Belief: {name}", f"Decoded x-y belief of {name}.",
+                                _HOW_BELIEF, path))
+    return out, notes
