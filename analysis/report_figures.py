@@ -5,8 +5,8 @@ read it.
 (every seed's ATE and final error per estimator, :func:`analysis.plots.summary.plot_metric_strip`);
 one figure per scenario family and split (every world's mean, a box over worlds and the 95 %
 nested bootstrap interval of :func:`analysis.family_tables.summarise_families`); per fixed
-scenario, and for the first world of each family, the x, y and heading error over time and the
-trajectories as small multiples (one panel per estimator, every seed, the lowest highlighted);
+scenario, and for the first world of each family, the x, y and heading error over time (one
+column per sensing group, :func:`error_columns`) and the trajectories as small multiples (one panel per estimator, every seed, the lowest highlighted);
 and the belief heat maps of runs that saved one. Scenarios are named by their spec's ``name``
 (:func:`scenario_labels`); figure files by :func:`ratslam2.paths.slug` of that name. Figures are
 :class:`matplotlib.figure.Figure` objects: no pyplot state or GUI backend is touched.
@@ -26,7 +26,7 @@ from analysis.io import save_figure
 from ratslam2.paths import slug
 from scenarios.episode import load_arrays
 
-__all__ = ["ReportFigure", "report_figures", "scenario_labels"]
+__all__ = ["ReportFigure", "error_columns", "report_figures", "scenario_labels"]
 
 
 @dataclass(frozen=True)
@@ -51,7 +51,9 @@ _HOW_FAMILY = (
     "Lower is better; rows that overlap are not told apart by these worlds."
 )
 _HOW_ERRORS = (
-    "How to read this: the line is the mean absolute error over seeds at each step, the band "
+    "How to read this: one column per sensing group, dead reckoning repeated in each as the "
+    "floor (the last, thinnest line); rows share their scale. The line is the mean absolute "
+    "error over seeds at each step, the band "
     "one standard deviation (kept inside the error's range, 0-180° for the heading, whose error "
     "is wrapped); dashed crimson lines mark kidnaps. A logarithmic axis (marked 'log') is used "
     "when the curves span more than a decade, so accurate estimators do not collapse onto zero."
@@ -107,20 +109,47 @@ def _arena(scenario: str, seed: int):
     return load_spec(scenario)
 
 
-def _error_figure(results: Path, scenario: str, title: str, path: Path, colors) -> Path:
-    from analysis.plots.errors import error_curves, kidnap_steps, plot_axis_error
+def error_columns(groups: Mapping[str, str], present: Sequence[str]) -> list[tuple[str, list[str]]]:
+    """``(group, estimators)`` per column of the error figure: one column per sensing group.
 
-    fig = _figure(10, 8)
-    axes = fig.subplots(3, 1, sharex=True)
+    Each column holds the group's estimators of ``present`` in the order of ``groups`` and the
+    dead-reckoning floor after them; the floor group has no column of its own when another group
+    is shown (its estimators are in every column). Estimators without a group share one column.
+    """
+    from analysis import groups as sensing
+
+    shown = {e: groups.get(e, sensing.UNKNOWN) for e in groups if e in set(present)}
+    shown.update({e: sensing.UNKNOWN for e in present if e not in shown})
+    layout = [(g, m, f) for g, m, f in sensing.group_layout(shown) if m]
+    if len(layout) > 1:
+        layout = [(g, m, f) for g, m, f in layout if g != sensing.FLOOR_GROUP]
+    return [(g, [*m, *f]) for g, m, f in layout]
+
+
+def _error_figure(results: Path, scenario: str, title: str, path: Path, colors, groups) -> Path:
+    from analysis.plots.errors import error_curves, kidnap_steps, plot_axis_error, spans_decades
+
     kid = kidnap_steps(results, scenario)
-    rank = {k: i for i, k in enumerate(colors)}  # the comparison's order
-    for ax, axis in zip(axes, ("x", "y", "theta")):
-        curves = error_curves(results, scenario, axis)
-        curves = {k: curves[k] for k in sorted(curves, key=lambda k: (rank.get(k, len(rank)), k))}
-        plot_axis_error(ax, curves, axis=axis, kidnaps=kid, colors=colors, legend=axis == "x")
-        if axis != "theta":
-            ax.set_xlabel("")
-    fig.suptitle(f"{title}: absolute error per axis, mean ± 1 std over seeds")
+    curves = {axis: error_curves(results, scenario, axis) for axis in ("x", "y", "theta")}
+    columns = error_columns(groups, list(curves["x"]))
+    n = max(1, len(columns))
+    fig = _figure(min(20.0, 5.2 * n + 0.6), 9.0)
+    axes = fig.subplots(3, n, sharex=True, sharey="row", squeeze=False)
+    for j, (group, members) in enumerate(columns):
+        for i, axis in enumerate(("x", "y", "theta")):
+            ax = axes[i, j]
+            shown = {k: curves[axis][k] for k in members if k in curves[axis]}
+            plot_axis_error(ax, shown, axis=axis, kidnaps=kid, colors=colors, legend=False,
+                            yscale="log" if spans_decades(curves[axis]) else "linear")
+            if i < 2:
+                ax.set_xlabel("")
+            if j:
+                ax.set_ylabel("")
+        axes[0, j].set_title(group, fontsize="medium")
+        handles, labels = axes[0, j].get_legend_handles_labels()
+        axes[2, j].legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, -0.3),
+                          ncols=2, fontsize="small", frameon=False)
+    fig.suptitle(f"{title}: absolute error per axis and sensing group, mean ± 1 std over seeds")
     return save_figure(fig, path)
 
 
@@ -298,7 +327,8 @@ def report_figures(
         out.append(ReportFigure(
             f"{title}: error per axis", f"Absolute error in x, y (m) and θ (°) per step{example}.",
             _HOW_ERRORS,
-            _error_figure(results, scenario, title, figures / f"errors_{stem}.png", colors)))
+            _error_figure(results, scenario, title, figures / f"errors_{stem}.png", colors,
+                          groups)))
         path, note = _trajectory_figure(results, runs, scenario, title,
                                         figures / f"trajectories_{stem}.png", colors, groups)
         if path is not None:

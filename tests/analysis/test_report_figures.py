@@ -159,6 +159,18 @@ def test_trajectory_panels_one_per_estimator_and_for_no_runs():
 # ---------------------------------------------------------------- the report
 
 
+def test_error_figure_has_a_column_per_sensing_group_with_the_floor_in_each():
+    from analysis.report_figures import error_columns
+
+    groups = {"odometry": "odometry", "ekf": "odometry + landmarks (ids)",
+              "ratslam2": "odometry + camera", "mcl": "odometry + landmarks (ids)"}
+    columns = error_columns(groups, ["mcl", "ratslam2", "odometry", "ekf"])
+    assert columns == [("odometry + camera", ["ratslam2", "odometry"]),
+                       ("odometry + landmarks (ids)", ["ekf", "mcl", "odometry"])]
+    assert error_columns({"odometry": "odometry"}, ["odometry"]) == [("odometry", ["odometry"])]
+    assert error_columns({}, ["x"]) == [("unknown", ["x"])]
+
+
 def test_headings_are_made_unique_and_anchors_too():
     blocks = [("h1", "R"), ("h2", "Provenance"), ("h3", "Provenance"), ("h3", "Provenance (2)"),
               ("h3", "x y"), ("h3", "x-y")]
