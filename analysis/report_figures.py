@@ -52,8 +52,8 @@ _HOW_FAMILY = (
 )
 _HOW_ERRORS = (
     "How to read this: one column per sensing group, dead reckoning repeated in each as the "
-    "floor (the last, thinnest line); rows share their scale. The line is the mean absolute "
-    "error over seeds at each step, the band "
+    "floor (drawn last, with a thinner line); rows share their scale. The line is the mean "
+    "absolute error over seeds at each step, the band "
     "one standard deviation (kept inside the error's range, 0-180° for the heading, whose error "
     "is wrapped); dashed crimson lines mark kidnaps. A logarithmic axis (marked 'log') is used "
     "when the curves span more than a decade, so accurate estimators do not collapse onto zero."
@@ -133,7 +133,7 @@ def _error_figure(results: Path, scenario: str, title: str, path: Path, colors, 
     curves = {axis: error_curves(results, scenario, axis) for axis in ("x", "y", "theta")}
     columns = error_columns(groups, list(curves["x"]))
     n = max(1, len(columns))
-    fig = _figure(min(20.0, 5.2 * n + 0.6), 9.0)
+    fig = _figure(min(18.0, 4.4 * n + 0.8), 8.6)
     axes = fig.subplots(3, n, sharex=True, sharey="row", squeeze=False)
     for j, (group, members) in enumerate(columns):
         for i, axis in enumerate(("x", "y", "theta")):
