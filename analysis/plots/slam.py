@@ -33,7 +33,10 @@ def _curves(steps_df, labels: Sequence[str], column: str, factor: float, absolut
         if d.empty:
             continue
         table = d.pivot_table(index="seed", columns="step", values=column, aggfunc="first")
-        values = table.to_numpy(float) * factor
+        values = table.to_numpy(float)
+        if column == "err_theta":  # wrapped to (-pi, pi] first: |θ error| lies in [0°, 180°]
+            values = np.angle(np.exp(1j * values))
+        values = values * factor
         out[label] = (table.columns.to_numpy(int), np.abs(values) if absolute else values)
     return out
 
@@ -75,14 +78,17 @@ def plot_error_over_time(
         (line,) = ax.plot(steps, mean, label=label, lw=1.5)
         if band and values.shape[0] > 1:
             sd = np.nanstd(values, axis=0, ddof=1)
-            ax.fill_between(steps, np.maximum(mean - sd, 0.0), mean + sd, color=line.get_color(), alpha=0.15, lw=0)
+            high = mean + sd if axis != "theta" else np.minimum(mean + sd, 180.0)  # |θ| <= 180°
+            ax.fill_between(steps, np.maximum(mean - sd, 0.0), high, color=line.get_color(),
+                            alpha=0.15, lw=0)
     for k in kidnaps:
         ax.axvline(k - 0.5, color="k", ls="--", lw=1)
     ax.set_xlabel("time step")
     ax.set_ylabel(ylabel)
     if title:
         ax.set_title(title)
-    ax.legend(fontsize=7, loc="upper left")
+    # beside the axes, so it covers no curve
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0)
     ax.grid(alpha=0.3)
     return ax
 

@@ -333,3 +333,17 @@ def test_a_user_module_in_the_current_directory_imports_by_its_dotted_path(tmp_p
     assert spec.label == "mine" and spec.build().name == "mine"
     with pytest.raises(ValueError, match="cannot import module 'r17a_nowhere.mod'"):
         parse_estimator("r17a_nowhere.mod:Cls")
+
+
+def test_experiment_error_plot_wraps_the_heading_and_keeps_its_legend_outside():
+    from analysis.plots.slam import plot_error_over_time
+
+    steps_df = pd.DataFrame({"config": "c", "seed": [0, 0, 1, 1], "step": [0, 1, 0, 1],
+                             "err_x": 0.0, "err_y": 0.0, "mass_at_truth": 0.5,
+                             "err_theta": [2 * math.pi - 0.1, 0.1, 3.1, -3.1]})
+    ax = plot_error_over_time(_ax(), steps_df, ["c"], axis="theta")
+    mean = ax.get_lines()[0].get_ydata()
+    assert np.allclose(mean, [math.degrees((0.1 + 3.1) / 2)] * 2)
+    assert _band_tops(ax).max() <= 180.0
+    anchor = ax.get_legend().get_bbox_to_anchor().transformed(ax.transAxes.inverted())
+    assert anchor.x0 >= 1.0
