@@ -7,6 +7,8 @@ Layout (scripts, reports and the CI gate read it; keep it stable)::
     OUT/runs/<run_id>/trajectory.csv  per step: estimate, truth, errors, info_<key> columns
     OUT/runs/<run_id>/estimate.tum    the estimate in TUM format (evo_ape tum reads it)
     OUT/runs/<run_id>/truth.tum       the truth in TUM format
+    OUT/runs/<run_id>/belief.npz      only with ``compare --record-belief``: the belief per step
+                                      (:mod:`analysis.beliefs`)
 
 A run folder is written under a temporary name and renamed into place, so it either holds a
 finished run (``run.json`` present) or does not exist; ``runs.csv`` is rewritten atomically.
@@ -300,8 +302,12 @@ def write_run(
     trajectory: pd.DataFrame,
     estimate_tum: str,
     truth_tum: str,
+    extra_files: Mapping[str, bytes] | None = None,
 ) -> Path:
     """Write ``OUT/runs/<run_id>/`` atomically: fill a temporary folder, then rename it into place.
+
+    ``extra_files`` maps plain file names to their content, written beside the others (the
+    recorded belief).
 
     A stale folder of the same id (a partial run of an older layout, or a run with another
     configuration) is replaced; the rename happens under :func:`folder_lock`, so two writers of
@@ -316,6 +322,10 @@ def write_run(
         trajectory.to_csv(tmp / "trajectory.csv", index=False)
         (tmp / "estimate.tum").write_text(estimate_tum)
         (tmp / "truth.tum").write_text(truth_tum)
+        for name, content in (extra_files or {}).items():
+            if Path(name).name != name or name in ("", ".", "..", "run.json"):
+                raise ValueError(f"extra file {name!r} is not a plain file name of a run folder")
+            (tmp / name).write_bytes(content)
         # run.json last: its presence marks a finished run.
         (tmp / "run.json").write_text(json.dumps(_plain(record), indent=2, allow_nan=False) + "\n")
         os.chmod(tmp, 0o755)
@@ -348,8 +358,12 @@ def remove_stale_temporaries(out_dir: str | os.PathLike, run_ids: Iterable[str])
                 shutil.rmtree(p, ignore_errors=True)
 
 
-def finished_record(out_dir: str | os.PathLike, run_id: str, config_key: str) -> dict | None:
-    """The record of a finished run with this ``config_key``, else None (missing, partial, other)."""
+def finished_record(out_dir: str | os.PathLike, run_id: str, config_key: str,
+                    also: Iterable[str] = ()) -> dict | None:
+    """The record of a finished run with this ``config_key``, else None (missing, partial, other).
+
+    ``also`` names further files the run folder must hold to count (a recorded belief).
+    """
     folder = Path(out_dir) / "runs" / run_id
     try:
         record = json.loads((folder / "run.json").read_text())
@@ -357,7 +371,7 @@ def finished_record(out_dir: str | os.PathLike, run_id: str, config_key: str) ->
         return None
     if not isinstance(record, dict) or record.get("config_key") != config_key:
         return None
-    if not all((folder / name).is_file() for name in ("trajectory.csv", "estimate.tum", "truth.tum")):
+    if not all((folder / name).is_file() for name in ("trajectory.csv", "estimate.tum", "truth.tum", *also)):
         return None
     return record
 

@@ -33,6 +33,7 @@ import numpy as np
 import pandas as pd
 
 from analysis import metrics
+from analysis.beliefs import BELIEF_FILE, BeliefRecorder
 from analysis.estimators import EstimatorSpec
 from analysis.threads import single_blas_thread
 from analysis.results import (
@@ -130,8 +131,13 @@ def _one_line(exc: BaseException) -> str:
     return " ".join(f"{type(exc).__name__}: {exc}".split())
 
 
-def run_one(spec: RunSpec, out_dir: Path, cache_dir: Path | None = None) -> dict[str, Any]:
+def run_one(spec: RunSpec, out_dir: Path, cache_dir: Path | None = None,
+            record_belief: bool = False) -> dict[str, Any]:
     """Replay one scenario to one estimator, score it, and write ``OUT/runs/<run_id>/``.
+
+    With ``record_belief`` the belief of every step is written beside the trajectory
+    (``belief.npz``, :mod:`analysis.beliefs`), read after each timed ``step``; the run's record
+    and metrics are the same either way.
 
     Returns the run's ``runs.csv`` row. Any failure raises ``ValueError`` (one line, naming the run
     and the step) and writes nothing.
@@ -145,16 +151,23 @@ def run_one(spec: RunSpec, out_dir: Path, cache_dir: Path | None = None) -> dict
     n = len(episode)
     if n == 0:
         raise ValueError(f"run {run_id}: the episode has no steps")
+    recorder = BeliefRecorder(n, episode.setup.bounds) if record_belief else None
     poses, durations, infos, uses, associations = _replay_blas(
-        spec.estimator, episode, spec.seed, run_id)
+        spec.estimator, episode, spec.seed, run_id, recorder)
     truth = np.asarray(episode.truth, dtype=float)
     record, trajectory = _score(spec, episode, poses, truth, durations, infos, uses, associations)
+    extra = None
+    if recorder is not None:
+        meta = {"estimator": spec.estimator.label,
+                "episode_cache": "" if cache_dir is None else str(Path(cache_dir).resolve())}
+        extra = {BELIEF_FILE: recorder.to_bytes(meta)}
     write_run(
         out_dir,
         record,
         trajectory,
         tum_text(episode.times, poses),
         tum_text(episode.times, truth),
+        extra,
     )
     return row_from_record(record)
 
@@ -197,13 +210,13 @@ def replay(estimator: EstimatorSpec, episode, seed: int, run_id: str = "replay",
     return (poses, durations, infos, assigned) if associations else (poses, durations, infos)
 
 
-def _replay_blas(estimator: EstimatorSpec, episode, seed: int, run_id: str):
+def _replay_blas(estimator: EstimatorSpec, episode, seed: int, run_id: str, recorder=None):
     """:func:`_replay` on one BLAS thread."""
     with single_blas_thread():
-        return _replay(estimator, episode, seed, run_id)
+        return _replay(estimator, episode, seed, run_id, recorder)
 
 
-def _replay(estimator: EstimatorSpec, episode, seed: int, run_id: str):
+def _replay(estimator: EstimatorSpec, episode, seed: int, run_id: str, recorder=None):
     n = len(episode)
     try:
         est = estimator.build()
@@ -241,6 +254,8 @@ def _replay(estimator: EstimatorSpec, episode, seed: int, run_id: str):
                     raise ValueError(f"Estimate.info[{key!r}] must be a number, got {type(value).__name__}")
             poses[i] = (estimate.pose.x, estimate.pose.y, estimate.pose.theta)
             infos.append(estimate.info)
+            if recorder is not None:
+                recorder.add(i, est, estimate)
     except (Exception, SystemExit) as exc:
         where = f"estimator {estimator.label!r}, scenario {episode.scenario!r}, seed {seed}"
         raise ValueError(f"run {run_id} ({where}): step {i}: {_one_line(exc)}") from exc
@@ -326,6 +341,7 @@ def run_many(
     workers: int | None = None,
     progress: bool = True,
     cache_dir: Path | None = None,
+    record_belief: bool = False,
 ) -> pd.DataFrame:
     """Run every spec (skipping finished ones) and return the ``runs.csv`` rows of all of them.
 
@@ -344,6 +360,9 @@ def run_many(
         Show a tqdm progress bar on stderr.
     cache_dir : Path, optional
         The episode cache (default: the scenarios package's own).
+    record_belief : bool
+        Write each run's belief per step (``belief.npz``, :func:`run_one`); a finished run
+        without one is run again.
 
     Returns
     -------
@@ -385,7 +404,8 @@ def run_many(
     todo: list[RunSpec] = []
     for run_id in order:
         spec = unique[run_id]
-        record = finished_record(out_dir, run_id, config_key(spec, spec_hash[(spec.scenario, spec.seed)]))
+        record = finished_record(out_dir, run_id, config_key(spec, spec_hash[(spec.scenario, spec.seed)]),
+                                 (BELIEF_FILE,) if record_belief else ())
         if record is None:
             todo.append(spec)
         else:
@@ -401,7 +421,8 @@ def run_many(
         _check_writable(out_dir)
     bar = _progress(len(todo), progress, f"runs ({len(rows)} done before)")
     try:
-        for args, row in _imap(run_one, [(s, out_dir, cache_dir) for s in todo], executor, workers):
+        jobs = [(s, out_dir, cache_dir, record_belief) for s in todo]
+        for args, row in _imap(run_one, jobs, executor, workers):
             rows[args[0].run_id] = row
             update_runs_csv(out_dir, [row])
             bar.update(1)

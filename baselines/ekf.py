@@ -63,7 +63,7 @@ from baselines.models import (
 from ratslam2 import se2
 from ratslam2.angles import wrap_angle
 from ratslam2.config import check_choice, check_range, require_positive
-from ratslam2.interface import Estimate, NotResetError, Pose2, Sensor, SensorSetup, Step
+from ratslam2.interface import Estimate, GaussianBelief, NotResetError, Pose2, Sensor, SensorSetup, Step
 
 __all__ = ["EKFConfig", "EKF", "range_bearing_residual", "mahalanobis_squared"]
 
@@ -371,6 +371,13 @@ class EKF:
         if self._filter is None:
             raise NotResetError("EKF", "state")
         return self._filter.x[:, 0].copy(), self._filter.P.copy()
+
+    def belief(self) -> GaussianBelief:
+        """The position's mean and covariance after the last step (the state's first two rows)."""
+        if self._filter is None:
+            raise NotResetError("EKF", "belief")
+        kf = self._filter
+        return GaussianBelief(kf.x[:2, 0], kf.P[:2, :2])
 
     @property
     def landmark_estimates(self) -> dict[int, np.ndarray]:

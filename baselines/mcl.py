@@ -46,7 +46,7 @@ from baselines.models import NoiseConfig, observation_model
 from ratslam2 import se2
 from ratslam2.angles import angle_diff, circular_mean, wrap_angle
 from ratslam2.config import check_integer, check_probability, require_positive
-from ratslam2.interface import Estimate, NotResetError, Pose2, Sensor, SensorSetup, Step
+from ratslam2.interface import Estimate, NotResetError, ParticleBelief, Pose2, Sensor, SensorSetup, Step
 
 __all__ = [
     "MCLConfig",
@@ -392,3 +392,10 @@ class MCL:
         if self._particles is None:
             raise NotResetError("MCL", "particles")
         return self._particles.copy(), np.exp(self._log_w)
+
+    def belief(self) -> ParticleBelief:
+        """The particles' positions and weights after the last step (:attr:`particles`)."""
+        if self._particles is None:
+            raise NotResetError("MCL", "belief")
+        w = np.exp(self._log_w)
+        return ParticleBelief(self._particles[:, :2], w / w.sum())

@@ -30,7 +30,16 @@ import numpy as np
 
 from ratslam2.belief import GridBelief, entropy
 from ratslam2.experience import ExperienceMap
-from ratslam2.interface import Estimate, NotResetError, Pose2, Sensor, SensorSetup, Step, validate_step
+from ratslam2.interface import (
+    Estimate,
+    GridBelief2D,
+    NotResetError,
+    Pose2,
+    Sensor,
+    SensorSetup,
+    Step,
+    validate_step,
+)
 from ratslam2.map_loop import map_update
 from ratslam2.policy import grid_update
 from ratslam2.presets import PRESETS
@@ -154,7 +163,20 @@ class RatSLAM2:
         run = self._state("belief_xy")
         return run.belief.belief_xy(run.states)
 
+    def belief(self) -> GridBelief2D:
+        """:meth:`belief_xy` as a :class:`ratslam2.interface.GridBelief2D` (cells centred on its
+        cell centres, density in 1/m²)."""
+        xs, ys, p = self.belief_xy()
+        x_edges = _edges(xs, 1.0 / self._state("belief").belief.scale[0])
+        y_edges = _edges(ys, 1.0 / self._state("belief").belief.scale[1])
+        return GridBelief2D(x_edges, y_edges, p.T / np.outer(np.diff(y_edges), np.diff(x_edges)))
+
     @property
     def n_relocalisations(self) -> int:
         """Relocalisations (detected kidnaps) since :meth:`reset`."""
         return self._state("n_relocalisations").n_relocalisations
+
+
+def _edges(centres: np.ndarray, width: float) -> np.ndarray:
+    """Edges of equal cells of ``width`` centred on ``centres``."""
+    return np.append(centres - 0.5 * width, centres[-1] + 0.5 * width)

@@ -63,6 +63,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--workers", type=int, default=None, help="worker processes (default: one per core, at most one per run)")
     p.add_argument("--cache", type=Path, default=None, help="episode cache folder (default: the scenarios' own)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--record-belief", action="store_true",
+        help="also write each run's belief per step (OUT/runs/<run_id>/belief.npz: grid, particles "
+        "or covariance, for `ratslam2 animate`); finished runs without one are run again",
+    )
     p.set_defaults(func=run)
 
 
@@ -217,7 +222,8 @@ def run(args: argparse.Namespace) -> int:
         for seed in range(args.seeds)
     ]
     table = run_many(
-        specs, args.out, workers=args.workers, progress=not args.no_progress, cache_dir=args.cache
+        specs, args.out, workers=args.workers, progress=not args.no_progress, cache_dir=args.cache,
+        record_belief=args.record_belief,
     )
     labels = [e.label for e in estimators]
     from analysis.family_tables import family_runs, write_family_tables

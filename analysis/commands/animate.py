@@ -1,0 +1,84 @@
+"""``ratslam2 animate RUN_DIR``: an animation of one run (:mod:`analysis.plots.animation`).
+
+``RUN_DIR`` is a run folder ``OUT/runs/<run_id>/`` recorded with ``compare --record-belief``.
+The run's episode (the camera images, the kidnaps) is loaded from the episode cache the run
+used (noted in its ``belief.npz``), or ``--cache``; it must be the episode the run replayed (same
+spec hash).
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+__all__ = ["register", "run"]
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "animate",
+        help="animate one run: arena, camera, belief and error over time (GIF or MP4)",
+        description="Writes an animation of one run recorded with `ratslam2 compare --record-belief`: "
+        "the arena with truth, estimate and kidnaps; the camera's view; the estimator's belief "
+        "(grid, particles or covariance ellipse); the position error with a moving cursor.",
+    )
+    p.add_argument("run_dir", type=Path, metavar="RUN_DIR", help="a run folder, OUT/runs/<run_id>/")
+    p.add_argument("--out", type=Path, default=None,
+                   help="output file, .gif (Pillow) or .mp4 (needs the animate extra); "
+                   "default RUN_DIR/animation.gif")
+    p.add_argument("--fps", type=int, default=10, help="frames per second (default 10)")
+    p.add_argument("--every", type=int, default=None,
+                   help="draw every K-th step (default: at most 200 frames); kidnaps are always drawn")
+    p.add_argument("--cache", type=Path, default=None,
+                   help="episode cache folder (default: the one the run used)")
+    p.set_defaults(func=run)
+
+
+def _load(run_dir: Path, cache: Path | None):
+    """The run's record, trajectory, recorded belief and episode; ``ValueError`` on bad input."""
+    from analysis.beliefs import BELIEF_FILE, load_belief
+    from analysis.results import load_run, load_trajectory
+    from analysis.runner import load_episode
+
+    run_dir = Path(run_dir)
+    if not (run_dir / "run.json").is_file():
+        raise ValueError(f"{run_dir}: not a run folder (no run.json; expected OUT/runs/<run_id>/)")
+    out, run_id = run_dir.parent.parent, run_dir.name
+    record = load_run(out, run_id)
+    trajectory = load_trajectory(out, run_id)
+    belief_path = run_dir / BELIEF_FILE
+    if not belief_path.is_file():
+        raise ValueError(f"{run_dir}: no recorded belief ({BELIEF_FILE}); run it with "
+                         "`ratslam2 compare ... --record-belief` first")
+    belief = load_belief(belief_path)
+    if cache is None and belief.meta.get("episode_cache"):
+        cache = Path(belief.meta["episode_cache"])
+    episode = load_episode(str(record["scenario"]), int(record["seed"]), cache)
+    if str(episode.spec_hash) != str(record["spec_hash"]):
+        raise ValueError(f"{run_dir}: the episode of {record['scenario']!r} seed {record['seed']} has "
+                         f"spec hash {episode.spec_hash}, the run {record['spec_hash']}: the scenario "
+                         "changed since the run")
+    return record, trajectory, belief, episode
+
+
+def run(args: argparse.Namespace) -> int:
+    from analysis.plots.animation import FORMATS, animate_run, frame_steps, save_animation
+
+    out = args.out if args.out is not None else Path(args.run_dir) / "animation.gif"
+    if out.suffix.lower() not in FORMATS:
+        raise ValueError(f"--out {out}: unknown format {out.suffix or '(none)'!r}; use .gif or .mp4")
+    if not 1 <= args.fps <= 60:
+        raise ValueError(f"--fps must be in 1..60, got {args.fps}")
+    if args.every is not None and args.every < 1:
+        raise ValueError(f"--every must be >= 1, got {args.every}")
+    if out.suffix.lower() == ".mp4":
+        try:
+            import imageio_ffmpeg  # noqa: F401
+        except ImportError:
+            raise ValueError("MP4 needs imageio-ffmpeg: pip install 'ratslam2[animate]' (or write a .gif)") from None
+    record, trajectory, belief, episode = _load(args.run_dir, args.cache)
+    steps = frame_steps(len(trajectory), args.every, [k.step for k in episode.kidnaps])
+    fig, anim = animate_run(episode, trajectory, belief, steps, title=str(record["run_id"]), fps=args.fps)
+    path = save_animation(anim, out, fps=args.fps)
+    print(f"{len(steps)} frames ({len(trajectory)} steps) in {path}")
+    return 0

@@ -1,0 +1,320 @@
+"""An animation of one run: the arena, the camera's view, the belief and the error, step by step.
+
+:func:`animate_run` builds a four-panel figure and a :class:`matplotlib.animation.FuncAnimation`
+over the chosen steps (:func:`frame_steps`); each frame only moves what changes (``set_data``,
+``set_offsets``, an image's array, an ellipse's geometry). :func:`save_animation` writes it as a
+GIF (Pillow) or an MP4 (ffmpeg from ``imageio-ffmpeg``, the ``animate`` extra).
+
+Panels:
+
+- **arena**: walls, landmarks, the true path (grey), the true and estimated paths up to the
+  step, the kidnaps (dashed arrows); the axes cover the arena and every estimate;
+- **camera**: the episode's image of the step (or a note that the episode has none);
+- **belief**: the recorded belief of the step (:mod:`analysis.beliefs`): a grid as log10 of its
+  mass relative to its peak (four decades), particles as dots, a Gaussian as its 95 % ellipse;
+  with the true and estimated positions; or a note that the estimator has no read-out;
+- **error**: the position error over the run (log axis when it spans more than a decade),
+  the kidnaps as vertical lines, a cursor at the step.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from matplotlib.animation import FuncAnimation, PillowWriter
+from matplotlib.figure import Figure
+from matplotlib.patches import Ellipse
+
+from analysis.beliefs import RecordedBelief
+from analysis.plots.arena import plot_arena, plot_kidnaps
+from scenarios.episode import Episode
+from scenarios.spec import parse_spec
+
+__all__ = ["FORMATS", "MAX_FRAMES", "frame_steps", "animate_run", "save_animation", "MissingExtra"]
+
+#: Output formats by file suffix.
+FORMATS = (".gif", ".mp4")
+#: Frames of an animation when ``every`` is not given (``every`` = ceil(steps / MAX_FRAMES)).
+MAX_FRAMES = 200
+#: Scale of the 95 % ellipse of a 2-D Gaussian: sqrt of the chi-square 0.95 quantile, 2 dof.
+_ELLIPSE_95 = math.sqrt(-2.0 * math.log(0.05))
+#: Decades of a grid belief shown below its peak.
+_DECADES = 4.0
+
+
+class MissingExtra(ImportError):
+    """An optional dependency of a format is not installed."""
+
+
+def frame_steps(n_steps: int, every: int | None = None, kidnaps: Sequence[int] = ()) -> np.ndarray:
+    """The steps drawn: every ``every``-th step from 0, the last, and each kidnap's step and the one
+    before it. ``every`` None: ``ceil(n_steps / MAX_FRAMES)``."""
+    if n_steps < 1:
+        raise ValueError("the run has no steps")
+    if every is None:
+        every = max(1, math.ceil(n_steps / MAX_FRAMES))
+    if isinstance(every, bool) or not isinstance(every, (int, np.integer)) or every < 1:
+        raise ValueError(f"--every must be an integer >= 1, got {every!r}")
+    steps = set(range(0, n_steps, int(every))) | {n_steps - 1}
+    steps |= {s for k in kidnaps for s in (k - 1, k) if 0 <= s < n_steps}
+    return np.array(sorted(steps), dtype=int)
+
+
+def _ellipse_geometry(cov: np.ndarray) -> tuple[float, float, float]:
+    """Width, height (m) and angle (deg) of the 95 % ellipse of a 2×2 covariance."""
+    vals, vecs = np.linalg.eigh(0.5 * (cov + cov.T))
+    vals = np.maximum(vals, 0.0)
+    angle = math.degrees(math.atan2(vecs[1, 1], vecs[0, 1]))
+    return 2 * _ELLIPSE_95 * math.sqrt(vals[1]), 2 * _ELLIPSE_95 * math.sqrt(vals[0]), angle
+
+
+def _arena_of(episode: Episode):
+    """The episode's spec (walls in their colours), or its sensor setup where the spec is not one
+    (a hand-made episode)."""
+    try:
+        return parse_spec(episode.spec)
+    except (ValueError, KeyError, TypeError):
+        return episode.setup
+
+
+def _limits(episode: Episode, est: np.ndarray) -> tuple[tuple[float, float], tuple[float, float]]:
+    """Axes covering the arena (with its walls) and every estimate, with a small margin."""
+    x0, y0, x1, y1 = episode.setup.bounds
+    xs = np.concatenate([[x0, x1], est[:, 0][np.isfinite(est[:, 0])]])
+    ys = np.concatenate([[y0, y1], est[:, 1][np.isfinite(est[:, 1])]])
+    pad = 0.05 * max(xs.max() - xs.min(), ys.max() - ys.min())
+    return (xs.min() - pad, xs.max() + pad), (ys.min() - pad, ys.max() + pad)
+
+
+def animate_run(episode: Episode, trajectory: pd.DataFrame, belief: RecordedBelief | None,
+                steps: np.ndarray, *, title: str = "", fps: int = 10,
+                figsize: tuple[float, float] = (11.0, 8.0)) -> tuple[Figure, FuncAnimation]:
+    """Build the figure and the animation of a run over ``steps``.
+
+    Parameters
+    ----------
+    episode : scenarios.episode.Episode
+        The run's episode (arena, images, kidnaps).
+    trajectory : pandas.DataFrame
+        The run's ``trajectory.csv`` (``x, y, true_x, true_y, err_x, err_y``).
+    belief : RecordedBelief or None
+        The recorded belief; None draws a note in its panel.
+    steps : numpy.ndarray of int
+        The steps to draw, in order (:func:`frame_steps`).
+    title : str
+        The figure's title (the run id).
+    fps : int
+        Frames per second (the animation's interval).
+    """
+    n = len(trajectory)
+    if n != len(episode):
+        raise ValueError(f"the run has {n} steps, its episode {len(episode)}: not the run's episode")
+    if belief is not None and belief.n_steps != n:
+        raise ValueError(f"the belief file has {belief.n_steps} steps, the run {n}")
+    est = trajectory[["x", "y"]].to_numpy(float)
+    truth = trajectory[["true_x", "true_y"]].to_numpy(float)
+    err = np.hypot(trajectory["err_x"].to_numpy(float), trajectory["err_y"].to_numpy(float))
+    kidnaps = [k.step for k in episode.kidnaps if 0 <= k.step < n]
+    t = np.arange(n)
+    cut = np.zeros(n, dtype=bool)
+    cut[kidnaps] = True  # a kidnap's jump is not a path: NaN before the step breaks the line
+
+    fig = Figure(figsize=figsize, layout="constrained")
+    ax_arena, ax_cam, ax_bel, ax_err = fig.subplots(2, 2).ravel()
+    fig.suptitle(title)
+    xlim, ylim = _limits(episode, est)
+
+    # arena
+    plot_arena(ax_arena, _arena_of(episode), landmark_labels=False)
+    ax_arena.plot(truth[:, 0], truth[:, 1], color="0.8", lw=0.8, zorder=1)
+    plot_kidnaps(ax_arena, episode)
+    true_line, = ax_arena.plot([], [], color="k", lw=1.2, label="truth", zorder=6)
+    est_line, = ax_arena.plot([], [], color="tab:blue", lw=1.2, label="estimate", zorder=6)
+    true_dot, = ax_arena.plot([], [], "o", color="k", ms=6, zorder=7)
+    est_dot, = ax_arena.plot([], [], "o", color="tab:blue", ms=6, zorder=7)
+    ax_arena.set_xlim(*xlim)
+    ax_arena.set_ylim(*ylim)
+    ax_arena.set_title("arena: truth, estimate, kidnaps")
+    ax_arena.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7)
+
+    # camera
+    ax_cam.set_xticks([])
+    ax_cam.set_yticks([])
+    cam = None
+    if episode.images is not None:
+        cam = ax_cam.imshow(episode.images[steps[0]], interpolation="nearest")
+    else:
+        ax_cam.text(0.5, 0.5, "this episode has no camera images", ha="center", va="center",
+                    transform=ax_cam.transAxes)
+    ax_cam.set_title("camera")
+
+    # belief
+    plot_arena(ax_bel, episode.setup, landmark_labels=False)
+    kind = "not recorded" if belief is None else belief.kind
+    update_belief = _belief_artists(ax_bel, belief, fig)
+    bel_true, = ax_bel.plot([], [], "o", mfc="none", mec="lime", mew=1.5, ms=8, label="truth", zorder=8)
+    bel_est, = ax_bel.plot([], [], "+", color="cyan", mew=1.5, ms=10, label="estimate", zorder=8)
+    ax_bel.set_xlim(*xlim)
+    ax_bel.set_ylim(*ylim)
+    ax_bel.set_title(f"belief ({kind})")
+    ax_bel.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7)
+    if belief is None or belief.kind == "none":
+        why = ("no belief recorded for this run" if belief is None
+               else "this estimator has no belief read-out")
+        ax_bel.text(0.5, 0.5, why, ha="center", va="center", transform=ax_bel.transAxes,
+                    bbox=dict(fc="w", ec="0.5"))
+
+    # error
+    positive = err[err > 0]
+    ax_err.plot(t, err, color="tab:blue", lw=1.0, label="position error")
+    if positive.size and positive.max() / max(positive.min(), 1e-12) > 10:
+        ax_err.set_yscale("log")
+        ax_err.set_ylim(max(positive.min(), positive.max() * 1e-4) / 1.5, positive.max() * 1.5)
+    for n_k, k in enumerate(kidnaps):
+        ax_err.axvline(k, color="crimson", ls="--", lw=1, label="kidnap" if n_k == 0 else None)
+    cursor = ax_err.axvline(steps[0], color="k", lw=1)
+    err_dot, = ax_err.plot([], [], "o", color="tab:blue", ms=5)
+    ax_err.set_xlim(0, max(n - 1, 1))
+    ax_err.set_xlabel("step")
+    ax_err.set_ylabel("position error (m)")
+    ax_err.set_title("error over time")
+    ax_err.grid(True, alpha=0.3)
+    ax_err.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7)
+
+    def path(xy: np.ndarray, i: int) -> tuple[np.ndarray, np.ndarray]:
+        p = xy[: i + 1].copy()
+        keep = cut[: i + 1].copy()
+        p = np.insert(p, np.flatnonzero(keep), np.nan, axis=0)
+        return p[:, 0], p[:, 1]
+
+    def draw(i: int):
+        true_line.set_data(*path(truth, i))
+        est_line.set_data(*path(est, i))
+        true_dot.set_data([truth[i, 0]], [truth[i, 1]])
+        est_dot.set_data([est[i, 0]], [est[i, 1]])
+        bel_true.set_data([truth[i, 0]], [truth[i, 1]])
+        bel_est.set_data([est[i, 0]], [est[i, 1]])
+        cursor.set_xdata([i, i])
+        err_dot.set_data([i], [err[i]])
+        changed = [true_line, est_line, true_dot, est_dot, bel_true, bel_est, cursor, err_dot]
+        if cam is not None:
+            cam.set_data(episode.images[i])
+            changed.append(cam)
+        ax_cam.set_title(f"camera, step {i}" + (" (kidnapped)" if i in kidnaps else ""))
+        changed += update_belief(i)
+        return changed
+
+    draw(int(steps[0]))
+    fig.canvas.draw()  # lay the figure out once (constrained layout), then fix it for every frame
+    fig.set_layout_engine("none")
+    anim = FuncAnimation(fig, draw, frames=[int(s) for s in steps], interval=1000.0 / fps,
+                         blit=False, repeat=False)
+    return fig, anim
+
+
+def _belief_artists(ax, belief: RecordedBelief | None, fig):
+    """Draw the belief's artists on ``ax``; return the per-step update (it returns the changed)."""
+    if belief is None or belief.kind == "none":
+        return lambda i: []
+    a = belief.arrays
+    if belief.kind == "grid":
+        xe, ye = a["x_edges"], a["y_edges"]
+        mass, outside = a["grid_mass"], a["grid_outside"]
+        image = ax.imshow(np.ma.masked_all((len(ye) - 1, len(xe) - 1)), origin="lower",
+                          extent=(xe[0], xe[-1], ye[0], ye[-1]), cmap="magma",
+                          vmin=-_DECADES, vmax=0.0, interpolation="nearest", zorder=2, alpha=0.9)
+        fig.colorbar(image, ax=ax, label="log10 p / p_max", shrink=0.8, location="left")
+        note = ax.text(0.02, 0.02, "", transform=ax.transAxes, fontsize=7, color="w", zorder=9)
+
+        def update(i: int):
+            m = mass[i]
+            peak = m.max()
+            shown = np.log10(np.maximum(m / peak, 10 ** -_DECADES)) if peak > 0 else np.full(m.shape, -_DECADES)
+            image.set_data(np.ma.masked_less_equal(shown, -_DECADES))  # below the floor: the arena shows
+            note.set_text(f"mass outside the grid: {outside[i]:.0%}" if outside[i] > 0.005 else "")
+            return [image, note]
+        return update
+    if belief.kind == "particles":
+        xy, w = a["particles_xy"], a["particles_w"]
+        cloud = ax.scatter([], [], s=6, c="tab:orange", alpha=0.6, lw=0, zorder=4, label="particles")
+
+        def update(i: int):
+            keep = w[i] > 0
+            cloud.set_offsets(xy[i][keep])
+            cloud.set_sizes(np.clip(6.0 * w[i][keep] * keep.sum(), 2.0, 40.0))
+            return [cloud]
+        return update
+    mean, cov = a["mean"], a["cov"]
+    ellipse = Ellipse((0, 0), 0, 0, fill=True, fc=(0.12, 0.47, 0.71, 0.25), ec="tab:blue", lw=1.5,
+                      zorder=4, label="95 % ellipse")
+    ax.add_patch(ellipse)
+    centre, = ax.plot([], [], ".", color="tab:blue", zorder=5)
+
+    def update(i: int):
+        if not np.all(np.isfinite(mean[i])) or not np.all(np.isfinite(cov[i])):
+            ellipse.set_visible(False)
+            centre.set_data([], [])
+            return [ellipse, centre]
+        width, height, angle = _ellipse_geometry(cov[i].astype(float))
+        ellipse.set_visible(True)
+        ellipse.set_center(tuple(mean[i].astype(float)))
+        ellipse.set_width(width)
+        ellipse.set_height(height)
+        ellipse.set_angle(angle)
+        centre.set_data([mean[i, 0]], [mean[i, 1]])
+        return [ellipse, centre]
+    return update
+
+
+class _PaletteGifWriter(PillowWriter):
+    """Pillow's GIF writer that keeps each frame as a 256-colour image (a quarter of RGBA's memory)."""
+
+    def grab_frame(self, **savefig_kwargs):
+        super().grab_frame(**savefig_kwargs)
+        self._frames[-1] = self._frames[-1].convert("RGB").quantize(256)
+
+
+def save_animation(anim: FuncAnimation, path: str | os.PathLike, fps: int = 10, dpi: int = 80) -> Path:
+    """Write the animation to ``path`` (``.gif`` or ``.mp4``) atomically; return the path.
+
+    Raises ``ValueError`` for another suffix or a bad ``fps`` and :class:`MissingExtra` for an MP4
+    without ``imageio-ffmpeg``.
+    """
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix not in FORMATS:
+        raise ValueError(f"--out {path}: unknown format {path.suffix or '(none)'!r}; use .gif or .mp4")
+    if isinstance(fps, bool) or not isinstance(fps, (int, np.integer)) or not 1 <= fps <= 60:
+        raise ValueError(f"--fps must be an integer in 1..60, got {fps!r}")
+    if suffix == ".gif":
+        writer = _PaletteGifWriter(fps=int(fps))
+    else:
+        try:
+            import imageio_ffmpeg
+        except ImportError:
+            raise MissingExtra("MP4 needs imageio-ffmpeg: pip install 'ratslam2[animate]' "
+                               "(or write a .gif)") from None
+        from matplotlib import rcParams
+        from matplotlib.animation import FFMpegWriter
+
+        rcParams["animation.ffmpeg_path"] = imageio_ffmpeg.get_ffmpeg_exe()
+        writer = FFMpegWriter(fps=int(fps), codec="libx264", extra_args=["-pix_fmt", "yuv420p"])
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.tmp-", suffix=suffix)
+    os.close(fd)
+    try:
+        anim.save(tmp, writer=writer, dpi=dpi)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # as an ordinary file, not mkstemp's 0600
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
