@@ -166,9 +166,10 @@ class RatSLAM2:
     def belief(self) -> GridBelief2D:
         """:meth:`belief_xy` as a :class:`ratslam2.interface.GridBelief2D` (cells centred on its
         cell centres, density in 1/m²)."""
-        xs, ys, p = self.belief_xy()
-        x_edges = _edges(xs, 1.0 / self._state("belief").belief.scale[0])
-        y_edges = _edges(ys, 1.0 / self._state("belief").belief.scale[1])
+        run = self._state("belief")
+        xs, ys, p = run.belief.belief_xy(run.states)
+        x_edges = _edges(xs, 1.0 / run.belief.scale[0])
+        y_edges = _edges(ys, 1.0 / run.belief.scale[1])
         return GridBelief2D(x_edges, y_edges, p.T / np.outer(np.diff(y_edges), np.diff(x_edges)))
 
     @property

@@ -211,7 +211,7 @@ def animate_run(episode: Episode, trajectory: pd.DataFrame, belief: RecordedBeli
         return changed
 
     draw(int(steps[0]))
-    fig.canvas.draw()  # lay the figure out once (constrained layout), then fix it for every frame
+    fig.draw_without_rendering()  # lay the figure out once (constrained layout), then keep it
     fig.set_layout_engine("none")
     anim = FuncAnimation(fig, draw, frames=[int(s) for s in steps], interval=1000.0 / fps,
                          blit=False, repeat=False)

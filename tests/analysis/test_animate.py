@@ -34,6 +34,7 @@ from ratslam2.interface import (
     Pose2,
     SensorSetup,
 )
+from ratslam2.seeds import split_run_seed
 from scenarios.episode import Episode, Kidnap
 
 LANDMARKS = {0: (1.0, 4.0), 1: (4.0, 4.0), 2: (4.0, 1.0), 3: (1.0, 1.0)}
@@ -187,17 +188,19 @@ def test_frame_steps_include_the_kidnap_and_the_last_step():
 
 
 def test_animate_renders_frames_of_a_short_run_to_gif(recorded, tmp_path, capsys):
+    import shutil
+
     root, _, ids = recorded
     for name in ("ratslam2", "mcl:augmented", "ratslam"):
-        out = tmp_path / f"{ids[name]}.gif"
-        code = main(["animate", str(root / "rec" / "runs" / ids[name]), "--out", str(out),
-                     "--every", "8", "--fps", "5"])
+        run_dir = tmp_path / "runs" / ids[name]
+        shutil.copytree(root / "rec" / "runs" / ids[name], run_dir)
+        code = main(["animate", str(run_dir), "--every", "12", "--fps", "5"])
         assert code == 0, capsys.readouterr().err
-        with Image.open(out) as im:
-            # steps 0, 8, 16, 23 and the kidnap's 11, 12
-            assert im.n_frames == 6
+        assert f"4 frames (24 steps) in {run_dir / 'animation.gif'}" in capsys.readouterr().out
+        with Image.open(run_dir / "animation.gif") as im:  # the default output: beside the run
+            assert im.n_frames == 4  # steps 0, 12 and the last, and 11 (before the kidnap)
             assert im.size == (880, 640)
-            im.seek(3)
+            im.seek(2)
             frame = np.asarray(im.convert("RGB"))
         assert frame.std() > 10  # a drawn frame, not a blank one
 
@@ -234,4 +237,45 @@ def test_animate_bad_input_is_one_line_exit_2(recorded, tmp_path, capsys):
     (broken / "trajectory.csv").write_text("step\n0\n")
     (broken / BELIEF_FILE).write_bytes(b"not a zip")
     assert main(["animate", str(broken)]) == 2
-    assert capsys.readouterr().err.count("\n") == 1
+    err = capsys.readouterr().err
+    assert "not a readable belief file" in err and err.count("\n") == 1
+
+
+def test_animate_mp4_without_the_extra_names_it(recorded, tmp_path, capsys, monkeypatch):
+    import sys
+
+    root, _, ids = recorded
+    monkeypatch.setitem(sys.modules, "imageio_ffmpeg", None)  # makes the import fail
+    assert main(["animate", str(root / "rec" / "runs" / ids["ekf:map"]), "--out", str(tmp_path / "a.mp4")]) == 2
+    err = capsys.readouterr().err
+    assert "ratslam2[animate]" in err and err.count("\n") == 1
+    assert not (tmp_path / "a.mp4").exists()
+
+
+@pytest.mark.parametrize("name", ["ratslam2", "mcl", "ekf:map"])
+def test_belief_before_reset_is_refused_and_after_it_matches_the_estimate(name):
+    from ratslam2.interface import NotResetError, restrict_step, validate_step
+
+    est = parse_estimator(name).build()
+    with pytest.raises(NotResetError, match=r"\.belief called before reset"):
+        est.belief()
+    episode = _episode(n=6)
+    est.reset(episode.initial_pose, split_run_seed(0).estimator, episode.setup)  # the runner's seed
+    for i in range(6):
+        estimate = est.step(restrict_step(validate_step(episode.step(i)), est.uses))
+    belief = est.belief()
+    if isinstance(belief, GaussianBelief):
+        np.testing.assert_allclose(belief.mean, [estimate.pose.x, estimate.pose.y])
+        np.testing.assert_allclose(belief.cov, estimate.covariance[:2, :2])
+    elif isinstance(belief, ParticleBelief):
+        mean = belief.weights @ belief.xy  # MCL's estimate is the weighted mean before resampling
+        assert np.hypot(*(mean - [estimate.pose.x, estimate.pose.y])) < 0.2
+    else:
+        assert isinstance(belief, GridBelief2D)
+        assert belief.mass().sum() == pytest.approx(1.0)
+        # the grid's mode lies near the decoded position (cells of 1 / cells_per_metre)
+        j, i = np.unravel_index(np.argmax(belief.density), belief.density.shape)
+        xc = 0.5 * (belief.x_edges[i] + belief.x_edges[i + 1])
+        yc = 0.5 * (belief.y_edges[j] + belief.y_edges[j + 1])
+        truth = episode.truth[-1]
+        assert np.hypot(xc - truth[0], yc - truth[1]) < 0.5
