@@ -73,12 +73,14 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError(f"--every must be >= 1, got {args.every}")
     if out.suffix.lower() == ".mp4":
         try:
+            import imageio  # noqa: F401
             import imageio_ffmpeg  # noqa: F401
         except ImportError:
-            raise ValueError("MP4 needs imageio-ffmpeg: pip install 'ratslam2[animate]' (or write a .gif)") from None
+            raise ValueError("MP4 needs imageio and imageio-ffmpeg: pip install 'ratslam2[animate]' "
+                             "(or write a .gif)") from None
     record, trajectory, belief, episode = _load(args.run_dir, args.cache)
     steps = frame_steps(len(trajectory), args.every, [k.step for k in episode.kidnaps])
-    fig, anim = animate_run(episode, trajectory, belief, steps, title=str(record["run_id"]), fps=args.fps)
-    path = save_animation(anim, out, fps=args.fps)
+    animation = animate_run(episode, trajectory, belief, steps, title=str(record["run_id"]), fps=args.fps)
+    path = save_animation(animation, out, fps=args.fps)
     print(f"{len(steps)} frames ({len(trajectory)} steps) in {path}")
     return 0

@@ -1,9 +1,12 @@
 """An animation of one run: the arena, the camera's view, the belief and the error, step by step.
 
-:func:`animate_run` builds a four-panel figure and a :class:`matplotlib.animation.FuncAnimation`
-over the chosen steps (:func:`frame_steps`); each frame only moves what changes (``set_data``,
-``set_offsets``, an image's array, an ellipse's geometry). :func:`save_animation` writes it as a
-GIF (Pillow) or an MP4 (ffmpeg from ``imageio-ffmpeg``, the ``animate`` extra).
+:func:`animate_run` builds a four-panel figure and a :class:`RunAnimation`: a
+:class:`matplotlib.animation.FuncAnimation` over the chosen steps (:func:`frame_steps`, blitted
+when shown) and the frame function. Each frame only moves what changes (``set_data``,
+``set_offsets``, an image's array, an ellipse's geometry); those artists are animated, so
+:func:`save_animation` draws the static figure once and blits them onto it for every frame,
+writing a GIF with Pillow or an MP4 with imageio's ffmpeg (``imageio-ffmpeg``, the ``animate``
+extra).
 
 Panels:
 
@@ -22,12 +25,14 @@ from __future__ import annotations
 import math
 import os
 import tempfile
-from collections.abc import Sequence
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from matplotlib.animation import FuncAnimation, PillowWriter
+from matplotlib.animation import FuncAnimation
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.patches import Ellipse
 
@@ -36,7 +41,8 @@ from analysis.plots.arena import plot_arena, plot_kidnaps
 from scenarios.episode import Episode
 from scenarios.spec import parse_spec
 
-__all__ = ["FORMATS", "MAX_FRAMES", "frame_steps", "animate_run", "save_animation", "MissingExtra"]
+__all__ = ["FORMATS", "MAX_FRAMES", "DPI", "frame_steps", "RunAnimation", "animate_run", "render_frames",
+           "save_animation", "MissingExtra"]
 
 #: Output formats by file suffix.
 FORMATS = (".gif", ".mp4")
@@ -46,6 +52,8 @@ MAX_FRAMES = 200
 _ELLIPSE_95 = math.sqrt(-2.0 * math.log(0.05))
 #: Decades of a grid belief shown below its peak.
 _DECADES = 4.0
+#: Pixels per inch of the figure (11 x 8 in: 880 x 640 pixels, both multiples of 16 for MP4).
+DPI = 80
 
 
 class MissingExtra(ImportError):
@@ -92,9 +100,23 @@ def _limits(episode: Episode, est: np.ndarray) -> tuple[tuple[float, float], tup
     return (xs.min() - pad, xs.max() + pad), (ys.min() - pad, ys.max() + pad)
 
 
+@dataclass(frozen=True, eq=False)
+class RunAnimation:
+    """A run's animation: the figure, the frame function and the steps it draws.
+
+    ``draw(step)`` updates the animated artists to ``step`` and returns them; ``animation`` is a
+    blitted :class:`~matplotlib.animation.FuncAnimation` of it for display.
+    """
+
+    figure: Figure
+    draw: Callable[[int], list]
+    steps: np.ndarray
+    animation: FuncAnimation
+
+
 def animate_run(episode: Episode, trajectory: pd.DataFrame, belief: RecordedBelief | None,
                 steps: np.ndarray, *, title: str = "", fps: int = 10,
-                figsize: tuple[float, float] = (11.0, 8.0)) -> tuple[Figure, FuncAnimation]:
+                figsize: tuple[float, float] = (11.0, 8.0)) -> RunAnimation:
     """Build the figure and the animation of a run over ``steps``.
 
     Parameters
@@ -125,7 +147,8 @@ def animate_run(episode: Episode, trajectory: pd.DataFrame, belief: RecordedBeli
     cut = np.zeros(n, dtype=bool)
     cut[kidnaps] = True  # a kidnap's jump is not a path: NaN before the step breaks the line
 
-    fig = Figure(figsize=figsize, layout="constrained")
+    fig = Figure(figsize=figsize, dpi=DPI, layout="constrained")
+    FigureCanvasAgg(fig)
     ax_arena, ax_cam, ax_bel, ax_err = fig.subplots(2, 2).ravel()
     fig.suptitle(title)
     xlim, ylim = _limits(episode, est)
@@ -134,10 +157,10 @@ def animate_run(episode: Episode, trajectory: pd.DataFrame, belief: RecordedBeli
     plot_arena(ax_arena, _arena_of(episode), landmark_labels=False)
     ax_arena.plot(truth[:, 0], truth[:, 1], color="0.8", lw=0.8, zorder=1)
     plot_kidnaps(ax_arena, episode)
-    true_line, = ax_arena.plot([], [], color="k", lw=1.2, label="truth", zorder=6)
-    est_line, = ax_arena.plot([], [], color="tab:blue", lw=1.2, label="estimate", zorder=6)
-    true_dot, = ax_arena.plot([], [], "o", color="k", ms=6, zorder=7)
-    est_dot, = ax_arena.plot([], [], "o", color="tab:blue", ms=6, zorder=7)
+    true_line, = ax_arena.plot([], [], color="k", lw=1.2, label="truth", zorder=6, animated=True)
+    est_line, = ax_arena.plot([], [], color="tab:blue", lw=1.2, label="estimate", zorder=6, animated=True)
+    true_dot, = ax_arena.plot([], [], "o", color="k", ms=6, zorder=7, animated=True)
+    est_dot, = ax_arena.plot([], [], "o", color="tab:blue", ms=6, zorder=7, animated=True)
     ax_arena.set_xlim(*xlim)
     ax_arena.set_ylim(*ylim)
     ax_arena.set_title("arena: truth, estimate, kidnaps")
@@ -148,18 +171,21 @@ def animate_run(episode: Episode, trajectory: pd.DataFrame, belief: RecordedBeli
     ax_cam.set_yticks([])
     cam = None
     if episode.images is not None:
-        cam = ax_cam.imshow(episode.images[steps[0]], interpolation="nearest")
+        cam = ax_cam.imshow(episode.images[steps[0]], interpolation="nearest", animated=True)
     else:
         ax_cam.text(0.5, 0.5, "this episode has no camera images", ha="center", va="center",
                     transform=ax_cam.transAxes)
-    ax_cam.set_title("camera")
+    cam_title = ax_cam.set_title("camera, step 0 (kidnapped)")  # the longest, for the layout
+    cam_title.set_animated(True)
 
     # belief
     plot_arena(ax_bel, episode.setup, landmark_labels=False)
     kind = "not recorded" if belief is None else belief.kind
     update_belief = _belief_artists(ax_bel, belief, fig)
-    bel_true, = ax_bel.plot([], [], "o", mfc="none", mec="lime", mew=1.5, ms=8, label="truth", zorder=8)
-    bel_est, = ax_bel.plot([], [], "+", color="cyan", mew=1.5, ms=10, label="estimate", zorder=8)
+    bel_true, = ax_bel.plot([], [], "o", mfc="none", mec="lime", mew=1.5, ms=8, label="truth", zorder=8,
+                            animated=True)
+    bel_est, = ax_bel.plot([], [], "+", color="cyan", mew=1.5, ms=10, label="estimate", zorder=8,
+                           animated=True)
     ax_bel.set_xlim(*xlim)
     ax_bel.set_ylim(*ylim)
     ax_bel.set_title(f"belief ({kind})")
@@ -178,8 +204,8 @@ def animate_run(episode: Episode, trajectory: pd.DataFrame, belief: RecordedBeli
         ax_err.set_ylim(max(positive.min(), positive.max() * 1e-4) / 1.5, positive.max() * 1.5)
     for n_k, k in enumerate(kidnaps):
         ax_err.axvline(k, color="crimson", ls="--", lw=1, label="kidnap" if n_k == 0 else None)
-    cursor = ax_err.axvline(steps[0], color="k", lw=1)
-    err_dot, = ax_err.plot([], [], "o", color="tab:blue", ms=5)
+    cursor = ax_err.axvline(steps[0], color="k", lw=1, animated=True)
+    err_dot, = ax_err.plot([], [], "o", color="tab:blue", ms=5, animated=True)
     ax_err.set_xlim(0, max(n - 1, 1))
     ax_err.set_xlabel("step")
     ax_err.set_ylabel("position error (m)")
@@ -202,11 +228,11 @@ def animate_run(episode: Episode, trajectory: pd.DataFrame, belief: RecordedBeli
         bel_est.set_data([est[i, 0]], [est[i, 1]])
         cursor.set_xdata([i, i])
         err_dot.set_data([i], [err[i]])
-        changed = [true_line, est_line, true_dot, est_dot, bel_true, bel_est, cursor, err_dot]
+        changed = [true_line, est_line, true_dot, est_dot, bel_true, bel_est, cursor, err_dot, cam_title]
         if cam is not None:
             cam.set_data(episode.images[i])
             changed.append(cam)
-        ax_cam.set_title(f"camera, step {i}" + (" (kidnapped)" if i in kidnaps else ""))
+        cam_title.set_text(f"camera, step {i}" + (" (kidnapped)" if i in kidnaps else ""))
         changed += update_belief(i)
         return changed
 
@@ -214,8 +240,8 @@ def animate_run(episode: Episode, trajectory: pd.DataFrame, belief: RecordedBeli
     fig.draw_without_rendering()  # lay the figure out once (constrained layout), then keep it
     fig.set_layout_engine("none")
     anim = FuncAnimation(fig, draw, frames=[int(s) for s in steps], interval=1000.0 / fps,
-                         blit=False, repeat=False)
-    return fig, anim
+                         blit=True, repeat=False)
+    return RunAnimation(fig, draw, np.asarray(steps, dtype=int), anim)
 
 
 def _belief_artists(ax, belief: RecordedBelief | None, fig):
@@ -228,9 +254,11 @@ def _belief_artists(ax, belief: RecordedBelief | None, fig):
         mass, outside = a["grid_mass"], a["grid_outside"]
         image = ax.imshow(np.ma.masked_all((len(ye) - 1, len(xe) - 1)), origin="lower",
                           extent=(xe[0], xe[-1], ye[0], ye[-1]), cmap="magma",
-                          vmin=-_DECADES, vmax=0.0, interpolation="nearest", zorder=2, alpha=0.9)
+                          vmin=-_DECADES, vmax=0.0, interpolation="nearest", zorder=2, alpha=0.9,
+                          animated=True)
         fig.colorbar(image, ax=ax, label="log10 p / p_max", shrink=0.8, location="left")
-        note = ax.text(0.02, 0.02, "", transform=ax.transAxes, fontsize=7, color="w", zorder=9)
+        note = ax.text(0.02, 0.02, "", transform=ax.transAxes, fontsize=7, color="crimson", zorder=9,
+                       animated=True)
 
         def update(i: int):
             m = mass[i]
@@ -242,7 +270,8 @@ def _belief_artists(ax, belief: RecordedBelief | None, fig):
         return update
     if belief.kind == "particles":
         xy, w = a["particles_xy"], a["particles_w"]
-        cloud = ax.scatter([], [], s=6, c="tab:orange", alpha=0.6, lw=0, zorder=4, label="particles")
+        cloud = ax.scatter(np.zeros((0, 2))[:, 0], np.zeros(0), s=6, c="tab:orange", alpha=0.6, lw=0,
+                           zorder=4, label="particles", animated=True)
 
         def update(i: int):
             keep = w[i] > 0
@@ -252,9 +281,9 @@ def _belief_artists(ax, belief: RecordedBelief | None, fig):
         return update
     mean, cov = a["mean"], a["cov"]
     ellipse = Ellipse((0, 0), 0, 0, fill=True, fc=(0.12, 0.47, 0.71, 0.25), ec="tab:blue", lw=1.5,
-                      zorder=4, label="95 % ellipse")
+                      zorder=4, label="95 % ellipse", animated=True)
     ax.add_patch(ellipse)
-    centre, = ax.plot([], [], ".", color="tab:blue", zorder=5)
+    centre, = ax.plot([], [], ".", color="tab:blue", zorder=5, animated=True)
 
     def update(i: int):
         if not np.all(np.isfinite(mean[i])) or not np.all(np.isfinite(cov[i])):
@@ -272,19 +301,27 @@ def _belief_artists(ax, belief: RecordedBelief | None, fig):
     return update
 
 
-class _PaletteGifWriter(PillowWriter):
-    """Pillow's GIF writer that keeps each frame as a 256-colour image (a quarter of RGBA's memory)."""
+def render_frames(run: RunAnimation) -> Iterator[np.ndarray]:
+    """The frames of ``run`` as RGB arrays (height, width, 3), uint8.
 
-    def grab_frame(self, **savefig_kwargs):
-        super().grab_frame(**savefig_kwargs)
-        self._frames[-1] = self._frames[-1].convert("RGB").quantize(256)
+    The static figure is drawn once; each frame restores it and draws the animated artists.
+    """
+    canvas = run.figure.canvas
+    canvas.draw()  # everything but the animated artists
+    background = canvas.copy_from_bbox(run.figure.bbox)
+    for step in run.steps:
+        canvas.restore_region(background)
+        for artist in run.draw(int(step)):
+            run.figure.draw_artist(artist)
+        yield np.asarray(canvas.buffer_rgba())[:, :, :3].copy()
 
 
-def save_animation(anim: FuncAnimation, path: str | os.PathLike, fps: int = 10, dpi: int = 80) -> Path:
+def save_animation(run: RunAnimation, path: str | os.PathLike, fps: int = 10) -> Path:
     """Write the animation to ``path`` (``.gif`` or ``.mp4``) atomically; return the path.
 
-    Raises ``ValueError`` for another suffix or a bad ``fps`` and :class:`MissingExtra` for an MP4
-    without ``imageio-ffmpeg``.
+    A GIF is written by Pillow (each frame with its own 256-colour palette, looping); an MP4 by
+    imageio's ffmpeg (H.264, yuv420p). Raises ``ValueError`` for another suffix or a bad ``fps``
+    and :class:`MissingExtra` for an MP4 without ``imageio`` and ``imageio-ffmpeg``.
     """
     path = Path(path)
     suffix = path.suffix.lower()
@@ -292,24 +329,28 @@ def save_animation(anim: FuncAnimation, path: str | os.PathLike, fps: int = 10, 
         raise ValueError(f"--out {path}: unknown format {path.suffix or '(none)'!r}; use .gif or .mp4")
     if isinstance(fps, bool) or not isinstance(fps, (int, np.integer)) or not 1 <= fps <= 60:
         raise ValueError(f"--fps must be an integer in 1..60, got {fps!r}")
-    if suffix == ".gif":
-        writer = _PaletteGifWriter(fps=int(fps))
-    else:
+    if suffix == ".mp4":
         try:
-            import imageio_ffmpeg
+            import imageio.v2 as imageio
+            import imageio_ffmpeg  # noqa: F401
         except ImportError:
-            raise MissingExtra("MP4 needs imageio-ffmpeg: pip install 'ratslam2[animate]' "
+            raise MissingExtra("MP4 needs imageio and imageio-ffmpeg: pip install 'ratslam2[animate]' "
                                "(or write a .gif)") from None
-        from matplotlib import rcParams
-        from matplotlib.animation import FFMpegWriter
-
-        rcParams["animation.ffmpeg_path"] = imageio_ffmpeg.get_ffmpeg_exe()
-        writer = FFMpegWriter(fps=int(fps), codec="libx264", extra_args=["-pix_fmt", "yuv420p"])
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.tmp-", suffix=suffix)
     os.close(fd)
     try:
-        anim.save(tmp, writer=writer, dpi=dpi)
+        if suffix == ".gif":
+            from PIL import Image
+
+            frames = [Image.fromarray(f).quantize(256) for f in render_frames(run)]
+            frames[0].save(tmp, save_all=True, append_images=frames[1:], duration=round(1000 / fps),
+                           loop=0)
+        else:
+            with imageio.get_writer(tmp, format="FFMPEG", fps=int(fps), codec="libx264",
+                                    pixelformat="yuv420p", macro_block_size=16) as writer:
+                for frame in render_frames(run):
+                    writer.append_data(frame)
         umask = os.umask(0)
         os.umask(umask)
         os.chmod(tmp, 0o666 & ~umask)  # as an ordinary file, not mkstemp's 0600

@@ -19,7 +19,7 @@ from analysis.beliefs import (
     subsample_particles,
 )
 from analysis.cli import main
-from analysis.estimators import parse_estimator
+from analysis.estimators import EstimatorSpec, parse_estimator
 from analysis.plots.animation import frame_steps
 from analysis.runner import RunSpec, run_many
 from ratslam2.interface import (
@@ -76,12 +76,20 @@ ESTIMATORS = {"ratslam2": "grid", "mcl:augmented": "particles", "ekf:map": "gaus
               "odometry": "gaussian", "ratslam": "none"}
 
 
+def _estimator(name: str) -> EstimatorSpec:
+    """The estimator; RatSLAM 2.0 on a small scaffold (Table 3's takes seconds to build)."""
+    if name == "ratslam2":
+        return EstimatorSpec("ratslam2", params={"scaffold": {"modules": [[3, 3, 3], [4, 4, 4]], "n_h": 100}},
+                             label="ratslam2")
+    return parse_estimator(name)
+
+
 @pytest.fixture(scope="module")
 def recorded(tmp_path_factory):
     """The arc episode run by every estimator kind, with and without the belief recorded."""
     root = tmp_path_factory.mktemp("belief")
     path = str(_episode().save(root / "arc.npz"))
-    specs = [RunSpec(parse_estimator(name), path, 0) for name in ESTIMATORS]
+    specs = [RunSpec(_estimator(name), path, 0) for name in ESTIMATORS]
     run_many(specs, root / "plain", workers=1, progress=False)
     run_many(specs, root / "rec", workers=1, progress=False, record_belief=True)
     return root, path, {name: spec.run_id for name, spec in zip(ESTIMATORS, specs)}
@@ -256,7 +264,7 @@ def test_animate_mp4_without_the_extra_names_it(recorded, tmp_path, capsys, monk
 def test_belief_before_reset_is_refused_and_after_it_matches_the_estimate(name):
     from ratslam2.interface import NotResetError, restrict_step, validate_step
 
-    est = parse_estimator(name).build()
+    est = _estimator(name).build()
     with pytest.raises(NotResetError, match=r"\.belief called before reset"):
         est.belief()
     episode = _episode(n=6)
