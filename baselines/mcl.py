@@ -394,8 +394,11 @@ class MCL:
         return self._particles.copy(), np.exp(self._log_w)
 
     def belief(self) -> ParticleBelief:
-        """The particles' positions and weights after the last step (:attr:`particles`)."""
+        """The particles' positions and weights after the last step, without the injected
+        particles no reading has weighed yet (as in the estimate; all of them if every one is)."""
         if self._particles is None:
             raise NotResetError("MCL", "belief")
         w = np.exp(self._log_w)
+        weighed = np.where(self._fresh, 0.0, w)
+        w = weighed if weighed.sum() > 0 else w
         return ParticleBelief(self._particles[:, :2], w / w.sum())

@@ -52,6 +52,8 @@ MAX_FRAMES = 200
 _ELLIPSE_95 = math.sqrt(-2.0 * math.log(0.05))
 #: Decades of a grid belief shown below its peak.
 _DECADES = 4.0
+#: The box behind a note in the belief panel.
+_NOTE = dict(fc="w", ec="none", alpha=0.8, pad=1.5)
 #: Pixels per inch of the figure (11 x 8 in: 880 x 640 pixels, both multiples of 16 for MP4).
 DPI = 80
 
@@ -184,8 +186,8 @@ def animate_run(episode: Episode, trajectory: pd.DataFrame, belief: RecordedBeli
     update_belief = _belief_artists(ax_bel, belief, fig)
     bel_true, = ax_bel.plot([], [], "o", mfc="none", mec="lime", mew=1.5, ms=8, label="truth", zorder=8,
                             animated=True)
-    bel_est, = ax_bel.plot([], [], "+", color="cyan", mew=1.5, ms=10, label="estimate", zorder=8,
-                           animated=True)
+    bel_est, = ax_bel.plot([], [], "D", mfc="none", mec="cyan", mew=1.5, ms=8, label="estimate", zorder=8,
+                           animated=True)  # hollow: the belief's cell under it stays visible
     ax_bel.set_xlim(*xlim)
     ax_bel.set_ylim(*ylim)
     ax_bel.set_title(f"belief ({kind})")
@@ -257,7 +259,7 @@ def _belief_artists(ax, belief: RecordedBelief | None, fig):
                           vmin=-_DECADES, vmax=0.0, interpolation="nearest", zorder=2, alpha=0.9,
                           animated=True)
         fig.colorbar(image, ax=ax, label="log10 p / p_max", shrink=0.8, location="left")
-        note = ax.text(0.02, 0.02, "", transform=ax.transAxes, fontsize=7, color="crimson", zorder=9,
+        note = ax.text(0.02, 0.02, "", transform=ax.transAxes, fontsize=7, bbox=_NOTE, color="crimson", zorder=9,
                        animated=True)
 
         def update(i: int):
@@ -270,26 +272,35 @@ def _belief_artists(ax, belief: RecordedBelief | None, fig):
         return update
     if belief.kind == "particles":
         xy, w = a["particles_xy"], a["particles_w"]
-        cloud = ax.scatter(np.zeros((0, 2))[:, 0], np.zeros(0), s=6, c="tab:orange", alpha=0.6, lw=0,
-                           zorder=4, label="particles", animated=True)
+        cloud = ax.scatter(np.zeros(0), np.zeros(0), s=10, c="tab:orange", alpha=0.5, lw=0,
+                           zorder=7, label="particles", animated=True)
+        total = int(a.get("n_particles", 0))
+        note = ax.text(0.02, 0.02, "", transform=ax.transAxes, fontsize=7, bbox=_NOTE, color="tab:orange", zorder=9,
+                       animated=True)
 
         def update(i: int):
             keep = w[i] > 0
-            cloud.set_offsets(xy[i][keep])
-            cloud.set_sizes(np.clip(6.0 * w[i][keep] * keep.sum(), 2.0, 40.0))
-            return [cloud]
+            p, wi = xy[i][keep].astype(float), w[i][keep].astype(float)
+            cloud.set_offsets(p)
+            cloud.set_sizes(np.clip(10.0 * wi * keep.sum(), 3.0, 60.0))
+            spread = math.sqrt(max(0.0, float(wi @ np.sum((p - wi @ p) ** 2, axis=1)))) if len(p) else 0.0
+            note.set_text(f"{keep.sum()} drawn by weight from {total} particles; rms spread {spread:.2g} m")
+            return [cloud, note]
         return update
     mean, cov = a["mean"], a["cov"]
     ellipse = Ellipse((0, 0), 0, 0, fill=True, fc=(0.12, 0.47, 0.71, 0.25), ec="tab:blue", lw=1.5,
                       zorder=4, label="95 % ellipse", animated=True)
     ax.add_patch(ellipse)
     centre, = ax.plot([], [], ".", color="tab:blue", zorder=5, animated=True)
+    size = ax.text(0.02, 0.02, "", transform=ax.transAxes, fontsize=7, bbox=_NOTE, color="tab:blue", zorder=9,
+                   animated=True)
 
     def update(i: int):
         if not np.all(np.isfinite(mean[i])) or not np.all(np.isfinite(cov[i])):
             ellipse.set_visible(False)
             centre.set_data([], [])
-            return [ellipse, centre]
+            size.set_text("no covariance at this step")
+            return [ellipse, centre, size]
         width, height, angle = _ellipse_geometry(cov[i].astype(float))
         ellipse.set_visible(True)
         ellipse.set_center(tuple(mean[i].astype(float)))
@@ -297,7 +308,8 @@ def _belief_artists(ax, belief: RecordedBelief | None, fig):
         ellipse.set_height(height)
         ellipse.set_angle(angle)
         centre.set_data([mean[i, 0]], [mean[i, 1]])
-        return [ellipse, centre]
+        size.set_text(f"95 % ellipse: {width:.2g} m x {height:.2g} m")
+        return [ellipse, centre, size]
     return update
 
 
@@ -343,7 +355,8 @@ def save_animation(run: RunAnimation, path: str | os.PathLike, fps: int = 10) ->
         if suffix == ".gif":
             from PIL import Image
 
-            frames = [Image.fromarray(f).quantize(256) for f in render_frames(run)]
+            frames = [Image.fromarray(f).quantize(256, method=Image.Quantize.FASTOCTREE)
+                      for f in render_frames(run)]
             frames[0].save(tmp, save_all=True, append_images=frames[1:], duration=round(1000 / fps),
                            loop=0)
         else:
