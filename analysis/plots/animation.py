@@ -147,7 +147,7 @@ def animate_run(episode: Episode, trajectory: pd.DataFrame, belief: RecordedBeli
     kidnaps = [k.step for k in episode.kidnaps if 0 <= k.step < n]
     t = np.arange(n)
     cut = np.zeros(n, dtype=bool)
-    cut[kidnaps] = True  # a kidnap's jump is not a path: NaN before the step breaks the line
+    cut[kidnaps] = True  # a kidnap's jump is not a path: NaN before the step breaks the true path
 
     fig = Figure(figsize=figsize, dpi=DPI, layout="constrained")
     FigureCanvasAgg(fig)
@@ -215,15 +215,13 @@ def animate_run(episode: Episode, trajectory: pd.DataFrame, belief: RecordedBeli
     ax_err.grid(True, alpha=0.3)
     ax_err.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7)
 
-    def path(xy: np.ndarray, i: int) -> tuple[np.ndarray, np.ndarray]:
-        p = xy[: i + 1].copy()
-        keep = cut[: i + 1].copy()
-        p = np.insert(p, np.flatnonzero(keep), np.nan, axis=0)
+    def true_path(i: int) -> tuple[np.ndarray, np.ndarray]:
+        p = np.insert(truth[: i + 1], np.flatnonzero(cut[: i + 1]), np.nan, axis=0)
         return p[:, 0], p[:, 1]
 
     def draw(i: int):
-        true_line.set_data(*path(truth, i))
-        est_line.set_data(*path(est, i))
+        true_line.set_data(*true_path(i))
+        est_line.set_data(est[: i + 1, 0], est[: i + 1, 1])  # the estimate's own jumps are its own
         true_dot.set_data([truth[i, 0]], [truth[i, 1]])
         est_dot.set_data([est[i, 0]], [est[i, 1]])
         bel_true.set_data([truth[i, 0]], [truth[i, 1]])
@@ -236,6 +234,7 @@ def animate_run(episode: Episode, trajectory: pd.DataFrame, belief: RecordedBeli
             changed.append(cam)
         cam_title.set_text(f"camera, step {i}" + (" (kidnapped)" if i in kidnaps else ""))
         changed += update_belief(i)
+        changed.sort(key=lambda artist: artist.get_zorder())  # blitted in this order
         return changed
 
     draw(int(steps[0]))
@@ -244,6 +243,12 @@ def animate_run(episode: Episode, trajectory: pd.DataFrame, belief: RecordedBeli
     anim = FuncAnimation(fig, draw, frames=[int(s) for s in steps], interval=1000.0 / fps,
                          blit=True, repeat=False)
     return RunAnimation(fig, draw, np.asarray(steps, dtype=int), anim)
+
+
+def _note(ax, color: str):
+    """An animated line of text in the panel's lower left corner."""
+    return ax.text(0.02, 0.02, "", transform=ax.transAxes, fontsize=7, bbox=_NOTE, color=color,
+                   zorder=9, animated=True)
 
 
 def _belief_artists(ax, belief: RecordedBelief | None, fig):
@@ -259,14 +264,14 @@ def _belief_artists(ax, belief: RecordedBelief | None, fig):
                           vmin=-_DECADES, vmax=0.0, interpolation="nearest", zorder=2, alpha=0.9,
                           animated=True)
         fig.colorbar(image, ax=ax, label="log10 p / p_max", shrink=0.8, location="left")
-        note = ax.text(0.02, 0.02, "", transform=ax.transAxes, fontsize=7, bbox=_NOTE, color="crimson", zorder=9,
-                       animated=True)
+        note = _note(ax, "crimson")
 
         def update(i: int):
             m = mass[i]
             peak = m.max()
-            shown = np.log10(np.maximum(m / peak, 10 ** -_DECADES)) if peak > 0 else np.full(m.shape, -_DECADES)
-            image.set_data(np.ma.masked_less_equal(shown, -_DECADES))  # below the floor: the arena shows
+            floor = np.full(m.shape, -_DECADES)
+            shown = np.log10(np.maximum(m / peak, 10 ** -_DECADES)) if peak > 0 else floor
+            image.set_data(np.ma.masked_less_equal(shown, -_DECADES))  # the arena shows through
             note.set_text(f"mass outside the grid: {outside[i]:.0%}" if outside[i] > 0.005 else "")
             return [image, note]
         return update
@@ -275,16 +280,16 @@ def _belief_artists(ax, belief: RecordedBelief | None, fig):
         cloud = ax.scatter(np.zeros(0), np.zeros(0), s=10, c="tab:orange", alpha=0.5, lw=0,
                            zorder=7, label="particles", animated=True)
         total = int(a.get("n_particles", 0))
-        note = ax.text(0.02, 0.02, "", transform=ax.transAxes, fontsize=7, bbox=_NOTE, color="tab:orange", zorder=9,
-                       animated=True)
+        note = _note(ax, "tab:orange")
 
         def update(i: int):
             keep = w[i] > 0
             p, wi = xy[i][keep].astype(float), w[i][keep].astype(float)
             cloud.set_offsets(p)
             cloud.set_sizes(np.clip(10.0 * wi * keep.sum(), 3.0, 60.0))
-            spread = math.sqrt(max(0.0, float(wi @ np.sum((p - wi @ p) ** 2, axis=1)))) if len(p) else 0.0
-            note.set_text(f"{keep.sum()} drawn by weight from {total} particles; rms spread {spread:.2g} m")
+            spread = math.sqrt(max(0.0, float(wi @ np.sum((p - wi @ p) ** 2, axis=1))))
+            note.set_text(f"{keep.sum()} drawn by weight from {total} particles; "
+                          f"rms spread {spread:.2g} m")
             return [cloud, note]
         return update
     mean, cov = a["mean"], a["cov"]
@@ -292,8 +297,7 @@ def _belief_artists(ax, belief: RecordedBelief | None, fig):
                       zorder=4, label="95 % ellipse", animated=True)
     ax.add_patch(ellipse)
     centre, = ax.plot([], [], ".", color="tab:blue", zorder=5, animated=True)
-    size = ax.text(0.02, 0.02, "", transform=ax.transAxes, fontsize=7, bbox=_NOTE, color="tab:blue", zorder=9,
-                   animated=True)
+    size = _note(ax, "tab:blue")
 
     def update(i: int):
         if not np.all(np.isfinite(mean[i])) or not np.all(np.isfinite(cov[i])):

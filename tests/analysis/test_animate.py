@@ -79,8 +79,8 @@ ESTIMATORS = {"ratslam2": "grid", "mcl:augmented": "particles", "ekf:map": "gaus
 def _estimator(name: str) -> EstimatorSpec:
     """The estimator; RatSLAM 2.0 on a small scaffold (Table 3's takes seconds to build)."""
     if name == "ratslam2":
-        return EstimatorSpec("ratslam2", params={"scaffold": {"modules": [[3, 3, 3], [4, 4, 4]], "n_h": 100}},
-                             label="ratslam2")
+        small = {"scaffold": {"modules": [[3, 3, 3], [4, 4, 4]], "n_h": 100}}
+        return EstimatorSpec("ratslam2", params=small, label="ratslam2")
     return parse_estimator(name)
 
 
@@ -101,9 +101,11 @@ def test_belief_file_written_only_with_the_flag_and_runs_are_otherwise_identical
         plain, rec = root / "plain" / "runs" / run_id, root / "rec" / "runs" / run_id
         assert not (plain / BELIEF_FILE).exists()
         assert (rec / BELIEF_FILE).is_file()
-        assert sorted(p.name for p in plain.iterdir()) == sorted(p.name for p in rec.iterdir() if p.name != BELIEF_FILE)
+        names = sorted(p.name for p in rec.iterdir() if p.name != BELIEF_FILE)
+        assert sorted(p.name for p in plain.iterdir()) == names
         # the trajectory does not depend on the recording
-        assert (plain / "trajectory.csv").read_text().split("\n")[1:] == (rec / "trajectory.csv").read_text().split("\n")[1:]
+        plain_rows = (plain / "trajectory.csv").read_text().split("\n")
+        assert plain_rows == (rec / "trajectory.csv").read_text().split("\n")
 
 
 def test_a_finished_run_without_belief_is_redone_when_asked(recorded, tmp_path):
@@ -218,7 +220,8 @@ def test_animate_writes_mp4_when_the_extra_is_installed(recorded, tmp_path):
     pytest.importorskip("imageio_ffmpeg")
     root, _, ids = recorded
     out = tmp_path / "ekf.mp4"
-    assert main(["animate", str(root / "rec" / "runs" / ids["ekf:map"]), "--out", str(out), "--every", "12"]) == 0
+    run_dir = root / "rec" / "runs" / ids["ekf:map"]
+    assert main(["animate", str(run_dir), "--out", str(out), "--every", "12"]) == 0
     frames = iio.imread(out, index=None)
     assert frames.shape[0] == 4 and frames.shape[1:] == (640, 880, 3)
 
@@ -254,7 +257,8 @@ def test_animate_mp4_without_the_extra_names_it(recorded, tmp_path, capsys, monk
 
     root, _, ids = recorded
     monkeypatch.setitem(sys.modules, "imageio_ffmpeg", None)  # makes the import fail
-    assert main(["animate", str(root / "rec" / "runs" / ids["ekf:map"]), "--out", str(tmp_path / "a.mp4")]) == 2
+    run_dir = root / "rec" / "runs" / ids["ekf:map"]
+    assert main(["animate", str(run_dir), "--out", str(tmp_path / "a.mp4")]) == 2
     err = capsys.readouterr().err
     assert "ratslam2[animate]" in err and err.count("\n") == 1
     assert not (tmp_path / "a.mp4").exists()
