@@ -53,6 +53,9 @@ BUILTIN: dict[str, str] = {
     "visual-graph": "baselines.visual_graph:VisualGraph",
     "ratslam2": "ratslam2.slam:RatSLAM2",
     "ratslam": "baselines.ratslam:RatSLAM",
+    "ekf-ranges": "baselines.range_ekf:RangeEKF",
+    "mcl-ranges": "baselines.range_mcl:RangeMCL",
+    "range-graph": "baselines.range_graph:RangeGraph",
 }
 
 #: What ``ratslam2 compare`` runs when no ``--estimators`` are given.

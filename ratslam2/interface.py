@@ -32,11 +32,13 @@ __all__ = [
     "Pose2",
     "Odometry",
     "LandmarkObservation",
+    "RangeObservation",
     "Step",
     "Estimate",
     "Sensor",
     "OdometryNoise",
     "LandmarkSensorSetup",
+    "RangeSensorSetup",
     "CameraSetup",
     "SensorSetup",
     "Estimator",
@@ -146,18 +148,40 @@ class LandmarkObservation:
         object.__setattr__(self, "bearing", wrap_angle(self.bearing))
 
 
+@dataclass(frozen=True)
+class RangeObservation:
+    """A range-only reading of a beacon (a radio ranging node): distance, no bearing.
+
+    ``id`` is the beacon's identity, or None where the sensor does not give it; ``range`` is
+    the measured distance in metres (finite, > 0).
+    """
+
+    id: int | None
+    range: float
+
+    def __post_init__(self) -> None:
+        _finite("RangeObservation", range=self.range)
+        if self.range <= 0:
+            raise ValueError(f"RangeObservation.range must be > 0 m, got {self.range!r}")
+        if self.id is not None:
+            object.__setattr__(self, "id", int(self.id))
+        object.__setattr__(self, "range", float(self.range))
+
+
 class Sensor(str, Enum):
     """The kinds of data a :class:`Step` carries; an estimator's ``uses`` names a subset.
 
     ``LANDMARKS`` are the range-bearing readings as the sensor gives them (with identities where
     it has them); ``ANONYMOUS_LANDMARKS`` are the same readings with every ``id`` None, for an
-    estimator that does its own data association.
+    estimator that does its own data association. ``RANGES`` are range-only beacon readings
+    (:class:`RangeObservation`).
     """
 
     ODOMETRY = "odometry"
     CAMERA = "camera"
     LANDMARKS = "landmarks"
     ANONYMOUS_LANDMARKS = "anonymous-landmarks"
+    RANGES = "ranges"
 
 
 @dataclass(frozen=True)
@@ -174,12 +198,15 @@ class Step:
         Camera image, shape ``(height, width, 3)``, dtype uint8; None where no camera was rendered.
     landmarks : tuple of LandmarkObservation
         Landmarks seen at this step (possibly none).
+    ranges : tuple of RangeObservation
+        Range-only beacon readings taken since the previous step (possibly none).
     """
 
     t: float
     odometry: Odometry
     image: np.ndarray | None = None
     landmarks: tuple[LandmarkObservation, ...] = ()
+    ranges: tuple[RangeObservation, ...] = ()
 
     def __post_init__(self) -> None:
         _finite("Step", t=self.t)
@@ -198,6 +225,10 @@ class Step:
                 raise ValueError(
                     f"Step.landmarks must hold LandmarkObservation, got {type(obs).__name__}"
                 )
+        object.__setattr__(self, "ranges", tuple(self.ranges))
+        for obs in self.ranges:
+            if not isinstance(obs, RangeObservation):
+                raise ValueError(f"Step.ranges must hold RangeObservation, got {type(obs).__name__}")
 
 
 def validate_step(step: object) -> Step:
@@ -222,7 +253,8 @@ def restrict_step(step: Step, uses: frozenset[Sensor]) -> Step:
 
     Without :attr:`Sensor.CAMERA` in ``uses`` the image is None. With :attr:`Sensor.LANDMARKS`
     the landmark readings are kept as they are; with :attr:`Sensor.ANONYMOUS_LANDMARKS` alone
-    they are kept with their ids set to None; with neither they are empty. Odometry is always
+    they are kept with their ids set to None; with neither they are empty. Without
+    :attr:`Sensor.RANGES` the range readings are empty. Odometry is always
     kept (every step has it). The step itself is returned when nothing has to be removed.
 
     Parameters
@@ -239,9 +271,10 @@ def restrict_step(step: Step, uses: frozenset[Sensor]) -> Step:
             landmarks = ()
         elif any(o.id is not None for o in landmarks):
             landmarks = tuple(replace(o, id=None) for o in landmarks)
-    if not drop_image and landmarks is step.landmarks:
+    ranges = step.ranges if Sensor.RANGES in uses else ()
+    if not drop_image and landmarks is step.landmarks and len(ranges) == len(step.ranges):
         return step
-    return replace(step, image=None if drop_image else step.image, landmarks=landmarks)
+    return replace(step, image=None if drop_image else step.image, landmarks=landmarks, ranges=ranges)
 
 
 @dataclass(frozen=True)
@@ -345,6 +378,25 @@ class LandmarkSensorSetup:
 
 
 @dataclass(frozen=True)
+class RangeSensorSetup:
+    """Nominal range-only beacon sensor: Gaussian noise, constant offset, reach.
+
+    A reading is modelled as ``true distance + range_bias + N(0, range_sigma^2)``, with occasional
+    outliers that the nominal model does not describe (estimators that expect them use robust
+    kernels or gates).
+    """
+
+    range_sigma: float  # m, standard deviation of a reading
+    max_range: float  # m, no reading beyond it
+    range_bias: float = 0.0  # m, constant offset of every reading (calibrated)
+
+    def __post_init__(self) -> None:
+        check_positive("RangeSensorSetup", "range_sigma", self.range_sigma)
+        check_positive("RangeSensorSetup", "max_range", self.max_range)
+        check_finite("RangeSensorSetup", "range_bias", self.range_bias)
+
+
+@dataclass(frozen=True)
 class CameraSetup:
     """The forward camera: image size in pixels and horizontal field of view (rad)."""
 
@@ -371,6 +423,10 @@ class SensorSetup:
         The camera, or None if the robot has none.
     landmark_map : Mapping[int, tuple[float, float]]
         Known landmark positions (m) for map-based localisation; SLAM estimators ignore it.
+    range_sensor : RangeSensorSetup or None
+        The range-only beacon sensor, or None if the robot has none.
+    beacon_map : Mapping[int, tuple[float, float]]
+        Surveyed beacon positions (m) for map-based range localisation; SLAM estimators ignore it.
     """
 
     dt: float
@@ -379,6 +435,8 @@ class SensorSetup:
     landmark_sensor: LandmarkSensorSetup | None = None
     camera: CameraSetup | None = None
     landmark_map: Mapping[int, tuple[float, float]] = field(default_factory=dict)
+    range_sensor: RangeSensorSetup | None = None
+    beacon_map: Mapping[int, tuple[float, float]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         x0, y0, x1, y1 = (float(v) for v in self.bounds)
@@ -389,6 +447,11 @@ class SensorSetup:
             self,
             "landmark_map",
             {int(k): (float(v[0]), float(v[1])) for k, v in self.landmark_map.items()},
+        )
+        object.__setattr__(
+            self,
+            "beacon_map",
+            {int(k): (float(v[0]), float(v[1])) for k, v in self.beacon_map.items()},
         )
 
 

@@ -32,6 +32,8 @@ from ratslam2.interface import (
     Odometry,
     OdometryNoise,
     Pose2,
+    RangeObservation,
+    RangeSensorSetup,
     SensorSetup,
     Step,
 )
@@ -121,14 +123,25 @@ class Kidnap:
 
 
 def setup_to_dict(setup: SensorSetup) -> dict:
-    """A JSON-serialisable dict of a :class:`SensorSetup`."""
+    """A JSON-serialisable dict of a :class:`SensorSetup`.
+
+    ``range_sensor`` and ``beacon_map`` appear only where set, so a setup without them gives the
+    dict (and the stored metadata) it gave before range sensors existed.
+    """
     d = dataclasses.asdict(setup)
     d["landmark_map"] = {str(k): list(v) for k, v in setup.landmark_map.items()}
+    if setup.range_sensor is None:
+        d.pop("range_sensor")
+    if setup.beacon_map:
+        d["beacon_map"] = {str(k): list(v) for k, v in setup.beacon_map.items()}
+    else:
+        d.pop("beacon_map")
     return d
 
 
 def setup_from_dict(d: Mapping) -> SensorSetup:
-    """Inverse of :func:`setup_to_dict`."""
+    """Inverse of :func:`setup_to_dict`; a dict written before range sensors existed loads too."""
+    ranges = d.get("range_sensor")
     return SensorSetup(
         dt=d["dt"],
         bounds=tuple(d["bounds"]),
@@ -136,6 +149,8 @@ def setup_from_dict(d: Mapping) -> SensorSetup:
         landmark_sensor=None if d["landmark_sensor"] is None else LandmarkSensorSetup(**d["landmark_sensor"]),
         camera=None if d["camera"] is None else CameraSetup(**d["camera"]),
         landmark_map={int(k): tuple(v) for k, v in d["landmark_map"].items()},
+        range_sensor=None if ranges is None else RangeSensorSetup(**ranges),
+        beacon_map={int(k): tuple(v) for k, v in d.get("beacon_map", {}).items()},
     )
 
 
@@ -170,6 +185,9 @@ class Episode:
         The camera image of each step, or None if the camera was off.
     kidnaps : tuple of Kidnap
         The kidnapping events.
+    ranges : numpy.ndarray, shape (k, 3)
+        Every range-only beacon reading as ``step, id, range``, sorted by step (``id`` -1 for a
+        reading without identity). Stored only where non-empty, so files without it load.
     """
 
     scenario: str
@@ -184,6 +202,7 @@ class Episode:
     landmarks: np.ndarray = field(default_factory=lambda: np.zeros((0, 4)))
     images: np.ndarray | None = None
     kidnaps: tuple[Kidnap, ...] = ()
+    ranges: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
 
     def __post_init__(self) -> None:
         n = len(self.times)
@@ -198,8 +217,17 @@ class Episode:
         rows = self.landmarks[:, 0].astype(np.int64)
         if rows.size and np.any(np.diff(rows) < 0):
             raise ValueError("Episode.landmarks must be sorted by step")
-        # Per-step slices into the landmark table, so step(i) costs O(observations).
+        ranges = np.asarray(self.ranges, dtype=float)
+        if ranges.ndim != 2 or ranges.shape[1] != 3:
+            raise ValueError(f"Episode.ranges must have shape (k, 3), got {ranges.shape}")
+        range_rows = ranges[:, 0].astype(np.int64)
+        if range_rows.size and (np.any(np.diff(range_rows) < 0) or range_rows[0] < 0
+                                or range_rows[-1] >= n):
+            raise ValueError(f"Episode.ranges must be sorted by step, steps in 0..{n - 1}")
+        object.__setattr__(self, "ranges", ranges)
+        # Per-step slices into the landmark and range tables, so step(i) costs O(observations).
         object.__setattr__(self, "_lm_bounds", np.searchsorted(rows, np.arange(n + 1)))
+        object.__setattr__(self, "_range_bounds", np.searchsorted(range_rows, np.arange(n + 1)))
         sensor = self.setup.landmark_sensor
         object.__setattr__(self, "_ids_shown", sensor is None or sensor.identities)
 
@@ -219,12 +247,16 @@ class Episode:
             LandmarkObservation(int(r[1]) if shown else None, float(r[2]), float(r[3]))
             for r in self.landmarks[lo:hi]
         )
+        lo, hi = self._range_bounds[i], self._range_bounds[i + 1]
+        ranges = tuple(RangeObservation(None if r[1] < 0 else int(r[1]), float(r[2]))
+                       for r in self.ranges[lo:hi])
         o = self.odometry[i]
         return Step(
             t=float(self.times[i]),
             odometry=Odometry(float(o[0]), float(o[1]), float(o[2]), float(o[3])),
             image=None if self.images is None else self.images[i],
             landmarks=obs,
+            ranges=ranges,
         )
 
     def steps(self) -> Iterator[Step]:
@@ -260,6 +292,8 @@ class Episode:
         }
         if self.images is not None:
             arrays["images"] = self.images
+        if len(self.ranges):
+            arrays["ranges"] = self.ranges
         meta["checksum"] = content_checksum(meta, arrays)
         arrays["meta"] = np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8)
         return save_arrays(path, arrays)
@@ -291,4 +325,5 @@ class Episode:
             landmarks=data["landmarks"],
             images=data.get("images"),
             kidnaps=tuple(Kidnap(int(k[0]), Pose2(k[1], k[2], k[3])) for k in meta["kidnaps"]),
+            ranges=data["ranges"] if "ranges" in data else np.zeros((0, 3)),
         )

@@ -29,6 +29,7 @@ from ratslam2.seeds import split_run_seed
 from scenarios.bullet import connect
 from scenarios.episode import FORMAT_VERSION, Episode, Kidnap
 from scenarios.odometry_model import load_calibration
+from scenarios.plaza import data_file, is_log, load_log
 from scenarios.robot import HUSKY_EFFECTIVE_TRACK, Controller, HuskyRobot, KinematicRobot
 from scenarios.sensors import noisy_odometry, render_camera, sense_landmarks
 from scenarios.spec import ScenarioSpec, load_spec, spec_to_dict
@@ -193,9 +194,13 @@ def cache_path(spec: ScenarioSpec, seed: int, cache_dir: Path | None = None) -> 
 def episode_for(name_or_path: str, seed: int, cache_dir: Path | None = None) -> Episode:
     """The episode of a scenario (shipped name or ``.toml`` path) and seed, recorded once and cached.
 
-    A path to a saved ``.npz`` episode is simply loaded (``seed`` is then ignored).
+    A path to a saved ``.npz`` episode is simply loaded (``seed`` is then ignored); a real robot
+    log's name (:mod:`scenarios.plaza`) is read from its data file (in well under a second, so
+    it is not cached; the log is the same for every seed).
     """
     text = str(name_or_path)
+    if is_log(text):
+        return load_log(text, seed)
     if text.endswith(".npz"):
         if not Path(text).is_file():
             raise ValueError(f"episode file {text!r} does not exist")
@@ -242,6 +247,11 @@ def record_many(jobs, cache_dir: Path | None = None, workers: int | None = None)
     from multiprocessing import get_context
 
     jobs = [(str(name), int(seed)) for name, seed in jobs]
+    logs = {(name, seed): load_log(name, seed) for name, seed in jobs if is_log(name)}
+    if logs:  # real robot logs are read, not recorded: nothing to cache
+        rest = [job for job in jobs if job not in logs]
+        paths = iter(record_many(rest, cache_dir, workers) if rest else [])
+        return [data_file(job[0]) if job in logs else next(paths) for job in jobs]
     folder = None if cache_dir is None else str(cache_dir)
     specs = {name: load_spec(name) for name, _ in jobs}  # bad names fail here, before any work
     paths = [cache_path(specs[name], seed, cache_dir) for name, seed in jobs]

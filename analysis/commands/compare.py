@@ -72,9 +72,11 @@ def check_scenario(scenario: str) -> None:
         if not Path(scenario).is_file():
             raise ValueError(f"scenario {scenario!r}: no such episode file")
         return
+    from scenarios.plaza import is_log
     from scenarios.spec import load_spec
 
-    load_spec(scenario)
+    if not is_log(scenario):
+        load_spec(scenario)
 
 
 #: Bounds on the request sizes (a typo such as --seeds 100000000000 fails at once).

@@ -66,10 +66,16 @@ def run_list(args: argparse.Namespace) -> int:
         lo, hi = fam.route.steps
         print(f"{name:18s} {','.join(fam.robot.modes):10s} {f'~{lo}-{hi}':>10s}  {fam.description}")
     print("worlds: FAMILY:tune:N (choose constants) or FAMILY:test:N (score), e.g. rooms:test:7")
+    from scenarios.plaza import LOGS
+
+    print(f"\n{'log':18s} {'mode':10s} {'steps':>6s}  description")
+    for name, log in LOGS.items():
+        print(f"{name:18s} {'recorded':10s} {'~':>6}  {log.description}")
     return 0
 
 
 def run_record(args: argparse.Namespace) -> int:
+    from scenarios.plaza import is_log
     from scenarios.record import cache_path, episode_for, record_many
     from scenarios.spec import load_spec
 
@@ -81,6 +87,11 @@ def run_record(args: argparse.Namespace) -> int:
               f"-> {paths[0].parent}")
         return 0
     name, seed = jobs[0]
+    if is_log(name):
+        ep = episode_for(name, seed, args.cache)
+        print(f"{name}: {len(ep)} steps, {len(ep.ranges)} range readings; a real log, read "
+              "from GTSAM's data (not cached)")
+        return 0
     spec = load_spec(name)
     path = cache_path(spec, seed, args.cache)
     cached = path.is_file()
@@ -105,10 +116,15 @@ def run_show(args: argparse.Namespace) -> int:
     from scenarios.world import place_clutter
 
     ep = episode_for(args.name, args.seed, args.cache)
-    spec = parse_spec(ep.spec)
-    world_ss = split_run_seed(int(ep.seed)).world
-    clutter = place_clutter(spec.world, spec.robot.start, np.random.default_rng(world_ss))
-    fig, ax = plt.subplots(figsize=(6.5, 6.5 * spec.world.height / spec.world.width + 0.5))
+    if ep.spec.get("kind") == "log":  # a real log: no world to draw clutter from
+        clutter = None
+        x0, y0, x1, y1 = ep.setup.bounds
+        fig, ax = plt.subplots(figsize=(6.5, 6.5 * (y1 - y0) / (x1 - x0) + 0.5))
+    else:
+        spec = parse_spec(ep.spec)
+        world_ss = split_run_seed(int(ep.seed)).world
+        clutter = place_clutter(spec.world, spec.robot.start, np.random.default_rng(world_ss))
+        fig, ax = plt.subplots(figsize=(6.5, 6.5 * spec.world.height / spec.world.width + 0.5))
     plot_episode(ax, ep, clutter=clutter)
     name = f"{safe_name(ep.scenario)}-s{ep.seed}.png"
     out = Path("results") / "scenarios" / name if args.out is None else args.out

@@ -23,7 +23,7 @@ def _as_spec(arena) -> ScenarioSpec | None:
     if isinstance(arena, ScenarioSpec):
         return arena
     if isinstance(arena, Episode):
-        return parse_spec(arena.spec)
+        return None if arena.spec.get("kind") == "log" else parse_spec(arena.spec)
     if isinstance(arena, Mapping):
         return parse_spec(arena)
     return None
@@ -44,6 +44,7 @@ def plot_arena(ax, arena: ScenarioSpec | SensorSetup | Episode | Mapping,
     """
     spec = _as_spec(arena)
     t = WALL_THICKNESS
+    ox = oy = 0.0  # the arena's lower-left corner
     if spec is not None:
         w, h = spec.world.width, spec.world.height
         walls = [((-t, -t), (w + 2 * t, t), 0), ((w, -t), (t, h + 2 * t), 1),
@@ -60,10 +61,12 @@ def plot_arena(ax, arena: ScenarioSpec | SensorSetup | Episode | Mapping,
                     ax.add_patch(Rectangle((x0, y0 + j * dy / n), dx, dy / n, color=c, lw=0))
         landmarks = [(lm.id, lm.x, lm.y, lm.radius, lm.color) for lm in spec.world.landmarks]
     else:
-        x0, y0, x1, y1 = arena.bounds
-        w, h = x1 - x0, y1 - y0
-        ax.add_patch(Rectangle((x0, y0), w, h, fill=False, ec="0.3", lw=2))
-        landmarks = [(i, x, y, 0.15, (0.3, 0.3, 0.3)) for i, (x, y) in arena.landmark_map.items()]
+        setup = arena.setup if isinstance(arena, Episode) else arena
+        ox, oy, x1, y1 = setup.bounds
+        w, h = x1 - ox, y1 - oy
+        ax.add_patch(Rectangle((ox, oy), w, h, fill=False, ec="0.3", lw=2))
+        landmarks = [(i, x, y, 0.15, (0.3, 0.3, 0.3)) for i, (x, y) in setup.landmark_map.items()]
+        landmarks += [(i, x, y, 0.6, (0.8, 0.4, 0.1)) for i, (x, y) in setup.beacon_map.items()]
     for lid, x, y, r, color in landmarks:
         ax.add_patch(Circle((x, y), r, color=color, ec="k", lw=0.6, zorder=3))
         if landmark_labels:
@@ -71,8 +74,8 @@ def plot_arena(ax, arena: ScenarioSpec | SensorSetup | Episode | Mapping,
     if clutter is not None:
         for x, y, side in np.asarray(clutter).reshape(-1, 3):
             ax.add_patch(Rectangle((x - side / 2, y - side / 2), side, side, color="0.45", zorder=2))
-    ax.set_xlim(-t - 0.2, w + t + 0.2)
-    ax.set_ylim(-t - 0.2, h + t + 0.2)
+    ax.set_xlim(ox - t - 0.2, ox + w + t + 0.2)
+    ax.set_ylim(oy - t - 0.2, oy + h + t + 0.2)
     ax.set_aspect("equal")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
