@@ -56,6 +56,7 @@ BUILTIN: dict[str, str] = {
     "ekf-ranges": "baselines.range_ekf:RangeEKF",
     "mcl-ranges": "baselines.range_mcl:RangeMCL",
     "range-graph": "baselines.range_graph:RangeGraph",
+    "ratslam2-ranges": "ratslam2.range_senses:RangeRatSLAM2",
 }
 
 #: What ``ratslam2 compare`` runs when no ``--estimators`` are given.

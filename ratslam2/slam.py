@@ -68,9 +68,7 @@ class RatSLAM2:
         ss = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
         scaffold = scaffold_for(cfg.scaffold, ss)
         belief = GridBelief(scaffold.modules, setup.bounds, cfg.belief, cfg.attractor)
-        recall = None
-        if setup.camera is not None:
-            recall = Recall(cfg, scaffold, belief, (setup.camera.height, setup.camera.width))
+        recall = self._make_recall(scaffold, belief, setup)
         tracker = None
         if cfg.experience_map.enabled or cfg.recall.wake_steps:  # the wake test needs the nodes
             map_ = ExperienceMap(cfg.experience_map, cfg.senses.size, keep_views=cfg.experience_map.enabled)
@@ -80,6 +78,19 @@ class RatSLAM2:
             bounds=tuple(setup.bounds), states=belief.place(belief.cells(initial_pose.as_array())),
             pose=initial_pose,
         )
+
+    # -- where the sensory vector comes from (a subclass may give another sense) ----------------
+    def _make_recall(self, scaffold, belief: GridBelief, setup: SensorSetup) -> Recall | None:
+        """The run's senses-to-memory pathway: the camera's, or None without a camera."""
+        if setup.camera is None:
+            return None
+        return Recall(self.config, scaffold, belief, (setup.camera.height, setup.camera.width))
+
+    def _sensory_vector(self, run: RunState, step: Step) -> np.ndarray | None:
+        """The step's sensory vector (it joins the running mean view), or None without a view."""
+        if step.image is None or run.recall is None:
+            return None
+        return run.recall.see(step.image)
 
     def _state(self, method: str = "step") -> RunState:
         if self._run is None:
@@ -100,7 +111,7 @@ class RatSLAM2:
         predicted = run.belief.predict(previous, odo, run.pose.theta)
         certainty = run.belief.certainty(predicted, cfg.policy.certainty_k)
 
-        s = run.recall.see(step.image) if step.image is not None and run.recall is not None else None
+        s = self._sensory_vector(run, step)
         recollection, familiarity = None, 0.0
         if s is not None and run.recall.learner.n_stored > 0:
             recollection = run.recall.recall(s)
