@@ -46,7 +46,7 @@ def _small_ratslam2(spec: EstimatorSpec):
 @pytest.mark.parametrize("name, preset", _cases())
 def test_every_builtin_estimator_and_preset_passes_the_contract(name, preset):
     spec = EstimatorSpec(name, preset)
-    build = _small_ratslam2(spec) if name == "ratslam2" else spec.build
+    build = _small_ratslam2(spec) if name.startswith("ratslam2") else spec.build
     passed = check_estimator(build, n_steps=10)
     assert len(passed) == 4
 

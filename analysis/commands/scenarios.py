@@ -66,11 +66,11 @@ def run_list(args: argparse.Namespace) -> int:
         lo, hi = fam.route.steps
         print(f"{name:18s} {','.join(fam.robot.modes):10s} {f'~{lo}-{hi}':>10s}  {fam.description}")
     print("worlds: FAMILY:tune:N (choose constants) or FAMILY:test:N (score), e.g. rooms:test:7")
-    from scenarios.plaza import LOGS
+    from scenarios.plaza import LOGS, load_log
 
     print(f"\n{'log':18s} {'mode':10s} {'steps':>6s}  description")
     for name, log in LOGS.items():
-        print(f"{name:18s} {'recorded':10s} {'~':>6}  {log.description}")
+        print(f"{name:18s} {'robot log':10s} {len(load_log(name)):>6}  {log.description}")
     return 0
 
 

@@ -78,3 +78,12 @@ def test_the_logs_resolve_like_any_scenario_name():
     assert plaza.is_log("plaza1") and not plaza.is_log("square-loop")
     with pytest.raises(ValueError, match="unknown log"):
         plaza.load_log("plaza3")
+
+
+def test_compare_and_record_accept_the_logs(tmp_path):
+    from analysis.commands.compare import check_scenario
+    from scenarios.record import record_many
+
+    check_scenario("plaza1")
+    assert record_many([("plaza2", 0)], cache_dir=tmp_path) == [plaza.data_file("plaza2")]
+    assert list(tmp_path.iterdir()) == []  # nothing cached: the log is read from gtsam's data
