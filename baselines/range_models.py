@@ -86,7 +86,8 @@ def trilaterate(positions, ranges, sigma: float, kernel_width: float = 2.0):
     if len(p) < 3 or len(p) != len(r):
         raise ValueError("trilaterate needs at least 3 positions with one range each")
     mean_p = p.mean(axis=0)
-    # |m - p_i|^2 = r_i^2  ->  2 (p_i - pbar) . m = |p_i|^2 - |pbar|^2... differenced against the mean
+    # |m - p_i|^2 = r_i^2 gives 2 p_i.m = |m|^2 + |p_i|^2 - r_i^2; less its mean over i, linear in m:
+    # 2 (p_i - pbar).m = (|p_i|^2 - r_i^2) - mean(|p|^2 - r^2)
     sq = np.sum(p * p, axis=1) - r * r
     A = 2.0 * (p - mean_p)
     b = sq - sq.mean()
