@@ -21,7 +21,7 @@ Times are seconds on the log's own clock (not Unix time); ``DR``'s times are ``G
 is irregular in time (Plaza1 0.17-0.23 s, Plaza2 0.008-0.35 s between rows); ranges come at
 about 4 Hz, each to one beacon. Facts checked on the data (``tests/scenarios/test_plaza.py``):
 
-- Plaza1's ``GT`` heading equals the heading integrated from ``DR`` (to 1e-12 rad): its
+- Plaza1's ``GT`` heading equals the heading integrated from ``DR`` (within 1e-6 rad): its
   ground-truth heading is the odometry's, not an independent measurement. Plaza1's heading
   error therefore measures departure from the odometry heading.
 - Plaza2's ``GT`` heading points backwards (median pi from the direction of travel); GTSAM's

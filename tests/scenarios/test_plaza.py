@@ -87,3 +87,17 @@ def test_compare_and_record_accept_the_logs(tmp_path):
     check_scenario("plaza1")
     assert record_many([("plaza2", 0)], cache_dir=tmp_path) == [plaza.data_file("plaza2")]
     assert list(tmp_path.iterdir()) == []  # nothing cached: the log is read from gtsam's data
+
+
+def test_plaza1_truth_heading_is_the_integrated_odometry_heading():
+    ep = plaza.load_log("plaza1")
+    integrated = ep.initial_pose.theta + np.cumsum(ep.odometry[:, 2])
+    assert np.max(np.abs(angle_diff(integrated, ep.truth[:, 2]))) < 1e-6
+
+
+def test_the_ranges_read_long_by_the_nominal_bias(log):
+    _, ep = log
+    steps = ep.ranges[:, 0].astype(int)
+    beacons = np.array([ep.setup.beacon_map[int(j)] for j in ep.ranges[:, 1]])
+    residual = ep.ranges[:, 2] - np.hypot(*(beacons - ep.truth[steps, :2]).T)
+    assert np.median(residual) == pytest.approx(ep.setup.range_sensor.range_bias, abs=0.3)
