@@ -79,10 +79,16 @@ def run_list(args: argparse.Namespace) -> int:
         print(f"{name:18s} {','.join(fam.robot.modes):10s} {f'~{lo}-{hi}':>10s}  {fam.description}")
     print("~A-B: the steps of a world's route lie between A and B, drawn with the world")
     print("worlds: FAMILY:tune:N (choose constants) or FAMILY:test:N (score), e.g. rooms:test:7")
+    from scenarios.plaza import LOGS, load_log
+
+    print(f"\n{'log':18s} {'mode':10s} {'steps':>6s}  description")
+    for name, log in LOGS.items():
+        print(f"{name:18s} {'robot log':10s} {len(load_log(name)):>6}  {log.description}")
     return 0
 
 
 def run_record(args: argparse.Namespace) -> int:
+    from scenarios.plaza import is_log
     from scenarios.record import cache_path, episode_for, record_many
     from scenarios.spec import load_spec
 
@@ -94,6 +100,11 @@ def run_record(args: argparse.Namespace) -> int:
               f"-> {paths[0].parent}")
         return 0
     name, seed = jobs[0]
+    if is_log(name):
+        ep = episode_for(name, seed, args.cache)
+        print(f"{name}: {len(ep)} steps, {len(ep.ranges)} range readings; a real log, read "
+              "from GTSAM's data (not cached)")
+        return 0
     spec = load_spec(name)
     path = cache_path(spec, seed, args.cache)
     cached = path.is_file()
@@ -115,7 +126,7 @@ def run_show(args: argparse.Namespace) -> int:
     from scenarios.world import place_clutter
 
     ep = episode_for(args.name, args.seed, args.cache)
-    if "source" in ep.spec:  # imported from a log (scenarios.rosbag): no world to draw
+    if ep.from_log:  # a robot's log: no world to draw
         x0, y0, x1, y1 = ep.setup.bounds
         clutter, aspect = None, (y1 - y0) / (x1 - x0)
     else:

@@ -22,8 +22,8 @@ __all__ = ["plot_arena", "plot_trajectory", "plot_kidnaps", "plot_episode"]
 def _as_spec(arena) -> ScenarioSpec | None:
     if isinstance(arena, ScenarioSpec):
         return arena
-    if isinstance(arena, Episode):  # a log's episode (scenarios.rosbag) has no scenario spec
-        return None if "source" in arena.spec else parse_spec(arena.spec)
+    if isinstance(arena, Episode):  # a log's episode (a bag, a Plaza log) has no scenario spec
+        return None if arena.from_log else parse_spec(arena.spec)
     if isinstance(arena, Mapping):
         return parse_spec(arena)
     return None
@@ -45,8 +45,8 @@ def plot_arena(ax, arena: ScenarioSpec | SensorSetup | Episode | Mapping,
     """
     spec = _as_spec(arena)
     t = WALL_THICKNESS
+    ox = oy = 0.0  # the arena's lower-left corner
     if spec is not None:
-        ox = oy = 0.0  # the arena's corner
         w, h = spec.world.width, spec.world.height
         walls = [((-t, -t), (w + 2 * t, t), 0), ((w, -t), (t, h + 2 * t), 1),
                  ((-t, h), (w + 2 * t, t), 2), ((-t, -t), (t, h + 2 * t), 3)]
@@ -67,6 +67,7 @@ def plot_arena(ax, arena: ScenarioSpec | SensorSetup | Episode | Mapping,
         w, h = x1 - ox, y1 - oy
         ax.add_patch(Rectangle((ox, oy), w, h, fill=False, ec="0.3", lw=2))
         landmarks = [(i, x, y, 0.15, (0.3, 0.3, 0.3)) for i, (x, y) in setup.landmark_map.items()]
+        landmarks += [(i, x, y, 0.6, (0.8, 0.4, 0.1)) for i, (x, y) in setup.beacon_map.items()]
     for lid, x, y, r, color in landmarks:
         ax.add_patch(Circle((x, y), r, color=color, ec="k", lw=0.6, zorder=3))
         if landmark_labels:
