@@ -178,8 +178,12 @@ def _trajectory_figure(
     n = max(1, len(panels))
     rows = -(-n // 4)
     cols = -(-n // rows)  # rows as full as they can be: 5 panels as 3 + 2, not 4 + 1
-    world = getattr(arena, "world", None) or parse_spec(arena.spec).world  # a spec or an episode
-    ratio = world.width / world.height
+    if getattr(arena, "from_log", False):  # a robot's log: its setup's bounds, no world
+        x0, y0, x1, y1 = arena.setup.bounds
+        ratio = (x1 - x0) / (y1 - y0)
+    else:
+        world = getattr(arena, "world", None) or parse_spec(arena.spec).world  # a spec or an episode
+        ratio = world.width / world.height
     # tall enough for the equal-aspect panels, their two-line titles and the legend below
     fig = _figure(3.3 * cols + 0.4, rows * (2.8 / ratio + 1.2) + 0.8)
     titles = {e: f"{e}\n({groups.get(e, '?')})" for e in panels}
@@ -252,29 +256,42 @@ def _family_figures(runs: pd.DataFrame, families: pd.DataFrame, order, colors, f
 
 
 def _belief_figures(results: Path, runs: pd.DataFrame, labels, figures: Path):
+    """For each run recorded with ``compare --record-belief`` whose belief is a grid (RatSLAM
+    2.0's decoded x-y marginal): the belief before and after each kidnap and at the end."""
+    from analysis.beliefs import BELIEF_FILE, load_belief
+    from analysis.plots.errors import kidnap_steps
     from analysis.plots.summary import plot_belief
     from analysis.results import load_trajectory
 
     out = []
     for run_id, label, scenario in zip(runs["run_id"], runs["estimator"], runs["scenario"]):
-        source = results / "runs" / str(run_id) / "belief.npz"
+        source = results / "runs" / str(run_id) / BELIEF_FILE
         if not source.is_file():
             continue
-        data = load_arrays(source, required=("steps", "marginals", "bounds"))
-        steps, marginals, bounds = data["steps"], data["marginals"], data["bounds"]
+        recorded = load_belief(source)
+        if recorded.kind != "grid":
+            continue  # particles and Gaussians are shown by `ratslam2 animate`
+        n = recorded.n_steps
+        kidnaps = [int(k) for k in kidnap_steps(results, scenario) if 0 < int(k) < n]
+        steps = sorted({s for k in kidnaps for s in (k - 1, min(n - 1, k + 10))} | {n - 1})[:6]
         traj = load_trajectory(results, run_id).set_index("step")
-        k = len(steps)
-        fig = _figure(4.2 * k, 4.2)
-        axes = np.atleast_1d(fig.subplots(1, k))
-        for ax, step, marginal in zip(axes, steps, marginals):
-            row = traj.loc[int(step)] if int(step) in traj.index else None
+        fig = _figure(4.2 * len(steps), 4.2)
+        axes = np.atleast_1d(fig.subplots(1, len(steps)))
+        for ax, step in zip(axes, steps):
+            belief = recorded.at(step)
+            if belief is None:
+                ax.set_axis_off()
+                continue
+            xe, ye = belief.x_edges, belief.y_edges
+            mass = belief.density * np.outer(np.diff(ye), np.diff(xe))
+            row = traj.loc[step] if step in traj.index else None
             plot_belief(
-                ax, marginal, bounds, step=int(step),
+                ax, mass, (xe[0], ye[0], xe[-1], ye[-1]), step=step,
                 truth=None if row is None else (row["true_x"], row["true_y"]),
                 estimate=None if row is None else (row["x"], row["y"]),
             )
         name = f"{label} on {labels.get(scenario, scenario)}"
-        fig.suptitle(f"{name}: decoded x-y belief")
+        fig.suptitle(f"{name}: decoded x-y belief before and after each kidnap, and at the end")
         out.append((name, save_figure(fig, figures / f"belief_{slug(str(run_id))}.png")))
     return out
 

@@ -7,7 +7,9 @@ import re
 
 import numpy as np
 
+from analysis.beliefs import BeliefRecorder
 from analysis.cli import main
+from ratslam2.interface import Estimate, GridBelief2D, Pose2
 
 
 def _rows():
@@ -32,12 +34,12 @@ def _rows():
 def test_report_pages_hold_tables_figures_and_provenance(results_factory, tmp_path):
     root = results_factory(_rows())
     belief_run = root / "runs" / "odometry__open__s0"
-    np.savez(
-        belief_run / "belief.npz",
-        steps=np.array([0, 5]),
-        marginals=np.ones((2, 4, 6)),
-        bounds=np.array([0.0, 0.0, 6.0, 4.0]),
-    )
+    recorder = BeliefRecorder(10, (0.0, 0.0, 6.0, 4.0))
+    blob = GridBelief2D(np.linspace(0, 6, 7), np.linspace(0, 4, 5), np.full((4, 6), 1 / 24))
+    holder = type("Holder", (), {"belief": lambda self: blob})()
+    for i in range(10):
+        recorder.add(i, holder, Estimate(Pose2(1.0, 1.0, 0.0)))
+    (belief_run / "belief.npz").write_bytes(recorder.to_bytes({"estimator": "odometry"}))
     out = tmp_path / "rep"
     assert main(["report", str(root), "--out", str(out), "--title", "Test"]) == 0
     html = (out / "report.html").read_text()
