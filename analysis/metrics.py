@@ -260,6 +260,10 @@ class KidnapRecovery:
         Position error at step ``k - 1`` (NaN when ``k == 0``).
     error_after_m : float
         Position error at step ``k``, the first estimate after the jump.
+    map_form : bool
+        Whether the recovery counted only by the map form of the position threshold (the
+        estimator's own error when it first visited the place, plus a margin; see
+        :func:`kidnap_recovery`): recovered, but not under the plain threshold.
     """
 
     step: int
@@ -267,6 +271,7 @@ class KidnapRecovery:
     steps_to_recover: int | None
     error_before_m: float
     error_after_m: float
+    map_form: bool = False
 
     def to_dict(self) -> dict:
         return {
@@ -275,7 +280,18 @@ class KidnapRecovery:
             "steps_to_recover": None if self.steps_to_recover is None else int(self.steps_to_recover),
             "error_before_m": None if math.isnan(self.error_before_m) else float(self.error_before_m),
             "error_after_m": float(self.error_after_m),
+            "map_form": bool(self.map_form),
         }
+
+
+def _first_held(window: np.ndarray, hold: int) -> int | None:
+    """The first index from which ``window`` stays true for ``hold`` steps (or to its end)."""
+    m = len(window)
+    bad_idx = np.append(np.flatnonzero(~window), m)
+    first_bad = bad_idx[np.searchsorted(bad_idx, np.arange(m))]  # first bad step at or after j
+    run_len = first_bad - np.arange(m)  # consecutive good steps starting at j
+    hits = np.flatnonzero(window & (run_len >= np.minimum(hold, m - np.arange(m))))
+    return int(hits[0]) if hits.size else None
 
 
 def kidnap_recovery(
@@ -286,14 +302,23 @@ def kidnap_recovery(
     position_threshold: float = 0.5,
     heading_threshold: float = math.radians(15.0),
     hold: int = 5,
+    truth=None,
+    visit_radius: float = 0.5,
+    map_margin: float = 0.25,
 ) -> list[KidnapRecovery]:
     """Recovery from each kidnapping, judged on per-step error series.
 
     After a kidnap at step ``k`` the estimator has recovered at the first step ``j >= k`` from which
-    the position error is below ``position_threshold`` *and* the absolute heading error below
+    the position error is below the position threshold *and* the absolute heading error below
     ``heading_threshold`` for ``hold`` consecutive steps — or, where fewer than ``hold`` steps
     remain before the next kidnapping (or the end of the episode), for all the remaining ones.
     The search stops at the next kidnapping: recovery must happen before the robot is moved again.
+
+    The position threshold is ``position_threshold``; with ``truth`` it is, at each step ``j``,
+    the larger of that and the *map form*: the estimator's own position error at the first step
+    ``i < k`` at which the robot was within ``visit_radius`` of where it is at ``j``, plus
+    ``map_margin``. An estimator that relocalises from a map it built can come back only as
+    close as its map of the place is; the map form counts that as recovered (issue 13).
 
     Parameters
     ----------
@@ -330,23 +355,34 @@ def kidnap_recovery(
     for k in steps:
         if not 0 <= k < n:
             raise ValueError(f"kidnap step must be in [0, {n}), got {k}")
-    good = (pos < position_threshold) & (head < heading_threshold)
+    if not (visit_radius > 0 and math.isfinite(visit_radius)):
+        raise ValueError(f"visit_radius must be > 0 m, got {visit_radius!r}")
+    if not (map_margin >= 0 and math.isfinite(map_margin)):
+        raise ValueError(f"map_margin must be >= 0 m, got {map_margin!r}")
+    xy = None
+    if truth is not None:
+        xy = np.asarray(truth, dtype=float).reshape(n, -1)[:, :2]
+    plain = (pos < position_threshold) & (head < heading_threshold)
     out = []
     for idx, k in enumerate(steps):
         end = steps[idx + 1] if idx + 1 < len(steps) else n
-        window = good[k:end]
-        m = len(window)
-        # first_bad[j]: the first bad step at or after j within the window (m if none).
-        bad_idx = np.append(np.flatnonzero(~window), m)
-        first_bad = bad_idx[np.searchsorted(bad_idx, np.arange(m))]
-        run_len = first_bad - np.arange(m)  # consecutive good steps starting at j
-        ok = window & (run_len >= np.minimum(hold, m - np.arange(m)))
-        hits = np.flatnonzero(ok)
+        good = plain
+        if xy is not None and k > 0:
+            limit = np.full(n, float(position_threshold))
+            d2 = ((xy[k:end, None, :] - xy[None, :k, :]) ** 2).sum(axis=2)  # (after, before)
+            near = d2 < visit_radius ** 2
+            visited = near.any(axis=1)
+            first = np.argmax(near, axis=1)  # the first visit's step (valid where visited)
+            limit[k:end] = np.where(visited, np.maximum(position_threshold, pos[first] + map_margin),
+                                    position_threshold)
+            good = (pos < limit) & (head < heading_threshold)
+        hit = _first_held(good[k:end], hold)
         before = float(pos[k - 1]) if k > 0 else float("nan")
-        if hits.size:
-            out.append(KidnapRecovery(k, True, int(hits[0]) + 1, before, float(pos[k])))
-        else:
+        if hit is None:
             out.append(KidnapRecovery(k, False, None, before, float(pos[k])))
+        else:
+            plain_hit = hit if good is plain else _first_held(plain[k:end], hold)
+            out.append(KidnapRecovery(k, True, hit + 1, before, float(pos[k]), plain_hit is None))
     return out
 
 

@@ -59,11 +59,13 @@ METRIC_SETTINGS: dict[str, Any] = {
     "recovery_position_m": 0.5,
     "recovery_heading_deg": 15.0,
     "recovery_hold": 5,
+    "recovery_visit_m": 0.5,
+    "recovery_map_margin_m": 0.25,
     "jump_m": metrics.JUMP_M,
     "kidnap_window_steps": metrics.KIDNAP_WINDOW_STEPS,
     "divergence_m": metrics.DIVERGENCE_M,
     "divergence_steps": metrics.DIVERGENCE_STEPS,
-    "version": 2,
+    "version": 3,
 }
 
 def _scenario_slug(scenario: str) -> str:
@@ -260,6 +262,9 @@ def _score(spec, episode, poses, truth, durations, infos, uses=(), associations=
         position_threshold=s["recovery_position_m"],
         heading_threshold=math.radians(s["recovery_heading_deg"]),
         hold=s["recovery_hold"],
+        truth=truth,
+        visit_radius=s["recovery_visit_m"],
+        map_margin=s["recovery_map_margin_m"],
     )
     m = {
         "ate_m": metrics.ate(poses, truth, align=s["align"]),

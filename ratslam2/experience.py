@@ -71,6 +71,13 @@ class ExperienceMapConfig:
     gate : float
         Squared Mahalanobis distance of a recognition from the map pose beyond which the drift
         model cannot explain it (> 0; 16.27 is chi-square with 3 degrees of freedom at 0.999).
+    solve_above : float
+        Squared whitened residual (>= 0; chi-square, 3 degrees of freedom) of a loop closure's
+        link at the current poses below which the graph is not solved again (0: every closure).
+    drift_from_setup : bool
+        Take the drift model from the robot's calibrated odometry noise
+        (``SensorSetup.odometry_noise``: its per-step variances) instead of ``drift`` ...
+        ``heading_drift_path``, where the setup has one.
     closure_contradiction : float
         Largest distance of a recognised node from the map pose that a loop closure may bridge,
         in units of the relocalisation thresholds (``relocalisation.distance`` m and
@@ -93,14 +100,18 @@ class ExperienceMapConfig:
     proposals: int = 8
     gate: float = 16.27
     closure_contradiction: float = 1.0
+    drift_from_setup: bool = False
+    solve_above: float = 0.0
 
     def __post_init__(self) -> None:
-        if not isinstance(self.enabled, bool):
-            raise ValueError(f"experience_map.enabled must be true or false, got {self.enabled!r}")
+        for name in ("enabled", "drift_from_setup"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"experience_map.{name} must be true or false, got {getattr(self, name)!r}")
         for name in ("recognition_sigma", "recognition_heading", "drift", "drift_turn", "heading_drift",
                      "heading_drift_path", "gate", "closure_contradiction"):
             check_positive("experience_map", name, getattr(self, name))
         check_positive("experience_map", "label_tolerance", self.label_tolerance, allow_zero=True)
+        check_positive("experience_map", "solve_above", self.solve_above, allow_zero=True)
         if self.propose not in ("memory", "views"):
             raise ValueError(f"experience_map.propose must be one of memory, views, got {self.propose!r}")
         check_integer("experience_map", "proposals", self.proposals, minimum=1)
@@ -302,11 +313,17 @@ class ExperienceMap:
         self.n += 1
         return k
 
-    def link(self, i: int, j: int, rel: np.ndarray, path: float, turn: float, closure: bool) -> None:
+    def link(self, i: int, j: int, rel: np.ndarray, path: float, turn: float, closure: bool,
+             var: tuple[float, float] | None = None) -> None:
         """Link node ``i`` to node ``j`` by the odometry ``rel`` (``path`` m and ``turn`` rad of
-        it); a ``closure`` link (``j`` recognised) adds the recognition variance."""
+        it, with the variances ``var`` (m^2, rad^2) or, when None, the configured drift model's);
+        a ``closure`` link (``j`` recognised) adds the recognition variance."""
         cfg = self.config
-        var_xy, var_theta = cfg.odometry_variance(path, turn)
+        if var is None:
+            var_xy, var_theta = cfg.odometry_variance(path, turn)
+        else:
+            var_xy = max(float(var[0]), _FLOOR_XY)
+            var_theta = max(float(var[1]), _FLOOR_THETA)
         if closure:  # where the robot is, is a recognition too
             var_xy += cfg.recognition_sigma ** 2
             var_theta += cfg.recognition_heading ** 2
@@ -316,9 +333,26 @@ class ExperienceMap:
         self._links_var.append((var_xy, var_theta))
         self.n_closures += int(closure)
 
+    def link_residual(self, k: int = -1) -> float:
+        """Squared whitened residual of link ``k`` (the last by default) at the current poses:
+        how much the map disagrees with it (chi-square with 3 degrees of freedom)."""
+        i, j, rel = self._links_i[k], self._links_j[k], self._links_rel[k]
+        var_xy, var_theta = self._links_var[k]
+        pi, pj = self.poses[i], self.poses[j]
+        c, s = np.cos(pi[2]), np.sin(pi[2])
+        d = pj[:2] - pi[:2]
+        ex = c * d[0] + s * d[1] - rel[0]
+        ey = -s * d[0] + c * d[1] - rel[1]
+        et = wrap_angle(pj[2] - pi[2] - rel[2])
+        return float((ex * ex + ey * ey) / var_xy + et * et / var_theta)
+
     def solve(self) -> None:
-        """Relax every node's pose (:func:`solve_pose_graph`, node 0 fixed)."""
+        """Relax every node's pose (:func:`solve_pose_graph`, node 0 fixed), unless the last
+        link is one the map already agrees with (residual below ``solve_above``): a solve then
+        moves no node by more than a fraction of the link's own uncertainty."""
         if not self._links_i:
+            return
+        if self.link_residual() < self.config.solve_above:
             return
         var = np.array(self._links_var)
         self.poses[: self.n] = solve_pose_graph(

@@ -1,138 +1,193 @@
-"""The experience-map loop (ours; ``experience_map.enabled``): recognise, close the loop or reset,
-store.
+"""The experience-map loop (ours; ``experience_map.enabled``): recognise, close the loop,
+relocalise between competing hypotheses, store.
 
-The grid loop can only pull the belief back to the labels of the first visits, which carry the
-drift of that visit. Here every stored view is also a node of a pose graph
-(:mod:`ratslam2.experience`), linked to the previous node by the odometry between them; the
-estimate is the current node's pose composed with the odometry since
-(:class:`ratslam2.tracking.MapTracker`). One step:
+Every stored view is a node of a pose graph (:mod:`ratslam2.experience`), linked to the previous
+node by the odometry between them; the estimate is the current node's pose composed with the
+odometry since (:class:`ratslam2.tracking.MapTracker`). The grid modules path-integrate the same
+odometry; with the map their belief is never spread (no smoothing acts on a point), so the loop
+keeps it as its position in cells (``RunState.cells``, the labels' frame) and forms the module
+states only where they are used: to label a stored view, and for read-outs. One step:
 
-*Recognition.* The grid code the memory recalls for the view proposes the ``proposals`` nodes
-(made before the robot's wake) whose labels it supports most
-(:meth:`ratslam2.experience.ExperienceMap.recalled_nodes`); the one whose stored view is most
-like the view is recognised if the similarity reaches ``view_match``.
+*Recognition near the belief.* The nodes made before the robot's wake that the drift model
+allows (squared Mahalanobis distance ``nu^T (P + P_node + R)^-1 nu <= gate`` of the node's pose
+from the map pose, with the covariance ``P`` since the last closure, the node's own and the
+recognition noise ``R``) and whose heading is within ``hypotheses.heading`` are compared with the
+view; the best, if its similarity reaches ``view_match``, is recognised and confirms the belief.
+Unless it is the current node and within ``closure_contradiction`` (in units of the
+relocalisation thresholds), it is a *loop closure*, made at the peak of the view match (the step
+after it, as of the peak). If such nodes exist and none reaches ``hypotheses.miss_below``, the
+belief is contradicted.
 
-*Gating.* The innovation ``nu`` is the node's pose less the map pose; its squared Mahalanobis
-distance ``m2 = nu^T (P + P_node + R)^-1 nu`` uses the covariance ``P`` accumulated since the
-last closure, the covariance the robot had when it made the node, and the recognition noise
-``R``.
+*Recall, only when the belief explains nothing.* The hippocampal-sensory memory recalls a grid
+code for the view (Algorithm 3); the ``proposals`` nodes whose labels it supports most
+(:meth:`ratslam2.experience.ExperienceMap.recalled_nodes`) are compared with it, and the best, if
+it matches and lies outside the gate, is a candidate place (:mod:`ratslam2.hypotheses`). Every
+candidate is tested on the view; the robot relocalises (a kidnap detected) only when one
+candidate explains a sequence of views and the odometry between them and the belief does not.
 
-- ``contradiction <= closure_contradiction`` and ``m2 <= gate``: a *loop closure*, made at the
-  peak of the view match (the step after it, as of the peak: ``docs/findings.md``). The link
-  (current node -> node, odometry then) is added, the graph solved, the robot put at the node's
-  place (keeping the chain's heading) and the grid at the node's label.
-- otherwise, with ``relocalisation.enabled``: support for the
-  :class:`ratslam2.relocalise.KidnapDetector`. Once enough, the robot is put at the node without
-  a link (a kidnap breaks the odometry). The reset is a *relocalisation* (a kidnap detected) when
-  ``m2 > gate``: no drift the model allows explains it.
-
-*Storing.* A view that recognises no node is stored (a new node), on change or always as
-``store_policy`` says, never while a reset is pending; a recognised view keeps its node's label.
+*Storing.* A view that recognises no node is stored as a new node when the grid position has
+moved ``policy.limits`` cells since the last store, never while the belief is in doubt.
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ratslam2.angles import wrap_angle
+from ratslam2.hypotheses import near_nodes
+from ratslam2.recall import in_wake
 from ratslam2.relocalise import contradiction as contradiction_of
-from ratslam2.run_state import PendingClosure, RunState, store_view
+from ratslam2.run_state import PendingClosure, RunState
 from ratslam2.se2 import between, compose
 
-__all__ = ["map_update"]
+__all__ = ["MapStep", "map_update"]
 
 
-def _snap(run: RunState, node: int) -> list[np.ndarray]:
-    """Arrive at ``node`` and put the grid belief at its label, so the grid's frame stays that
-    of the labels around it; the drift since is forgotten."""
+class MapStep:
+    """What one step of the loop did (the estimator's ``info``)."""
+
+    __slots__ = ("closure", "reset", "relocalised", "contradiction", "view_match", "stored", "recalled")
+
+    def __init__(self) -> None:
+        self.closure = self.reset = self.relocalised = self.contradiction = 0.0
+        self.view_match = self.stored = self.recalled = 0.0
+
+
+def _arrive(run: RunState, node: int, delta: np.ndarray | None = None) -> None:
+    """Put the robot at ``node`` (then ``delta`` on, in its frame) and the grid at its label."""
     tr = run.tracker
     tr.arrive(node)
     tr.cov = tr.map.covs[node].copy()  # as uncertain as the robot was there
-    run.detector.clear()
+    run.cells = tr.map.labels[node].astype(float).copy()
+    if delta is not None and np.any(delta):
+        tr.delta = np.asarray(delta, dtype=float).copy()
+        run.cells = run.shift_cells(run.cells, delta)
     run.pending = None
-    return run.belief.place(tr.map.labels[node])
 
 
-def _close(run: RunState, pending: PendingClosure) -> list[np.ndarray]:
+def _close(run: RunState, pending: PendingClosure) -> None:
     """Close the loop to a node recognised some steps ago (``pending``, as of then)."""
     tr = run.tracker
     since = between(pending.delta, tr.delta)  # the motion since then, in the frame of then
     path_since, turn_since = tr.path - pending.path, tr.turn - pending.turn
-    heading = tr.close(pending.node, pending.delta, pending.path, pending.turn)
-    states = _snap(run, pending.node)
+    var_since = tr.var - pending.var
+    heading = tr.close(pending.node, pending.delta, pending.path, pending.turn, pending.var)
+    _arrive(run, pending.node)
     # the robot was at the node's place then; its heading is the chain's (a label's heading is a
     # 9 degree cell, and views recognise a place over a range of headings)
     tr.delta = compose(tr.heading_offset(pending.node, heading), since)
-    tr.path, tr.turn = path_since, turn_since
-    return states
+    run.cells = run.shift_cells(run.cells, tr.delta)
+    tr.path, tr.turn, tr.var = path_since, turn_since, var_since
 
 
-def map_update(config, run: RunState, predicted, recollection, s, odometry, certainty):
-    """One step of the experience-map loop after the prediction (arguments as
-    :func:`ratslam2.policy.grid_update`).
+def _gated(run: RunState, mc, usable: np.ndarray, heading_window: float) -> tuple[np.ndarray, np.ndarray]:
+    """The usable nodes the drift model allows from the map pose (and within the heading
+    window), with their innovations (node pose less map pose)."""
+    tr, m = run.tracker, run.tracker.map
+    n = m.n
+    pose = tr.pose()
+    nu = m.poses[:n] - pose
+    nu[:, 2] = (nu[:, 2] + math.pi) % (2.0 * math.pi) - math.pi
+    covs = m.covs[:n]
+    r2 = mc.recognition_sigma ** 2
+    # a cheap bound first: d^2 <= gate * trace of the summed position covariances
+    bound = mc.gate * (tr.cov[0, 0] + tr.cov[1, 1] + covs[:, 0, 0] + covs[:, 1, 1] + 2.0 * r2)
+    keep = usable & (np.abs(nu[:, 2]) <= heading_window) & (np.einsum("ij,ij->i", nu[:, :2], nu[:, :2]) <= bound)
+    idx = np.flatnonzero(keep)
+    if idx.size == 0:
+        return idx, nu[idx]
+    r = np.diag([r2, r2, mc.recognition_heading ** 2])
+    s = tr.cov + covs[idx] + r
+    m2 = np.einsum("ij,ij->i", nu[idx], np.linalg.solve(s, nu[idx][:, :, None])[:, :, 0])
+    ok = m2 <= mc.gate
+    return idx[ok], nu[idx[ok]]
 
-    Returns
-    -------
-    states, stored, decoded, closure, reset, relocalised, contradiction, view_match
-    """
-    mc, rc, pc = config.experience_map, config.relocalisation, config.policy
-    tr, detector = run.tracker, run.detector
+
+def map_update(config, run: RunState, s: np.ndarray | None, odometry) -> MapStep:
+    """One step of the experience-map loop, after the tracker and ``run.cells`` have moved by
+    ``odometry`` (:class:`ratslam2.interface.Odometry`); ``s`` is the view's sensory vector or
+    None."""
+    mc, hc, rc, pc = config.experience_map, config.hypotheses, config.relocalisation, config.policy
+    tr, hyp = run.tracker, run.hypotheses
     m = tr.map
-    closure = reset = relocalised = contradiction = 0.0
-    states = predicted
-    detector.move(odometry)
-    node, match, closing = None, 0.0, None
-    before = run.t - config.recall.wake_steps
-    mean_view = run.recall.mean_view if run.recall is not None else 0.0
-    if mc.propose == "views" and s is not None:  # the ablation: every node's view
-        node, match = m.best_view(m.made_before(before), s, mean=mean_view)
-    elif recollection is not None:
-        cand = m.recalled_nodes(recollection.states, run.belief.sizes, before, mc.proposals)
-        node, match = m.best_view(cand, s, mean=mean_view)
-    if match < mc.view_match:
-        node = None
-    if node is not None and node != tr.node:
-        there = m.poses[node]
-        nu = there - tr.pose()
-        nu[2] = wrap_angle(nu[2])
-        contradiction = contradiction_of(nu, rc.distance, rc.heading)
-        r = np.diag([mc.recognition_sigma ** 2] * 2 + [mc.recognition_heading ** 2])
-        # relative to the node: the robot's and the node's uncertainty (each since its last
-        # closure; a node made after a long unclosed drive is as uncertain as the drive)
-        m2 = float(nu @ np.linalg.solve(tr.cov + m.covs[node] + r, nu))
-        if contradiction <= mc.closure_contradiction and m2 <= mc.gate and tr.node is not None:
-            closing = node
-        elif rc.enabled and detector.support(there):
-            states = _snap(run, node)
-            reset = 1.0
-            relocalised = float(m2 > mc.gate)
-            run.n_relocalisations += int(relocalised)
-    elif node is not None:  # a familiar view of the current node: the belief is confirmed
-        detector.clear()
+    out = MapStep()
+    hyp.move(odometry.as_array())
+    closing = None
+    node = None
+    if s is not None and m.n > 0:
+        mean = run.recall.mean_view
+        usable = m.steps[: m.n] < run.t - config.recall.wake_steps
+        local, nu = _gated(run, mc, usable, hc.heading)
+        node, match = m.best_view(local, s, mean=mean)
+        explained = node is not None and match >= mc.view_match
+        contradicted = False
+        if not explained:  # the belief's own neighbourhood is mapped and looks different
+            near = near_nodes(m.poses[: m.n], tr.pose(), hc.radius, hc.heading, usable)
+            contradicted = near.size > 0 and m.best_view(near, s, mean=mean)[1] < hc.miss_below
+        hyp.belief(explained, contradicted)
+        out.view_match = match
+        if explained:
+            k = int(np.flatnonzero(local == node)[0])
+            out.contradiction = contradiction_of(nu[k], rc.distance, rc.heading)
+            if node != tr.node and tr.node is not None and out.contradiction <= mc.closure_contradiction:
+                closing = node
+        else:
+            node = None
+            if rc.enabled and run.recall.learner.n_stored > 0:
+                _propose(config, run, s, usable, mean)
+            if hyp.candidates:
+                def score_near(pose):
+                    near = near_nodes(m.poses[: m.n], pose, hc.radius, hc.heading, usable)
+                    best, sim = m.best_view(near, s, mean=mean)
+                    return best, sim, near.size > 0
+                hyp.test(score_near)
+                chosen = hyp.decide()
+                if chosen is not None:
+                    there = m.poses[chosen.node]
+                    _arrive(run, chosen.node, between(there, chosen.pose))
+                    hyp.clear()
+                    out.reset = out.relocalised = 1.0
+                    run.n_relocalisations += 1
     # a closure waits while its match rises and is made, as of its best step, once it falls or
     # another node takes over
     pending = run.pending
+    match = out.view_match
     if pending is not None and closing == pending.node and match > pending.match:
         pending = None  # still rising: replaced below
-    elif pending is not None:
-        states = _close(run, pending)
-        closure = 1.0
+    elif pending is not None and not out.reset:
+        _close(run, pending)
+        out.closure = 1.0
     run.pending = None
-    if closing is not None and closing != tr.node and not reset:
-        run.pending = PendingClosure(closing, match, tr.delta.copy(), tr.path, tr.turn)
-    stored = 0.0
-    decoded = None
-    if s is not None and not detector.pending:
-        novel = node is None or bool(reset)  # a recognised view keeps its node's label
-        if pc.store_policy == "always":
-            moved = certainty >= pc.p_threshold
-        else:
-            now, var = run.belief.decode(states)
-            decoded = (states, now, var)
-            moved = run.moved_since_store(now, pc.limits)
-        if novel and (moved or reset):
-            store_view(run, states, s)
-            stored = 1.0
-            if decoded is not None:
-                run.last_store = decoded[1]
-    return states, stored, decoded, closure, reset, relocalised, contradiction, match
+    if closing is not None and closing != tr.node and not out.reset:
+        run.pending = PendingClosure(closing, match, tr.delta.copy(), tr.path, tr.turn, tr.var.copy())
+    if s is not None and node is None and not hyp.doubt and not out.reset:
+        if pc.store_policy == "always" or run.moved_since_store(run.cells, pc.limits):
+            run.store(s)
+            out.stored = 1.0
+    return out
+
+
+def _propose(config, run: RunState, s: np.ndarray, usable: np.ndarray, mean) -> None:
+    """Recall where the view was stored (Algorithm 3) and propose the best-matching recalled node
+    that the drift model does not allow as a candidate place."""
+    mc = config.experience_map
+    tr, m = run.tracker, run.tracker.map
+    recollection = run.recall.recall(s, familiarity=False)
+    wake = config.recall.wake_steps
+    if wake and in_wake(m, run.belief, recollection.place, run.t, wake):
+        return  # the robot's own wake: no evidence
+    if mc.propose == "views":  # the ablation: every node's view
+        cand = np.flatnonzero(usable)
+    else:
+        cand = m.recalled_nodes(recollection.states, run.belief.sizes, run.t - wake, mc.proposals)
+    node, match = m.best_view(cand, s, mean=mean)
+    if node is None or match < mc.view_match:
+        return
+    nu = m.poses[node] - tr.pose()
+    nu[2] = wrap_angle(nu[2])
+    r = np.diag([mc.recognition_sigma ** 2] * 2 + [mc.recognition_heading ** 2])
+    m2 = float(nu @ np.linalg.solve(tr.cov + m.covs[node] + r, nu))
+    if m2 > mc.gate:
+        run.hypotheses.propose(m.poses[node], node)

@@ -36,7 +36,8 @@ OURS = RatSLAM2Config(
     recall=RecallConfig(place="marginal", wake_steps=20),
     policy=PolicyConfig(store_policy="on-change"),  # a new memory per cell moved
     relocalisation=RelocalisationConfig(enabled=True, distance=1.5),
-    experience_map=ExperienceMapConfig(enabled=True, closure_contradiction=0.7),
+    experience_map=ExperienceMapConfig(enabled=True, closure_contradiction=0.7, drift_from_setup=True,
+                                        solve_above=1.0),
 )
 
 #: Every preset by name; ``default`` is what a bare ``ratslam2`` builds.

@@ -100,8 +100,9 @@ class Recall:
         """``ReLU(W_hg g - theta)`` for the one-hot-per-module ``g`` whose active cells are ``cols``."""
         return np.maximum(self._w_hg_t[cols].sum(axis=0) - self.scaffold.theta, 0.0)
 
-    def recall(self, s: np.ndarray) -> Recollection:
-        """Algorithm 3 for the sensory vector ``s``, with the place and its familiarity."""
+    def recall(self, s: np.ndarray, familiarity: bool = True) -> Recollection:
+        """Algorithm 3 for the sensory vector ``s``, with the place and (unless
+        ``familiarity`` is False: then 0) its familiarity."""
         b = self.belief
         g_raw = np.maximum(self.scaffold.grid_from_hippocampal(self.learner.recall_h(s)), 0.0)
         states = self.scaffold.modules.split(g_raw)
@@ -113,6 +114,8 @@ class Recall:
             phases = [np.array(np.unravel_index(int(np.argmax(g_raw[sl])), size))
                       for sl, size in zip(self.scaffold.modules.slices, b.sizes)]
             place = b.crt_cells(phases)
+        if not familiarity:
+            return Recollection(states, place, 0.0)
         cols = np.array([off + np.ravel_multi_index(tuple(int(v) for v in ph), size)
                          for ph, size, off in zip(phases, b.sizes, self._offsets)])
         s_star = self.learner.recall_s(self.hippocampal(cols))

@@ -7,11 +7,13 @@ the next. The loops (:mod:`ratslam2.policy`, :mod:`ratslam2.map_loop`) read and 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from ratslam2.belief import GridBelief
+from ratslam2.hypotheses import Hypotheses
 from ratslam2.interface import Pose2
 from ratslam2.recall import Recall
 from ratslam2.relocalise import KidnapDetector
@@ -29,6 +31,7 @@ class PendingClosure:
     delta: np.ndarray  #: the odometry since the current node then (its frame)
     path: float  #: metres of it
     turn: float  #: radians of it
+    var: np.ndarray  #: its variances (m^2, rad^2; :attr:`ratslam2.tracking.MapTracker.var`)
 
 
 @dataclass
@@ -45,8 +48,13 @@ class RunState:
         The experience map and the robot's place on it (with the map or the wake test).
     bounds : tuple of float
         The arena (m).
-    states : list of numpy.ndarray
-        The module states of the belief.
+    states : list of numpy.ndarray or None
+        The module states of the belief (the grid loop; None with the map).
+    cells : numpy.ndarray, shape (3,)
+        With the map: the grid's position (continuous cells per axis, the labels' frame), the
+        point its module states would concentrate on (:mod:`ratslam2.map_loop`).
+    hypotheses : ratslam2.hypotheses.Hypotheses or None
+        With the map: the competing places.
     pose : Pose2
         The grid belief's decoded pose (in the labels' frame).
     t : int
@@ -62,8 +70,10 @@ class RunState:
     detector: KidnapDetector
     tracker: MapTracker | None
     bounds: tuple
-    states: list
+    states: list | None
     pose: Pose2
+    cells: np.ndarray | None = None
+    hypotheses: Hypotheses | None = None
     t: int = 0
     last_store: np.ndarray | None = None
     pending: PendingClosure | None = None
@@ -77,6 +87,26 @@ class RunState:
         """Whether ``cells`` is farther than ``limits`` (cells per axis) from the last store."""
         return self.last_store is None or bool(np.any(
             np.abs(self.belief.wrapped(cells, self.last_store)) > np.asarray(limits)))
+
+
+    def shift_cells(self, cells: np.ndarray, odometry: np.ndarray) -> np.ndarray:
+        """``cells`` moved by the robot-frame ``odometry`` (dx, dy, dtheta), rotated into the
+        labels' frame with the heading of ``cells`` (the grid's shift of a point: section 2.4)."""
+        b = self.belief
+        th = cells[2] / b.scale[2] + b.origin[2]
+        c, s = math.cos(th), math.sin(th)
+        dx, dy, dth = float(odometry[0]), float(odometry[1]), float(odometry[2])
+        moved = cells + np.array([c * dx - s * dy, s * dx + c * dy, dth]) * b.scale
+        return np.mod(moved, b.ranges)
+
+    def store(self, s: np.ndarray) -> None:
+        """Store the view ``s`` at the grid position :attr:`cells` (the map's loop)."""
+        store_view(self, self.belief.place(self.cells), s)
+        self.last_store = self.cells.copy()
+
+    def grid_states(self) -> list[np.ndarray]:
+        """The module states: the belief's (grid loop) or formed at :attr:`cells` (map)."""
+        return self.states if self.cells is None else self.belief.place(self.cells)
 
 
 def store_view(run: RunState, states: list[np.ndarray], s: np.ndarray) -> None:

@@ -29,6 +29,7 @@ from __future__ import annotations
 import numpy as np
 
 from ratslam2.belief import GridBelief, entropy
+from ratslam2.hypotheses import Hypotheses
 from ratslam2.experience import ExperienceMap
 from ratslam2.interface import Estimate, NotResetError, Pose2, Sensor, SensorSetup, Step, validate_step
 from ratslam2.map_loop import map_update
@@ -71,14 +72,18 @@ class RatSLAM2:
         recall = None
         if setup.camera is not None:
             recall = Recall(cfg, scaffold, belief, (setup.camera.height, setup.camera.width))
+        mc = cfg.experience_map
         tracker = None
-        if cfg.experience_map.enabled or cfg.recall.wake_steps:  # the wake test needs the nodes
-            map_ = ExperienceMap(cfg.experience_map, cfg.senses.size, keep_views=cfg.experience_map.enabled)
-            tracker = MapTracker(map_, initial_pose.as_array())
+        if mc.enabled or cfg.recall.wake_steps:  # the wake test needs the nodes
+            map_ = ExperienceMap(mc, cfg.senses.size, keep_views=mc.enabled)
+            noise = setup.odometry_noise if mc.drift_from_setup else None
+            tracker = MapTracker(map_, initial_pose.as_array(), noise=noise)
+        start = belief.cells(initial_pose.as_array())
         self._run = RunState(
             belief=belief, recall=recall, detector=KidnapDetector(cfg.relocalisation), tracker=tracker,
-            bounds=tuple(setup.bounds), states=belief.place(belief.cells(initial_pose.as_array())),
-            pose=initial_pose,
+            bounds=tuple(setup.bounds), states=None if mc.enabled else belief.place(start),
+            pose=initial_pose, cells=start if mc.enabled else None,
+            hypotheses=Hypotheses(cfg.hypotheses, mc.view_match) if mc.enabled else None,
         )
 
     def _state(self, method: str = "step") -> RunState:
@@ -89,12 +94,40 @@ class RatSLAM2:
     def step(self, step: Step) -> Estimate:
         run = self._state()
         step = validate_step(step)
+        if self.config.experience_map.enabled:
+            return self._map_step(run, step)
+        return self._grid_step(run, step)
+
+    def _map_step(self, run: RunState, step: Step) -> Estimate:
+        """One step with the experience map (:mod:`ratslam2.map_loop`)."""
         cfg = self.config
         odo = step.odometry
-        with_map = cfg.experience_map.enabled
+        o = odo.as_array()
+        run.tracker.propagate(o, cfg.experience_map)
+        run.tracker.advance(o)
+        run.cells = run.shift_cells(run.cells, o)
+        s = run.recall.see(step.image) if step.image is not None and run.recall is not None else None
+        done = map_update(cfg, run, s, odo)
+        run.t += 1
+        m = run.tracker.pose()
+        run.pose = Pose2(m[0], m[1], m[2])
+        info = {
+            "loop_closure": done.closure,
+            "reset": done.reset,
+            "view_match": done.view_match,
+            "contradiction": done.contradiction,
+            "relocalised": done.relocalised,
+            "candidates": float(len(run.hypotheses.candidates)),
+            "n_memories": float(run.n_memories),
+            "stored": done.stored,
+        }
+        return Estimate(run.pose, run.tracker.cov.copy(), info)
+
+    def _grid_step(self, run: RunState, step: Step) -> Estimate:
+        """One step of the report's grid loop (:mod:`ratslam2.policy`)."""
+        cfg = self.config
+        odo = step.odometry
         if run.tracker is not None:
-            if with_map:
-                run.tracker.propagate(odo.as_array(), cfg.experience_map)
             run.tracker.advance(odo.as_array())
         previous = run.states
         predicted = run.belief.predict(previous, odo, run.pose.theta)
@@ -109,14 +142,8 @@ class RatSLAM2:
             if wake and in_wake(run.tracker.map, run.belief, recollection.place, run.t, wake):
                 recollection = None  # the robot's own wake: no evidence
 
-        closure = view_match = 0.0
-        if with_map:
-            states, stored, decoded, closure, reset, relocalised, contradiction, view_match = map_update(
-                cfg, run, predicted, recollection, s, odo, certainty)
-        else:
-            states, stored, decoded, relocalised, contradiction = grid_update(
-                cfg, run, predicted, previous, recollection, s, odo, certainty)
-            reset = relocalised
+        states, stored, decoded, relocalised, contradiction = grid_update(
+            cfg, run, predicted, previous, recollection, s, odo, certainty)
         run.states = states
         run.t += 1
         if decoded is not None and decoded[0] is states:
@@ -124,16 +151,12 @@ class RatSLAM2:
         else:
             cells, var = run.belief.decode(states)
         pose = run.belief.pose(cells)
-        run.pose = Pose2(pose[0], pose[1], pose[2])  # the grid's belief, in the labels' frame
-        out = run.pose
-        if with_map:
-            m = run.tracker.pose()
-            out = Pose2(m[0], m[1], m[2])
+        run.pose = Pose2(pose[0], pose[1], pose[2])
         cov = np.diag(var / run.belief.scale ** 2)
         info = {
-            "loop_closure": closure,
-            "reset": reset,
-            "view_match": view_match,
+            "loop_closure": 0.0,
+            "reset": relocalised,
+            "view_match": 0.0,
             "familiarity": familiarity,
             "contradiction": contradiction,
             "relocalised": relocalised,
@@ -142,17 +165,17 @@ class RatSLAM2:
             "certainty": certainty,
             "stored": stored,
         }
-        return Estimate(out, cov, info)
+        return Estimate(run.pose, cov, info)
 
     # -- read-outs for plots and tests -----------------------------------------------------------
     def module_states(self) -> list[np.ndarray]:
         """Copies of the current module states, each (lambda_x, lambda_y, lambda_theta)."""
-        return [s.copy() for s in self._state("module_states").states]
+        return [s.copy() for s in self._state("module_states").grid_states()]
 
     def belief_xy(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The x-y belief over the coded range: :meth:`ratslam2.belief.GridBelief.belief_xy`."""
         run = self._state("belief_xy")
-        return run.belief.belief_xy(run.states)
+        return run.belief.belief_xy(run.grid_states())
 
     @property
     def n_relocalisations(self) -> int:

@@ -31,6 +31,7 @@ from dataclasses import dataclass, field
 from ratslam2.config import check_integer, check_positive
 from ratslam2.dynamics import SMOOTHINGS
 from ratslam2.experience import ExperienceMapConfig
+from ratslam2.hypotheses import HypothesesConfig
 from ratslam2.memory import MemoryConfig
 from ratslam2.scaffold import ScaffoldConfig
 from ratslam2.senses import SensesConfig
@@ -212,6 +213,8 @@ class RatSLAM2Config:
     policy: PolicyConfig = field(default_factory=PolicyConfig)
     relocalisation: RelocalisationConfig = field(default_factory=RelocalisationConfig)
     experience_map: ExperienceMapConfig = field(default_factory=ExperienceMapConfig)
+    #: competing places of the map's relocalisation (:mod:`ratslam2.hypotheses`; ours)
+    hypotheses: HypothesesConfig = field(default_factory=HypothesesConfig)
 
     def __post_init__(self) -> None:
         o = "RatSLAM2Config"
@@ -219,7 +222,7 @@ class RatSLAM2Config:
                           ("attractor", AttractorConfig), ("belief", BeliefConfig),
                           ("recall", RecallConfig), ("policy", PolicyConfig),
                           ("relocalisation", RelocalisationConfig),
-                          ("experience_map", ExperienceMapConfig)):
+                          ("experience_map", ExperienceMapConfig), ("hypotheses", HypothesesConfig)):
             _section(o, name, getattr(self, name), cls)
         if any(len(m) != 3 for m in self.scaffold.modules):
             raise ValueError(f"{o}.scaffold.modules must be 3-D (x, y, theta) modules, "

@@ -30,6 +30,10 @@ class MapTracker:
     map_ : ExperienceMap
     anchor : numpy.ndarray, shape (3,)
         The pose (m, m, rad) the robot starts at, before it is at any node.
+    noise : ratslam2.interface.OdometryNoise or None
+        The odometry's calibrated noise (``SensorSetup.odometry_noise``): the per-step variances
+        of the drift model. None (or all zero) uses the map configuration's
+        :meth:`ExperienceMapConfig.odometry_variance`.
 
     Attributes
     ----------
@@ -41,10 +45,14 @@ class MapTracker:
         Metres driven and radians turned since (the drift model's inputs).
     cov : numpy.ndarray, shape (3, 3)
         Covariance of the map pose accumulated since the last closure.
+    var : numpy.ndarray, shape (2,)
+        Position (m^2 per axis) and heading (rad^2) variance of the odometry since ``node``.
     """
 
-    def __init__(self, map_: ExperienceMap, anchor: np.ndarray) -> None:
+    def __init__(self, map_: ExperienceMap, anchor: np.ndarray, noise=None) -> None:
         self.map = map_
+        self.noise = noise if noise is not None and np.any(noise.sigmas(1.0, 0.0, 1.0) > 0) else None
+        self.var = np.zeros(2)
         self.node: int | None = None
         self.anchor = np.asarray(anchor, dtype=float)
         self.delta = np.zeros(3)
@@ -57,16 +65,36 @@ class MapTracker:
         base = self.map.poses[self.node] if self.node is not None else self.anchor
         return compose(base, self.delta)
 
+    def step_variance(self, odometry: np.ndarray, config: ExperienceMapConfig) -> tuple[float, float]:
+        """Variance (m^2 per axis, rad^2) of one odometry step ``(dx, dy, dtheta)``: from the
+        calibrated noise where there is one, else the map configuration's drift model."""
+        dx, dy, dth = (float(v) for v in odometry[:3])
+        if self.noise is not None:
+            sx, _, st = self.noise.sigmas(dx, dy, dth)
+            return float(sx * sx), float(st * st)
+        return config.odometry_variance(math.hypot(dx, dy), abs(dth))
+
     def propagate(self, odometry: np.ndarray, config: ExperienceMapConfig) -> None:
         """First-order propagation of :attr:`cov` by one odometry step ``(dx, dy, dtheta)``
-        (robot frame) with the drift model :meth:`ExperienceMapConfig.odometry_variance`."""
-        dx, dy, dth = (float(v) for v in odometry)
+        (robot frame) with :meth:`step_variance`, which also adds to :attr:`var`."""
+        dx, dy = float(odometry[0]), float(odometry[1])
         th = float(self.pose()[2])
         c, s = math.cos(th), math.sin(th)
         wx, wy = c * dx - s * dy, s * dx + c * dy
-        f = np.array([[1.0, 0.0, -wy], [0.0, 1.0, wx], [0.0, 0.0, 1.0]])
-        var_xy, var_theta = config.odometry_variance(math.hypot(dx, dy), abs(dth))
-        self.cov = f @ self.cov @ f.T + np.diag([var_xy, var_xy, var_theta])
+        var_xy, var_theta = self.step_variance(odometry, config)
+        self.var += (var_xy, var_theta)
+        cov = self.cov
+        # F cov F^T with F = [[1, 0, -wy], [0, 1, wx], [0, 0, 1]], written out
+        a = cov[0] - wy * cov[2]
+        b = cov[1] + wx * cov[2]
+        out = np.empty((3, 3))
+        out[0, 0] = a[0] - wy * a[2] + var_xy
+        out[0, 1] = out[1, 0] = a[1] + wx * a[2]
+        out[1, 1] = b[1] + wx * b[2] + var_xy
+        out[0, 2] = out[2, 0] = a[2]
+        out[1, 2] = out[2, 1] = b[2]
+        out[2, 2] = cov[2, 2] + var_theta
+        self.cov = out
 
     def advance(self, odometry: np.ndarray) -> None:
         """Add one odometry step ``(dx, dy, dtheta)`` to :attr:`delta`, :attr:`path`, :attr:`turn`."""
@@ -80,21 +108,29 @@ class MapTracker:
         self.node = node
         self.delta = np.zeros(3)
         self.path = self.turn = 0.0
+        self.var = np.zeros(2)
 
     def new_node(self, label: np.ndarray, step: int, view: np.ndarray | None) -> int:
         """Make a node at the map pose (labelled ``label`` at ``step``, with ``view``), link it
         to the last node by the odometry since, and arrive there; returns the node."""
         new = self.map.add(self.pose(), label, step, view, cov=self.cov)
         if self.node is not None:
-            self.map.link(self.node, new, self.delta, self.path, self.turn, closure=False)
+            self.map.link(self.node, new, self.delta, self.path, self.turn, closure=False,
+                          var=self._link_var(self.var))
         self.arrive(new)
         return new
 
-    def close(self, node: int, delta: np.ndarray, path: float, turn: float) -> float:
+    def _link_var(self, var: np.ndarray) -> tuple[float, float] | None:
+        return None if self.noise is None else (float(var[0]), float(var[1]))
+
+    def close(self, node: int, delta: np.ndarray, path: float, turn: float,
+              var: np.ndarray | None = None) -> float:
         """Close the loop from the current node to ``node`` by the odometry ``delta`` (``path`` m,
-        ``turn`` rad), solve the map, and return the heading (rad) the chain of links gives the
-        robot at ``node``. The tracker is left at the current node; call :meth:`arrive` next."""
-        self.map.link(self.node, node, delta, path, turn, closure=True)
+        ``turn`` rad; ``var`` its variances, :attr:`var` when None), solve the map, and return
+        the heading (rad) the chain of links gives the robot at ``node``. The tracker is left at
+        the current node; call :meth:`arrive` next."""
+        self.map.link(self.node, node, delta, path, turn, closure=True,
+                      var=self._link_var(self.var if var is None else var))
         self.map.solve()
         return float(compose(self.map.poses[self.node], delta)[2])
 

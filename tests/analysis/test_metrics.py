@@ -199,7 +199,7 @@ def test_dead_reckoning_like_error_never_recovers():
     (ev,) = _recover(pos, kidnaps=(10,))
     assert not ev.recovered
     assert ev.to_dict() == {"step": 10, "recovered": False, "steps_to_recover": None,
-                            "error_before_m": 0.0, "error_after_m": 5.0}
+                            "error_before_m": 0.0, "error_after_m": 5.0, "map_form": False}
 
 
 def test_recovery_matches_a_direct_loop_on_random_series():
@@ -394,3 +394,52 @@ def test_association_scores_by_map_id_and_by_majority_purity():
     assert np.isnan(association_scores([], [], "own")[0])
     with pytest.raises(ValueError, match="one entry per reading"):
         association_scores([1], [1, 2])
+
+
+def _map_form_direct(pos, head, truth, k, end, hold, thr, radius, margin):
+    """A slow direct loop for the map form of the recovery threshold."""
+    ok = []
+    for j in range(k, end):
+        limit = thr
+        for i in range(k):
+            if np.hypot(*(truth[j, :2] - truth[i, :2])) < radius:
+                limit = max(thr, pos[i] + margin)
+                break
+        ok.append(pos[j] < limit and abs(head[j]) < np.radians(15))
+    for j in range(len(ok)):
+        need = min(hold, len(ok) - j)
+        if all(ok[j:j + need]):
+            return j + 1
+    return None
+
+
+def test_map_form_lets_a_kidnap_recover_to_the_first_visits_error():
+    # the robot passes x = 0..9, is kidnapped back to x = 2 at step 10 and drives on; its error
+    # when it first passed x = 2..4 was 0.8 m, and after the kidnap it settles at 0.9 m
+    truth = np.zeros((20, 3))
+    truth[:10, 0] = np.arange(10)
+    truth[10:, 0] = 2 + 0.2 * np.arange(10)
+    pos = np.r_[np.full(10, 0.8), np.full(3, 5.0), np.full(7, 0.9)]
+    plain, = metrics.kidnap_recovery(pos, np.zeros(20), [10])
+    assert not plain.recovered
+    ev, = metrics.kidnap_recovery(pos, np.zeros(20), [10], truth=truth)
+    assert ev.recovered and ev.map_form and ev.steps_to_recover == 4
+    # an error above the first visit's plus the margin is not recovered
+    worse, = metrics.kidnap_recovery(np.r_[pos[:13], np.full(7, 1.2)], np.zeros(20), [10], truth=truth)
+    assert not worse.recovered
+
+
+def test_map_form_matches_a_direct_loop_on_random_walks():
+    rng = np.random.default_rng(13)
+    for _ in range(100):
+        n = int(rng.integers(6, 40))
+        truth = np.c_[np.cumsum(rng.normal(0, 0.4, (n, 2)), axis=0), np.zeros(n)]
+        pos = rng.uniform(0.0, 1.2, n)
+        head = rng.choice([0.0, 1.0], size=n, p=[0.9, 0.1])
+        k = int(rng.integers(1, n))
+        hold = int(rng.integers(1, 5))
+        ev, = metrics.kidnap_recovery(pos, head, [k], hold=hold, truth=truth)
+        expect = _map_form_direct(pos, head, truth, k, n, hold, 0.5, 0.5, 0.25)
+        assert ev.steps_to_recover == expect
+        plain, = metrics.kidnap_recovery(pos, head, [k], hold=hold)
+        assert ev.map_form == (ev.recovered and not plain.recovered)
