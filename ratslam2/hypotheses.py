@@ -13,8 +13,8 @@ hypothesis is tested on the map's nodes *near it* (within ``radius`` m and ``hea
 - *contradicted*: nodes are near it, and none of their views reaches ``miss_below``;
 - otherwise *neutral* (nothing is known of the place: unvisited ground).
 
-A candidate is dropped when it is contradicted, when ``H0`` explains a view (the belief holds),
-or ``patience`` steps after its last support. Candidates within ``merge`` m of each other are one.
+A candidate is dropped when it is contradicted ``min_misses`` times without support in between,
+when ``H0`` explains a view (the belief holds), or ``patience`` steps after its last support. Candidates within ``merge`` m of each other are one.
 The robot relocalises to a candidate once it has explained ``min_support`` views of at least
 ``min_nodes`` distinct nodes over at least ``min_path`` m driven, ``H0`` has explained none since
 the candidate was proposed, no rival has at least ``rival`` times its support (two places
@@ -63,7 +63,8 @@ class HypothesesConfig:
     long_path : float
         Metres (> 0) of support that relocalise without the belief being contradicted.
     min_misses : int
-        Contradictions of the belief that, with a candidate's support, mean a kidnap (>= 1).
+        Contradictions of the belief that, with a candidate's support, mean a kidnap, and of a
+        candidate (without support in between) that drop it (>= 1).
     rival : float
         Support ratio (in (0, 1]) of a second candidate that holds a relocalisation back.
     patience : int
@@ -80,7 +81,7 @@ class HypothesesConfig:
     radius: float = 1.0
     heading: float = 0.6
     miss_below: float = 0.5
-    min_support: int = 6
+    min_support: int = 4
     min_nodes: int = 3
     min_path: float = 0.8
     long_path: float = 4.0
@@ -136,6 +137,7 @@ class Candidate:
     path: float = 0.0  #: metres driven since proposed
     idle: int = 0  #: steps since its last support
     misses: int = 0  #: contradictions of the belief since proposed
+    against: int = 0  #: contradictions of the candidate since its last support
 
 
 class Hypotheses:
@@ -208,9 +210,12 @@ class Hypotheses:
                 c.nodes.add(int(node))
                 c.node = int(node)
                 c.idle = 0
+                c.against = 0
                 keep.append(c)
             elif near and best < cfg.miss_below:
-                continue  # contradicted: dropped
+                c.against += 1
+                if c.against < cfg.min_misses:
+                    keep.append(c)  # dropped once contradicted min_misses times running
             else:
                 keep.append(c)
         # one candidate per place, the best supported first
