@@ -37,7 +37,6 @@ import numpy as np
 
 from ratslam2.angles import wrap_angle
 from ratslam2.hypotheses import near_nodes
-from ratslam2.recall import in_wake
 from ratslam2.relocalise import contradiction as contradiction_of
 from ratslam2.run_state import PendingClosure, RunState
 from ratslam2.se2 import between, compose
@@ -174,10 +173,9 @@ def _propose(config, run: RunState, s: np.ndarray, usable: np.ndarray, mean) -> 
     that the drift model does not allow as a candidate place."""
     mc = config.experience_map
     tr, m = run.tracker, run.tracker.map
-    recollection = run.recall.recall(s, familiarity=False)
+    # only nodes made before the robot's wake are proposed, so the wake needs no test of its own
+    recollection = run.recall.recall(s, familiarity=False, place=False)
     wake = config.recall.wake_steps
-    if wake and in_wake(m, run.belief, recollection.place, run.t, wake):
-        return  # the robot's own wake: no evidence
     if mc.propose == "views":  # the ablation: every node's view
         cand = np.flatnonzero(usable)
     else:

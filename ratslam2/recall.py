@@ -60,7 +60,7 @@ class Recollection(NamedTuple):
     """What a view recalls."""
 
     states: list  #: ``g_bar`` split into module states (non-negative, unnormalised)
-    place: np.ndarray  #: the recalled place (cells per axis, integer-valued)
+    place: np.ndarray | None  #: the recalled place (cells per axis, integer-valued)
     familiarity: float  #: centred cosine similarity of the view and the view recalled back
 
 
@@ -100,12 +100,15 @@ class Recall:
         """``ReLU(W_hg g - theta)`` for the one-hot-per-module ``g`` whose active cells are ``cols``."""
         return np.maximum(self._w_hg_t[cols].sum(axis=0) - self.scaffold.theta, 0.0)
 
-    def recall(self, s: np.ndarray, familiarity: bool = True) -> Recollection:
-        """Algorithm 3 for the sensory vector ``s``, with the place and (unless
-        ``familiarity`` is False: then 0) its familiarity."""
+    def recall(self, s: np.ndarray, familiarity: bool = True, place: bool = True) -> Recollection:
+        """Algorithm 3 for the sensory vector ``s``: the recalled grid state, its place (unless
+        ``place`` is False: then None) and its familiarity (unless ``familiarity`` or ``place``
+        is False: then 0)."""
         b = self.belief
         g_raw = np.maximum(self.scaffold.grid_from_hippocampal(self.learner.recall_h(s)), 0.0)
         states = self.scaffold.modules.split(g_raw)
+        if not place:
+            return Recollection(states, None, 0.0)
         if self.place_mode == "marginal":
             fulls = [b.full_marginal(axis, m) for axis, m in enumerate(b.marginals(states, safe=True))]
             place = np.array([float(np.argmax(p)) for p in fulls])

@@ -11,6 +11,8 @@ scenarios' robot all compose poses through this module; see ``docs/design.md``.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ratslam2.angles import angle_diff, wrap_angle
@@ -46,6 +48,12 @@ def compose(pose, increment) -> np.ndarray:
     """
     p = np.asarray(pose, dtype=float)
     u = np.asarray(increment, dtype=float)
+    if p.shape == (3,) and u.shape == (3,):  # one pose: scalar arithmetic, the same formula
+        x, y, th = p.tolist()
+        dx, dy, dth = u.tolist()
+        c, s = math.cos(th), math.sin(th)
+        t = math.pi - (math.pi - (th + dth)) % (2.0 * math.pi)  # ratslam2.angles.wrap_angle's
+        return np.array([x + c * dx - s * dy, y + s * dx + c * dy, t])
     c, s = np.cos(p[..., 2]), np.sin(p[..., 2])
     out = np.empty(np.broadcast_shapes(p.shape, u.shape), dtype=float)
     out[..., 0] = p[..., 0] + c * u[..., 0] - s * u[..., 1]

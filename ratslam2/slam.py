@@ -1,6 +1,8 @@
 """The RatSLAM 2.0 estimator: the report's main loop (Algorithm 2) behind the common interface.
 
-One step, in the order data flows (each part in its own module):
+Two loops, chosen by ``experience_map.enabled``:
+
+*The grid loop* (the report's system, the ``report`` preset), one step in the order data flows:
 
 1. **Predict** (:mod:`ratslam2.belief`): shift every grid module by the odometry, rotated into
    the world with the heading believed before the step (section 2.4, Algorithm 6, errata 5-6),
@@ -8,18 +10,23 @@ One step, in the order data flows (each part in its own module):
 2. **Recall** (:mod:`ratslam2.recall`): the view's sensory vector, the grid state and place the
    memory recalls for it (Algorithm 3), and how familiar the view is. A place stored only in the
    robot's wake is no evidence.
-3. **Update**: without the experience map, Algorithm 2's merge and store as this project reads
-   it (:mod:`ratslam2.policy`, erratum 9); with it (ours), recognition, loop closure or reset,
-   and storing views as map nodes (:mod:`ratslam2.map_loop`). Both use the one kidnap detector
-   (:mod:`ratslam2.relocalise`).
+3. **Update**: Algorithm 2's merge and store as this project reads it (:mod:`ratslam2.policy`,
+   erratum 9), with the kidnap detector of :mod:`ratslam2.relocalise` when relocalisation is on.
 4. **Decode** (:mod:`ratslam2.belief`): the full-range Chinese-remainder marginal per axis
-   (erratum 7) and its local circular mean (erratum 6); with the map the estimate is the map
-   pose (:mod:`ratslam2.tracking`).
+   (erratum 7) and its local circular mean (erratum 6).
 
-``Estimate.info`` holds ``familiarity``, ``contradiction``, ``relocalised`` (0/1),
-``n_memories``, ``entropy`` (nats, summed over modules), ``certainty``, ``stored`` (0/1), and
-for the map ``loop_closure`` (0/1), ``reset`` (0/1: any reset, a relocalisation or not) and
-``view_match`` (the recognised node's view similarity; 0 without the map).
+*The experience-map loop* (ours, the ``default`` preset; :mod:`ratslam2.map_loop`): the map pose
+moves by the odometry and the grid's position with it; a view is compared with the nodes the
+drift model allows near the belief (a loop closure when one matches); only when none does, the
+memory recalls where the view was stored and proposes a far place as a candidate, and the robot
+relocalises when one candidate explains a sequence of views and the belief does not
+(:mod:`ratslam2.hypotheses`). The estimate is the map pose (:mod:`ratslam2.tracking`), its
+covariance the drift accumulated since the last closure.
+
+``Estimate.info`` holds ``contradiction``, ``relocalised`` (0/1), ``reset`` (0/1),
+``loop_closure`` (0/1), ``view_match`` (the best view similarity of the step), ``n_memories``
+and ``stored`` (0/1); the grid loop adds ``familiarity``, ``entropy`` (nats, summed over modules)
+and ``certainty``, the map loop ``candidates`` (places held against the belief).
 
 Configuration: :class:`ratslam2.slam_config.RatSLAM2Config`; presets: :mod:`ratslam2.presets`.
 """

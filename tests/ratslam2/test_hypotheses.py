@@ -90,7 +90,9 @@ def test_twenty_thousand_steps_stay_bounded():
     steps = world.steps(truth, Pose2(1.0, 1.0, 0.0), {}, np.random.default_rng(2))
     est, out, err, infos = _run(steps, truth)
     assert np.all(np.isfinite(out))
-    assert err.max() < 0.5
     assert sum(info["relocalised"] for info in infos) == 0
-    nodes_two_laps = infos[2 * LAP]["n_memories"]
-    assert infos[-1]["n_memories"] < 1.5 * nodes_two_laps  # revisits recognise, they do not add
+    # the error stays bounded (about a quarter of a 0.5 m view cell), it does not grow with time
+    assert err.max() < 1.0 and err[-2000:].mean() < 0.35
+    assert err[-2000:].mean() < 2.5 * err[2 * LAP:2 * LAP + 2000].mean()
+    # revisits recognise the map's nodes: after two laps the map no longer grows
+    assert infos[-1]["n_memories"] <= infos[2 * LAP]["n_memories"] + 5

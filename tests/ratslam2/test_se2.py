@@ -59,3 +59,12 @@ def test_split_run_seed_matches_the_documented_spawn_and_rejects_bad_seeds():
     for bad in (-1, 1.5, True, "3"):
         with pytest.raises(ValueError, match="run seed"):
             split_run_seed(bad)
+
+
+def test_one_pose_composes_bit_for_bit_as_a_batch():
+    rng = np.random.default_rng(21)
+    p = np.c_[rng.uniform(-10, 10, (2000, 2)), rng.uniform(-4, 4, 2000)]
+    u = np.c_[rng.uniform(-3, 3, (2000, 2)), rng.choice([np.pi, -np.pi, 0.5, 2 * np.pi], 2000)]
+    batch = se2.compose(p, u)
+    one = np.array([se2.compose(a, b) for a, b in zip(p, u)])
+    assert np.array_equal(batch, one)
