@@ -15,13 +15,16 @@ hypothesis is tested on the map's nodes *near it* (within ``radius`` m and ``hea
 
 A candidate is dropped when it is contradicted ``min_misses`` times without support in between,
 when ``H0`` explains a view (the belief holds), or ``patience`` steps after its last support. Candidates within ``merge`` m of each other are one.
-The robot relocalises to a candidate once it has explained ``min_support`` views of at least
-``min_nodes`` distinct nodes over at least ``min_path`` m driven, ``H0`` has explained none since
-the candidate was proposed, no rival has at least ``rival`` times its support (two places
-explaining the views alike: wait for a view that tells them apart), and either ``H0`` has been
-contradicted at least ``min_misses`` times since (the belief is in mapped ground and does not see
-what the map says it should) or the candidate's evidence runs over ``long_path`` m (the belief
-is in unmapped ground, where only a long consistent sequence outweighs the odometry).
+A recognised node that the drift model allows but that lies farther than a loop closure
+bridges is a candidate too. The robot resets to the best candidate once it has explained
+``min_support`` views of at least ``min_nodes`` distinct nodes and no rival has at least
+``rival`` times its support (two places explaining the views alike: wait for a view that tells
+them apart). A candidate the drift model allows needs nothing more: the reset is a correction.
+Any other is a kidnap, and also needs its support to extend over ``min_path`` m driven and
+either ``H0`` contradicted at least ``min_misses`` times since it was proposed (the belief is in
+mapped ground and does not see what the map says it should) or its evidence to run over
+``long_path`` m (the belief is in unmapped ground, where only a long consistent sequence
+outweighs the odometry). A view ``H0`` explains drops every candidate.
 
 While a candidate has support and ``H0`` none, and for ``lost_steps`` steps after ``H0`` is
 contradicted ``min_misses`` times without support, the map stores nothing: views are not
@@ -226,17 +229,22 @@ class Hypotheses:
                 merged.append(c)
         self.candidates = merged[: cfg.max_candidates]
 
-    def decide(self) -> Candidate | None:
-        """The candidate to relocalise to now, or None."""
+    def decide(self, gated=None) -> Candidate | None:
+        """The candidate to relocalise to now, or None. ``gated(pose)`` says whether the drift
+        model allows a place; such a candidate needs neither the belief's contradictions nor
+        the long path (it is a correction, not a kidnap)."""
         cfg = self.config
         if not self.candidates:
             return None
         best = self.candidates[0]
-        if (best.support < cfg.min_support or len(best.nodes) < cfg.min_nodes
-                or best.path < cfg.min_path):
+        if best.support < cfg.min_support or len(best.nodes) < cfg.min_nodes:
             return None
         rivals = [c for c in self.candidates[1:] if c.support >= cfg.rival * best.support]
         if rivals:
+            return None
+        if gated is not None and gated(best.pose):
+            return best
+        if best.path < cfg.min_path:
             return None
         if best.misses >= cfg.min_misses or best.path >= cfg.long_path:
             return best

@@ -121,34 +121,44 @@ def map_update(config, run: RunState, s: np.ndarray | None, odometry) -> MapStep
         local, nu = _gated(run, mc, usable, hc.heading)
         node, match = m.best_view(local, s, mean=mean)
         explained = node is not None and match >= mc.view_match
+        out.view_match = match
+        far = False
+        if explained:
+            k = int(np.flatnonzero(local == node)[0])
+            out.contradiction = contradiction_of(nu[k], rc.distance, rc.heading)
+            far = out.contradiction > mc.closure_contradiction
+            if not far and node != tr.node and tr.node is not None:
+                closing = node
         contradicted = False
         if not explained:  # the belief's own neighbourhood is mapped and looks different
             near = near_nodes(m.poses[: m.n], tr.pose(), hc.radius, hc.heading, usable)
             contradicted = near.size > 0 and m.best_view(near, s, mean=mean)[1] < hc.miss_below
-        hyp.belief(explained, contradicted)
-        out.view_match = match
-        if explained:
-            k = int(np.flatnonzero(local == node)[0])
-            out.contradiction = contradiction_of(nu[k], rc.distance, rc.heading)
-            if node != tr.node and tr.node is not None and out.contradiction <= mc.closure_contradiction:
-                closing = node
-        else:
+        hyp.belief(explained and not far, contradicted)
+        if far:  # a node the drift allows, but farther than a closure bridges: a candidate
+            hyp.propose(m.poses[node], node)
+        if not explained or far:
             node = None
-            if rc.enabled and run.recall.learner.n_stored > 0:
+            if not explained and rc.enabled and run.recall.learner.n_stored > 0:
                 _propose(config, run, s, usable, mean)
             if hyp.candidates:
                 def score_near(pose):
                     near = near_nodes(m.poses[: m.n], pose, hc.radius, hc.heading, usable)
                     best, sim = m.best_view(near, s, mean=mean)
                     return best, sim, near.size > 0
+
+                def gated(pose):
+                    return _m2(run, mc, pose) <= mc.gate
+
                 hyp.test(score_near)
-                chosen = hyp.decide()
+                chosen = hyp.decide(gated)
                 if chosen is not None:
                     there = m.poses[chosen.node]
+                    kidnap = not gated(there)  # no drift the model allows explains the reset
                     _arrive(run, chosen.node, between(there, chosen.pose))
                     hyp.clear()
-                    out.reset = out.relocalised = 1.0
-                    run.n_relocalisations += 1
+                    out.reset = 1.0
+                    out.relocalised = float(kidnap)
+                    run.n_relocalisations += int(kidnap)
     # a closure waits while its match rises and is made, as of its best step, once it falls or
     # another node takes over
     pending = run.pending
@@ -168,6 +178,16 @@ def map_update(config, run: RunState, s: np.ndarray | None, odometry) -> MapStep
     return out
 
 
+def _m2(run: RunState, mc, pose: np.ndarray, node: int | None = None) -> float:
+    """Squared Mahalanobis distance of ``pose`` from the map pose (with ``node``'s covariance)."""
+    tr = run.tracker
+    nu = np.asarray(pose, dtype=float) - tr.pose()
+    nu[2] = wrap_angle(nu[2])
+    r = np.diag([mc.recognition_sigma ** 2] * 2 + [mc.recognition_heading ** 2])
+    cov = tr.cov + r + (tr.map.covs[node] if node is not None else 0.0)
+    return float(nu @ np.linalg.solve(cov, nu))
+
+
 def _propose(config, run: RunState, s: np.ndarray, usable: np.ndarray, mean) -> None:
     """Recall where the view was stored (Algorithm 3) and propose the best-matching recalled node
     that the drift model does not allow as a candidate place."""
@@ -181,11 +201,5 @@ def _propose(config, run: RunState, s: np.ndarray, usable: np.ndarray, mean) -> 
     else:
         cand = m.recalled_nodes(recollection.states, run.belief.sizes, run.t - wake, mc.proposals)
     node, match = m.best_view(cand, s, mean=mean)
-    if node is None or match < mc.view_match:
-        return
-    nu = m.poses[node] - tr.pose()
-    nu[2] = wrap_angle(nu[2])
-    r = np.diag([mc.recognition_sigma ** 2] * 2 + [mc.recognition_heading ** 2])
-    m2 = float(nu @ np.linalg.solve(tr.cov + m.covs[node] + r, nu))
-    if m2 > mc.gate:
+    if node is not None and match >= mc.view_match and _m2(run, mc, m.poses[node], node) > mc.gate:
         run.hypotheses.propose(m.poses[node], node)
