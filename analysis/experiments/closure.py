@@ -37,7 +37,8 @@ def oracle_closures(episode, config, *, spacing: int = 3, wake: int = 40, radius
     truth = np.asarray(episode.truth, dtype=float)
     n = len(episode)
     start = episode.initial_pose.as_array()
-    track = MapTracker(ExperienceMap(config, n_s=1, keep_views=False), start)
+    noise = episode.setup.odometry_noise if config.drift_from_setup else None  # as the preset
+    track = MapTracker(ExperienceMap(config, n_s=1, keep_views=False), start, noise=noise)
     track.arrive(track.map.add(start, np.zeros(3), -1, None))
     where = [start]  # the true pose of each node
     poses = np.empty((n, 3))
