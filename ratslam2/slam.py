@@ -1,6 +1,8 @@
 """The RatSLAM 2.0 estimator: the report's main loop (Algorithm 2) behind the common interface.
 
-One step, in the order data flows (each part in its own module):
+Two loops, chosen by ``experience_map.enabled``:
+
+*The grid loop* (the report's system, the ``report`` preset), one step in the order data flows:
 
 1. **Predict** (:mod:`ratslam2.belief`): shift every grid module by the odometry, rotated into
    the world with the heading believed before the step (section 2.4, Algorithm 6, errata 5-6),
@@ -8,18 +10,23 @@ One step, in the order data flows (each part in its own module):
 2. **Recall** (:mod:`ratslam2.recall`): the view's sensory vector, the grid state and place the
    memory recalls for it (Algorithm 3), and how familiar the view is. A place stored only in the
    robot's wake is no evidence.
-3. **Update**: without the experience map, Algorithm 2's merge and store as this project reads
-   it (:mod:`ratslam2.policy`, erratum 9); with it (ours), recognition, loop closure or reset,
-   and storing views as map nodes (:mod:`ratslam2.map_loop`). Both use the one kidnap detector
-   (:mod:`ratslam2.relocalise`).
+3. **Update**: Algorithm 2's merge and store as this project reads it (:mod:`ratslam2.policy`,
+   erratum 9), with the kidnap detector of :mod:`ratslam2.relocalise` when relocalisation is on.
 4. **Decode** (:mod:`ratslam2.belief`): the full-range Chinese-remainder marginal per axis
-   (erratum 7) and its local circular mean (erratum 6); with the map the estimate is the map
-   pose (:mod:`ratslam2.tracking`).
+   (erratum 7) and its local circular mean (erratum 6).
 
-``Estimate.info`` holds ``familiarity``, ``contradiction``, ``relocalised`` (0/1),
-``n_memories``, ``entropy`` (nats, summed over modules), ``certainty``, ``stored`` (0/1), and
-for the map ``loop_closure`` (0/1), ``reset`` (0/1: any reset, a relocalisation or not) and
-``view_match`` (the recognised node's view similarity; 0 without the map).
+*The experience-map loop* (ours, the ``default`` preset; :mod:`ratslam2.map_loop`): the map pose
+moves by the odometry and the grid's position with it; a view is compared with the nodes the
+drift model allows near the belief (a loop closure when one matches); only when none does, the
+memory recalls where the view was stored and proposes a far place as a candidate, and the robot
+relocalises when one candidate explains a sequence of views and the belief does not
+(:mod:`ratslam2.hypotheses`). The estimate is the map pose (:mod:`ratslam2.tracking`), its
+covariance the drift accumulated since the last closure.
+
+``Estimate.info`` holds ``contradiction``, ``relocalised`` (0/1), ``reset`` (0/1),
+``loop_closure`` (0/1), ``view_match`` (the best view similarity of the step), ``n_memories``
+and ``stored`` (0/1); the grid loop adds ``familiarity``, ``entropy`` (nats, summed over modules)
+and ``certainty``, the map loop ``candidates`` (places held against the belief).
 
 Configuration: :class:`ratslam2.slam_config.RatSLAM2Config`; presets: :mod:`ratslam2.presets`.
 """
@@ -29,9 +36,11 @@ from __future__ import annotations
 import numpy as np
 
 from ratslam2.belief import GridBelief, entropy
+from ratslam2.hypotheses import Hypotheses
 from ratslam2.experience import ExperienceMap
 from ratslam2.interface import (
     Estimate,
+    GaussianBelief,
     GridBelief2D,
     NotResetError,
     Pose2,
@@ -78,14 +87,18 @@ class RatSLAM2:
         scaffold = scaffold_for(cfg.scaffold, ss)
         belief = GridBelief(scaffold.modules, setup.bounds, cfg.belief, cfg.attractor)
         recall = self._make_recall(scaffold, belief, setup)
+        mc = cfg.experience_map
         tracker = None
-        if cfg.experience_map.enabled or cfg.recall.wake_steps:  # the wake test needs the nodes
-            map_ = ExperienceMap(cfg.experience_map, cfg.senses.size, keep_views=cfg.experience_map.enabled)
-            tracker = MapTracker(map_, initial_pose.as_array())
+        if mc.enabled or cfg.recall.wake_steps:  # the wake test needs the nodes
+            map_ = ExperienceMap(mc, cfg.senses.size, keep_views=mc.enabled)
+            noise = setup.odometry_noise if mc.drift_from_setup else None
+            tracker = MapTracker(map_, initial_pose.as_array(), noise=noise)
+        start = belief.cells(initial_pose.as_array())
         self._run = RunState(
             belief=belief, recall=recall, detector=KidnapDetector(cfg.relocalisation), tracker=tracker,
-            bounds=tuple(setup.bounds), states=belief.place(belief.cells(initial_pose.as_array())),
-            pose=initial_pose,
+            bounds=tuple(setup.bounds), states=None if mc.enabled else belief.place(start),
+            pose=initial_pose, cells=start if mc.enabled else None,
+            hypotheses=Hypotheses(cfg.hypotheses, mc.view_match) if mc.enabled else None,
         )
 
     # -- where the sensory vector comes from (a subclass may give another sense) ----------------
@@ -109,12 +122,40 @@ class RatSLAM2:
     def step(self, step: Step) -> Estimate:
         run = self._state()
         step = validate_step(step)
+        if self.config.experience_map.enabled:
+            return self._map_step(run, step)
+        return self._grid_step(run, step)
+
+    def _map_step(self, run: RunState, step: Step) -> Estimate:
+        """One step with the experience map (:mod:`ratslam2.map_loop`)."""
         cfg = self.config
         odo = step.odometry
-        with_map = cfg.experience_map.enabled
+        o = odo.as_array()
+        run.tracker.propagate(o, cfg.experience_map)
+        run.tracker.advance(o)
+        run.cells = run.shift_cells(run.cells, o)
+        s = self._sensory_vector(run, step)
+        done = map_update(cfg, run, s, odo)
+        run.t += 1
+        m = run.tracker.pose()
+        run.pose = Pose2(m[0], m[1], m[2])
+        info = {
+            "loop_closure": done.closure,
+            "reset": done.reset,
+            "view_match": done.view_match,
+            "contradiction": done.contradiction,
+            "relocalised": done.relocalised,
+            "candidates": float(len(run.hypotheses.candidates)),
+            "n_memories": float(run.n_memories),
+            "stored": done.stored,
+        }
+        return Estimate(run.pose, run.tracker.cov.copy(), info)
+
+    def _grid_step(self, run: RunState, step: Step) -> Estimate:
+        """One step of the report's grid loop (:mod:`ratslam2.policy`)."""
+        cfg = self.config
+        odo = step.odometry
         if run.tracker is not None:
-            if with_map:
-                run.tracker.propagate(odo.as_array(), cfg.experience_map)
             run.tracker.advance(odo.as_array())
         previous = run.states
         predicted = run.belief.predict(previous, odo, run.pose.theta)
@@ -129,14 +170,8 @@ class RatSLAM2:
             if wake and in_wake(run.tracker.map, run.belief, recollection.place, run.t, wake):
                 recollection = None  # the robot's own wake: no evidence
 
-        closure = view_match = 0.0
-        if with_map:
-            states, stored, decoded, closure, reset, relocalised, contradiction, view_match = map_update(
-                cfg, run, predicted, recollection, s, odo, certainty)
-        else:
-            states, stored, decoded, relocalised, contradiction = grid_update(
-                cfg, run, predicted, previous, recollection, s, odo, certainty)
-            reset = relocalised
+        states, stored, decoded, relocalised, contradiction = grid_update(
+            cfg, run, predicted, previous, recollection, s, odo, certainty)
         run.states = states
         run.t += 1
         if decoded is not None and decoded[0] is states:
@@ -144,16 +179,12 @@ class RatSLAM2:
         else:
             cells, var = run.belief.decode(states)
         pose = run.belief.pose(cells)
-        run.pose = Pose2(pose[0], pose[1], pose[2])  # the grid's belief, in the labels' frame
-        out = run.pose
-        if with_map:
-            m = run.tracker.pose()
-            out = Pose2(m[0], m[1], m[2])
+        run.pose = Pose2(pose[0], pose[1], pose[2])
         cov = np.diag(var / run.belief.scale ** 2)
         info = {
-            "loop_closure": closure,
-            "reset": reset,
-            "view_match": view_match,
+            "loop_closure": 0.0,
+            "reset": relocalised,
+            "view_match": 0.0,
             "familiarity": familiarity,
             "contradiction": contradiction,
             "relocalised": relocalised,
@@ -162,22 +193,27 @@ class RatSLAM2:
             "certainty": certainty,
             "stored": stored,
         }
-        return Estimate(out, cov, info)
+        return Estimate(run.pose, cov, info)
 
     # -- read-outs for plots and tests -----------------------------------------------------------
     def module_states(self) -> list[np.ndarray]:
         """Copies of the current module states, each (lambda_x, lambda_y, lambda_theta)."""
-        return [s.copy() for s in self._state("module_states").states]
+        return [s.copy() for s in self._state("module_states").grid_states()]
 
     def belief_xy(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The x-y belief over the coded range: :meth:`ratslam2.belief.GridBelief.belief_xy`."""
         run = self._state("belief_xy")
-        return run.belief.belief_xy(run.states)
+        return run.belief.belief_xy(run.grid_states())
 
-    def belief(self) -> GridBelief2D:
-        """:meth:`belief_xy` as a :class:`ratslam2.interface.GridBelief2D` (cells centred on its
-        cell centres, density in 1/m²)."""
+    def belief(self) -> GridBelief2D | GaussianBelief:
+        """The belief over position. The grid loop: :meth:`belief_xy` as a
+        :class:`ratslam2.interface.GridBelief2D` (cells centred on its cell centres, density in
+        1/m²). With the experience map: the map pose and the covariance of the drift since the
+        last closure, a :class:`ratslam2.interface.GaussianBelief` (the grid is a point there)."""
         run = self._state("belief")
+        if run.cells is not None:
+            m = run.tracker.pose()
+            return GaussianBelief(m[:2], run.tracker.cov[:2, :2].copy())
         xs, ys, p = run.belief.belief_xy(run.states)
         x_edges = _edges(xs, 1.0 / run.belief.scale[0])
         y_edges = _edges(ys, 1.0 / run.belief.scale[1])
