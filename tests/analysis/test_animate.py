@@ -72,15 +72,18 @@ def _episode(n: int = 24, kidnap_at: int = 12, seed: int = 0) -> Episode:
     )
 
 
-ESTIMATORS = {"ratslam2": "grid", "mcl:augmented": "particles", "ekf:map": "gaussian",
-              "odometry": "gaussian", "ratslam": "none"}
+# RatSLAM 2.0's grid loop (the report's system) has a grid belief; with the experience map (ours)
+# the grid is a point and the belief is the map pose's drift Gaussian
+ESTIMATORS = {"ratslam2": "gaussian", "ratslam2:report": "grid", "mcl:augmented": "particles",
+              "ekf:map": "gaussian", "odometry": "gaussian", "ratslam": "none"}
 
 
 def _estimator(name: str) -> EstimatorSpec:
     """The estimator; RatSLAM 2.0 on a small scaffold (Table 3's takes seconds to build)."""
-    if name == "ratslam2":
+    if name.startswith("ratslam2"):
         small = {"scaffold": {"modules": [[3, 3, 3], [4, 4, 4]], "n_h": 100}}
-        return EstimatorSpec("ratslam2", params=small, label="ratslam2")
+        preset = name.partition(":")[2] or None
+        return EstimatorSpec("ratslam2", preset=preset, params=small, label=name)
     return parse_estimator(name)
 
 

@@ -250,7 +250,8 @@ def test_revisits_without_kidnap_trigger_no_relocalisation(mode):
     setup, start, steps, truth = _world(230)
     est = _run(RatSLAM2(_ours() if mode == "map" else _grid()), setup, start, steps)
     assert sum(e.info["relocalised"] for e in est) == 0 and sum(e.info["reset"] for e in est) == 0
-    assert max(e.info["familiarity"] for e in est[110:]) > 0.9  # the second lap is familiar
+    key = "view_match" if mode == "map" else "familiarity"  # the map loop matches nodes' views
+    assert max(e.info[key] for e in est[110:]) > 0.9  # the second lap is familiar
 
 
 def test_loop_closures_pull_the_second_lap_back_from_the_drift():
