@@ -24,7 +24,6 @@ import pandas as pd
 from analysis import family_tables
 from analysis.io import save_figure
 from ratslam2.paths import slug
-from scenarios.episode import load_arrays
 
 __all__ = ["ReportFigure", "error_columns", "report_figures", "scenario_labels"]
 

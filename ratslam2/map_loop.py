@@ -192,7 +192,7 @@ def _propose(config, run: RunState, s: np.ndarray, usable: np.ndarray, mean) -> 
     """Recall where the view was stored (Algorithm 3) and propose the best-matching recalled node
     that the drift model does not allow as a candidate place."""
     mc = config.experience_map
-    tr, m = run.tracker, run.tracker.map
+    m = run.tracker.map
     # only nodes made before the robot's wake are proposed, so the wake needs no test of its own
     recollection = run.recall.recall(s, familiarity=False, place=False)
     wake = config.recall.wake_steps

@@ -2,14 +2,15 @@
 
 The report's section 4 proposes the remedy its experiments lacked (erratum 10): detect a kidnap
 from the disagreement of the odometric belief and the place recalled from the senses, then
-relocalise from the senses. :class:`KidnapDetector` is the one detector both loops of
-:class:`ratslam2.slam.RatSLAM2` use. Each step the loop offers it a place (m, m, rad) that a
+relocalise from the senses. :class:`KidnapDetector` is the grid loop's detector
+(:mod:`ratslam2.policy`; the experience-map loop weighs competing places instead:
+:mod:`ratslam2.hypotheses`). Each step the loop offers it a place (m, m, rad) that a
 recognised view puts the robot at and that contradicts the belief; the detector keeps that
 place as the *candidate*, moved with the robot by the odometry, and counts the *streak* of
 offers that agree with it (within ``consistency`` m and ``consistency_heading`` rad). Steps with
 no offer are neutral; the candidate expires ``patience`` steps after its last offer, and a view
 that confirms the belief drops it. Once the streak reaches ``steps`` the loop relocalises. While
-a candidate is pending, the loops store nothing, so a kidnapped robot does not label views with
+a candidate is pending, the loop stores nothing, so a kidnapped robot does not label views with
 its wrong belief.
 """
 
