@@ -174,13 +174,19 @@ class _SlamEKF(ExtendedKalmanFilter):
         pose = self.x[:3, 0]
         Jx = jacobian_inverse_pose(pose, measurement)
         Jz = jacobian_inverse_measurement(pose, measurement)
-        n = self.dim_x
         cross = Jx @ self.P[:3, :]  # (2, n)
+        return self._append(position, Jx @ self.P[:3, :3] @ Jx.T + Jz @ measurement_covariance @ Jz.T, cross)
+
+    def _append(self, position, covariance: np.ndarray, cross: np.ndarray | None = None) -> int:
+        """Grow the state by a 2-D block at ``position`` with ``covariance`` (2 x 2) and its
+        ``cross`` covariance with the state so far (2 x n; zero when None); its state offset."""
+        n = self.dim_x
         P = np.zeros((n + 2, n + 2))
         P[:n, :n] = self.P
-        P[n:, :n] = cross
-        P[:n, n:] = cross.T
-        P[n:, n:] = Jx @ self.P[:3, :3] @ Jx.T + Jz @ measurement_covariance @ Jz.T
+        if cross is not None:
+            P[n:, :n] = cross
+            P[:n, n:] = cross.T
+        P[n:, n:] = covariance
         self.P = P
         self.x = np.vstack([self.x, np.asarray(position, dtype=float).reshape(2, 1)])
         # filterpy sizes these once in __init__; the Joseph update uses _I, so they must grow.

@@ -96,19 +96,7 @@ class _RangeFilter(_SlamEKF):
 
     def add_beacon(self, position: np.ndarray, covariance: np.ndarray) -> int:
         """Append a beacon at ``position`` with ``covariance``, uncorrelated; its state offset."""
-        n = self.dim_x
-        P = np.zeros((n + 2, n + 2))
-        P[:n, :n] = self.P
-        P[n:, n:] = covariance
-        self.P = P
-        self.x = np.vstack([self.x, np.asarray(position, dtype=float).reshape(2, 1)])
-        self.dim_x = n + 2
-        self._I = np.eye(self.dim_x)
-        self.F = np.eye(self.dim_x)
-        self.Q = np.zeros((self.dim_x, self.dim_x))
-        self.K = np.zeros((self.dim_x, self.dim_z))
-        self.x_post, self.P_post = self.x.copy(), self.P.copy()
-        return n
+        return self._append(position, covariance)
 
 
 def _h(x, beacon):
