@@ -1,12 +1,11 @@
 """The contract suite over every built-in estimator and preset, and proof that it catches faults."""
 
 import math
-from dataclasses import replace
 
 import numpy as np
 import pytest
 
-from analysis.estimators import BUILTIN, EstimatorSpec
+from tests.builtin_cases import builtin_cases, small_builder
 from ratslam2.contract import ContractError, check_estimator, feed, synthetic_episode
 from ratslam2.interface import (
     Estimate,
@@ -20,34 +19,9 @@ from ratslam2.interface import (
 )
 
 
-def _cases():
-    out = []
-    for name in sorted(BUILTIN):
-        spec = EstimatorSpec(name)
-        try:
-            cls = spec.estimator_class()
-        except ValueError as exc:  # a registered estimator whose module has not landed yet
-            out.append(pytest.param(name, None, marks=pytest.mark.skip(reason=str(exc))))
-            continue
-        for preset in sorted(getattr(cls, "presets", None) or {"default": None}):
-            out.append(pytest.param(name, preset, id=f"{name}:{preset}"))
-    return out
-
-
-def _small_ratslam2(spec: EstimatorSpec):
-    """RatSLAM 2.0's preset on a small scaffold (modules 3x3x3 and 4x4x4, N_h = 100): the
-    contract is about the interface, and Table 3's 64,000-pattern scaffold takes seconds."""
-    cfg = spec.config()
-    small = replace(cfg, scaffold=replace(cfg.scaffold, modules=((3, 3, 3), (4, 4, 4)), n_h=100))
-    cls = spec.estimator_class()
-    return lambda: cls(small)
-
-
-@pytest.mark.parametrize("name, preset", _cases())
+@pytest.mark.parametrize("name, preset", builtin_cases())
 def test_every_builtin_estimator_and_preset_passes_the_contract(name, preset):
-    spec = EstimatorSpec(name, preset)
-    build = _small_ratslam2(spec) if name.startswith("ratslam2") else spec.build
-    passed = check_estimator(build, n_steps=10)
+    passed = check_estimator(small_builder(name, preset), n_steps=10)
     assert len(passed) == 4
 
 

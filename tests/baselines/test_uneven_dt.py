@@ -15,34 +15,11 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from analysis.estimators import BUILTIN, EstimatorSpec
+from tests.builtin_cases import builtin_cases, small_builder
 from ratslam2.contract import feed, synthetic_episode
 from ratslam2.interface import Odometry, Step
 
 N_STEPS = 30
-
-
-def _cases():
-    out = []
-    for name in sorted(BUILTIN):
-        spec = EstimatorSpec(name)
-        try:
-            cls = spec.estimator_class()
-        except ValueError as exc:  # a registered estimator whose module has not landed yet
-            out.append(pytest.param(name, None, marks=pytest.mark.skip(reason=str(exc))))
-            continue
-        for preset in sorted(getattr(cls, "presets", None) or {"default": None}):
-            out.append(pytest.param(name, preset, id=f"{name}:{preset}"))
-    return out
-
-
-def _build(name, preset):
-    spec = EstimatorSpec(name, preset)
-    if name != "ratslam2":
-        return spec.build()
-    cfg = spec.config()  # a small scaffold: the interface is under test, not Table 3's scale
-    small = replace(cfg, scaffold=replace(cfg.scaffold, modules=((3, 3, 3), (4, 4, 4)), n_h=100))
-    return spec.estimator_class()(small)
 
 
 def _streams():
@@ -73,11 +50,11 @@ def _run(est, ep, steps, setup):
     return np.array(rows)
 
 
-@pytest.mark.parametrize("name, preset", _cases())
+@pytest.mark.parametrize("name, preset", builtin_cases())
 def test_uneven_time_steps_run_finite_and_change_nothing(name, preset):
     ep, even, uneven, nominal = _streams()
     assert np.ptp([s.odometry.dt for s in uneven]) > 1.0  # genuinely uneven
-    est = _build(name, preset)
+    est = small_builder(name, preset)()
     a = _run(est, ep, even, ep.setup)
     b = _run(est, ep, uneven, replace(ep.setup, dt=nominal))
     assert np.all(np.isfinite(b[:, :3]))
