@@ -26,9 +26,8 @@ mapped ground and does not see what the map says it should) or its evidence to r
 ``long_path`` m (the belief is in unmapped ground, where only a long consistent sequence
 outweighs the odometry). A view ``H0`` explains drops every candidate.
 
-While a candidate has support and ``H0`` none, and for ``lost_steps`` steps after ``H0`` is
-contradicted ``min_misses`` times without support, the map stores nothing: views are not
-labelled with a belief in doubt.
+While a candidate has support and ``H0`` none, the map stores nothing: views are not labelled
+with a belief in doubt.
 """
 
 from __future__ import annotations
@@ -76,9 +75,6 @@ class HypothesesConfig:
         Distance (m, > 0) within which two candidates are one.
     max_candidates : int
         Candidates kept (>= 1; the best supported).
-    lost_steps : int
-        Steps (>= 0) the map stores nothing after the belief is contradicted ``min_misses``
-        times without support.
     """
 
     radius: float = 1.0
@@ -93,7 +89,6 @@ class HypothesesConfig:
     patience: int = 30
     merge: float = 0.6
     max_candidates: int = 4
-    lost_steps: int = 0
 
     def __post_init__(self) -> None:
         o = "hypotheses"
@@ -101,7 +96,7 @@ class HypothesesConfig:
             check_positive(o, name, getattr(self, name))
         check_positive(o, "min_path", self.min_path, allow_zero=True)
         for name, low in (("min_support", 1), ("min_nodes", 1), ("min_misses", 1), ("patience", 1),
-                          ("max_candidates", 1), ("lost_steps", 0)):
+                          ("max_candidates", 1)):
             check_integer(o, name, getattr(self, name), minimum=low)
         v = self.miss_below
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not -1.0 < v <= 1.0:
@@ -158,12 +153,11 @@ class Hypotheses:
         self.view_match = float(view_match)
         self.candidates: list[Candidate] = []
         self.h0_misses = 0  #: contradictions of the belief since its last support
-        self.lost = 0  #: steps left during which the map stores nothing
 
     @property
     def doubt(self) -> bool:
-        """Whether the belief is in doubt (store nothing): a supported candidate, or lost."""
-        return self.lost > 0 or any(c.support >= 2 for c in self.candidates)
+        """Whether the belief is in doubt (store nothing): a candidate has support."""
+        return any(c.support >= 2 for c in self.candidates)
 
     def move(self, odometry: np.ndarray) -> None:
         """Carry every candidate by one odometry step ``(dx, dy, dtheta)``; age them."""
@@ -176,21 +170,16 @@ class Hypotheses:
             if c.idle <= self.config.patience:
                 keep.append(c)
         self.candidates = keep
-        if self.lost > 0:
-            self.lost -= 1
 
     def belief(self, explained: bool, contradicted: bool) -> None:
         """The belief's evidence this step: a view it explains drops every candidate."""
         if explained:
             self.candidates = []
             self.h0_misses = 0
-            self.lost = 0
         elif contradicted:
             self.h0_misses += 1
             for c in self.candidates:
                 c.misses += 1
-            if self.h0_misses >= self.config.min_misses:
-                self.lost = self.config.lost_steps
 
     def propose(self, pose: np.ndarray, node: int) -> None:
         """A far node recognised by recall: a candidate at its pose (or support for one there)."""
@@ -254,5 +243,4 @@ class Hypotheses:
         """Forget every candidate and the belief's misses (after a relocalisation)."""
         self.candidates = []
         self.h0_misses = 0
-        self.lost = 0
 

@@ -47,11 +47,11 @@ __all__ = ["MapStep", "map_update"]
 class MapStep:
     """What one step of the loop did (the estimator's ``info``)."""
 
-    __slots__ = ("closure", "reset", "relocalised", "contradiction", "view_match", "stored", "recalled")
+    __slots__ = ("closure", "reset", "relocalised", "contradiction", "view_match", "stored")
 
     def __init__(self) -> None:
         self.closure = self.reset = self.relocalised = self.contradiction = 0.0
-        self.view_match = self.stored = self.recalled = 0.0
+        self.view_match = self.stored = 0.0
 
 
 def _arrive(run: RunState, node: int, delta: np.ndarray | None = None) -> None:
