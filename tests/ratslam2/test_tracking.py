@@ -1,0 +1,49 @@
+"""The experience map's tracker: its drift covariance against the matrix form, the link
+variances from the calibrated noise."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ratslam2.experience import ExperienceMap, ExperienceMapConfig
+from ratslam2.interface import OdometryNoise
+from ratslam2.tracking import MapTracker
+
+NOISE = OdometryNoise(translation_floor=0.01, translation_fraction=0.05, rotation_floor=0.002,
+                      rotation_fraction=0.1, rotation_per_metre=0.02)
+
+
+def test_propagation_is_f_p_ft_plus_q_with_the_calibrated_noise():
+    rng = np.random.default_rng(5)
+    cfg = ExperienceMapConfig(enabled=True)
+    tr = MapTracker(ExperienceMap(cfg, 4, keep_views=False), np.array([1.0, 2.0, 0.3]), noise=NOISE)
+    p = np.zeros((3, 3))
+    for _ in range(50):
+        u = np.array([rng.uniform(0, 0.2), rng.normal(0, 0.02), rng.normal(0, 0.1)])
+        th = tr.pose()[2]
+        wx = math.cos(th) * u[0] - math.sin(th) * u[1]
+        wy = math.sin(th) * u[0] + math.cos(th) * u[1]
+        f = np.array([[1.0, 0.0, -wy], [0.0, 1.0, wx], [0.0, 0.0, 1.0]])
+        s = NOISE.sigmas(*u)
+        p = f @ p @ f.T + np.diag(s ** 2)
+        tr.propagate(u, cfg)
+        tr.advance(u)
+        np.testing.assert_allclose(tr.cov, p, rtol=1e-12, atol=1e-15)
+
+
+def test_a_link_carries_the_summed_calibrated_variances_of_its_steps():
+    cfg = ExperienceMapConfig(enabled=True)
+    m = ExperienceMap(cfg, 4, keep_views=False)
+    tr = MapTracker(m, np.zeros(3), noise=NOISE)
+    tr.new_node(np.zeros(3), 0, None)
+    steps = [np.array([0.1, 0.0, 0.05])] * 7
+    for u in steps:
+        tr.propagate(u, cfg)
+        tr.advance(u)
+    tr.new_node(np.zeros(3), 7, None)
+    want_xy = sum(NOISE.sigmas(*u)[0] ** 2 for u in steps)
+    want_th = sum(NOISE.sigmas(*u)[2] ** 2 for u in steps)
+    assert m.n_links == 1
+    np.testing.assert_allclose(m._links_var[0], (want_xy, want_th), rtol=1e-12)
