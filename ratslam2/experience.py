@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.sparse.linalg import spsolve
+from scipy.sparse.linalg import splu
 
 from ratslam2.angles import wrap_angle
 from ratslam2.config import check_integer, check_positive
@@ -147,18 +147,19 @@ def _laplacian_solve(n, i, j, w, target, fixed, prior):
     ci, cj = col[i], col[j]
     fi, fj = ci >= 0, cj >= 0
     both = fi & fj
-    rows = np.concatenate([ci[fi], cj[fj], ci[both], cj[both]])
-    cols = np.concatenate([ci[fi], cj[fj], cj[both], ci[both]])
-    vals = np.concatenate([w[fi], w[fj], -w[both], -w[both]])
     eps = 1e-9 * max(float(w.max()), 1.0)
-    a = sp.coo_matrix((vals, (rows, cols)), shape=(nf, nf)).tocsc() + sp.identity(nf, format="csc") * eps
+    diag = np.arange(nf)
+    rows = np.concatenate([ci[fi], cj[fj], ci[both], cj[both], diag])
+    cols = np.concatenate([ci[fi], cj[fj], cj[both], ci[both], diag])
+    vals = np.concatenate([w[fi], w[fj], -w[both], -w[both], np.full(nf, eps)])
+    a = sp.csc_matrix((vals, (rows, cols)), shape=(nf, nf))  # duplicates are summed
     rhs = eps * prior[free]
     # row j: w (u_j - u_i) = w t, with a fixed u_i moved to the right; row i likewise
     np.add.at(rhs, cj[fj], w[fj, None] * (t[fj] + np.where(fi[fj, None], 0.0, prior[i[fj]])))
     np.add.at(rhs, ci[fi], w[fi, None] * (-t[fi] + np.where(fj[fi, None], 0.0, prior[j[fi]])))
     sol = prior.copy()
     if nf:
-        sol[free] = spsolve(a, rhs).reshape(nf, -1)
+        sol[free] = _spd_solve(a, rhs).reshape(nf, -1)
     return sol.reshape((n,) + target.shape[1:])
 
 
@@ -220,11 +221,10 @@ def solve_pose_graph(poses, i, j, rel, var_xy, var_theta, fixed=(0,), iterations
     free[fixed] = False
     col = np.full(n, -1, dtype=np.int64)
     col[free] = np.arange(int(free.sum()))
+    nf = int(free.sum())
     for _ in range(iterations):
-        r, rows, cols, vals = _linearise(out, i, j, rel, sig, col)
-        jac = sp.csr_matrix((vals, (rows, cols)), shape=(3 * len(i), 3 * int(free.sum())))
-        h = (jac.T @ jac).tocsc() + sp.identity(jac.shape[1], format="csc") * 1e-9
-        dx = spsolve(h, -(jac.T @ r)).reshape(-1, 3)
+        h, g = _normal_equations(out, i, j, rel, sig, col, nf)
+        dx = _spd_solve(h, -g).reshape(-1, 3)
         out[free] += dx
         if float(np.abs(dx).max(initial=0.0)) < tolerance:
             break
@@ -232,38 +232,58 @@ def solve_pose_graph(poses, i, j, rel, var_xy, var_theta, fixed=(0,), iterations
     return out
 
 
-def _linearise(poses, i, j, rel, sig, col):
-    """Whitened residuals of every link and the nonzeros of their Jacobian (free nodes only).
+def _spd_solve(a, b):
+    """``a^-1 b`` for a sparse symmetric positive definite ``a`` (CSC): SuperLU with a symmetric
+    ordering and no pivoting, which keeps the fill of a pose graph's normal equations small."""
+    return splu(a, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                options={"SymmetricMode": True}).solve(b)
+
+
+def _normal_equations(poses, i, j, rel, sig, col, nf):
+    """The Gauss-Newton normal equations ``(J^T J + 1e-9 I, J^T e)`` of every link's whitened
+    residual, over the ``nf`` free nodes (``col``: a node's index among them, -1 if fixed).
 
     For the link ``i -> j`` measuring ``z``: ``e = [R_i^T (t_j - t_i) - z_t, wrap(theta_j -
-    theta_i - z_theta)]``.
+    theta_i - z_theta)]``, whitened by ``sig`` (one over each component's standard deviation);
+    its Jacobian blocks ``A = de/dx_i`` and ``B = de/dx_j`` add ``A^T A``, ``B^T B``, ``A^T B``
+    and ``B^T A`` to the matrix and ``A^T e``, ``B^T e`` to the vector.
     """
     c, s = np.cos(poses[i, 2]), np.sin(poses[i, 2])
     d = poses[j, :2] - poses[i, :2]
-    e = np.empty((len(i), 3))
+    n_links = len(i)
+    e = np.empty((n_links, 3))
     e[:, 0] = c * d[:, 0] + s * d[:, 1] - rel[:, 0]
     e[:, 1] = -s * d[:, 0] + c * d[:, 1] - rel[:, 1]
     e[:, 2] = wrap_angle(poses[j, 2] - poses[i, 2] - rel[:, 2])
-    # d e / d (x_i, y_i, th_i) and d e / d (x_j, y_j, th_j), each (L, 3, 3)
-    zero, one = np.zeros_like(c), np.ones_like(c)
-    ji = np.stack([np.stack([-c, -s, -s * d[:, 0] + c * d[:, 1]], 1),
-                   np.stack([s, -c, -c * d[:, 0] - s * d[:, 1]], 1),
-                   np.stack([zero, zero, -one], 1)], 1)
-    jj = np.stack([np.stack([c, s, zero], 1),
-                   np.stack([-s, c, zero], 1),
-                   np.stack([zero, zero, one], 1)], 1)
-    ji *= sig[:, :, None]
-    jj *= sig[:, :, None]
-    link_rows = 3 * np.arange(len(i))
-    rows, cols, vals = [], [], []
-    for node, block in ((i, ji), (j, jj)):
-        keep = col[node] >= 0
-        r = (link_rows[keep][:, None, None] + np.arange(3)[None, :, None]).repeat(3, axis=2)
-        k = (3 * col[node][keep][:, None, None] + np.arange(3)[None, None, :]).repeat(3, axis=1)
-        rows.append(r.ravel())
-        cols.append(k.ravel())
+    e *= sig
+    a = np.zeros((n_links, 3, 3))
+    a[:, 0, 0], a[:, 0, 1], a[:, 0, 2] = -c, -s, -s * d[:, 0] + c * d[:, 1]
+    a[:, 1, 0], a[:, 1, 1], a[:, 1, 2] = s, -c, -c * d[:, 0] - s * d[:, 1]
+    a[:, 2, 2] = -1.0
+    b = np.zeros((n_links, 3, 3))
+    b[:, 0, 0], b[:, 0, 1], b[:, 1, 0], b[:, 1, 1] = c, s, -s, c
+    b[:, 2, 2] = 1.0
+    a *= sig[:, :, None]
+    b *= sig[:, :, None]
+    ab = np.einsum("lki,lkj->lij", a, b)
+    blocks = (((i, i), np.einsum("lki,lkj->lij", a, a)), ((j, j), np.einsum("lki,lkj->lij", b, b)),
+              ((i, j), ab), ((j, i), ab.transpose(0, 2, 1)))
+    r3 = np.arange(3)
+    rows, cols, vals = [np.arange(3 * nf)], [np.arange(3 * nf)], [np.full(3 * nf, 1e-9)]
+    for (p, q), block in blocks:
+        keep = (col[p] >= 0) & (col[q] >= 0)
+        k = int(keep.sum())
+        rows.append(np.broadcast_to((3 * col[p][keep])[:, None, None] + r3[None, :, None], (k, 3, 3)).ravel())
+        cols.append(np.broadcast_to((3 * col[q][keep])[:, None, None] + r3[None, None, :], (k, 3, 3)).ravel())
         vals.append(block[keep].ravel())
-    return (e * sig).ravel(), np.concatenate(rows), np.concatenate(cols), np.concatenate(vals)
+    h = sp.csc_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                      shape=(3 * nf, 3 * nf))  # duplicates (a node in several links) are summed
+    g = np.zeros(3 * nf)
+    for node, jac in ((i, a), (j, b)):
+        keep = col[node] >= 0
+        g += np.bincount((3 * col[node][keep][:, None] + r3).ravel(),
+                         weights=np.einsum("lki,lk->li", jac[keep], e[keep]).ravel(), minlength=3 * nf)
+    return h, g
 
 
 class ExperienceMap:

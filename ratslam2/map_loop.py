@@ -40,6 +40,7 @@ from ratslam2.hypotheses import near_nodes
 from ratslam2.relocalise import contradiction as contradiction_of
 from ratslam2.run_state import PendingClosure, RunState
 from ratslam2.se2 import between, compose
+from ratslam2.tracking import squared_mahalanobis
 
 __all__ = ["MapStep", "map_update"]
 
@@ -98,9 +99,7 @@ def _gated(run: RunState, mc, usable: np.ndarray, heading_window: float) -> tupl
     if idx.size == 0:
         return idx, nu[idx]
     r = np.diag([r2, r2, mc.recognition_heading ** 2])
-    s = tr.cov + covs[idx] + r
-    m2 = np.einsum("ij,ij->i", nu[idx], np.linalg.solve(s, nu[idx][:, :, None])[:, :, 0])
-    ok = m2 <= mc.gate
+    ok = squared_mahalanobis(nu[idx], tr.cov + covs[idx] + r) <= mc.gate
     return idx[ok], nu[idx[ok]]
 
 
@@ -185,7 +184,7 @@ def _m2(run: RunState, mc, pose: np.ndarray, node: int | None = None) -> float:
     nu[2] = wrap_angle(nu[2])
     r = np.diag([mc.recognition_sigma ** 2] * 2 + [mc.recognition_heading ** 2])
     cov = tr.cov + r + (tr.map.covs[node] if node is not None else 0.0)
-    return float(nu @ np.linalg.solve(cov, nu))
+    return float(squared_mahalanobis(nu[None], cov[None])[0])
 
 
 def _propose(config, run: RunState, s: np.ndarray, usable: np.ndarray, mean) -> None:

@@ -272,6 +272,12 @@ class MemoryConfig:
         (n_s for W_hs, n_h for W_sh): the normaliser of the error norm in Algorithm 4.
     dtype : {"float64", "float32"}
         Floating type of the weights and of recall.
+    learn_views : bool
+        Learn the h -> s map W_sh as well (the report learns both directions; Algorithm 3's
+        familiarity test recalls a view from a place with it). False: only W_hs is learned, and
+        ``recall_s`` and ``weights_sh`` raise ValueError. The experience-map loop never recalls
+        a view, and the n_h x n_h inhibition update of W_sh is most of the cost of a store
+        (``docs/findings.md``), so the ``ratslam2`` preset turns it off.
     """
 
     kind: str = "iterative-pinv"
@@ -286,6 +292,7 @@ class MemoryConfig:
     m_hs: float = 1.0
     m_sh: float = 1.0
     dtype: str = "float64"
+    learn_views: bool = True
 
     def __post_init__(self):
         if self.kind not in KINDS:
@@ -314,6 +321,8 @@ class MemoryConfig:
             raise ValueError(f"forgetting must be true or false, got {self.forgetting!r}")
         if self.dtype not in _DTYPES:
             raise ValueError(f"dtype must be one of {', '.join(_DTYPES)}, got {self.dtype!r}")
+        if not isinstance(self.learn_views, bool):
+            raise ValueError(f"learn_views must be true or false, got {self.learn_views!r}")
 
 
 # --------------------------------------------------------------------------------------------
@@ -351,6 +360,12 @@ class _LearnerBase:
         self.n_h = int(n_h)
         self.n_stored = 0
         self.dtype = np.dtype(config.dtype)
+        self.learn_views = bool(config.learn_views)
+
+    def _check_views(self) -> None:
+        if not self.learn_views:
+            raise ValueError("memory.learn_views is false: W_sh is not learned, so no view can be "
+                             "recalled from a hippocampal state")
 
     # -- validation ----------------------------------------------------------------------
     def _vector(self, name: str, x, n: int) -> np.ndarray:
@@ -384,6 +399,7 @@ class _LearnerBase:
     @property
     def weights_sh(self) -> np.ndarray:
         """W_sh, shape (n_s, n_h) (read-only view)."""
+        self._check_views()
         v = self._w_sh.view()
         v.flags.writeable = False
         return v
@@ -457,6 +473,8 @@ class HebbianLearner(_LearnerBase):
             upd_sh = (s, hc, d_h)
             upd_hs = (hc, s, d_s)
         for w, (left, right, d) in ((self._w_sh, upd_sh), (self._w_hs, upd_hs)):
+            if w is self._w_sh and not self.learn_views:
+                continue
             if d > 0.0:
                 self._ger(1.0 / d, left, right, a=w, overwrite_a=1)  # w += left right^T / d
 
@@ -502,6 +520,8 @@ class AnalyticPinvLearner(_LearnerBase):
         k = self.n_stored
         s, h = self._s[:, :k], self._h[:, :k]
         self._w_hs = pinv_weights(s, h, self.config.rcond)
+        if not self.learn_views:
+            return
         if self._padded:
             # A place seen twice keeps its latest image (S_pad has one column per place).
             last = {}
@@ -525,6 +545,7 @@ class AnalyticPinvLearner(_LearnerBase):
     @property
     def weights_sh(self) -> np.ndarray:
         """W_sh = S H^+, shape (n_s, n_h)."""
+        self._check_views()
         if self._w_sh is None:
             self._solve()
         v = self._w_sh.view()
@@ -544,9 +565,10 @@ class IterativePinvLearner(_LearnerBase):
         super().__init__(config, n_s, n_h)
         dt = self.dtype
         self._w_hs = np.zeros((self.n_h, self.n_s), dtype=dt, order="F")
-        self._w_sh = np.zeros((self.n_s, self.n_h), dtype=dt, order="F")
         self._theta_hs = np.asfortranarray(np.eye(self.n_s, dtype=dt) / config.epsilon_hs**2)
-        self._theta_sh = np.asfortranarray(np.eye(self.n_h, dtype=dt) / config.epsilon_sh**2)
+        if self.learn_views:
+            self._w_sh = np.zeros((self.n_s, self.n_h), dtype=dt, order="F")
+            self._theta_sh = np.asfortranarray(np.eye(self.n_h, dtype=dt) / config.epsilon_sh**2)
         self._blas = _blas.get_blas_funcs(("symv", "syr", "ger"), dtype=dt)
         if config.forgetting:
             self._alpha_hs, self._alpha_sh = 1.0 / config.epsilon_hs, 1.0 / config.epsilon_sh
@@ -558,6 +580,8 @@ class IterativePinvLearner(_LearnerBase):
     def _learn(self, s: np.ndarray, h: np.ndarray) -> None:
         greville_update(self._w_hs, self._theta_hs, s, h, alpha=self._alpha_hs,
                         m_norm=self._m_hs, blas=self._blas)
+        if not self.learn_views:
+            return
         greville_update(self._w_sh, self._theta_sh, h, s, alpha=self._alpha_sh,
                         m_norm=self._m_sh, blas=self._blas)
 
@@ -574,6 +598,7 @@ class IterativePinvLearner(_LearnerBase):
     @property
     def inhibition_sh(self) -> np.ndarray:
         """Theta_sh, shape (n_h, n_h) (a symmetric copy)."""
+        self._check_views()
         return self._symmetric(self._theta_sh)
 
 

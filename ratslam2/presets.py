@@ -11,6 +11,7 @@ from __future__ import annotations
 from dataclasses import replace
 
 from ratslam2.experience import ExperienceMapConfig
+from ratslam2.memory import MemoryConfig
 from ratslam2.senses import SensesConfig
 from ratslam2.slam_config import (
     AttractorConfig,
@@ -30,6 +31,7 @@ REPORT = RatSLAM2Config()
 #: Ours.
 OURS = RatSLAM2Config(
     scaffold=replace(TABLE3_SCAFFOLD, psi=0.9),  # Table 2's psi: 10 % of h active
+    memory=MemoryConfig(learn_views=False),  # the map loop never recalls a view from a place
     senses=SensesConfig(rows=8, cols=12, colour=True),
     attractor=AttractorConfig(enabled=False),
     belief=BeliefConfig(smoothing="subcell-argmax", subcell_window=2, decode="crt-mean"),

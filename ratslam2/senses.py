@@ -129,6 +129,10 @@ def normalise(vector: np.ndarray, method: str = "unit") -> np.ndarray:
     v = np.asarray(vector, dtype=float)
     if method == "none":
         return v.copy()
+    if v.ndim == 1:  # one vector (every step's view): the same, without the batch's broadcasting
+        centred = v - v.mean()
+        scale = math.sqrt(float(centred @ centred)) if method == "unit" else float(centred.std())
+        return centred / scale if scale > 1e-12 else np.zeros_like(centred)
     centred = v - v.mean(axis=-1, keepdims=True)
     if method == "unit":
         scale = np.linalg.norm(centred, axis=-1, keepdims=True)
@@ -203,9 +207,11 @@ class Senses:
             raise ValueError(
                 f"image must have shape ({self.image_shape[0]}, {self.image_shape[1]}, 3), got {img.shape}"
             )
-        if self.config.colour:
-            img = img.astype(float) / 255.0
-            return np.concatenate([(self._rows @ img[:, :, c] @ self._cols_t).reshape(-1) for c in range(3)])
+        if self.config.colour:  # rows of every channel at once, then the columns of all three
+            h, w = self.image_shape
+            r = (self._rows @ img.reshape(h, 3 * w)).reshape(-1, w, 3)
+            r = np.ascontiguousarray(r.transpose(2, 0, 1)).reshape(-1, w)
+            return (r @ self._cols_t).reshape(-1) / 255.0
         g = img.astype(float) @ self._luma
         return (self._rows @ g @ self._cols_t).reshape(-1)
 

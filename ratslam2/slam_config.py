@@ -224,6 +224,9 @@ class RatSLAM2Config:
                           ("relocalisation", RelocalisationConfig),
                           ("experience_map", ExperienceMapConfig), ("hypotheses", HypothesesConfig)):
             _section(o, name, getattr(self, name), cls)
+        if not self.memory.learn_views and not self.experience_map.enabled:
+            raise ValueError(f"{o}.memory.learn_views = false needs experience_map.enabled: the grid "
+                             "loop's familiarity test recalls a view from a place")
         if any(len(m) != 3 for m in self.scaffold.modules):
             raise ValueError(f"{o}.scaffold.modules must be 3-D (x, y, theta) modules, "
                              f"got {self.scaffold.modules}")

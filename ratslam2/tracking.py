@@ -19,7 +19,20 @@ from ratslam2.angles import wrap_angle
 from ratslam2.experience import ExperienceMap, ExperienceMapConfig
 from ratslam2.se2 import compose
 
-__all__ = ["MapTracker"]
+__all__ = ["MapTracker", "squared_mahalanobis"]
+
+
+def squared_mahalanobis(nu: np.ndarray, cov: np.ndarray) -> np.ndarray:
+    """``nu_k^T cov_k^-1 nu_k`` for innovations ``nu`` (k, 3) and symmetric positive definite
+    covariances ``cov`` (k, 3, 3), by the closed-form inverse (cofactors over the determinant).
+    """
+    a, b, c = cov[:, 0, 0], cov[:, 0, 1], cov[:, 0, 2]
+    d, e, f = cov[:, 1, 1], cov[:, 1, 2], cov[:, 2, 2]
+    ca, cb, cc = d * f - e * e, c * e - b * f, b * e - c * d  # first row of the adjugate
+    cd, ce, cf = a * f - c * c, b * c - a * e, a * d - b * b
+    x, y, z = nu[:, 0], nu[:, 1], nu[:, 2]
+    q = ca * x * x + cd * y * y + cf * z * z + 2.0 * (cb * x * y + cc * x * z + ce * y * z)
+    return q / (a * ca + b * cb + c * cc)
 
 
 class MapTracker:

@@ -351,3 +351,27 @@ def test_hippocampal_mean_of_sparse_init_uses_the_normal_approximation():
     assert hippocampal_mean(m, theta, gamma=gamma) == pytest.approx(approx, abs=1e-3)
     true = np.maximum((rng.normal(size=(300_000, m)) * (rng.random((300_000, m)) < gamma)).sum(1) - theta, 0).mean()
     assert abs(true - approx) > 5e-3
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_without_learn_views_w_hs_is_the_same_and_no_view_can_be_recalled(kind):
+    s, h = _pairs(11, 6)
+    both = make_learner(_config(kind), N_S, N_H)
+    one = make_learner(_config(kind, learn_views=False), N_S, N_H)
+    both.learn_sequence(s, h)
+    one.learn_sequence(s, h)
+    np.testing.assert_array_equal(one.weights_hs, both.weights_hs)
+    np.testing.assert_array_equal(one.recall_h(s), both.recall_h(s))
+    with pytest.raises(ValueError, match="learn_views"):
+        one.recall_s(h)
+    with pytest.raises(ValueError, match="learn_views"):
+        one.weights_sh
+
+
+def test_learn_views_off_is_refused_for_the_grid_loop():
+    from ratslam2.slam_config import RatSLAM2Config
+
+    with pytest.raises(ValueError, match="learn_views"):
+        RatSLAM2Config(memory=MemoryConfig(learn_views=False))
+    with pytest.raises(ValueError, match="learn_views"):
+        MemoryConfig(learn_views="no")

@@ -88,3 +88,40 @@ def test_colour_keeps_the_channels():
     grey_twin = img[..., [1, 0, 2]]  # same luma ordering differs: green image
     assert not np.allclose(Senses(SensesConfig(rows=2, cols=2, colour=True), (4, 4)).vector(grey_twin),
                            Senses(SensesConfig(rows=2, cols=2, colour=True), (4, 4)).vector(img))
+
+
+def _area_mean_slow(channel, rows, cols):
+    """Each output pixel as the overlap-weighted mean of the input pixels under it (direct loop)."""
+    h, w = channel.shape
+    out = np.zeros((rows, cols))
+    for r in range(rows):
+        y0, y1 = r * h / rows, (r + 1) * h / rows
+        for c in range(cols):
+            x0, x1 = c * w / cols, (c + 1) * w / cols
+            total = weight = 0.0
+            for y in range(h):
+                wy = max(0.0, min(y1, y + 1) - max(y0, y))
+                for x in range(w):
+                    wx = max(0.0, min(x1, x + 1) - max(x0, x))
+                    total += wy * wx * channel[y, x]
+                    weight += wy * wx
+            out[r, c] = total / weight
+    return out
+
+
+def test_colour_vector_is_each_channel_area_averaged_in_turn():
+    img = np.random.default_rng(3).integers(0, 256, size=(7, 9, 3), dtype=np.uint8)
+    senses = Senses(SensesConfig(rows=3, cols=4, colour=True, normalisation="none"), (7, 9))
+    expected = np.concatenate([_area_mean_slow(img[:, :, k].astype(float) / 255.0, 3, 4).ravel()
+                               for k in range(3)])
+    np.testing.assert_allclose(senses.vector(img), expected, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("method", ["unit", "zscore"])
+def test_one_vector_and_a_batch_normalise_alike(method):
+    rows = np.random.default_rng(4).random((3, 20)) * 4 - 1
+    rows[2] = 0.7  # a constant row has no contrast
+    batch = normalise(rows, method)
+    for row, expected in zip(rows, batch):
+        np.testing.assert_allclose(normalise(row, method), expected, rtol=0, atol=1e-15)
+    np.testing.assert_array_equal(batch[2], np.zeros(20))

@@ -42,8 +42,11 @@ def _ours(**kw):
 
 
 def _grid(**kw):
-    """The preset without the experience map: the grid loop with relocalisation."""
-    return _ours(experience_map=ExperienceMapConfig(enabled=False), recall=RecallConfig(place="marginal"), **kw)
+    """The preset without the experience map: the grid loop with relocalisation (which recalls
+    views, so the memory learns both directions)."""
+    memory = replace(RatSLAM2.presets["default"].memory, learn_views=True)
+    return _ours(experience_map=ExperienceMapConfig(enabled=False), recall=RecallConfig(place="marginal"),
+                 memory=memory, **kw)
 
 
 def _report(**kw):

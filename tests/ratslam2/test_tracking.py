@@ -9,7 +9,7 @@ import numpy as np
 
 from ratslam2.experience import ExperienceMap, ExperienceMapConfig
 from ratslam2.interface import OdometryNoise
-from ratslam2.tracking import MapTracker
+from ratslam2.tracking import MapTracker, squared_mahalanobis
 
 NOISE = OdometryNoise(translation_floor=0.01, translation_fraction=0.05, rotation_floor=0.002,
                       rotation_fraction=0.1, rotation_per_metre=0.02)
@@ -47,3 +47,12 @@ def test_a_link_carries_the_summed_calibrated_variances_of_its_steps():
     want_th = sum(NOISE.sigmas(*u)[2] ** 2 for u in steps)
     assert m.n_links == 1
     np.testing.assert_allclose(m._links_var[0], (want_xy, want_th), rtol=1e-12)
+
+
+def test_squared_mahalanobis_is_nu_solve_cov_nu():
+    rng = np.random.default_rng(7)
+    root = rng.normal(size=(50, 3, 3))
+    cov = root @ root.transpose(0, 2, 1) + 0.01 * np.eye(3)  # SPD, some badly conditioned
+    nu = rng.normal(size=(50, 3)) * [2.0, 2.0, 0.5]
+    direct = np.array([n @ np.linalg.solve(c, n) for n, c in zip(nu, cov)])
+    np.testing.assert_allclose(squared_mahalanobis(nu, cov), direct, rtol=1e-9)
