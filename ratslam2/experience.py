@@ -221,9 +221,9 @@ def solve_pose_graph(poses, i, j, rel, var_xy, var_theta, fixed=(0,), iterations
     free[fixed] = False
     col = np.full(n, -1, dtype=np.int64)
     col[free] = np.arange(int(free.sum()))
-    nf = int(free.sum())
+    pattern = _Pattern(i, j, col, int(free.sum()))
     for _ in range(iterations):
-        h, g = _normal_equations(out, i, j, rel, sig, col, nf)
+        h, g = _normal_equations(out, i, j, rel, sig, pattern)
         dx = _spd_solve(h, -g).reshape(-1, 3)
         out[free] += dx
         if float(np.abs(dx).max(initial=0.0)) < tolerance:
@@ -239,9 +239,37 @@ def _spd_solve(a, b):
                 options={"SymmetricMode": True}).solve(b)
 
 
-def _normal_equations(poses, i, j, rel, sig, col, nf):
+class _Pattern:
+    """Where each link's four 3 x 3 blocks go in the normal equations over the ``nf`` free nodes
+    (``col``: a node's index among them, -1 if fixed): the same for every Gauss-Newton step of a
+    solve, so the CSC structure is found once and each step only sums values into it."""
+
+    def __init__(self, i: np.ndarray, j: np.ndarray, col: np.ndarray, nf: int) -> None:
+        size = 3 * nf
+        r3 = np.arange(3)
+        self.size = size
+        self.pairs = []  # for (i, i), (j, j), (i, j), (j, i): the links whose both ends are free
+        rows, cols = [np.arange(size)], [np.arange(size)]  # the diagonal's regulariser first
+        for p, q in ((i, i), (j, j), (i, j), (j, i)):
+            keep = (col[p] >= 0) & (col[q] >= 0)
+            self.pairs.append(keep)
+            k = int(keep.sum())
+            rows.append(np.broadcast_to((3 * col[p][keep])[:, None, None] + r3[None, :, None], (k, 3, 3)).ravel())
+            cols.append(np.broadcast_to((3 * col[q][keep])[:, None, None] + r3[None, None, :], (k, 3, 3)).ravel())
+        key = np.concatenate(cols) * size + np.concatenate(rows)
+        unique, self.slot = np.unique(key, return_inverse=True)  # entries of one place are summed
+        self.indices = unique % size
+        self.indptr = np.concatenate([[0], np.cumsum(np.bincount(unique // size, minlength=size))])
+        self.n_slots = len(unique)
+        self.ends = []  # for i and j: the free ends and the rows of the vector they add to
+        for node in (i, j):
+            keep = col[node] >= 0
+            self.ends.append((keep, (3 * col[node][keep][:, None] + r3).ravel()))
+
+
+def _normal_equations(poses, i, j, rel, sig, pattern: _Pattern):
     """The Gauss-Newton normal equations ``(J^T J + 1e-9 I, J^T e)`` of every link's whitened
-    residual, over the ``nf`` free nodes (``col``: a node's index among them, -1 if fixed).
+    residual, over the free nodes of ``pattern``.
 
     For the link ``i -> j`` measuring ``z``: ``e = [R_i^T (t_j - t_i) - z_t, wrap(theta_j -
     theta_i - z_theta)]``, whitened by ``sig`` (one over each component's standard deviation);
@@ -266,23 +294,15 @@ def _normal_equations(poses, i, j, rel, sig, col, nf):
     a *= sig[:, :, None]
     b *= sig[:, :, None]
     ab = np.einsum("lki,lkj->lij", a, b)
-    blocks = (((i, i), np.einsum("lki,lkj->lij", a, a)), ((j, j), np.einsum("lki,lkj->lij", b, b)),
-              ((i, j), ab), ((j, i), ab.transpose(0, 2, 1)))
-    r3 = np.arange(3)
-    rows, cols, vals = [np.arange(3 * nf)], [np.arange(3 * nf)], [np.full(3 * nf, 1e-9)]
-    for (p, q), block in blocks:
-        keep = (col[p] >= 0) & (col[q] >= 0)
-        k = int(keep.sum())
-        rows.append(np.broadcast_to((3 * col[p][keep])[:, None, None] + r3[None, :, None], (k, 3, 3)).ravel())
-        cols.append(np.broadcast_to((3 * col[q][keep])[:, None, None] + r3[None, None, :], (k, 3, 3)).ravel())
-        vals.append(block[keep].ravel())
-    h = sp.csc_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
-                      shape=(3 * nf, 3 * nf))  # duplicates (a node in several links) are summed
-    g = np.zeros(3 * nf)
-    for node, jac in ((i, a), (j, b)):
-        keep = col[node] >= 0
-        g += np.bincount((3 * col[node][keep][:, None] + r3).ravel(),
-                         weights=np.einsum("lki,lk->li", jac[keep], e[keep]).ravel(), minlength=3 * nf)
+    blocks = (np.einsum("lki,lkj->lij", a, a), np.einsum("lki,lkj->lij", b, b), ab, ab.transpose(0, 2, 1))
+    vals = np.concatenate([np.full(pattern.size, 1e-9)]
+                          + [block[keep].ravel() for block, keep in zip(blocks, pattern.pairs)])
+    h = sp.csc_matrix((np.bincount(pattern.slot, weights=vals, minlength=pattern.n_slots),
+                       pattern.indices, pattern.indptr), shape=(pattern.size, pattern.size))
+    g = np.zeros(pattern.size)
+    for jac, (keep, rows) in zip((a, b), pattern.ends):
+        g += np.bincount(rows, weights=np.einsum("lki,lk->li", jac[keep], e[keep]).ravel(),
+                         minlength=pattern.size)
     return h, g
 
 
@@ -404,6 +424,14 @@ class ExperienceMap:
         """Indices of the nodes made before step ``before``."""
         return np.flatnonzero(self.steps[: self.n] < before)
 
+    def label_rows(self, nodes: np.ndarray, sizes, offsets) -> np.ndarray:
+        """The grid cells of the labels of ``nodes``: ``(len(nodes), M)`` flat indices into a
+        grid code whose module ``m`` (cells ``sizes[m]``) starts at ``offsets[m]``."""
+        lab = self.labels[nodes].astype(np.int64)
+        return np.stack([int(off) + np.ravel_multi_index(tuple(lab[:, a] % int(size[a]) for a in range(3)),
+                                                         tuple(int(v) for v in size))
+                         for size, off in zip(sizes, offsets)], axis=1)
+
     def recalled_nodes(self, states: list[np.ndarray], sizes, before: int, k: int) -> np.ndarray:
         """The ``k`` nodes made before step ``before`` whose labels the recalled grid state
         ``states`` (one non-negative array per module) supports most.
@@ -411,7 +439,9 @@ class ExperienceMap:
         A node's support is ``prod_m g_m[label mod lambda_m] / max g_m``: the recalled code read
         out at the node's label, as the full-range marginal (erratum 7) would be there. A blend
         of several stored codes still supports the labels it came from where the marginal's
-        peak can be a ghost (``docs/findings.md``).
+        peak can be a ghost (``docs/findings.md``). Only the values at those labels matter: the
+        peaks scale every node's support alike, so a code read only at the labels' cells
+        (:meth:`label_rows`, zero elsewhere) gives the same nodes.
         """
         old = self.made_before(before)
         if old.size == 0:
@@ -436,7 +466,7 @@ class ExperienceMap:
             return None, 0.0
         v = self.views[cand] - mean
         q = np.asarray(view, dtype=float) - mean
-        norms = np.linalg.norm(v, axis=1) * float(np.linalg.norm(q))
+        norms = np.sqrt(np.einsum("ij,ij->i", v, v) * float(q @ q))
         score = np.where(norms > 0, (v @ q) / np.where(norms > 0, norms, 1.0), 0.0)
         best = int(np.argmax(score))
         return int(cand[best]), float(score[best])

@@ -193,12 +193,15 @@ def _propose(config, run: RunState, s: np.ndarray, usable: np.ndarray, mean) -> 
     mc = config.experience_map
     m = run.tracker.map
     # only nodes made before the robot's wake are proposed, so the wake needs no test of its own
-    recollection = run.recall.recall(s, familiarity=False, place=False)
     wake = config.recall.wake_steps
     if mc.propose == "views":  # the ablation: every node's view
         cand = np.flatnonzero(usable)
-    else:
-        cand = m.recalled_nodes(recollection.states, run.belief.sizes, run.t - wake, mc.proposals)
+    else:  # the recalled code is needed only at the cells of those nodes' labels
+        modules = run.recall.scaffold.modules
+        cells = np.unique(m.label_rows(m.made_before(run.t - wake), run.belief.sizes, modules.offsets))
+        g = np.zeros(modules.n_g)
+        g[cells] = run.recall.grid_at(s, cells)
+        cand = m.recalled_nodes(modules.split(g), run.belief.sizes, run.t - wake, mc.proposals)
     node, match = m.best_view(cand, s, mean=mean)
     if node is not None and match >= mc.view_match and _m2(run, mc, m.poses[node], node) > mc.gate:
         run.hypotheses.propose(m.poses[node], node)

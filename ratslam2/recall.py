@@ -88,6 +88,8 @@ class Recall:
         self.mean_view = np.zeros(config.senses.size)
         self.n_views = 0
         self.n_memories = 0
+        self._rows: np.ndarray | None = None  # the grid cells grid_at was last asked for
+        self._w_gh_rows: np.ndarray | None = None  # and those rows of W_gh
 
     def see(self, image) -> np.ndarray:
         """The sensory vector of ``image``; it joins the running mean view."""
@@ -126,6 +128,16 @@ class Recall:
         nx, ny = float(np.linalg.norm(x)), float(np.linalg.norm(y))
         familiarity = float(x @ y) / (nx * ny) if nx > 0 and ny > 0 else 0.0
         return Recollection(states, place, familiarity)
+
+    def grid_at(self, s: np.ndarray, rows: np.ndarray) -> np.ndarray:
+        """Algorithm 3's recalled grid code ``max(W_gh h, 0)``, ``h`` recalled from ``s``, at the
+        grid cells ``rows`` only (flat indices into ``g``). The rows of ``W_gh`` are copied once
+        for a set of cells and kept while the same set is asked for."""
+        if self._rows is None or not np.array_equal(rows, self._rows):
+            self._rows = np.array(rows, dtype=np.int64)
+            self._w_gh_rows = np.ascontiguousarray(self.scaffold.W_gh[self._rows])
+        h = np.asarray(self.learner.recall_h(s), dtype=self._w_gh_rows.dtype)
+        return np.maximum(self._w_gh_rows @ h, 0.0)
 
     def store(self, states: list[np.ndarray], s: np.ndarray) -> None:
         """Algorithm 5: associate ``s`` with the hippocampal state of the belief ``states``."""

@@ -130,7 +130,7 @@ def normalise(vector: np.ndarray, method: str = "unit") -> np.ndarray:
     if method == "none":
         return v.copy()
     if v.ndim == 1:  # one vector (every step's view): the same, without the batch's broadcasting
-        centred = v - v.mean()
+        centred = v - float(v.sum()) / v.size
         scale = math.sqrt(float(centred @ centred)) if method == "unit" else float(centred.std())
         return centred / scale if scale > 1e-12 else np.zeros_like(centred)
     centred = v - v.mean(axis=-1, keepdims=True)

@@ -175,3 +175,25 @@ def test_recalled_nodes_reads_a_blended_code_at_the_labels_it_came_from():
             for axis in range(3)]
     assert not any(np.array_equal(peak, lab) for lab in labels)
     assert m.recalled_nodes(blend, sizes, before=1, k=2).tolist() == [0]  # made before step 1
+
+
+def test_label_rows_index_the_labels_cells_and_a_code_read_only_there_ranks_alike():
+    sizes = [(4, 4, 4), (5, 5, 5)]
+    offsets = [0, 64]
+    rng = np.random.default_rng(5)
+    m = ExperienceMap(ExperienceMapConfig(enabled=True), n_s=1, keep_views=False)
+    labels = rng.integers(0, 20, size=(30, 3))
+    for k, lab in enumerate(labels):
+        m.add(np.zeros(3), lab, step=k, view=None)
+    rows = m.label_rows(np.arange(30), sizes, offsets)
+    for r, lab in zip(rows, labels):  # a direct loop over the modules' cells
+        for mod, (size, off) in enumerate(zip(sizes, offsets)):
+            x, y, t = (int(v) % n for v, n in zip(lab, size))
+            assert r[mod] == off + (x * size[1] + y) * size[2] + t
+    full = rng.random(64 + 125) ** 4  # a recalled code, non-negative
+    states = [full[:64].reshape(sizes[0]), full[64:].reshape(sizes[1])]
+    part = np.zeros_like(full)
+    cells = np.unique(rows)
+    part[cells] = full[cells]
+    read = [part[:64].reshape(sizes[0]), part[64:].reshape(sizes[1])]
+    assert m.recalled_nodes(read, sizes, before=30, k=8).tolist() == m.recalled_nodes(states, sizes, before=30, k=8).tolist()

@@ -345,3 +345,15 @@ def test_multiplicative_merge_keeps_the_prediction_tail_where_the_recall_is_zero
     assert merged[2, 0, 0] > 0.99
     hard = smooth(shifted, "argmax")
     np.testing.assert_array_equal(merge_beliefs([hard], [recalled], "multiplicative")[0], hard)
+
+
+def test_the_recall_read_at_some_cells_is_the_full_recall_there():
+    setup, start, steps, _ = _world(40)
+    est = RatSLAM2(_ours())
+    _run(est, setup, start, steps)
+    recall = est._run.recall
+    s = recall.senses.vector(steps[-1].image)
+    full = np.maximum(recall.scaffold.grid_from_hippocampal(recall.learner.recall_h(s)), 0.0)
+    assert full.max() > 0
+    for cells in (np.array([0, 3, 7, 100]), np.array([0, 3, 7, 100]), np.arange(5, 60, 4)):
+        np.testing.assert_allclose(recall.grid_at(s, cells), full[cells], rtol=1e-12, atol=1e-15)
