@@ -21,7 +21,9 @@ belief is contradicted.
 *Recall, only when the belief explains nothing.* The hippocampal-sensory memory recalls a grid
 code for the view (Algorithm 3); the ``proposals`` nodes whose labels it supports most
 (:meth:`ratslam2.experience.ExperienceMap.recalled_nodes`) are compared with it, and the best, if
-it matches and lies outside the gate, is a candidate place (:mod:`ratslam2.hypotheses`). Every
+it matches, is a candidate place (:mod:`ratslam2.hypotheses`): local recognition found no match
+among the nodes the gate *and* the heading window allow, so a recalled node inside the gate but
+beyond the heading window (a belief whose heading is uncertain) is a candidate too. Every
 candidate is tested on the view; the robot relocalises (a kidnap detected) only when one
 candidate explains a sequence of views and the odometry between them and the belief does not.
 
@@ -189,7 +191,7 @@ def _m2(run: RunState, mc, pose: np.ndarray, node: int | None = None) -> float:
 
 def _propose(config, run: RunState, s: np.ndarray, usable: np.ndarray, mean) -> None:
     """Recall where the view was stored (Algorithm 3) and propose the best-matching recalled node
-    that the drift model does not allow as a candidate place."""
+    as a candidate place (called when no node near the belief matches)."""
     mc = config.experience_map
     m = run.tracker.map
     # only nodes made before the robot's wake are proposed, so the wake needs no test of its own
@@ -203,5 +205,5 @@ def _propose(config, run: RunState, s: np.ndarray, usable: np.ndarray, mean) -> 
         g[cells] = run.recall.grid_at(s, cells)
         cand = m.recalled_nodes(modules.split(g), run.belief.sizes, run.t - wake, mc.proposals)
     node, match = m.best_view(cand, s, mean=mean)
-    if node is not None and match >= mc.view_match and _m2(run, mc, m.poses[node], node) > mc.gate:
+    if node is not None and match >= mc.view_match:
         run.hypotheses.propose(m.poses[node], node)

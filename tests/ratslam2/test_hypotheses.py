@@ -96,3 +96,25 @@ def test_twenty_thousand_steps_stay_bounded():
     assert err[-2000:].mean() < 2.5 * err[2 * LAP:2 * LAP + 2000].mean()
     # revisits recognise the map's nodes: after two laps the map no longer grows
     assert infos[-1]["n_memories"] <= infos[2 * LAP]["n_memories"] + 5
+
+
+def test_a_node_the_gate_allows_but_the_heading_window_excludes_is_proposed():
+    # after a lap the belief is put at a mapped node with its heading 1.2 rad off and very
+    # uncertain: the node is inside the drift gate, outside the heading window of local
+    # recognition, and its own view must still make it a candidate
+    truth = world.circuit(LAP + 10)
+    steps = world.steps(truth, Pose2(1.0, 1.0, 0.0), {}, np.random.default_rng(4))
+    est, _, _, _ = _run(steps, truth)
+    from ratslam2.interface import Odometry
+    from ratslam2.map_loop import map_update
+
+    run = est._run
+    m = run.tracker.map
+    node = int(np.flatnonzero(m.steps[: m.n] < LAP // 2)[-1])
+    run.tracker.arrive(node)
+    run.tracker.delta = np.array([0.0, 0.0, 1.2])
+    run.tracker.cov = np.diag([0.5 ** 2, 0.5 ** 2, 1.0 ** 2])
+    run.hypotheses.clear()
+    s = run.recall.see(world.view(truth[m.steps[node]], {}))
+    map_update(est.config, run, s, Odometry(0.0, 0.0, 0.0))
+    assert [c.node for c in run.hypotheses.candidates] == [node]
