@@ -16,7 +16,8 @@ out with dead reckoning repeated as its floor (best marked within a family, spli
 and the paired table compares the members of one group with each other and each member with the
 floor, never an estimator with one of another group; the Holm correction is over the pairs of
 one (family, split, group, metric). Where a (family, split) has kidnaps, the per-run kidnap
-recovery rate (:data:`RECOVERY_METRIC`, recovered / kidnaps) is compared beside ATE.
+recovery rate (:data:`RECOVERY_METRIC`, recovered / kidnaps) is compared beside ATE. The kidnaps
+are also shown by where they landed (:mod:`analysis.kidnaps`, :data:`LANDING_HEADERS`).
 """
 
 from __future__ import annotations
@@ -40,6 +41,8 @@ __all__ = [
     "BOOTSTRAP_SEED",
     "FAMILY_METRICS",
     "COUNTS",
+    "LANDING_HEADERS",
+    "LANDING_COLUMNS",
     "PAIRED_METRICS",
     "RECOVERY_METRIC",
     "group_pairs",
@@ -71,6 +74,17 @@ COUNTS: dict[str, str] = {
     "false_jumps": "False jumps",
     "false_relocalisations": "False relocalisations",
     "divergences": "Divergences",
+}
+
+#: Kidnap columns by landing kind (:mod:`analysis.kidnaps`) of the family table: visited
+#: landings recovered (``k/n, rate [low, high]``), the median over runs of the mean steps after
+#: the first familiar view (kidnaps recovered from it, both kinds), unvisited landings recovered
+#: once back on familiar ground (``k/n``) and the relocalisation flags raised in unvisited ground.
+LANDING_HEADERS: dict[str, str] = {
+    "visited": "Visited recovered",
+    "after": "Steps after familiar (median)",
+    "unvisited": "Unvisited recovered",
+    "wrong": "Wrong relocalisations (unvisited)",
 }
 
 #: The metrics of the paired comparison table.
@@ -123,7 +137,7 @@ def summarise_families(
     pandas.DataFrame
         ``family, split, estimator, n_worlds, n_runs``; per :data:`FAMILY_METRICS` key
         ``<m>_mean, <m>_low, <m>_high``; ``kidnaps, kidnaps_recovered, recovery_rate,
-        recovery_low, recovery_high``; per :data:`COUNTS` key ``<c>`` (total), ``<c>_runs``
+        recovery_low, recovery_high``; the :data:`LANDING_COLUMNS`; per :data:`COUNTS` key ``<c>`` (total), ``<c>_runs``
         (runs with one or more) and ``<c>_n`` (runs that report it). Families and splits sorted,
         estimators in the order of ``estimators`` (default: sorted).
 
@@ -155,6 +169,7 @@ def summarise_families(
             rate = stats.wilson_interval(k, n)
             row.update({"kidnaps": n, "kidnaps_recovered": k, "recovery_rate": rate.value,
                         "recovery_low": rate.low, "recovery_high": rate.high})
+            row.update(_landings(group))
             for count in COUNTS:
                 reported = _numbers(group, count).dropna()
                 row[count] = float(reported.sum()) if len(reported) else math.nan
@@ -165,10 +180,37 @@ def summarise_families(
     for metric in FAMILY_METRICS:
         columns += [f"{metric}_mean", f"{metric}_low", f"{metric}_high"]
     columns += ["kidnaps", "kidnaps_recovered", "recovery_rate", "recovery_low", "recovery_high"]
+    columns += LANDING_COLUMNS
     for count in COUNTS:
         columns += [count, f"{count}_runs", f"{count}_n"]
     summary = pd.DataFrame(rows, columns=columns)
     return sensing.expand_groups(summary, sensing.estimator_groups(fam, names), ["family", "split"])
+
+
+#: The kidnap columns by landing kind (:mod:`analysis.kidnaps`) of :func:`summarise_families`.
+LANDING_COLUMNS = ["kidnaps_visited", "kidnaps_visited_recovered", "visited_rate", "visited_low",
+                   "visited_high", "steps_after_familiar_median", "kidnaps_unvisited",
+                   "kidnaps_unvisited_recovered", "unvisited_relocalisations", "unvisited_false_jumps"]
+
+
+def _landings(group: pd.DataFrame) -> dict[str, float]:
+    """Visited landings recovered (with a Wilson interval), the median over runs of the mean
+    steps after the first familiar view, and the unvisited landings' recoveries, relocalisation
+    flags and false jumps; NaN where no run was scored by landing."""
+    def total(column):
+        return float(_numbers(group, column).sum(min_count=1))
+
+    n, k = total("kidnaps_visited"), total("kidnaps_visited_recovered")
+    rate = stats.wilson_interval(int(k), int(n)) if n > 0 else None
+    after = _numbers(group, "steps_after_familiar").dropna()
+    return {
+        "kidnaps_visited": n, "kidnaps_visited_recovered": k,
+        "visited_rate": rate.value if rate else math.nan,
+        "visited_low": rate.low if rate else math.nan,
+        "visited_high": rate.high if rate else math.nan,
+        "steps_after_familiar_median": float(after.median()) if len(after) else math.nan,
+        **{c: total(c) for c in LANDING_COLUMNS[6:]},
+    }
 
 
 def _interval_text(value: float, low: float, high: float) -> str:
@@ -194,7 +236,7 @@ def family_display_table(summary: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFr
     """Formatted cells and 'best' marks of :func:`summarise_families` output.
 
     Columns ``Family, Estimator, Worlds, Runs``, one per metric (``mean [low, high]``), ``Kidnaps
-    recovered`` (``k/n, rate [low, high]``) and one per count (``total in runs-with-any/runs``).
+    recovered`` (``k/n, rate [low, high]``), the :data:`LANDING_HEADERS` and one per count (``total in runs-with-any/runs``).
     Best: the lowest mean, the highest rate, the fewest per run, within a (family, split) and,
     where ``summary`` has a ``group`` column, a sensing group (then ``Group`` comes first and
     the floor rows read ``<label> (floor)``).
@@ -203,7 +245,7 @@ def family_display_table(summary: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFr
     grouped = "group" in summary.columns
     headers = ["Group"] * grouped + ["Family", "Estimator", "Worlds", "Runs"]
     headers += [h for h, _ in FAMILY_METRICS.values()]
-    headers += ["Kidnaps recovered"] + list(COUNTS.values())
+    headers += ["Kidnaps recovered"] + list(LANDING_HEADERS.values()) + list(COUNTS.values())
     cells = pd.DataFrame("", index=summary.index, columns=headers)
     best = pd.DataFrame(False, index=summary.index, columns=headers)
     if grouped:
@@ -226,6 +268,7 @@ def family_display_table(summary: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFr
                                    summary["recovery_low"], summary["recovery_high"])
     ]
     _mark_best(best, "Kidnaps recovered", groups, rate, "higher")
+    _landing_cells(summary, cells, best, groups)
     for count, header in COUNTS.items():
         total = summary[count].to_numpy(dtype=float)
         cells[header] = [
@@ -236,6 +279,29 @@ def family_display_table(summary: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFr
             per_run = total / summary[f"{count}_n"].to_numpy(dtype=float)
         _mark_best(best, header, groups, per_run, "lower")
     return cells, best
+
+
+def _count(v: float) -> str:
+    return str(int(v)) if math.isfinite(v) else "–"
+
+
+def _landing_cells(summary: pd.DataFrame, cells: pd.DataFrame, best: pd.DataFrame, groups) -> None:
+    """Fill the :data:`LANDING_HEADERS` cells (``–`` where the runs were not scored by landing)."""
+    h = LANDING_HEADERS
+    vn, vk = summary["kidnaps_visited"], summary["kidnaps_visited_recovered"]
+    cells[h["visited"]] = [
+        f"{_count(k)}/{_count(n)}, {_interval_text(r, lo, hi)}" if n > 0 else "–"
+        for k, n, r, lo, hi in zip(vk, vn, summary["visited_rate"], summary["visited_low"],
+                                   summary["visited_high"])]
+    _mark_best(best, h["visited"], groups, summary["visited_rate"].to_numpy(dtype=float), "higher")
+    median = summary["steps_after_familiar_median"].to_numpy(dtype=float)
+    cells[h["after"]] = [f"{v:g}" if math.isfinite(v) else "–" for v in median]
+    _mark_best(best, h["after"], groups, median, "lower")
+    un = summary["kidnaps_unvisited"]
+    cells[h["unvisited"]] = [f"{_count(k)}/{_count(n)}" if n > 0 else "–"
+                             for k, n in zip(summary["kidnaps_unvisited_recovered"], un)]
+    cells[h["wrong"]] = [_count(v) if n > 0 else "–"
+                         for v, n in zip(summary["unvisited_relocalisations"], un)]
 
 
 def group_pairs(

@@ -1,4 +1,5 @@
-"""Trajectory metrics: ATE, heading RMSE, per-axis errors, RPE, final error, kidnap recovery,
+"""Trajectory metrics: ATE, heading RMSE, per-axis errors, RPE, final error, kidnap recovery
+(:mod:`analysis.kidnaps`, re-exported here),
 and the estimator-agnostic robustness counts (false jumps, false relocalisations, divergences).
 
 Pure functions on arrays. A trajectory is an ``(n, 3)`` array of ``x, y, theta`` (m, m, rad), one
@@ -39,6 +40,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from analysis.kidnaps import KidnapRecovery, kidnap_recovery
 from ratslam2 import se2
 from ratslam2.angles import angle_diff, wrap_angle
 
@@ -61,6 +63,7 @@ __all__ = [
     "DIVERGENCE_STEPS",
     "Robustness",
     "unexplained_motion",
+    "worsening_jumps",
     "after_kidnap",
     "robustness",
     "association_scores",
@@ -243,149 +246,6 @@ def final_error(estimate, truth) -> float:
     return float(position_errors(estimate, truth)[-1])
 
 
-@dataclass(frozen=True)
-class KidnapRecovery:
-    """How an estimator fared after one kidnapping.
-
-    Attributes
-    ----------
-    step : int
-        The kidnap step ``k`` (the robot was moved just before step ``k``).
-    recovered : bool
-        Whether the error came under both thresholds and stayed there (see :func:`kidnap_recovery`).
-    steps_to_recover : int or None
-        Steps consumed after the jump, step ``k`` included, until the error came under the
-        thresholds for good (1 = already right after the first step); None if not recovered.
-    error_before_m : float
-        Position error at step ``k - 1`` (NaN when ``k == 0``).
-    error_after_m : float
-        Position error at step ``k``, the first estimate after the jump.
-    map_form : bool
-        Whether the recovery counted only by the map form of the position threshold (the
-        estimator's own error when it first visited the place, plus a margin; see
-        :func:`kidnap_recovery`): recovered, but not under the plain threshold.
-    """
-
-    step: int
-    recovered: bool
-    steps_to_recover: int | None
-    error_before_m: float
-    error_after_m: float
-    map_form: bool = False
-
-    def to_dict(self) -> dict:
-        return {
-            "step": int(self.step),
-            "recovered": bool(self.recovered),
-            "steps_to_recover": None if self.steps_to_recover is None else int(self.steps_to_recover),
-            "error_before_m": None if math.isnan(self.error_before_m) else float(self.error_before_m),
-            "error_after_m": float(self.error_after_m),
-            "map_form": bool(self.map_form),
-        }
-
-
-def _first_held(window: np.ndarray, hold: int) -> int | None:
-    """The first index from which ``window`` stays true for ``hold`` steps (or to its end)."""
-    m = len(window)
-    bad_idx = np.append(np.flatnonzero(~window), m)
-    first_bad = bad_idx[np.searchsorted(bad_idx, np.arange(m))]  # first bad step at or after j
-    run_len = first_bad - np.arange(m)  # consecutive good steps starting at j
-    hits = np.flatnonzero(window & (run_len >= np.minimum(hold, m - np.arange(m))))
-    return int(hits[0]) if hits.size else None
-
-
-def kidnap_recovery(
-    position_error,
-    heading_error,
-    kidnap_steps,
-    *,
-    position_threshold: float = 0.5,
-    heading_threshold: float = math.radians(15.0),
-    hold: int = 5,
-    truth=None,
-    visit_radius: float = 0.5,
-    map_margin: float = 0.25,
-) -> list[KidnapRecovery]:
-    """Recovery from each kidnapping, judged on per-step error series.
-
-    After a kidnap at step ``k`` the estimator has recovered at the first step ``j >= k`` from which
-    the position error is below the position threshold *and* the absolute heading error below
-    ``heading_threshold`` for ``hold`` consecutive steps — or, where fewer than ``hold`` steps
-    remain before the next kidnapping (or the end of the episode), for all the remaining ones.
-    The search stops at the next kidnapping: recovery must happen before the robot is moved again.
-
-    The position threshold is ``position_threshold``; with ``truth`` it is, at each step ``j``,
-    the larger of that and the *map form*: the estimator's own position error at the first step
-    ``i < k`` at which the robot was within ``visit_radius`` of where it is at ``j``, plus
-    ``map_margin``. An estimator that relocalises from a map it built can come back only as
-    close as its map of the place is; the map form counts that as recovered (issue 13).
-
-    Parameters
-    ----------
-    position_error : array_like, shape (n,)
-        Position error per step (m).
-    heading_error : array_like, shape (n,)
-        Heading error per step (rad; the sign is ignored).
-    kidnap_steps : sequence of int
-        Steps ``k`` of the kidnappings, each in ``[0, n)``.
-    position_threshold : float
-        Position threshold (m, > 0).
-    heading_threshold : float
-        Heading threshold (rad, > 0).
-    hold : int
-        Steps the error must stay under the thresholds (>= 1).
-
-    Returns
-    -------
-    list of KidnapRecovery
-        One per kidnapping, in step order.
-    """
-    pos = np.asarray(position_error, dtype=float).reshape(-1)
-    head = np.abs(np.asarray(heading_error, dtype=float).reshape(-1))
-    n = len(pos)
-    if head.shape != pos.shape:
-        raise ValueError(f"heading_error must have shape {pos.shape}, got {head.shape}")
-    if not (position_threshold > 0 and math.isfinite(position_threshold)):
-        raise ValueError(f"position_threshold must be > 0 m, got {position_threshold!r}")
-    if not (heading_threshold > 0 and math.isfinite(heading_threshold)):
-        raise ValueError(f"heading_threshold must be > 0 rad, got {heading_threshold!r}")
-    if not isinstance(hold, (int, np.integer)) or hold < 1:
-        raise ValueError(f"hold must be an integer >= 1 step, got {hold!r}")
-    steps = sorted(int(k) for k in kidnap_steps)
-    for k in steps:
-        if not 0 <= k < n:
-            raise ValueError(f"kidnap step must be in [0, {n}), got {k}")
-    if not (visit_radius > 0 and math.isfinite(visit_radius)):
-        raise ValueError(f"visit_radius must be > 0 m, got {visit_radius!r}")
-    if not (map_margin >= 0 and math.isfinite(map_margin)):
-        raise ValueError(f"map_margin must be >= 0 m, got {map_margin!r}")
-    xy = None
-    if truth is not None:
-        xy = np.asarray(truth, dtype=float).reshape(n, -1)[:, :2]
-    plain = (pos < position_threshold) & (head < heading_threshold)
-    out = []
-    for idx, k in enumerate(steps):
-        end = steps[idx + 1] if idx + 1 < len(steps) else n
-        good = plain
-        if xy is not None and k > 0:
-            limit = np.full(n, float(position_threshold))
-            d2 = ((xy[k:end, None, :] - xy[None, :k, :]) ** 2).sum(axis=2)  # (after, before)
-            near = d2 < visit_radius ** 2
-            visited = near.any(axis=1)
-            first = np.argmax(near, axis=1)  # the first visit's step (valid where visited)
-            limit[k:end] = np.where(visited, np.maximum(position_threshold, pos[first] + map_margin),
-                                    position_threshold)
-            good = (pos < limit) & (head < heading_threshold)
-        hit = _first_held(good[k:end], hold)
-        before = float(pos[k - 1]) if k > 0 else float("nan")
-        if hit is None:
-            out.append(KidnapRecovery(k, False, None, before, float(pos[k])))
-        else:
-            plain_hit = hit if good is plain else _first_held(plain[k:end], hold)
-            out.append(KidnapRecovery(k, True, hit + 1, before, float(pos[k]), plain_hit is None))
-    return out
-
-
 def unexplained_motion(estimate, odometry, initial_pose) -> np.ndarray:
     """Per step, how far (m) the estimate landed from where the odometry alone would have put it.
 
@@ -421,6 +281,19 @@ def _predicted(est: np.ndarray, odometry, initial_pose) -> np.ndarray:
     start = np.asarray(initial_pose, dtype=float).reshape(1, 3)
     previous = np.concatenate([start, est[:-1]], axis=0)
     return se2.compose(previous, odo[:, :3])
+
+
+def worsening_jumps(estimate, truth, odometry, initial_pose, jump_m: float = JUMP_M) -> np.ndarray:
+    """Steps whose estimate jumped: landed more than ``jump_m`` (m) from the odometry's
+    prediction (:func:`unexplained_motion`) and farther from the truth than that prediction
+    (a jump that corrects drift is not one); boolean, shape ``(n,)``. Kidnaps are not looked at
+    (:func:`robustness` leaves out the steps a kidnap explains)."""
+    est, tru = _pair(estimate, truth)
+    if not (jump_m > 0 and math.isfinite(jump_m)):
+        raise ValueError(f"jump_m must be > 0 m, got {jump_m!r}")
+    predicted = _predicted(est, odometry, initial_pose)
+    jumped = unexplained_motion(est, odometry, initial_pose) > jump_m
+    return jumped & (position_errors(est, tru) > position_errors(predicted, tru))
 
 
 def after_kidnap(n: int, kidnap_steps, window: int = KIDNAP_WINDOW_STEPS) -> np.ndarray:
@@ -535,10 +408,8 @@ def robustness(
         raise ValueError(f"divergence_steps must be an integer >= 1 step, got {divergence_steps!r}")
     explained = after_kidnap(n, kidnap_steps, window)
     err = position_errors(est, tru)
-    predicted = _predicted(est, odometry, initial_pose)
-    jumped = unexplained_motion(est, odometry, initial_pose) > jump_m
-    worse = err > position_errors(predicted, tru)  # farther from the truth than the odometry alone
-    false_jumps = int(np.count_nonzero(jumped & ~explained & worse))
+    false_jumps = int(np.count_nonzero(worsening_jumps(est, tru, odometry, initial_pose, jump_m)
+                                       & ~explained))
 
     if relocalised is None:
         false_rel = all_rel = math.nan

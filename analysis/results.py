@@ -81,6 +81,13 @@ RUNS_COLUMNS = (
     "kidnaps_recovered",
     "steps_to_recover",
     "kidnaps_map_form",
+    "kidnaps_visited",
+    "kidnaps_visited_recovered",
+    "kidnaps_unvisited",
+    "kidnaps_unvisited_recovered",
+    "steps_after_familiar",
+    "unvisited_relocalisations",
+    "unvisited_false_jumps",
     "ms_per_step",
     "n_steps",
     "spec_hash",
@@ -245,6 +252,7 @@ def row_from_record(record: Mapping[str, Any]) -> dict[str, Any]:
         "kidnaps_recovered": len(recovered),
         "steps_to_recover": float(np.mean(recovered)) if recovered else nan,
         "kidnaps_map_form": sum(bool(e.get("map_form", False)) for e in events if e["recovered"]),
+        **_landing_columns(events),
         "ms_per_step": num(m["ms_per_step"]),
         "n_steps": int(m["n_steps"]),
         "spec_hash": record["spec_hash"],
@@ -258,6 +266,30 @@ def row_from_record(record: Mapping[str, Any]) -> dict[str, Any]:
         # the estimator's uses joined by "+" (analysis.groups); "" for runs recorded without them
         "sensors": "+".join(sorted(map(str, record["estimator"].get("uses") or []))),
     }
+
+
+def _landing_columns(events: list) -> dict[str, float]:
+    """The kidnap columns by landing kind (:mod:`analysis.kidnaps`) of a run's events: counts,
+    recoveries from the first familiar step, the mean of ``steps_after_familiar`` over the
+    kidnaps recovered so, and the relocalisation flags and false jumps in unvisited ground (NaN
+    where an event was scored without them, as in a record made before they were)."""
+    nan = float("nan")
+    kinds = [e.get("landing") for e in events]
+    if any(kind is None for kind in kinds):
+        return {"kidnaps_visited": nan, "kidnaps_visited_recovered": nan, "kidnaps_unvisited": nan,
+                "kidnaps_unvisited_recovered": nan, "steps_after_familiar": nan,
+                "unvisited_relocalisations": nan, "unvisited_false_jumps": nan}
+    after = [e.get("steps_after_familiar") for e in events]
+    out: dict[str, float] = {}
+    for kind in ("visited", "unvisited"):
+        out[f"kidnaps_{kind}"] = sum(k == kind for k in kinds)
+        out[f"kidnaps_{kind}_recovered"] = sum(k == kind and a is not None for k, a in zip(kinds, after))
+    done = [a for a in after if a is not None]
+    out["steps_after_familiar"] = float(np.mean(done)) if done else nan
+    for key in ("unvisited_relocalisations", "unvisited_false_jumps"):
+        values = [e.get(key) for e in events]
+        out[key] = nan if any(v is None for v in values) else float(sum(values))
+    return out
 
 
 def _tmp_prefix(run_id: str) -> str:

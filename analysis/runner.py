@@ -62,11 +62,14 @@ METRIC_SETTINGS: dict[str, Any] = {
     "recovery_hold": 5,
     "recovery_visit_m": 0.5,
     "recovery_map_margin_m": 0.25,
+    # a place passed within this heading is familiar: the cameras' 90 degree field of view
+    # (scenarios.spec.CameraSpec.fov_deg) overlaps itself by two thirds or more (analysis.kidnaps)
+    "recovery_visit_heading_deg": 30.0,
     "jump_m": metrics.JUMP_M,
     "kidnap_window_steps": metrics.KIDNAP_WINDOW_STEPS,
     "divergence_m": metrics.DIVERGENCE_M,
     "divergence_steps": metrics.DIVERGENCE_STEPS,
-    "version": 3,
+    "version": 4,
 }
 
 def _scenario_slug(scenario: str) -> str:
@@ -270,6 +273,9 @@ def _score(spec, episode, poses, truth, durations, infos, uses=(), associations=
     err = metrics.error_series(poses, truth)
     pos_err = np.hypot(err[:, 0], err[:, 1])
     kidnap_steps = [k.step for k in episode.kidnaps if 0 <= k.step < len(truth)]
+    flags = [info.get("relocalised", np.nan) for info in infos]
+    flags = flags if any("relocalised" in info for info in infos) else None
+    start = episode.initial_pose.as_array()
     events = metrics.kidnap_recovery(
         pos_err,
         err[:, 2],
@@ -280,6 +286,9 @@ def _score(spec, episode, poses, truth, durations, infos, uses=(), associations=
         truth=truth,
         visit_radius=s["recovery_visit_m"],
         map_margin=s["recovery_map_margin_m"],
+        visit_heading=math.radians(s["recovery_visit_heading_deg"]),
+        relocalised=flags,
+        jumps=metrics.worsening_jumps(poses, truth, episode.odometry, start, s["jump_m"]),
     )
     m = {
         "ate_m": metrics.ate(poses, truth, align=s["align"]),
@@ -297,10 +306,8 @@ def _score(spec, episode, poses, truth, durations, infos, uses=(), associations=
         assigned, labels = associations
         m["association_correct"], m["association_dropped"] = metrics.association_scores(
             assigned, episode.landmarks[:, 1], labels)
-    flags = [info.get("relocalised", np.nan) for info in infos]
     m.update(metrics.robustness(
-        poses, truth, episode.odometry, episode.initial_pose.as_array(), kidnap_steps,
-        flags if any("relocalised" in info for info in infos) else None,
+        poses, truth, episode.odometry, start, kidnap_steps, flags,
         jump_m=s["jump_m"], window=s["kidnap_window_steps"],
         divergence_m=s["divergence_m"], divergence_steps=s["divergence_steps"],
     ).to_dict())

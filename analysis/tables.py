@@ -36,6 +36,7 @@ __all__ = [
     "Column",
     "COLUMNS",
     "MEAN_METRICS",
+    "LANDING_COUNTS",
     "summarise",
     "group_summary",
     "display_table",
@@ -89,6 +90,15 @@ COLUMNS: tuple[Column, ...] = (
 )
 
 
+#: Kidnap counts by landing kind (:mod:`analysis.kidnaps`), summed over seeds by :func:`summarise`.
+LANDING_COUNTS: tuple[str, ...] = (
+    "kidnaps_visited",
+    "kidnaps_visited_recovered",
+    "kidnaps_unvisited",
+    "kidnaps_unvisited_recovered",
+)
+
+
 def summarise(runs: pd.DataFrame, estimators: Sequence[str] | None = None) -> pd.DataFrame:
     """Aggregate runs over seeds: one row per (scenario, estimator).
 
@@ -105,7 +115,8 @@ def summarise(runs: pd.DataFrame, estimators: Sequence[str] | None = None) -> pd
         Columns ``scenario, estimator, n_seeds``, then ``<metric>_mean``, ``<metric>_std``
         (sample standard deviation, ddof=1; NaN for one value) and ``<metric>_n`` (how many runs
         had a value) for each of :data:`MEAN_METRICS`, then ``kidnaps`` and ``kidnaps_recovered``
-        (sums over seeds). Scenarios in order of first appearance, estimators in the order of
+        (sums over seeds) and the :data:`LANDING_COUNTS` (sums over the seeds that have them;
+        NaN where none has). Scenarios in order of first appearance, estimators in the order of
         ``estimators``.
     """
     missing = [c for c in ("estimator", "scenario", "seed") if c not in runs.columns]
@@ -137,11 +148,14 @@ def summarise(runs: pd.DataFrame, estimators: Sequence[str] | None = None) -> pd
         for count in ("kidnaps", "kidnaps_recovered"):
             col = pd.to_numeric(group[count], errors="coerce") if count in group else pd.Series([0])
             row[count] = int(col.fillna(0).sum())
+        for count in LANDING_COUNTS:  # NaN where no run of the pair was scored by landing
+            col = pd.to_numeric(group[count], errors="coerce") if count in group else pd.Series([np.nan])
+            row[count] = float(col.sum(min_count=1))
         rows.append(row)
     columns = ["scenario", "estimator", "n_seeds"]
     for metric in MEAN_METRICS:
         columns += [f"{metric}_mean", f"{metric}_std", f"{metric}_n"]
-    columns += ["kidnaps", "kidnaps_recovered"]
+    columns += ["kidnaps", "kidnaps_recovered", *LANDING_COUNTS]
     return pd.DataFrame(rows, columns=columns)
 
 
