@@ -51,7 +51,7 @@ from ratslam2.interface import Estimate, restrict_step, validate_step
 from ratslam2.paths import slug
 from ratslam2.seeds import split_run_seed
 
-__all__ = ["METRIC_SETTINGS", "RunSpec", "config_key", "run_one", "run_many", "replay", "load_episode"]
+__all__ = ["METRIC_SETTINGS", "RunSpec", "score_kidnaps", "config_key", "run_one", "run_many", "replay", "load_episode"]
 
 #: Settings of the scoring; part of every run's configuration key, so changing them redoes runs.
 METRIC_SETTINGS: dict[str, Any] = {
@@ -268,6 +268,30 @@ def _replay(estimator: EstimatorSpec, episode, seed: int, run_id: str, recorder=
     return poses, durations, infos, uses, ((assigned, labels) if associates else None)
 
 
+def score_kidnaps(episode, poses, relocalised=None) -> list:
+    """:func:`analysis.metrics.kidnap_recovery` of ``poses`` (``(n, 3)``, one per step of
+    ``episode``) with :data:`METRIC_SETTINGS`; ``relocalised`` is the estimator's flag per step
+    (None when it has none)."""
+    s = METRIC_SETTINGS
+    truth = np.asarray(episode.truth, dtype=float)
+    err = metrics.error_series(poses, truth)
+    return metrics.kidnap_recovery(
+        np.hypot(err[:, 0], err[:, 1]),
+        err[:, 2],
+        [k.step for k in episode.kidnaps if 0 <= k.step < len(truth)],
+        position_threshold=s["recovery_position_m"],
+        heading_threshold=math.radians(s["recovery_heading_deg"]),
+        hold=s["recovery_hold"],
+        truth=truth,
+        visit_radius=s["recovery_visit_m"],
+        map_margin=s["recovery_map_margin_m"],
+        visit_heading=math.radians(s["recovery_visit_heading_deg"]),
+        relocalised=relocalised,
+        jumps=metrics.worsening_jumps(poses, truth, episode.odometry, episode.initial_pose.as_array(),
+                                      s["jump_m"]),
+    )
+
+
 def _score(spec, episode, poses, truth, durations, infos, uses=(), associations=None):
     s = METRIC_SETTINGS
     err = metrics.error_series(poses, truth)
@@ -276,20 +300,7 @@ def _score(spec, episode, poses, truth, durations, infos, uses=(), associations=
     flags = [info.get("relocalised", np.nan) for info in infos]
     flags = flags if any("relocalised" in info for info in infos) else None
     start = episode.initial_pose.as_array()
-    events = metrics.kidnap_recovery(
-        pos_err,
-        err[:, 2],
-        kidnap_steps,
-        position_threshold=s["recovery_position_m"],
-        heading_threshold=math.radians(s["recovery_heading_deg"]),
-        hold=s["recovery_hold"],
-        truth=truth,
-        visit_radius=s["recovery_visit_m"],
-        map_margin=s["recovery_map_margin_m"],
-        visit_heading=math.radians(s["recovery_visit_heading_deg"]),
-        relocalised=flags,
-        jumps=metrics.worsening_jumps(poses, truth, episode.odometry, start, s["jump_m"]),
-    )
+    events = score_kidnaps(episode, poses, flags)
     m = {
         "ate_m": metrics.ate(poses, truth, align=s["align"]),
         "ate_se2_m": metrics.ate(poses, truth, align="se2"),

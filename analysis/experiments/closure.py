@@ -9,6 +9,14 @@ are those of the ``ratslam2`` estimator; only recognition is replaced by the tru
 ATE bounds from below what any estimator that learns places from its own odometry can reach, and
 it is set beside dead reckoning and the ``ratslam2`` preset itself.
 
+A kidnap is handled as a perfect recogniser would: where the node it recognises lies farther from
+the map pose than a closure bridges (the preset's rule: :func:`ratslam2.relocalise.contradiction`
+of the node's pose less the map pose, in units of ``relocalisation.distance`` and
+``relocalisation.heading``, above ``experience_map.closure_contradiction``), it *relocalises*:
+it arrives at the node with the node's covariance and adds no link. Each row's kidnaps are scored
+by :func:`analysis.runner.score_kidnaps` and counted by where they landed
+(:mod:`analysis.kidnaps`).
+
 What it has shown is in ``docs/findings.md``.
 """
 
@@ -23,15 +31,34 @@ from analysis.experiments import Experiment, ExperimentArgs
 
 SCENARIOS = ("square-loop", "long-tour")
 
+#: How the oracle treats a recognised node: relocalise by the preset's rule, at the first
+#: recognition after a kidnap, or never (closures only).
+RELOCALISE = ("rule", "kidnaps", "off")
 
-def oracle_closures(episode, config, *, spacing: int = 3, wake: int = 40, radius: float = 0.2,
-                    heading: float = 0.2) -> tuple[np.ndarray, int]:
+
+def oracle_closures(episode, config, *, relocalisation=None, relocalise: str = "rule",
+                    spacing: int = 3, wake: int = 40, radius: float = 0.2,
+                    heading: float = 0.2) -> tuple[np.ndarray, int, np.ndarray]:
     """The experience map's estimate of every step with closures chosen from the truth.
 
-    Returns the ``(n, 3)`` poses and the number of closures.
+    ``config`` is the :class:`ratslam2.experience.ExperienceMapConfig`. When a node is
+    recognised, ``relocalise`` (one of :data:`RELOCALISE`) says whether the robot relocalises
+    to it (arrives, no link) instead of closing a loop: ``"rule"``, where the node is farther
+    from the map pose than a closure bridges by ``relocalisation`` (a
+    :class:`ratslam2.slam_config.RelocalisationConfig`; see the module docstring); ``"kidnaps"``,
+    at the first recognition after each of the episode's kidnaps (a perfect kidnap detector:
+    nothing changes on a world without kidnaps); ``"off"``, never. Without ``relocalisation``
+    the rule never fires.
+
+    Returns the ``(n, 3)`` poses, the number of closures and the steps it relocalised
+    (boolean, ``(n,)``).
     """
+    if relocalise not in RELOCALISE:
+        raise ValueError(f"closure-ceiling: relocalise must be one of {', '.join(RELOCALISE)}, "
+                         f"got {relocalise!r}")
     from ratslam2.angles import wrap_angle
     from ratslam2.experience import ExperienceMap
+    from ratslam2.relocalise import contradiction
     from ratslam2.tracking import MapTracker
 
     truth = np.asarray(episode.truth, dtype=float)
@@ -42,16 +69,32 @@ def oracle_closures(episode, config, *, spacing: int = 3, wake: int = 40, radius
     track.arrive(track.map.add(start, np.zeros(3), -1, None))
     where = [start]  # the true pose of each node
     poses = np.empty((n, 3))
+    relocalised = np.zeros(n, dtype=bool)
     closures = 0
+    kidnapped = np.zeros(n, dtype=bool)
+    kidnapped[[k.step for k in episode.kidnaps if 0 <= k.step < n]] = True
+    waiting = False  # a kidnap happened and nothing has been recognised since
     for t in range(n):
+        waiting |= bool(kidnapped[t]) and relocalise == "kidnaps"
         track.advance(episode.step(t).odometry.as_array())
         if t % spacing == 0:
             old = track.map.made_before(t - wake)
             there = np.array(where)[old]
             near = old[(np.hypot(*(there[:, :2] - truth[t, :2]).T) < radius)
                        & (np.abs(wrap_angle(there[:, 2] - truth[t, 2])) < heading)]
-            if near.size:  # the oldest such node, as a first visit's memory would answer
-                hit = int(near[0])
+            hit = int(near[0]) if near.size else None  # the oldest, as a first visit's memory answers
+            far = waiting and hit is not None
+            if hit is not None and relocalise == "rule" and relocalisation is not None:
+                offset = track.map.poses[hit] - track.pose()
+                offset[2] = wrap_angle(offset[2])
+                far = (contradiction(offset, relocalisation.distance, relocalisation.heading)
+                       > config.closure_contradiction)  # farther than a closure bridges
+            if far:  # a kidnap detected: arrive at the node, no link
+                track.arrive(hit)
+                track.cov = track.map.covs[hit].copy()  # as uncertain as the robot was there
+                relocalised[t] = True
+                waiting = False
+            elif hit is not None:
                 chain = track.close(hit, track.delta, track.path, track.turn)
                 track.arrive(hit)
                 track.delta = track.heading_offset(hit, chain)
@@ -60,7 +103,28 @@ def oracle_closures(episode, config, *, spacing: int = 3, wake: int = 40, radius
                 track.new_node(np.zeros(3), t, None)
                 where.append(truth[t])
         poses[t] = track.pose()
-    return poses, closures
+    return poses, closures, relocalised
+
+
+#: The kidnap columns of a row of ``closure_ceiling.csv`` (:func:`kidnap_columns`).
+KIDNAP_COLUMNS = ("kidnaps", "visited", "visited_recovered", "unvisited", "unvisited_recovered",
+                  "unvisited_relocalisations")
+
+
+def kidnap_columns(events) -> dict[str, int]:
+    """Counts of :func:`analysis.metrics.kidnap_recovery` events scored with the truth: kidnaps,
+    visited and unvisited landings, each recovered from its first familiar step
+    (``steps_after_familiar`` set), and relocalisation flags in unvisited ground."""
+    kinds = [e.landing for e in events]
+    done = [e.steps_after_familiar is not None for e in events]
+    return {
+        "kidnaps": len(events),
+        "visited": kinds.count("visited"),
+        "visited_recovered": sum(d for k, d in zip(kinds, done) if k == "visited"),
+        "unvisited": kinds.count("unvisited"),
+        "unvisited_recovered": sum(d for k, d in zip(kinds, done) if k == "unvisited"),
+        "unvisited_relocalisations": sum(e.unvisited_relocalisations or 0 for e in events),
+    }
 
 
 def run_closure_ceiling(args: ExperimentArgs) -> list[Path]:
@@ -72,7 +136,7 @@ def run_closure_ceiling(args: ExperimentArgs) -> list[Path]:
 
     from analysis import metrics
     from analysis.io import atomic_write_text, save_figure
-    from analysis.runner import load_episode, replay
+    from analysis.runner import load_episode, replay, score_kidnaps
     from analysis.estimators import EstimatorSpec
     from ratslam2.slam import RatSLAM2
 
@@ -80,19 +144,26 @@ def run_closure_ceiling(args: ExperimentArgs) -> list[Path]:
     if args.quick:
         scenarios = ("tiny",)
     runs = args.runs or (1 if args.quick else 10)
-    config = RatSLAM2.presets["default"].experience_map
+    preset = RatSLAM2.presets["default"]
+    mode = str(args.options.get("relocalise", "rule"))
+    if mode not in RELOCALISE:
+        raise ValueError(f"closure-ceiling: --set relocalise must be one of {', '.join(RELOCALISE)}, "
+                         f"got {mode!r}")
     rows = []
     t0 = time.perf_counter()
     for scenario in scenarios:
         for seed in range(args.seed, args.seed + runs):
             episode = load_episode(scenario, seed)
             truth = np.asarray(episode.truth)
-            oracle, closures = oracle_closures(episode, config)
+            oracle, closures, jumped = oracle_closures(episode, preset.experience_map,
+                                                       relocalisation=preset.relocalisation,
+                                                       relocalise=mode)
             dead, _, _ = replay(EstimatorSpec("odometry"), episode, seed)
             ours, _, infos = replay(EstimatorSpec("ratslam2"), episode, seed)
+            flags = [i.get("relocalised", np.nan) for i in infos]
             half = len(episode) // 2
-            for label, poses in (("dead reckoning", dead),
-                                 ("oracle closures", oracle), ("ratslam2", ours)):
+            for label, poses, reloc in (("dead reckoning", dead, None),
+                                        ("oracle closures", oracle, jumped), ("ratslam2", ours, flags)):
                 err = np.hypot(*(poses[:, :2] - truth[:, :2]).T)
                 rows.append({
                     "scenario": scenario, "seed": seed, "estimate": label,
@@ -102,12 +173,17 @@ def run_closure_ceiling(args: ExperimentArgs) -> list[Path]:
                     "final_error_m": float(err[-1]),
                     "closures": closures if label == "oracle closures" else
                     int(sum(i.get("loop_closure", 0) for i in infos)) if label == "ratslam2" else 0,
+                    "relocalisations": np.nan if reloc is None else int(np.nansum(reloc)),
+                    **kidnap_columns(score_kidnaps(episode, poses, reloc)),
                 })
     table = pd.DataFrame(rows)
     out = Path(args.out)
     paths = [atomic_write_text(out / "closure_ceiling.csv", table.to_csv(index=False))]
-    means = table.groupby(["scenario", "estimate"], sort=False)[["ate_m", "ate_second_half_m"]].agg(["mean", "std"])
-    paths.append(atomic_write_text(out / "summary.csv", means.to_csv()))
+    by = table.groupby(["scenario", "estimate"], sort=False)
+    means = by[["ate_m", "ate_second_half_m"]].agg(["mean", "std"])
+    means.columns = [f"{a}_{b}" for a, b in means.columns]
+    summary = means.join(by[list(KIDNAP_COLUMNS)].sum())
+    paths.append(atomic_write_text(out / "summary.csv", summary.to_csv()))
     fig, axes = plt.subplots(1, len(scenarios), figsize=(4.5 * len(scenarios), 3.8), squeeze=False)
     for ax, scenario in zip(axes[0], scenarios):
         d = table[table["scenario"] == scenario]

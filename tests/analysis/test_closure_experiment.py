@@ -44,14 +44,14 @@ def _dead_reckoning(episode):
 
 def test_without_revisits_the_oracle_is_dead_reckoning():
     ep = _Episode(n=40, turn_bias=1.1)  # one side: never back anywhere
-    poses, closures = oracle_closures(ep, ExperienceMapConfig(enabled=True))
+    poses, closures, _ = oracle_closures(ep, ExperienceMapConfig(enabled=True))
     assert closures == 0
     np.testing.assert_allclose(poses, _dead_reckoning(ep), atol=1e-9)
 
 
 def test_perfect_closures_take_out_most_of_a_biased_second_lap():
     ep = _Episode(n=2 * 4 * 46, turn_bias=1.05)
-    poses, closures = oracle_closures(ep, ExperienceMapConfig(enabled=True))
+    poses, closures, _ = oracle_closures(ep, ExperienceMapConfig(enabled=True))
     dr = _dead_reckoning(ep)
     truth = ep.truth
     lap = 4 * 46
