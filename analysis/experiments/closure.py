@@ -72,10 +72,11 @@ def oracle_closures(episode, config, *, relocalisation=None, relocalise: str = "
     relocalised = np.zeros(n, dtype=bool)
     closures = 0
     kidnapped = np.zeros(n, dtype=bool)
-    kidnapped[[k.step for k in episode.kidnaps if 0 <= k.step < n]] = True
+    if relocalise == "kidnaps":
+        kidnapped[[k.step for k in episode.kidnaps if 0 <= k.step < n]] = True
     waiting = False  # a kidnap happened and nothing has been recognised since
     for t in range(n):
-        waiting |= bool(kidnapped[t]) and relocalise == "kidnaps"
+        waiting |= bool(kidnapped[t])
         track.advance(episode.step(t).odometry.as_array())
         if t % spacing == 0:
             old = track.map.made_before(t - wake)

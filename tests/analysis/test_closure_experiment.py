@@ -5,11 +5,13 @@ from types import SimpleNamespace
 
 import numpy as np
 import pandas as pd
+import pytest
 
 from analysis.experiments import ExperimentArgs
 from analysis.experiments.closure import oracle_closures, run_closure_ceiling
 from ratslam2.experience import ExperienceMapConfig
-from ratslam2.interface import Odometry, Pose2
+from ratslam2.interface import Odometry, OdometryNoise, Pose2
+from scenarios.episode import Kidnap
 
 
 class _Episode:
@@ -66,6 +68,60 @@ def test_quick_run_writes_the_table_and_figure(tmp_path):
     paths = run_closure_ceiling(ExperimentArgs(out=tmp_path, quick=True, runs=1))
     table = pd.read_csv(tmp_path / "closure_ceiling.csv")
     assert set(table.estimate) == {"dead reckoning", "oracle closures", "ratslam2"}
+    assert (table.kidnaps == 0).all() and (table.visited + table.unvisited == table.kidnaps).all()  # tiny: none
     assert (table.ate_m >= 0).all()
     assert (tmp_path / "closure_ceiling.png").stat().st_size > 10_000
     assert all(p.exists() for p in paths)
+
+
+class _KidnapEpisode(_Episode):
+    """Exact odometry on the square, and at ``kidnap`` steps the robot is carried, unseen by the
+    odometry, to where it was at step ``to`` (the same phase of a side, so its motion goes on)."""
+
+    def __init__(self, n, kidnap, to):
+        super().__init__(n)
+        truth = self.truth.copy()
+        pose = Pose2(*truth[to - 1])
+        for k in range(kidnap, n):
+            pose = pose.compose(self._odo[k])
+            truth[k] = pose.as_array()
+        self.truth = truth
+        self.kidnaps = (Kidnap(kidnap, Pose2(*truth[to - 1])),)
+        self.setup = SimpleNamespace(odometry_noise=OdometryNoise(translation_floor=0.01,
+                                                                  rotation_floor=0.01))
+
+
+def test_the_oracle_relocalises_after_a_kidnap_onto_a_mapped_side():
+    from ratslam2.slam import RatSLAM2
+
+    preset = RatSLAM2.presets["default"]
+    k = 4 * 46 + 20  # 20 steps into the first side of the second lap ...
+    ep = _KidnapEpisode(n=k + 80, kidnap=k, to=2 * 46 + 20)  # ... to the third side's middle (4 m away)
+    runs = {mode: oracle_closures(ep, preset.experience_map, relocalisation=preset.relocalisation,
+                                  relocalise=mode) for mode in ("rule", "kidnaps", "off")}
+    for mode in ("rule", "kidnaps"):
+        poses, _, relocalised = runs[mode]
+        (first,) = np.flatnonzero(relocalised)  # once, at the first recognition after the kidnap
+        assert k <= first < k + 3  # a recognition every 3 steps
+        err = np.hypot(*(poses[first:, :2] - ep.truth[first:, :2]).T)
+        assert err.max() < 0.2  # exact odometry: off only by where the node is, within the radius
+        np.testing.assert_allclose(poses[:k], runs["off"][0][:k], atol=1e-9)  # alike until the kidnap
+    poses, _, relocalised = runs["off"]
+    assert not relocalised.any()
+    # closing with a link across the 4 m jump instead bends the map: off by more than twice the radius
+    assert np.hypot(*(poses[k + 3:, :2] - ep.truth[k + 3:, :2]).T).max() > 0.4
+
+
+def test_the_kidnaps_mode_changes_nothing_without_a_kidnap_and_bad_modes_are_refused():
+    from ratslam2.slam import RatSLAM2
+
+    preset = RatSLAM2.presets["default"]
+    ep = _Episode(n=2 * 4 * 46, turn_bias=1.05)
+    ep.kidnaps = ()
+    off, _, _ = oracle_closures(ep, ExperienceMapConfig(enabled=True), relocalise="off")
+    kid, _, flags = oracle_closures(ep, ExperienceMapConfig(enabled=True),
+                                    relocalisation=preset.relocalisation, relocalise="kidnaps")
+    assert not flags.any()
+    np.testing.assert_array_equal(kid, off)
+    with pytest.raises(ValueError, match="relocalise must be one of"):
+        oracle_closures(ep, ExperienceMapConfig(enabled=True), relocalise="always")
