@@ -78,11 +78,12 @@ COUNTS: dict[str, str] = {
 
 #: Kidnap columns by landing kind (:mod:`analysis.kidnaps`) of the family table: visited
 #: landings recovered (``k/n, rate [low, high]``), the median over runs of the mean steps after
-#: the first familiar view (kidnaps recovered from it, both kinds), unvisited landings recovered
+#: the first familiar view of the visited landings recovered (``steps_after_familiar_visited``;
+#: a run holds one or two kidnaps), unvisited landings recovered
 #: once back on familiar ground (``k/n``) and the relocalisation flags raised in unvisited ground.
 LANDING_HEADERS: dict[str, str] = {
     "visited": "Visited recovered",
-    "after": "Steps after familiar (median)",
+    "after": "Visited: steps after familiar (median)",
     "unvisited": "Unvisited recovered",
     "wrong": "Wrong relocalisations (unvisited)",
 }
@@ -189,12 +190,12 @@ def summarise_families(
 
 #: The kidnap columns by landing kind (:mod:`analysis.kidnaps`) of :func:`summarise_families`.
 LANDING_COLUMNS = ["kidnaps_visited", "kidnaps_visited_recovered", "visited_rate", "visited_low",
-                   "visited_high", "steps_after_familiar_median", "kidnaps_unvisited",
+                   "visited_high", "visited_steps_median", "kidnaps_unvisited",
                    "kidnaps_unvisited_recovered", "unvisited_relocalisations", "unvisited_false_jumps"]
 
 
 def _landings(group: pd.DataFrame) -> dict[str, float]:
-    """Visited landings recovered (with a Wilson interval), the median over runs of the mean
+    """Visited landings recovered (with a Wilson interval), the median over runs of their mean
     steps after the first familiar view, and the unvisited landings' recoveries, relocalisation
     flags and false jumps; NaN where no run was scored by landing."""
     def total(column):
@@ -202,14 +203,15 @@ def _landings(group: pd.DataFrame) -> dict[str, float]:
 
     n, k = total("kidnaps_visited"), total("kidnaps_visited_recovered")
     rate = stats.wilson_interval(int(k), int(n)) if n > 0 else None
-    after = _numbers(group, "steps_after_familiar").dropna()
+    after = _numbers(group, "steps_after_familiar_visited").dropna()
     return {
         "kidnaps_visited": n, "kidnaps_visited_recovered": k,
         "visited_rate": rate.value if rate else math.nan,
         "visited_low": rate.low if rate else math.nan,
         "visited_high": rate.high if rate else math.nan,
-        "steps_after_familiar_median": float(after.median()) if len(after) else math.nan,
-        **{c: total(c) for c in LANDING_COLUMNS[6:]},
+        "visited_steps_median": float(after.median()) if len(after) else math.nan,
+        **{c: total(c) for c in ("kidnaps_unvisited", "kidnaps_unvisited_recovered",
+                                 "unvisited_relocalisations", "unvisited_false_jumps")},
     }
 
 
@@ -294,7 +296,7 @@ def _landing_cells(summary: pd.DataFrame, cells: pd.DataFrame, best: pd.DataFram
         for k, n, r, lo, hi in zip(vk, vn, summary["visited_rate"], summary["visited_low"],
                                    summary["visited_high"])]
     _mark_best(best, h["visited"], groups, summary["visited_rate"].to_numpy(dtype=float), "higher")
-    median = summary["steps_after_familiar_median"].to_numpy(dtype=float)
+    median = summary["visited_steps_median"].to_numpy(dtype=float)
     cells[h["after"]] = [f"{v:g}" if math.isfinite(v) else "–" for v in median]
     _mark_best(best, h["after"], groups, median, "lower")
     un = summary["kidnaps_unvisited"]

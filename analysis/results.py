@@ -86,6 +86,7 @@ RUNS_COLUMNS = (
     "kidnaps_unvisited",
     "kidnaps_unvisited_recovered",
     "steps_after_familiar",
+    "steps_after_familiar_visited",
     "unvisited_relocalisations",
     "unvisited_false_jumps",
     "ms_per_step",
@@ -271,13 +272,14 @@ def row_from_record(record: Mapping[str, Any]) -> dict[str, Any]:
 def _landing_columns(events: list) -> dict[str, float]:
     """The kidnap columns by landing kind (:mod:`analysis.kidnaps`) of a run's events: counts,
     recoveries from the first familiar step, the mean of ``steps_after_familiar`` over the
-    kidnaps recovered so, and the relocalisation flags and false jumps in unvisited ground (NaN
+    kidnaps recovered so (of both kinds, and of the visited landings alone), and the relocalisation flags and false jumps in unvisited ground (NaN
     where an event was scored without them, as in a record made before they were)."""
     nan = float("nan")
     kinds = [e.get("landing") for e in events]
     if any(kind is None for kind in kinds):
         return {"kidnaps_visited": nan, "kidnaps_visited_recovered": nan, "kidnaps_unvisited": nan,
                 "kidnaps_unvisited_recovered": nan, "steps_after_familiar": nan,
+                "steps_after_familiar_visited": nan,
                 "unvisited_relocalisations": nan, "unvisited_false_jumps": nan}
     after = [e.get("steps_after_familiar") for e in events]
     out: dict[str, float] = {}
@@ -286,6 +288,8 @@ def _landing_columns(events: list) -> dict[str, float]:
         out[f"kidnaps_{kind}_recovered"] = sum(k == kind and a is not None for k, a in zip(kinds, after))
     done = [a for a in after if a is not None]
     out["steps_after_familiar"] = float(np.mean(done)) if done else nan
+    visited = [a for k, a in zip(kinds, after) if a is not None and k == "visited"]
+    out["steps_after_familiar_visited"] = float(np.mean(visited)) if visited else nan
     for key in ("unvisited_relocalisations", "unvisited_false_jumps"):
         values = [e.get(key) for e in events]
         out[key] = nan if any(v is None for v in values) else float(sum(values))

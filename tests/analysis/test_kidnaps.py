@@ -170,14 +170,15 @@ def _event(step, landing, after, reloc=0, jumps=0):
 
 def test_runs_csv_has_the_landing_columns_and_reads_them_back(tmp_path):
     new = ("kidnaps_visited", "kidnaps_visited_recovered", "kidnaps_unvisited",
-           "kidnaps_unvisited_recovered", "steps_after_familiar", "unvisited_relocalisations",
-           "unvisited_false_jumps")
+           "kidnaps_unvisited_recovered", "steps_after_familiar", "steps_after_familiar_visited",
+           "unvisited_relocalisations", "unvisited_false_jumps")
     assert set(new) <= set(RUNS_COLUMNS)
     row = row_from_record(_record([_event(10, "visited", 4), _event(50, "unvisited", 10, 2, 1),
                                    _event(80, "unvisited", None, 1, 0)]))
     assert (row["kidnaps_visited"], row["kidnaps_visited_recovered"]) == (1, 1)
     assert (row["kidnaps_unvisited"], row["kidnaps_unvisited_recovered"]) == (2, 1)
     assert row["steps_after_familiar"] == pytest.approx(7.0)
+    assert row["steps_after_familiar_visited"] == pytest.approx(4.0)
     assert (row["unvisited_relocalisations"], row["unvisited_false_jumps"]) == (3, 1)
     old = {k: v for k, v in _event(10, "visited", 4).items()
            if k in ("step", "recovered", "steps_to_recover", "error_before_m", "error_after_m")}
@@ -204,7 +205,8 @@ def _family_runs():
                 "heading_rmse_deg": 1.0, "final_error_m": 1.0, "kidnaps": 2, "kidnaps_recovered": 1,
                 "kidnaps_visited": 1, "kidnaps_visited_recovered": int(world > 0),
                 "kidnaps_unvisited": 1, "kidnaps_unvisited_recovered": 0,
-                "steps_after_familiar": 10.0 * (world + 1) if world > 0 else np.nan,
+                "steps_after_familiar_visited": 10.0 * (world + 1) if world > 0 else np.nan,
+                "steps_after_familiar": 99.0,
                 "unvisited_relocalisations": int(seed == 1), "unvisited_false_jumps": 0,
                 "false_jumps": 0, "divergences": 0,
             })
@@ -216,7 +218,7 @@ def test_the_family_table_shows_the_kidnaps_by_landing():
     row = summary.iloc[0]
     assert (row.kidnaps_visited, row.kidnaps_visited_recovered) == (6, 4)
     assert row.visited_rate == pytest.approx(4 / 6) and row.visited_low < 4 / 6 < row.visited_high
-    assert row.steps_after_familiar_median == pytest.approx(25.0)  # of 20, 20, 30, 30
+    assert row.visited_steps_median == pytest.approx(25.0)  # of 20, 20, 30, 30
     assert (row.kidnaps_unvisited, row.kidnaps_unvisited_recovered, row.unvisited_relocalisations) == (6, 0, 3)
     cells, _ = family_display_table(summary)
     assert cells.iloc[0][LANDING_HEADERS["visited"]].startswith("4/6, ")
@@ -224,6 +226,6 @@ def test_the_family_table_shows_the_kidnaps_by_landing():
     assert cells.iloc[0][LANDING_HEADERS["wrong"]] == "3"
     assert "Kidnaps recovered" in cells.columns  # the old column stays
     old = summarise_families(_family_runs().drop(columns=[c for c in _family_runs() if "visited" in c
-                                                          or c == "steps_after_familiar"]),
+                                                          or c.startswith("steps_after")]),
                              np.random.default_rng(0))
     assert family_display_table(old)[0].iloc[0][LANDING_HEADERS["visited"]] == "–"
