@@ -51,7 +51,7 @@ from ratslam2.interface import Estimate, restrict_step, validate_step
 from ratslam2.paths import slug
 from ratslam2.seeds import split_run_seed
 
-__all__ = ["METRIC_SETTINGS", "RunSpec", "config_key", "run_one", "run_many", "replay", "load_episode"]
+__all__ = ["METRIC_SETTINGS", "RunSpec", "score_kidnaps", "config_key", "run_one", "run_many", "replay", "load_episode"]
 
 #: Settings of the scoring; part of every run's configuration key, so changing them redoes runs.
 METRIC_SETTINGS: dict[str, Any] = {
@@ -62,11 +62,14 @@ METRIC_SETTINGS: dict[str, Any] = {
     "recovery_hold": 5,
     "recovery_visit_m": 0.5,
     "recovery_map_margin_m": 0.25,
+    # a place passed within this heading is familiar: the cameras' 90 degree field of view
+    # (scenarios.spec.CameraSpec.fov_deg) overlaps itself by two thirds or more (analysis.kidnaps)
+    "recovery_visit_heading_deg": 30.0,
     "jump_m": metrics.JUMP_M,
     "kidnap_window_steps": metrics.KIDNAP_WINDOW_STEPS,
     "divergence_m": metrics.DIVERGENCE_M,
     "divergence_steps": metrics.DIVERGENCE_STEPS,
-    "version": 3,
+    "version": 4,
 }
 
 def _scenario_slug(scenario: str) -> str:
@@ -265,22 +268,39 @@ def _replay(estimator: EstimatorSpec, episode, seed: int, run_id: str, recorder=
     return poses, durations, infos, uses, ((assigned, labels) if associates else None)
 
 
-def _score(spec, episode, poses, truth, durations, infos, uses=(), associations=None):
+def score_kidnaps(episode, poses, relocalised=None) -> list:
+    """:func:`analysis.metrics.kidnap_recovery` of ``poses`` (``(n, 3)``, one per step of
+    ``episode``) with :data:`METRIC_SETTINGS`; ``relocalised`` is the estimator's flag per step
+    (None when it has none)."""
     s = METRIC_SETTINGS
+    truth = np.asarray(episode.truth, dtype=float)
     err = metrics.error_series(poses, truth)
-    pos_err = np.hypot(err[:, 0], err[:, 1])
-    kidnap_steps = [k.step for k in episode.kidnaps if 0 <= k.step < len(truth)]
-    events = metrics.kidnap_recovery(
-        pos_err,
+    return metrics.kidnap_recovery(
+        np.hypot(err[:, 0], err[:, 1]),
         err[:, 2],
-        kidnap_steps,
+        [k.step for k in episode.kidnaps if 0 <= k.step < len(truth)],
         position_threshold=s["recovery_position_m"],
         heading_threshold=math.radians(s["recovery_heading_deg"]),
         hold=s["recovery_hold"],
         truth=truth,
         visit_radius=s["recovery_visit_m"],
         map_margin=s["recovery_map_margin_m"],
+        visit_heading=math.radians(s["recovery_visit_heading_deg"]),
+        relocalised=relocalised,
+        jumps=metrics.worsening_jumps(poses, truth, episode.odometry, episode.initial_pose.as_array(),
+                                      s["jump_m"]),
     )
+
+
+def _score(spec, episode, poses, truth, durations, infos, uses=(), associations=None):
+    s = METRIC_SETTINGS
+    err = metrics.error_series(poses, truth)
+    pos_err = np.hypot(err[:, 0], err[:, 1])
+    kidnap_steps = [k.step for k in episode.kidnaps if 0 <= k.step < len(truth)]
+    flags = [info.get("relocalised", np.nan) for info in infos]
+    flags = flags if any("relocalised" in info for info in infos) else None
+    start = episode.initial_pose.as_array()
+    events = score_kidnaps(episode, poses, flags)
     m = {
         "ate_m": metrics.ate(poses, truth, align=s["align"]),
         "ate_se2_m": metrics.ate(poses, truth, align="se2"),
@@ -297,10 +317,8 @@ def _score(spec, episode, poses, truth, durations, infos, uses=(), associations=
         assigned, labels = associations
         m["association_correct"], m["association_dropped"] = metrics.association_scores(
             assigned, episode.landmarks[:, 1], labels)
-    flags = [info.get("relocalised", np.nan) for info in infos]
     m.update(metrics.robustness(
-        poses, truth, episode.odometry, episode.initial_pose.as_array(), kidnap_steps,
-        flags if any("relocalised" in info for info in infos) else None,
+        poses, truth, episode.odometry, start, kidnap_steps, flags,
         jump_m=s["jump_m"], window=s["kidnap_window_steps"],
         divergence_m=s["divergence_m"], divergence_steps=s["divergence_steps"],
     ).to_dict())
