@@ -19,7 +19,7 @@ A new experience is placed at the current one's pose composed with the odometry 
 linked to it by that odometry. The estimate is the current experience's (relaxed) pose composed
 with the odometry since it became current. OpenRatSLAM relaxes the map by ``exp_loops``
 iterations of springs (``exp_correction`` 0.5) after every step; here it is solved by least
-squares (:func:`ratslam2.experience.solve_pose_graph`, node 0 fixed) whenever a loop closure adds
+squares (:func:`ratslam2.pose_graph.solve_pose_graph`, node 0 fixed) whenever a loop closure adds
 a link, which is where the optimum changes: a new experience's link closes no cycle.
 """
 

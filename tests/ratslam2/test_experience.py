@@ -7,7 +7,8 @@ import pytest
 from scipy.optimize import least_squares
 
 from ratslam2.angles import wrap_angle
-from ratslam2.experience import ExperienceMap, ExperienceMapConfig, solve_pose_graph
+from ratslam2.experience import ExperienceMap, ExperienceMapConfig
+from ratslam2.pose_graph import solve_pose_graph
 from ratslam2.se2 import compose
 
 
