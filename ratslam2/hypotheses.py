@@ -40,7 +40,7 @@ import numpy as np
 from ratslam2.config import check_integer, check_positive
 from ratslam2.se2 import compose
 
-__all__ = ["HypothesesConfig", "Candidate", "Hypotheses", "near_nodes", "view_scores"]
+__all__ = ["HypothesesConfig", "Candidate", "Hypotheses", "near_nodes"]
 
 
 @dataclass(frozen=True)
@@ -114,14 +114,6 @@ def near_nodes(poses: np.ndarray, pose: np.ndarray, radius: float, heading: floa
     ok = usable & (np.einsum("ij,ij->i", d, d) <= radius * radius)
     ok &= np.abs((poses[:, 2] - pose[2] + math.pi) % (2.0 * math.pi) - math.pi) <= heading
     return np.flatnonzero(ok)
-
-
-def view_scores(views: np.ndarray, norms: np.ndarray, q: np.ndarray) -> np.ndarray:
-    """Cosine similarities of the centred views ``views`` (rows; ``norms`` their norms) and the
-    centred view ``q``; 0 where a norm is 0."""
-    nq = float(np.linalg.norm(q))
-    den = norms * nq
-    return np.where(den > 0, (views @ q) / np.where(den > 0, den, 1.0), 0.0)
 
 
 @dataclass
