@@ -128,6 +128,14 @@ def kidnap_columns(events) -> dict[str, int]:
     }
 
 
+def _group(scenario: str) -> str:
+    """A family world's family and split (``rooms:test``), or the scenario itself."""
+    from scenarios.family import parse_world_ref
+
+    ref = parse_world_ref(str(scenario))
+    return str(scenario) if ref is None else f"{ref.family}:{ref.split}"
+
+
 def run_closure_ceiling(args: ExperimentArgs) -> list[Path]:
     import matplotlib
 
@@ -185,21 +193,29 @@ def run_closure_ceiling(args: ExperimentArgs) -> list[Path]:
     means.columns = [f"{a}_{b}" for a, b in means.columns]
     summary = means.join(by[list(KIDNAP_COLUMNS)].sum())
     paths.append(atomic_write_text(out / "summary.csv", summary.to_csv()))
-    fig, axes = plt.subplots(1, len(scenarios), figsize=(4.5 * len(scenarios), 3.8), squeeze=False)
-    for ax, scenario in zip(axes[0], scenarios):
-        d = table[table["scenario"] == scenario]
+    # one panel per family (its worlds together) or shipped scenario; every run a dot
+    table["group"] = [_group(s) for s in table["scenario"]]
+    groups = list(dict.fromkeys(table["group"]))
+    by_group = table.groupby(["group", "estimate"], sort=False)
+    group_summary = by_group[["ate_m", "ate_second_half_m"]].mean().join(by_group[list(KIDNAP_COLUMNS)].sum())
+    paths.append(atomic_write_text(out / "summary_by_group.csv", group_summary.to_csv()))
+    fig, axes = plt.subplots(1, len(groups), figsize=(4.2 * len(groups), 3.8), squeeze=False)
+    jitter = np.random.default_rng(0)  # only spreads the dots sideways
+    for ax, group in zip(axes[0], groups):
+        d = table[table["group"] == group]
         labels = list(dict.fromkeys(d["estimate"]))
-        for k, col in enumerate(("ate_m", "ate_second_half_m")):
-            g = d.groupby("estimate", sort=False)[col]
-            ax.bar(np.arange(len(labels)) + 0.38 * (k - 0.5), g.mean().reindex(labels), 0.38,
-                   yerr=g.std().reindex(labels).fillna(0.0), capsize=3,
-                   label="whole run" if k == 0 else "second half")
+        for k, label in enumerate(labels):
+            ate = d.loc[d["estimate"] == label, "ate_m"].to_numpy()
+            ax.plot(k + jitter.uniform(-0.15, 0.15, len(ate)), ate, "o", ms=3, alpha=0.45, color=f"C{k}")
+            ax.plot([k - 0.3, k + 0.3], [ate.mean()] * 2, "-", color="black", lw=2)
+            ax.annotate(f"{ate.mean():.2f}", (k + 0.32, ate.mean()), va="center", fontsize="small")
         ax.set_xticks(np.arange(len(labels)))
         ax.set_xticklabels(labels, rotation=10)
-        ax.set_ylabel("ATE (m), mean ± std over seeds")
-        ax.set_title(f"{scenario} ({d['seed'].nunique()} seeds)")
+        ax.set_xlim(-0.5, len(labels) - 0.2)
+        ax.set_ylim(0.0, None)
+        ax.set_ylabel("ATE (m): every run, mean as a bar")
+        ax.set_title(f"{group}: {d['scenario'].nunique()} scenario(s), {d['seed'].nunique()} seed(s)")
         ax.grid(True, axis="y", alpha=0.3)
-        ax.legend(fontsize="small")
     fig.suptitle("What loop closures can correct: perfect recognition vs RatSLAM 2.0's")
     paths.append(save_figure(fig, out / "closure_ceiling.png"))
     plt.close(fig)
