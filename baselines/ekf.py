@@ -62,7 +62,7 @@ from baselines.models import (
 )
 from ratslam2 import se2
 from ratslam2.angles import wrap_angle
-from ratslam2.config import check_choice, check_range, require_positive
+from ratslam2.config import check_choice, check_range, estimator_config, require_positive
 from ratslam2.interface import Estimate, GaussianBelief, NotResetError, Pose2, Sensor, SensorSetup, Step
 
 __all__ = ["EKFConfig", "EKF", "range_bearing_residual", "mahalanobis_squared"]
@@ -250,10 +250,7 @@ class EKF:
     association_ids: str = "own"
 
     def __init__(self, config: EKFConfig | None = None) -> None:
-        config = EKFConfig() if config is None else config
-        if not isinstance(config, EKFConfig):
-            raise ValueError(f"EKF config must be an EKFConfig, got {type(config).__name__}")
-        self.config = config
+        self.config = estimator_config("EKF", EKFConfig, config)
         self.uses = landmark_uses(config.association)
         self.association_ids = "map" if config.mode == "map" else "own"
         self._filter: _SlamEKF | None = None

@@ -51,7 +51,7 @@ from baselines.association import (
 from baselines.models import NoiseConfig, inverse_observation, observation_jacobians, observation_model
 from ratslam2 import se2
 from ratslam2.angles import angle_diff, wrap_angle
-from ratslam2.config import check_choice, check_integer, require_positive
+from ratslam2.config import check_choice, check_integer, estimator_config, require_positive
 from ratslam2.interface import Estimate, NotResetError, Pose2, Sensor, SensorSetup, Step
 
 __all__ = ["FactorGraphConfig", "FactorGraph", "KERNELS", "body_to_world_covariance", "robust_noise",
@@ -202,10 +202,7 @@ class FactorGraph:
     association_ids: ClassVar[str] = "own"
 
     def __init__(self, config: FactorGraphConfig | None = None) -> None:
-        config = FactorGraphConfig() if config is None else config
-        if not isinstance(config, FactorGraphConfig):
-            raise ValueError(f"FactorGraph config must be a FactorGraphConfig, got {type(config).__name__}")
-        self.config = config
+        self.config = estimator_config("FactorGraph", FactorGraphConfig, config)
         self.uses = landmark_uses(config.association)
         self._isam: gtsam.ISAM2 | None = None
 

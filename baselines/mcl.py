@@ -45,7 +45,7 @@ from baselines.association import AssociationConfig, check_identities, landmark_
 from baselines.models import NoiseConfig, observation_model
 from ratslam2 import se2
 from ratslam2.angles import angle_diff, circular_mean, wrap_angle
-from ratslam2.config import check_integer, check_probability, require_positive
+from ratslam2.config import check_integer, check_probability, estimator_config, require_positive
 from ratslam2.interface import Estimate, NotResetError, ParticleBelief, Pose2, Sensor, SensorSetup, Step
 
 __all__ = [
@@ -272,10 +272,7 @@ class MCL:
     association_ids: ClassVar[str] = "map"
 
     def __init__(self, config: MCLConfig | None = None) -> None:
-        config = MCLConfig() if config is None else config
-        if not isinstance(config, MCLConfig):
-            raise ValueError(f"MCL config must be an MCLConfig, got {type(config).__name__}")
-        self.config = config
+        self.config = estimator_config("MCL", MCLConfig, config)
         self.uses = landmark_uses(config.association)
         self._particles: np.ndarray | None = None
 

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ratslam2 import se2
-from ratslam2.config import check_bool, require_positive
+from ratslam2.config import check_bool, estimator_config, require_positive
 from ratslam2.interface import (
     Estimate,
     NotResetError,
@@ -106,11 +106,7 @@ class DeadReckoning:
     uses = frozenset({Sensor.ODOMETRY})
 
     def __init__(self, config: DeadReckoningConfig | None = None) -> None:
-        if config is None:
-            config = DeadReckoningConfig()
-        if not isinstance(config, DeadReckoningConfig):
-            raise ValueError(f"config must be a DeadReckoningConfig, got {type(config).__name__}")
-        self.config = config
+        self.config = estimator_config("DeadReckoning", DeadReckoningConfig, config)
 
     def reset(self, initial_pose: Pose2, seed, setup: SensorSetup) -> None:
         """Start at ``initial_pose``; ``seed`` is unused (dead reckoning makes no random choice)."""

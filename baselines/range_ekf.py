@@ -32,7 +32,7 @@ import numpy as np
 from baselines.ekf import _SlamEKF
 from baselines.range_models import BeaconInitialiser, InitialiserConfig, range_jacobians, range_model
 from ratslam2.angles import wrap_angle
-from ratslam2.config import check_choice, require_positive
+from ratslam2.config import check_choice, estimator_config, require_positive
 from ratslam2.interface import (
     Estimate,
     NotResetError,
@@ -132,10 +132,7 @@ class RangeEKF:
     uses: ClassVar[frozenset] = frozenset({Sensor.ODOMETRY, Sensor.RANGES})
 
     def __init__(self, config: RangeEKFConfig | None = None) -> None:
-        config = RangeEKFConfig() if config is None else config
-        if not isinstance(config, RangeEKFConfig):
-            raise ValueError(f"RangeEKF config must be a RangeEKFConfig, got {type(config).__name__}")
-        self.config = config
+        self.config = estimator_config("RangeEKF", RangeEKFConfig, config)
         self._kf: _RangeFilter | None = None
 
     def reset(self, initial_pose: Pose2, seed, setup: SensorSetup) -> None:

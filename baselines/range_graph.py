@@ -32,7 +32,7 @@ from gtsam.symbol_shorthand import L, X
 from baselines.range_ekf import range_sensor_of
 from baselines.range_models import BeaconInitialiser, InitialiserConfig, range_model
 from ratslam2 import se2
-from ratslam2.config import check_choice, check_integer, require_positive
+from ratslam2.config import check_choice, check_integer, estimator_config, require_positive
 from ratslam2.interface import Estimate, NotResetError, Pose2, Sensor, SensorSetup, Step
 
 __all__ = ["RangeGraphConfig", "RangeGraph", "range_noise_model"]
@@ -148,10 +148,7 @@ class RangeGraph:
     uses: ClassVar[frozenset] = frozenset({Sensor.ODOMETRY, Sensor.RANGES})
 
     def __init__(self, config: RangeGraphConfig | None = None) -> None:
-        config = RangeGraphConfig() if config is None else config
-        if not isinstance(config, RangeGraphConfig):
-            raise ValueError(f"RangeGraph config must be a RangeGraphConfig, got {type(config).__name__}")
-        self.config = config
+        self.config = estimator_config("RangeGraph", RangeGraphConfig, config)
         self._isam: gtsam.ISAM2 | None = None
 
     def reset(self, initial_pose: Pose2, seed, setup: SensorSetup) -> None:

@@ -28,7 +28,7 @@ from baselines.range_ekf import range_sensor_of
 from baselines.range_models import range_model
 from ratslam2 import se2
 from ratslam2.angles import wrap_angle
-from ratslam2.config import check_integer, check_probability, require_positive
+from ratslam2.config import check_integer, check_probability, estimator_config, require_positive
 from ratslam2.interface import Estimate, NotResetError, Pose2, Sensor, SensorSetup, Step
 
 __all__ = ["RangeMCLConfig", "RangeMCL", "range_log_likelihood"]
@@ -113,10 +113,7 @@ class RangeMCL:
     uses: ClassVar[frozenset] = frozenset({Sensor.ODOMETRY, Sensor.RANGES})
 
     def __init__(self, config: RangeMCLConfig | None = None) -> None:
-        config = RangeMCLConfig() if config is None else config
-        if not isinstance(config, RangeMCLConfig):
-            raise ValueError(f"RangeMCL config must be a RangeMCLConfig, got {type(config).__name__}")
-        self.config = config
+        self.config = estimator_config("RangeMCL", RangeMCLConfig, config)
         self._particles: np.ndarray | None = None
 
     def reset(self, initial_pose: Pose2, seed, setup: SensorSetup) -> None:

@@ -68,7 +68,7 @@ from baselines.factor_graph import KERNELS, body_to_world_covariance, robust_noi
 from baselines.models import NoiseConfig
 from baselines.place_recognition import PlaceRecognitionConfig, PlaceRecognizer
 from ratslam2 import se2
-from ratslam2.config import check_choice, check_integer, require_positive
+from ratslam2.config import check_choice, check_integer, estimator_config, require_positive
 from ratslam2.interface import Estimate, NotResetError, Pose2, Sensor, SensorSetup, Step
 
 __all__ = ["ClosureConfig", "VisualGraphConfig", "VisualGraph"]
@@ -193,10 +193,7 @@ class VisualGraph:
     uses: ClassVar[frozenset] = frozenset({Sensor.ODOMETRY, Sensor.CAMERA})
 
     def __init__(self, config: VisualGraphConfig | None = None) -> None:
-        config = VisualGraphConfig() if config is None else config
-        if not isinstance(config, VisualGraphConfig):
-            raise ValueError(f"VisualGraph config must be a VisualGraphConfig, got {type(config).__name__}")
-        self.config = config
+        self.config = estimator_config("VisualGraph", VisualGraphConfig, config)
         self._isam: gtsam.ISAM2 | None = None
 
     def reset(self, initial_pose: Pose2, seed, setup: SensorSetup) -> None:

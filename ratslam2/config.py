@@ -45,6 +45,7 @@ __all__ = [
     "check_choice",
     "check_bool",
     "require_positive",
+    "estimator_config",
 ]
 
 T = TypeVar("T")
@@ -285,3 +286,15 @@ def require_positive(owner: str, config: Any, names, *, allow_zero: bool = False
     """:func:`check_positive` for each named field of ``config`` (a ``__post_init__`` helper)."""
     for name in names:
         check_positive(owner, name, getattr(config, name), allow_zero=allow_zero)
+
+
+def estimator_config(owner: str, config_class: type[T], config: Any, default: T | None = None) -> T:
+    """An estimator's configuration: ``config``, or ``default`` (else ``config_class()``) when it
+    is None; ``ValueError`` naming ``owner`` unless it is a ``config_class``."""
+    if config is None:
+        return config_class() if default is None else default
+    if not isinstance(config, config_class):
+        name = config_class.__name__
+        article = "an" if name[:1] in "AEIOU" else "a"
+        raise ValueError(f"{owner} config must be {article} {name}, got {type(config).__name__}")
+    return config

@@ -36,6 +36,7 @@ from __future__ import annotations
 import numpy as np
 
 from ratslam2.belief import GridBelief, entropy
+from ratslam2.config import estimator_config
 from ratslam2.hypotheses import Hypotheses
 from ratslam2.experience import ExperienceMap
 from ratslam2.interface import (
@@ -74,11 +75,7 @@ class RatSLAM2:
     presets: dict[str, RatSLAM2Config] = PRESETS
 
     def __init__(self, config: RatSLAM2Config | None = None) -> None:
-        if config is None:
-            config = self.presets["default"]
-        if not isinstance(config, RatSLAM2Config):
-            raise ValueError(f"config must be a RatSLAM2Config, got {type(config).__name__}")
-        self.config = config
+        self.config = estimator_config("RatSLAM2", RatSLAM2Config, config, default=self.presets["default"])
         self._run: RunState | None = None
 
     def reset(self, initial_pose: Pose2, seed, setup: SensorSetup) -> None:

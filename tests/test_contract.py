@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 
+from analysis.estimators import BUILTIN, EstimatorSpec
 from tests.builtin_cases import builtin_cases, small_builder
 from ratslam2.contract import ContractError, check_estimator, feed, synthetic_episode
 from ratslam2.interface import (
@@ -238,3 +239,10 @@ def test_an_anonymous_landmark_estimator_sees_readings_without_ids():
     anon.step = step
     check_estimator(anon)
     assert ids and all(i is None for i in ids)
+
+
+@pytest.mark.parametrize("name", sorted(BUILTIN))
+def test_every_builtin_estimator_refuses_a_config_of_another_class_by_name(name):
+    cls = EstimatorSpec(name).estimator_class()
+    with pytest.raises(ValueError, match=rf"config must be an? {cls.config_class.__name__}, got str$"):
+        cls("default")

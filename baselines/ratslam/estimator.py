@@ -31,6 +31,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ratslam2.config import estimator_config
 from ratslam2.interface import Estimate, NotResetError, Pose2, Sensor, SensorSetup, Step
 
 from .experiences import ExperienceConfig, Experiences
@@ -83,11 +84,7 @@ class RatSLAM:
     }
 
     def __init__(self, config: RatSLAMConfig | None = None) -> None:
-        if config is None:
-            config = RatSLAMConfig()
-        if not isinstance(config, RatSLAMConfig):
-            raise ValueError(f"config must be a RatSLAMConfig, got {type(config).__name__}")
-        self.config = config
+        self.config = estimator_config("RatSLAM", RatSLAMConfig, config)
 
     def reset(self, initial_pose: Pose2, seed, setup: SensorSetup) -> None:
         """Start at ``initial_pose``; ``seed`` is unused (RatSLAM makes no random choice).

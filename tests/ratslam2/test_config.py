@@ -13,6 +13,7 @@ from ratslam2.config import (
     check_positive,
     check_probability,
     check_range,
+    estimator_config,
     from_mapping,
     require_positive,
     to_mapping,
@@ -119,3 +120,16 @@ def test_from_mapping_errors_name_the_path_the_config_and_the_field():
         from_mapping(_Outer, {"sigma": 2.0, "sigma.x": 1.0})
     with pytest.raises(ValueError, match="'sigma' is given twice"):
         from_mapping(_Outer, {"sigma.x": 1.0, "sigma": 2.0})
+
+
+def test_estimator_config_gives_the_default_for_none_and_names_the_owner_otherwise():
+    @dataclasses.dataclass(frozen=True)
+    class EngineConfig:
+        gain: float = 1.0
+
+    assert estimator_config("Engine", EngineConfig, None) == EngineConfig()
+    assert estimator_config("Engine", EngineConfig, None, default=EngineConfig(2.0)).gain == 2.0
+    given = EngineConfig(3.0)
+    assert estimator_config("Engine", EngineConfig, given) is given
+    with pytest.raises(ValueError, match=r"^Engine config must be an EngineConfig, got dict$"):
+        estimator_config("Engine", EngineConfig, {"gain": 3.0})
