@@ -130,7 +130,17 @@ def familiar_steps(truth, k: int, end: int, visit_radius: float, visit_heading: 
     tru = np.asarray(truth, dtype=float)
     if k == 0:
         return np.zeros(end - k, dtype=bool)
-    d2 = ((tru[k:end, None, :2] - tru[None, :k, :2]) ** 2).sum(axis=2)  # (after, before)
+    return _familiar(tru, k, end, _squared_distances(tru, k, end), visit_radius, visit_heading)
+
+
+def _squared_distances(tru: np.ndarray, k: int, end: int) -> np.ndarray:
+    """Squared distances (m^2) of the true positions of steps ``[k, end)`` (rows) from those
+    before ``k`` (columns)."""
+    return ((tru[k:end, None, :2] - tru[None, :k, :2]) ** 2).sum(axis=2)
+
+
+def _familiar(tru, k, end, d2, visit_radius, visit_heading) -> np.ndarray:
+    """:func:`familiar_steps` from the squared distances ``d2`` of :func:`_squared_distances`."""
     turn = np.abs(angle_diff(tru[k:end, None, 2], tru[None, :k, 2]))
     return ((d2 < visit_radius ** 2) & (turn < visit_heading)).any(axis=1)
 
@@ -247,9 +257,10 @@ def kidnap_recovery(
     for idx, k in enumerate(steps):
         end = steps[idx + 1] if idx + 1 < len(steps) else n
         good = plain
+        d2 = None
         if tru is not None and k > 0:
             limit = np.full(n, float(position_threshold))
-            d2 = ((tru[k:end, None, :2] - tru[None, :k, :2]) ** 2).sum(axis=2)  # (after, before)
+            d2 = _squared_distances(tru, k, end)
             near = d2 < visit_radius ** 2
             visited = near.any(axis=1)
             first = np.argmax(near, axis=1)  # the first visit's step (valid where visited)
@@ -264,14 +275,15 @@ def kidnap_recovery(
             plain_hit = hit if good is plain else _first_held(plain[k:end], hold)
             base = dict(recovered=True, steps_to_recover=hit + 1, map_form=plain_hit is None)
         if tru is not None:
-            base.update(_landing(tru, k, end, good, hold, visit_radius, visit_heading, flags, jumped))
+            base.update(_landing(tru, k, end, d2, good, hold, visit_radius, visit_heading, flags, jumped))
         out.append(KidnapRecovery(k, error_before_m=before, error_after_m=float(pos[k]), **base))
     return out
 
 
-def _landing(tru, k, end, good, hold, radius, heading, flags, jumped) -> dict:
-    """The landing fields of one kidnap at ``k`` (the next at ``end``)."""
-    familiar = familiar_steps(tru, k, end, radius, heading)
+def _landing(tru, k, end, d2, good, hold, radius, heading, flags, jumped) -> dict:
+    """The landing fields of one kidnap at ``k`` (the next at ``end``; ``d2`` its
+    :func:`_squared_distances`, None when ``k`` is 0)."""
+    familiar = np.zeros(end - k, dtype=bool) if d2 is None else _familiar(tru, k, end, d2, radius, heading)
     j = k + int(np.argmax(familiar)) if familiar.any() else None
     stop = end if j is None else j  # the unvisited ground: steps [k, stop)
     after = None
