@@ -250,7 +250,7 @@ class EKF:
     association_ids: str = "own"
 
     def __init__(self, config: EKFConfig | None = None) -> None:
-        self.config = estimator_config("EKF", EKFConfig, config)
+        self.config = config = estimator_config("EKF", EKFConfig, config)
         self.uses = landmark_uses(config.association)
         self.association_ids = "map" if config.mode == "map" else "own"
         self._filter: _SlamEKF | None = None

@@ -202,7 +202,7 @@ class FactorGraph:
     association_ids: ClassVar[str] = "own"
 
     def __init__(self, config: FactorGraphConfig | None = None) -> None:
-        self.config = estimator_config("FactorGraph", FactorGraphConfig, config)
+        self.config = config = estimator_config("FactorGraph", FactorGraphConfig, config)
         self.uses = landmark_uses(config.association)
         self._isam: gtsam.ISAM2 | None = None
 

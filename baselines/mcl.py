@@ -272,7 +272,7 @@ class MCL:
     association_ids: ClassVar[str] = "map"
 
     def __init__(self, config: MCLConfig | None = None) -> None:
-        self.config = estimator_config("MCL", MCLConfig, config)
+        self.config = config = estimator_config("MCL", MCLConfig, config)
         self.uses = landmark_uses(config.association)
         self._particles: np.ndarray | None = None
 

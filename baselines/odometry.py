@@ -106,7 +106,7 @@ class DeadReckoning:
     uses = frozenset({Sensor.ODOMETRY})
 
     def __init__(self, config: DeadReckoningConfig | None = None) -> None:
-        self.config = estimator_config("DeadReckoning", DeadReckoningConfig, config)
+        self.config = config = estimator_config("DeadReckoning", DeadReckoningConfig, config)
 
     def reset(self, initial_pose: Pose2, seed, setup: SensorSetup) -> None:
         """Start at ``initial_pose``; ``seed`` is unused (dead reckoning makes no random choice)."""

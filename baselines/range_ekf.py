@@ -132,7 +132,7 @@ class RangeEKF:
     uses: ClassVar[frozenset] = frozenset({Sensor.ODOMETRY, Sensor.RANGES})
 
     def __init__(self, config: RangeEKFConfig | None = None) -> None:
-        self.config = estimator_config("RangeEKF", RangeEKFConfig, config)
+        self.config = config = estimator_config("RangeEKF", RangeEKFConfig, config)
         self._kf: _RangeFilter | None = None
 
     def reset(self, initial_pose: Pose2, seed, setup: SensorSetup) -> None:

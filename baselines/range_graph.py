@@ -148,7 +148,7 @@ class RangeGraph:
     uses: ClassVar[frozenset] = frozenset({Sensor.ODOMETRY, Sensor.RANGES})
 
     def __init__(self, config: RangeGraphConfig | None = None) -> None:
-        self.config = estimator_config("RangeGraph", RangeGraphConfig, config)
+        self.config = config = estimator_config("RangeGraph", RangeGraphConfig, config)
         self._isam: gtsam.ISAM2 | None = None
 
     def reset(self, initial_pose: Pose2, seed, setup: SensorSetup) -> None:

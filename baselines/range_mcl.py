@@ -113,7 +113,7 @@ class RangeMCL:
     uses: ClassVar[frozenset] = frozenset({Sensor.ODOMETRY, Sensor.RANGES})
 
     def __init__(self, config: RangeMCLConfig | None = None) -> None:
-        self.config = estimator_config("RangeMCL", RangeMCLConfig, config)
+        self.config = config = estimator_config("RangeMCL", RangeMCLConfig, config)
         self._particles: np.ndarray | None = None
 
     def reset(self, initial_pose: Pose2, seed, setup: SensorSetup) -> None:

@@ -193,7 +193,7 @@ class VisualGraph:
     uses: ClassVar[frozenset] = frozenset({Sensor.ODOMETRY, Sensor.CAMERA})
 
     def __init__(self, config: VisualGraphConfig | None = None) -> None:
-        self.config = estimator_config("VisualGraph", VisualGraphConfig, config)
+        self.config = config = estimator_config("VisualGraph", VisualGraphConfig, config)
         self._isam: gtsam.ISAM2 | None = None
 
     def reset(self, initial_pose: Pose2, seed, setup: SensorSetup) -> None:

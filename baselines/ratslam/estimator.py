@@ -84,7 +84,7 @@ class RatSLAM:
     }
 
     def __init__(self, config: RatSLAMConfig | None = None) -> None:
-        self.config = estimator_config("RatSLAM", RatSLAMConfig, config)
+        self.config = config = estimator_config("RatSLAM", RatSLAMConfig, config)
 
     def reset(self, initial_pose: Pose2, seed, setup: SensorSetup) -> None:
         """Start at ``initial_pose``; ``seed`` is unused (RatSLAM makes no random choice).
