@@ -19,8 +19,10 @@ A recognised node that the drift model allows but that lies farther than a loop 
 bridges is a candidate too. The robot resets to the best candidate once it has explained
 ``min_support`` views of at least ``min_nodes`` distinct nodes and no rival has at least
 ``rival`` times its support (two places explaining the views alike: wait for a view that tells
-them apart). A candidate the drift model allows needs nothing more: the reset is a correction.
-Any other is a kidnap, and also needs its support to extend over ``min_path`` m driven and
+them apart). A candidate the drift model allows is a correction, not a kidnap; it needs its
+support to extend over ``correction_path`` m driven (a short burst of matches to a look-alike
+node within the gate would otherwise pull the map pose to it). Any other candidate is a kidnap,
+and needs its support to extend over ``min_path`` m driven and
 either ``H0`` contradicted at least ``min_misses`` times since it was proposed (the belief is in
 mapped ground and does not see what the map says it should) or its evidence to run over
 ``long_path`` m (the belief is in unmapped ground, where only a long consistent sequence
@@ -61,7 +63,10 @@ class HypothesesConfig:
     min_nodes : int
         Distinct nodes among them (>= 1).
     min_path : float
-        Metres driven (>= 0) over which a candidate's support must extend.
+        Metres driven (>= 0) over which a kidnap candidate's support must extend.
+    correction_path : float
+        Metres driven (>= 0) over which the support of a candidate the drift model allows (a
+        correction) must extend.
     long_path : float
         Metres (> 0) of support that relocalise without the belief being contradicted.
     min_misses : int
@@ -83,6 +88,7 @@ class HypothesesConfig:
     min_support: int = 4
     min_nodes: int = 3
     min_path: float = 0.8
+    correction_path: float = 1.5
     long_path: float = 4.0
     min_misses: int = 3
     rival: float = 0.5
@@ -94,7 +100,8 @@ class HypothesesConfig:
         o = "hypotheses"
         for name in ("radius", "heading", "long_path", "merge"):
             check_positive(o, name, getattr(self, name))
-        check_positive(o, "min_path", self.min_path, allow_zero=True)
+        for name in ("min_path", "correction_path"):
+            check_positive(o, name, getattr(self, name), allow_zero=True)
         for name, low in (("min_support", 1), ("min_nodes", 1), ("min_misses", 1), ("patience", 1),
                           ("max_candidates", 1)):
             check_integer(o, name, getattr(self, name), minimum=low)
@@ -212,8 +219,9 @@ class Hypotheses:
 
     def decide(self, gated=None) -> Candidate | None:
         """The candidate to relocalise to now, or None. ``gated(pose)`` says whether the drift
-        model allows a place; such a candidate needs neither the belief's contradictions nor
-        the long path (it is a correction, not a kidnap)."""
+        model allows a place; such a candidate needs ``correction_path`` m of support, and
+        neither the belief's contradictions nor the long path (it is a correction, not a
+        kidnap)."""
         cfg = self.config
         if not self.candidates:
             return None
@@ -224,7 +232,7 @@ class Hypotheses:
         if rivals:
             return None
         if gated is not None and gated(best.pose):
-            return best
+            return best if best.path >= cfg.correction_path else None
         if best.path < cfg.min_path:
             return None
         if best.misses >= cfg.min_misses or best.path >= cfg.long_path:

@@ -52,6 +52,20 @@ def test_a_candidate_is_dropped_when_the_belief_explains_a_view_and_held_back_by
     assert h.candidates == [] and h.decide() is None
 
 
+def test_a_correction_waits_for_support_over_correction_path_metres():
+    cfg = HypothesesConfig(min_support=2, min_nodes=1, correction_path=0.45)
+    h = Hypotheses(cfg, view_match=0.9)
+    h.propose(np.array([1.0, 1.0, 0.0]), node=8)
+    decided = []
+    for k in range(8):  # 0.1 m a step, each view explained at node 8
+        h.move(np.array([0.1, 0.0, 0.0]))
+        h.test(lambda pose: (8, 0.95, True))
+        decided.append(h.decide(gated=lambda pose: True) is not None)
+    # support 2 from the second step on; the path passes 0.45 m only at the fifth
+    assert decided == [False, False, False, False, True, True, True, True]
+    assert h.decide(gated=lambda pose: False) is None  # as a kidnap it needs the belief's misses
+
+
 def test_a_look_alike_place_neither_jumps_nor_loses_the_belief():
     # the robot first passes cells (4..5, 2) heading east; later, on the east side, two cells
     # heading north look exactly like them; then the views tell the places apart again
