@@ -94,11 +94,14 @@ def load_class(path: str) -> type:
     """Import ``"package.module:ClassName"``; a failure is a ``ValueError`` naming the path.
 
     A module not found on the search path is looked for in the current directory
-    (:func:`_import_module`).
+    (:func:`_import_module`). It is imported without writing bytecode (no ``__pycache__``
+    beside a user's module: the commands write only into their output folders).
     """
     module_name, sep, attr = path.partition(":")
     if not sep or not module_name or not attr:
         raise ValueError(f"estimator class path {path!r} must look like 'package.module:ClassName'")
+    writes = sys.dont_write_bytecode
+    sys.dont_write_bytecode = True
     try:
         module = _import_module(module_name)
     except Exception as exc:  # any failure of a user's module at import time is the user's
@@ -106,6 +109,8 @@ def load_class(path: str) -> type:
             f"estimator {path!r}: cannot import module {module_name!r} "
             f"({type(exc).__name__}: {exc})"
         ) from exc
+    finally:
+        sys.dont_write_bytecode = writes
     try:
         return getattr(module, attr)
     except AttributeError:
