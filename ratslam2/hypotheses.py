@@ -14,19 +14,19 @@ hypothesis is tested on the map's nodes *near it* (within ``radius`` m and ``hea
 - otherwise *neutral* (nothing is known of the place: unvisited ground).
 
 A candidate is dropped when it is contradicted ``min_misses`` times without support in between,
-when ``H0`` explains a view (the belief holds), or ``patience`` steps after its last support. Candidates within ``merge`` m of each other are one.
-A recognised node that the drift model allows but that lies farther than a loop closure
-bridges is a candidate too. The robot resets to the best candidate once it has explained
-``min_support`` views of at least ``min_nodes`` distinct nodes and no rival has at least
-``rival`` times its support (two places explaining the views alike: wait for a view that tells
-them apart). A candidate the drift model allows is a correction, not a kidnap; it needs its
-support to extend over ``correction_path`` m driven (a short burst of matches to a look-alike
-node within the gate would otherwise pull the map pose to it). Any other candidate is a kidnap,
-and needs its support to extend over ``min_path`` m driven and
-either ``H0`` contradicted at least ``min_misses`` times since it was proposed (the belief is in
-mapped ground and does not see what the map says it should) or its evidence to run over
-``long_path`` m (the belief is in unmapped ground, where only a long consistent sequence
-outweighs the odometry). A view ``H0`` explains drops every candidate.
+when ``H0`` explains a view (the belief holds), or ``patience`` steps after its last support.
+Candidates within ``merge`` m of each other are one. A recognised node that the drift model allows
+but that lies farther than a loop closure bridges is a candidate too. The robot resets to the best
+candidate once it has explained ``min_support`` views of at least ``min_nodes`` distinct nodes and
+no rival has at least ``rival`` times its support (two places explaining the views alike: wait for
+a view that tells them apart). A candidate the drift model allows is a correction, not a kidnap; it
+needs its support to extend over ``correction_path`` m driven (a short burst of matches would
+otherwise pull the map pose to a look-alike, or to a node mapped far from its place:
+``docs/findings.md``, third pass). Any other candidate is a kidnap, and needs its support to extend
+over ``min_path`` m driven and either ``H0`` contradicted at least ``min_misses`` times since it
+was proposed (the belief is in mapped ground and does not see what the map says it should) or its
+evidence to run over ``long_path`` m (the belief is in unmapped ground, where only a long
+consistent sequence outweighs the odometry). A view ``H0`` explains drops every candidate.
 
 While a candidate has support and ``H0`` none, the map stores nothing: views are not labelled
 with a belief in doubt.

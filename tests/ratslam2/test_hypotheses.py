@@ -57,7 +57,7 @@ def test_a_correction_waits_for_support_over_correction_path_metres():
     h = Hypotheses(cfg, view_match=0.9)
     h.propose(np.array([1.0, 1.0, 0.0]), node=8)
     decided = []
-    for k in range(8):  # 0.1 m a step, each view explained at node 8
+    for _ in range(8):  # 0.1 m a step, each view explained at node 8
         h.move(np.array([0.1, 0.0, 0.0]))
         h.test(lambda pose: (8, 0.95, True))
         decided.append(h.decide(gated=lambda pose: True) is not None)
