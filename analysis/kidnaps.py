@@ -29,8 +29,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from ratslam2.angles import angle_diff
+from ratslam2.config import check_positive
 
 __all__ = ["LANDINGS", "KidnapRecovery", "kidnap_recovery", "familiar_steps"]
+
+_OWNER = "kidnap_recovery"
 
 #: The landing kinds of a kidnap.
 LANDINGS = ("visited", "unvisited")
@@ -145,12 +148,6 @@ def _familiar(tru, k, end, d2, visit_radius, visit_heading) -> np.ndarray:
     return ((d2 < visit_radius ** 2) & (turn < visit_heading)).any(axis=1)
 
 
-def _positive(name: str, value: float, strict: bool = True) -> None:
-    ok = value > 0 if strict else value >= 0
-    if not (ok and math.isfinite(value)):
-        raise ValueError(f"{name} must be {'>' if strict else '>='} 0, got {value!r}")
-
-
 def _series(name: str, values, n: int) -> np.ndarray | None:
     if values is None:
         return None
@@ -234,17 +231,17 @@ def kidnap_recovery(
     n = len(pos)
     if head.shape != pos.shape:
         raise ValueError(f"heading_error must have shape {pos.shape}, got {head.shape}")
-    _positive("position_threshold (m)", position_threshold)
-    _positive("heading_threshold (rad)", heading_threshold)
+    check_positive(_OWNER, "position_threshold", position_threshold)
+    check_positive(_OWNER, "heading_threshold", heading_threshold)
     if not isinstance(hold, (int, np.integer)) or hold < 1:
         raise ValueError(f"hold must be an integer >= 1 step, got {hold!r}")
     steps = sorted(int(k) for k in kidnap_steps)
     for k in steps:
         if not 0 <= k < n:
             raise ValueError(f"kidnap step must be in [0, {n}), got {k}")
-    _positive("visit_radius (m)", visit_radius)
-    _positive("map_margin (m)", map_margin, strict=False)
-    _positive("visit_heading (rad)", visit_heading)
+    check_positive(_OWNER, "visit_radius", visit_radius)
+    check_positive(_OWNER, "map_margin", map_margin, allow_zero=True)
+    check_positive(_OWNER, "visit_heading", visit_heading)
     tru = None
     if truth is not None:
         tru = np.asarray(truth, dtype=float)

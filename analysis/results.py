@@ -272,8 +272,9 @@ def row_from_record(record: Mapping[str, Any]) -> dict[str, Any]:
 def _landing_columns(events: list) -> dict[str, float]:
     """The kidnap columns by landing kind (:mod:`analysis.kidnaps`) of a run's events: counts,
     recoveries from the first familiar step, the mean of ``steps_after_familiar`` over the
-    kidnaps recovered so (of both kinds, and of the visited landings alone), and the relocalisation flags and false jumps in unvisited ground (NaN
-    where an event was scored without them, as in a record made before they were)."""
+    kidnaps recovered so (of both kinds, and of the visited landings alone), and the
+    relocalisation flags and false jumps in unvisited ground (NaN where an event was scored
+    without them, as in a record made before they were)."""
     nan = float("nan")
     kinds = [e.get("landing") for e in events]
     if any(kind is None for kind in kinds):
