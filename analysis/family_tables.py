@@ -138,9 +138,10 @@ def summarise_families(
     pandas.DataFrame
         ``family, split, estimator, n_worlds, n_runs``; per :data:`FAMILY_METRICS` key
         ``<m>_mean, <m>_low, <m>_high``; ``kidnaps, kidnaps_recovered, recovery_rate,
-        recovery_low, recovery_high``; the :data:`LANDING_COLUMNS`; per :data:`COUNTS` key ``<c>`` (total), ``<c>_runs``
-        (runs with one or more) and ``<c>_n`` (runs that report it). Families and splits sorted,
-        estimators in the order of ``estimators`` (default: sorted).
+        recovery_low, recovery_high``; the :data:`LANDING_COLUMNS`; per :data:`COUNTS` key
+        ``<c>`` (total), ``<c>_runs`` (runs with one or more) and ``<c>_n`` (runs that report
+        it). Families and splits sorted, estimators in the order of ``estimators`` (default:
+        sorted).
 
     Notes
     -----
@@ -238,7 +239,8 @@ def family_display_table(summary: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFr
     """Formatted cells and 'best' marks of :func:`summarise_families` output.
 
     Columns ``Family, Estimator, Worlds, Runs``, one per metric (``mean [low, high]``), ``Kidnaps
-    recovered`` (``k/n, rate [low, high]``), the :data:`LANDING_HEADERS` and one per count (``total in runs-with-any/runs``).
+    recovered`` (``k/n, rate [low, high]``), the :data:`LANDING_HEADERS` and one per count
+    (``total in runs-with-any/runs``).
     Best: the lowest mean, the highest rate, the fewest per run, within a (family, split) and,
     where ``summary`` has a ``group`` column, a sensing group (then ``Group`` comes first and
     the floor rows read ``<label> (floor)``).

@@ -51,7 +51,8 @@ from ratslam2.interface import Estimate, restrict_step, validate_step
 from ratslam2.paths import slug
 from ratslam2.seeds import split_run_seed
 
-__all__ = ["METRIC_SETTINGS", "RunSpec", "score_kidnaps", "config_key", "run_one", "run_many", "replay", "load_episode"]
+__all__ = ["METRIC_SETTINGS", "RunSpec", "score_kidnaps", "config_key", "run_one", "run_many", "replay",
+           "load_episode"]
 
 #: Settings of the scoring; part of every run's configuration key, so changing them redoes runs.
 METRIC_SETTINGS: dict[str, Any] = {

@@ -1,4 +1,5 @@
-"""Least-squares relaxation of a 2-D pose graph (the experience map's solve, :mod:`ratslam2.experience`).
+"""Least-squares relaxation of a 2-D pose graph (the experience map's solve,
+:mod:`ratslam2.experience`).
 
 :func:`solve_pose_graph` starts from the linear approximation of LAGO (Carlone et al. 2014) --
 headings first, by weighted least squares on the link rotations with the wrap of each loop chosen

@@ -75,7 +75,8 @@ class RatSLAM2:
     presets: dict[str, RatSLAM2Config] = PRESETS
 
     def __init__(self, config: RatSLAM2Config | None = None) -> None:
-        self.config = config = estimator_config("RatSLAM2", RatSLAM2Config, config, default=self.presets["default"])
+        self.config = config = estimator_config("RatSLAM2", RatSLAM2Config, config,
+                                                default=self.presets["default"])
         self._run: RunState | None = None
 
     def reset(self, initial_pose: Pose2, seed, setup: SensorSetup) -> None:

@@ -1,10 +1,11 @@
 """Where a step of the ``ratslam2`` preset goes: a profile of the map loop by part.
 
 The preset replays ``square-loop`` (``seed-kidnap`` in quick mode) twice after 20 warm-up steps,
-with one BLAS thread, under :mod:`cProfile` (the work ``ratslam2 bench slam`` times); each row is the cumulative time of one part of the
-step (the functions named in :data:`PARTS`) per step, and the profiled total. The profiler slows
-every call alike, so the parts' shares, not their absolute values, are what to compare; run it
-in two checkouts to compare two versions (``ratslam2 bench slam`` gives the unprofiled speed).
+with one BLAS thread, under :mod:`cProfile` (the work ``ratslam2 bench slam`` times); each row
+is the cumulative time of one part of the step (the functions named in :data:`PARTS`) per step,
+and the profiled total. The profiler slows every call alike, so the parts' shares, not their
+absolute values, are what to compare; run it in two checkouts to compare two versions
+(``ratslam2 bench slam`` gives the unprofiled speed).
 """
 
 from __future__ import annotations
