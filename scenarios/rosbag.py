@@ -41,9 +41,13 @@ own floors apply, or a calibration's); the camera's size from the images and its
 :attr:`BagImportConfig.camera_field_of_view`; the landmark sensor's range limit the largest
 range read and its field of view twice the largest bearing read (capped at a full turn).
 
-Every image of the topic is decoded and held in memory while the bag is read (the episode keeps
-the attached ones: steps with an image x height x width x 3 bytes), so a long log wants its images
-downscaled first.
+Only the images the attachment rule keeps are decoded (the bag is read a second time for them),
+each area-averaged to :attr:`BagImportConfig.image_size` when one is given, so the episode holds
+``steps with an image x height x width x 3`` bytes of the size asked for.
+
+The truth is interpolated only across gaps of at most :attr:`BagImportConfig.max_truth_gap`
+seconds: a step inside a longer gap between two truth messages is refused, naming the gap, since
+a straight line across it would invent the path the metrics score.
 
 Every failure is a ``ValueError`` (or an ``ImportError`` without ``rosbags``) of one line naming
 the file and, where one is at fault, the topic.
@@ -62,9 +66,10 @@ import numpy as np
 
 from ratslam2 import se2
 from ratslam2.angles import wrap_angle
-from ratslam2.config import check_choice, check_positive, check_range
+from ratslam2.config import check_choice, check_integer, check_positive, check_range
 from ratslam2.interface import (CameraSetup, LandmarkSensorSetup, OdometryNoise, Pose2,
                                 SensorSetup)
+from ratslam2.senses import area_matrix
 from scenarios.episode import Episode
 from scenarios.ros_messages import (COMPRESSED_IMAGE, IMAGE, IMAGE_ENCODINGS, MARKER_ARRAY,
                                     ODOMETRY, POSE_STAMPED, image_rgb, marker_readings,
@@ -136,6 +141,13 @@ class BagImportConfig:
     time_base : str
         ``"header"``: every message's time is its header stamp; ``"log"``: the time the bag
         recorded it at (for headers left unstamped).
+    image_size : tuple of int or None
+        ``(width, height)`` in pixels (each >= 1) that every kept image is area-averaged to, or
+        None to keep the bag's size (the default). The estimators shrink views far more (RatSLAM
+        2.0 to 12 x 8), so a long log loses nothing by being imported small.
+    max_truth_gap : float
+        The longest gap between two truth messages (s, > 0) that a step may be interpolated
+        across (ours: 1 s, ten periods of a 10 Hz truth; a GPS at 1 Hz still passes).
     """
 
     margin: float = 1.0
@@ -144,9 +156,20 @@ class BagImportConfig:
     range_sigma: float = 0.1
     bearing_sigma: float = 0.05
     time_base: str = "header"
+    image_size: tuple[int, int] | None = None  # px (width, height); None: the bag's
+    max_truth_gap: float = 1.0  # s
 
     def __post_init__(self) -> None:
         check_choice("BagImportConfig", "time_base", self.time_base, TIME_BASES)
+        if self.image_size is not None:
+            size = tuple(self.image_size) if isinstance(self.image_size, (tuple, list)) else ()
+            if len(size) != 2:
+                raise ValueError("BagImportConfig.image_size must be (width, height) in pixels or "
+                                 f"None, got {self.image_size!r}")
+            for axis, value in zip(("width", "height"), size):
+                check_integer("BagImportConfig", f"image_size {axis}", value, minimum=1, unit="px")
+            object.__setattr__(self, "image_size", (int(size[0]), int(size[1])))
+        check_positive("BagImportConfig", "max_truth_gap", self.max_truth_gap)
         check_positive("BagImportConfig", "margin", self.margin, allow_zero=True)
         check_range("BagImportConfig", "camera_field_of_view", self.camera_field_of_view,
                     0.0, 2 * math.pi, low_open=True)
@@ -184,9 +207,12 @@ def bag_topics(path: str | Path) -> dict[str, str]:
         reader.close()
 
 
-def _read_topic(reader, path: Path, role: str, topic: str, convert: Callable, log_time: bool):
+def _read_topic(reader, path: Path, role: str, topic: str, convert: Callable | None,
+                log_time: bool, only: set[int] | None = None):
     """``(stamps, [convert(msg, msgtype)])`` of one topic, checked; a stamp is the header's (a
-    MarkerArray's: its first marker's, None without markers) or, with ``log_time``, the bag's."""
+    MarkerArray's: its first marker's, None without markers) or, with ``log_time``, the bag's.
+    With ``convert`` None only the stamps are read (the values list is empty); with ``only``,
+    only the messages of those indices are converted (in the topic's order)."""
     topics = reader.topics
     if topic not in topics:
         present = ", ".join(f"{t} ({i.msgtype})" for t, i in sorted(topics.items())) or "none"
@@ -207,7 +233,8 @@ def _read_topic(reader, path: Path, role: str, topic: str, convert: Callable, lo
                 stamp = stamp_ns(msg)
             else:
                 stamp = stamp_ns(msg.markers[0]) if msg.markers else None
-            values.append(convert(msg, con.msgtype))
+            if convert is not None and (only is None or k in only):
+                values.append(convert(msg, con.msgtype))
         except ValueError as exc:
             raise ValueError(f"bag {str(path)!r}: {role} topic {topic!r}, message {k}: "
                              f"{exc}") from None
@@ -216,7 +243,7 @@ def _read_topic(reader, path: Path, role: str, topic: str, convert: Callable, lo
             raise ValueError(f"bag {str(path)!r}: {role} topic {topic!r}, message {k} does not "
                              f"decode ({text})") from None
         stamps.append(stamp)
-    if not values:
+    if not stamps:
         raise ValueError(f"bag {str(path)!r}: {role} topic {topic!r} has no messages")
     return stamps, values
 
@@ -249,6 +276,27 @@ def _attach(step_ns: np.ndarray, stamps: np.ndarray, half: float) -> tuple[np.nd
     first = np.r_[True, j[order][1:] != j[order][:-1]] if order.size else np.zeros(0, bool)
     chosen = np.sort(order[first])
     return chosen, j[chosen]
+
+
+def _check_truth_gaps(where: str, topic: str, truth_t: np.ndarray, at: np.ndarray,
+                      max_gap: float, t0: int) -> None:
+    """ValueError naming the first gap longer than ``max_gap`` s between two truth messages
+    (times ``truth_t``, s after ``t0`` ns) that a step time of ``at`` falls strictly inside."""
+    if len(truth_t) < 2:
+        return
+    k = np.clip(np.searchsorted(truth_t, at, side="right"), 1, len(truth_t) - 1)
+    lo, hi = truth_t[k - 1], truth_t[k]
+    inside = (at > lo) & (at < hi) & (hi - lo > max_gap)
+    if np.any(inside):
+        i = int(np.flatnonzero(inside)[0])
+        n = int(np.unique(k[inside]).size)
+        start = t0 * 1e-9
+        raise ValueError(
+            f"{where}: truth topic {topic!r} has {n} gap{'s' if n > 1 else ''} longer than "
+            f"max_truth_gap {max_gap:g} s with steps inside, the first {hi[i] - lo[i]:.3f} s "
+            f"from {start + lo[i]:.3f} s to {start + hi[i]:.3f} s (bag time); interpolating "
+            "across it would invent the path the metrics score (allow it with a larger "
+            "max_truth_gap)")
 
 
 def read_bag(path: str | Path, topics: BagTopics, config: BagImportConfig | None = None,
@@ -285,25 +333,62 @@ def read_bag(path: str | Path, topics: BagTopics, config: BagImportConfig | None
             lambda m, t: planar_pose(m.pose.pose if t == ODOMETRY else m.pose), log)
         read["odometry"] = (np.asarray(odo_s, dtype=np.int64), np.asarray(odo, dtype=float))
         read["truth"] = (np.asarray(truth_s, dtype=np.int64), np.asarray(truth, dtype=float))
-        if topics.image:
-            img_s, imgs = _read_topic(reader, path, "image", topics.image, image_rgb, log)
-            read["image"] = (np.asarray(img_s, dtype=np.int64), imgs)
+        if topics.image:  # the stamps now; the images the attachment keeps, later
+            img_s, _ = _read_topic(reader, path, "image", topics.image, None, log)
+            read["image"] = (np.asarray(img_s, dtype=np.int64), None)
         if topics.landmarks:
             lm_s, lms = _read_topic(reader, path, "landmarks", topics.landmarks,
                                     lambda m, t: marker_readings(m), log)
             kept = [k for k, rows in enumerate(lms) if len(rows)]  # an empty array: no readings
             read["landmarks"] = (np.array([lm_s[k] for k in kept], dtype=np.int64),
                                  [lms[k] for k in kept], np.array(kept, dtype=np.int64))
+        roles = topics.roles()
+        for role, (stamps, _, *index) in read.items():
+            _check_monotonic(path, role, roles[role], stamps, *index)
+        return _episode(path, topics, config, name, read,
+                        lambda kept: _decode_images(reader, path, topics.image, kept, config, log))
     finally:
         reader.close()
-    roles = topics.roles()
-    for role, (stamps, _, *index) in read.items():
-        _check_monotonic(path, role, roles[role], stamps, *index)
-    return _episode(path, topics, config, name, read)
 
 
-def _episode(path: Path, topics: BagTopics, config: BagImportConfig, name: str, read) -> Episode:
-    """The episode from the checked streams (``role -> (stamps ns, values)``)."""
+def _decode_images(reader, path: Path, topic: str, kept: np.ndarray, config: BagImportConfig,
+                   log_time: bool) -> np.ndarray:
+    """The image messages ``kept`` (indices into the topic, increasing) as RGB uint8, shape
+    ``(len(kept), height, width, 3)``, each area-averaged to ``config.image_size`` if given;
+    every one written straight into the array, so no second copy is held."""
+    out: np.ndarray | None = None
+    first: tuple[int, ...] | None = None
+    shrink: tuple[np.ndarray, np.ndarray] | None = None
+    done = 0
+
+    def keep(msg, msgtype) -> None:
+        nonlocal out, first, shrink, done
+        img = image_rgb(msg, msgtype)
+        if first is None:
+            first = img.shape
+            h, w = img.shape[:2]
+            if config.image_size is not None and config.image_size != (w, h):
+                shrink = (area_matrix(h, config.image_size[1]), area_matrix(w, config.image_size[0]))
+            size = (h, w) if shrink is None else (config.image_size[1], config.image_size[0])
+            out = np.empty((len(kept),) + size + (3,), dtype=np.uint8)
+        elif img.shape != first:
+            sizes = ", ".join(f"{s[1]}x{s[0]}" for s in sorted({first, img.shape}))
+            raise ValueError(f"images of several sizes ({sizes}); all must be one size")
+        if shrink is not None:  # the rows of all three channels at once, then the columns
+            h, w = first[:2]
+            rows = (shrink[0] @ img.reshape(h, w * 3).astype(float)).reshape(-1, w, 3)
+            img = np.rint((rows.transpose(0, 2, 1) @ shrink[1].T).transpose(0, 2, 1))
+        out[done] = img
+        done += 1
+
+    _read_topic(reader, path, "image", topic, keep, log_time, only={int(k) for k in kept})
+    return out
+
+
+def _episode(path: Path, topics: BagTopics, config: BagImportConfig, name: str, read,
+             decode: Callable[[np.ndarray], np.ndarray]) -> Episode:
+    """The episode from the checked streams (``role -> (stamps ns, values)``; the images'
+    values are ``decode(kept message indices)``)."""
     where = f"bag {str(path)!r}"
     odo_s, odo = read["odometry"]
     truth_s, truth = read["truth"]
@@ -319,6 +404,7 @@ def _episode(path: Path, topics: BagTopics, config: BagImportConfig, name: str, 
     truth_t = (truth_s - t0) * 1e-9
     yaw = np.unwrap(truth[:, 2])
     at = np.r_[0.0, times]
+    _check_truth_gaps(where, topics.truth, truth_t, at, config.max_truth_gap, t0)
     poses = np.column_stack([np.interp(at, truth_t, truth[:, 0]),
                              np.interp(at, truth_t, truth[:, 1]),
                              wrap_angle(np.interp(at, truth_t, yaw))])
@@ -327,15 +413,10 @@ def _episode(path: Path, topics: BagTopics, config: BagImportConfig, name: str, 
     images = image_steps = None
     camera = None
     if "image" in read:
-        img_s, imgs = read["image"]
-        shapes = {im.shape for im in imgs}
-        if len(shapes) > 1:
-            raise ValueError(f"{where}: image topic {topics.image!r} has images of several sizes "
-                             f"({', '.join(f'{s[1]}x{s[0]}' for s in sorted(shapes))}); all must "
-                             "be one size")
+        img_s, _ = read["image"]
         kept, image_steps = _attach(step_ns, img_s, half)
         if kept.size:
-            images = np.stack([imgs[k] for k in kept])
+            images = decode(kept)
             camera = CameraSetup(int(images.shape[2]), int(images.shape[1]),
                                  config.camera_field_of_view)
         else:

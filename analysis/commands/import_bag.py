@@ -1,6 +1,6 @@
 """``ratslam2 import bag FILE --odometry TOPIC --image TOPIC --truth TOPIC [--landmarks TOPIC]
 [--out FILE.npz | --out FOLDER] [--name NAME] [--odometry-noise CALIBRATION] [--camera-fov DEG]
-[--time-base header|log]``.
+[--time-base header|log] [--image-size WxH] [--max-truth-gap S]``.
 
 Reads a ROS 1 or ROS 2 bag (:func:`scenarios.rosbag.read_bag`, which states every rule) and
 writes it as an episode ``.npz`` that ``ratslam2 compare --scenarios FILE.npz`` replays. Needs
@@ -49,7 +49,24 @@ def register(sub: argparse._SubParsersAction) -> None:
     bag.add_argument("--time-base", choices=("header", "log"), default="header",
                      help="a message's time: its header stamp (default) or the time the bag "
                           "recorded it at (for unstamped headers)")
+    bag.add_argument("--image-size", default=None, metavar="WxH",
+                     help="area-average every kept image to WIDTHxHEIGHT pixels, e.g. 64x48 "
+                          "(default: the bag's size); a long log needs far less memory")
+    bag.add_argument("--max-truth-gap", type=float, default=1.0, metavar="S",
+                     help="the longest gap in seconds between two truth messages that a step may "
+                          "be interpolated across (default 1)")
     bag.set_defaults(func=run_bag)
+
+
+def image_size(text: str | None) -> tuple[int, int] | None:
+    """``"WxH"`` as ``(W, H)``; ValueError naming ``--image-size`` otherwise."""
+    if text is None:
+        return None
+    parts = text.lower().split("x")
+    if len(parts) != 2 or not all(p.strip().isdigit() and int(p) >= 1 for p in parts):
+        raise ValueError(f"--image-size must be WIDTHxHEIGHT in pixels, each >= 1 (e.g. 64x48), "
+                         f"got {text!r}")
+    return int(parts[0]), int(parts[1])
 
 
 def output_path(out: Path | None, name: str) -> Path:
@@ -71,7 +88,8 @@ def run_bag(args: argparse.Namespace) -> int:
 
         noise = {"odometry_noise": load_calibration(args.odometry_noise).noise}
     config = BagImportConfig(camera_field_of_view=math.radians(args.camera_fov),
-                             time_base=args.time_base, **noise)
+                             time_base=args.time_base, image_size=image_size(args.image_size),
+                             max_truth_gap=args.max_truth_gap, **noise)
     name = args.name or args.file.stem or "bag"
     target = output_path(args.out, name)
     topics = BagTopics(odometry=args.odometry, truth=args.truth, image=args.image,

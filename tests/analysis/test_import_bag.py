@@ -62,6 +62,14 @@ def test_out_folder_and_name_stay_inside_the_folder(tmp_path, bag, capsys):
     assert Episode.load(written[0]).scenario == "../../escape"
 
 
+def test_images_imported_at_the_size_asked_for(tmp_path, bag):
+    out = tmp_path / "small.npz"
+    assert main(["import", "bag", str(bag), *TOPICS, "--image-size", "4x3", "--out", str(out)]) == 0
+    ep = Episode.load(out)
+    assert ep.images.shape[1:] == (3, 4, 3)
+    assert (ep.setup.camera.width, ep.setup.camera.height) == (4, 3)
+
+
 def test_odometry_noise_from_a_calibration(tmp_path, bag):
     from scenarios.odometry_model import load_calibration, shipped_calibrations
 
@@ -98,6 +106,11 @@ def test_bad_input_is_one_line_exit_2(tmp_path, bag, capsys):
                     "--out", str(out)], "unknown odometry calibration")
     _fails(capsys, ["import", "bag", str(bag), *TOPICS, "--camera-fov", "0", "--out", str(out)],
            "BagImportConfig.camera_field_of_view")
+    for size in ("4by3", "0x3", "4x", "4x3.5"):
+        _fails(capsys, ["import", "bag", str(bag), *TOPICS, "--image-size", size, "--out", str(out)],
+               "--image-size must be WIDTHxHEIGHT", repr(size))
+    _fails(capsys, ["import", "bag", str(bag), *TOPICS, "--max-truth-gap", "0", "--out", str(out)],
+           "BagImportConfig.max_truth_gap")
     assert not out.exists()
     s = bag_writer.stream(n=6)
     stamps = s["odo_ns"].copy()

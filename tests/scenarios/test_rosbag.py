@@ -258,6 +258,56 @@ def test_config_is_validated():
         BagImportConfig(camera_field_of_view=0.0)
     with pytest.raises(ValueError, match="BagImportConfig.margin"):
         BagImportConfig(margin=-1.0)
+    with pytest.raises(ValueError, match="BagImportConfig.image_size must be"):
+        BagImportConfig(image_size=(4,))
+    with pytest.raises(ValueError, match="BagImportConfig.image_size height"):
+        BagImportConfig(image_size=(4, 0))
+    with pytest.raises(ValueError, match="BagImportConfig.max_truth_gap"):
+        BagImportConfig(max_truth_gap=0.0)
+
+
+def test_images_are_area_averaged_to_image_size(tmp_path):
+    path, s = _bag(tmp_path)
+    ep = read_bag(path, TOPICS, BagImportConfig(image_size=(4, 3)))
+    # 6 x 8 to 3 x 4: each pixel the mean of a 2 x 2 block, rounded to the nearest grey level
+    blocks = s["images"].astype(float).reshape(-1, 3, 2, 4, 2, 3).mean(axis=(2, 4))
+    np.testing.assert_array_equal(ep.images, np.rint(blocks).astype(np.uint8))
+    assert (ep.setup.camera.width, ep.setup.camera.height) == (4, 3)
+    same = read_bag(path, TOPICS, BagImportConfig(image_size=(8, 6)))  # the bag's own size
+    np.testing.assert_array_equal(same.images, s["images"])
+
+
+def test_only_the_attached_images_are_decoded(tmp_path, monkeypatch):
+    import scenarios.rosbag as rosbag
+
+    s = stream(n=8)
+    t = s["odo_ns"]
+    img_ns = np.array([t[0] - 10**9, t[1] + 10**7, t[1] + 3 * 10**7, t[2] + 10**7, t[-1] + 10**9])
+    images = np.arange(len(img_ns), dtype=np.uint8)[:, None, None, None] * np.ones((1, 6, 8, 3), np.uint8)
+    path, _ = _bag(tmp_path, s={**s, "img_ns": img_ns, "images": images})
+    decoded = []
+    real = rosbag.image_rgb
+    monkeypatch.setattr(rosbag, "image_rgb", lambda msg, t: decoded.append(1) or real(msg, t))
+    ep = read_bag(path, BagTopics("/odom", "/truth", image="/camera"))
+    np.testing.assert_array_equal(ep.image_steps, [0, 1])
+    assert len(decoded) == 2  # of five messages: two outside the steps, one beaten to its step
+    assert ep.step(0).image[0, 0, 0] == 1 and ep.step(1).image[0, 0, 0] == 3
+
+
+def test_a_step_inside_a_long_truth_gap_is_refused(tmp_path):
+    s = stream(n=12)
+    t = s["odo_ns"]
+    keep = (s["truth_ns"] <= t[4]) | (s["truth_ns"] >= t[8])  # no truth between steps 3 and 7
+    s = {**s, "truth_ns": s["truth_ns"][keep], "truth": s["truth"][keep]}
+    path, _ = _bag(tmp_path, s=s)
+    gap = (t[8] - t[4]) * 1e-9
+    with pytest.raises(ValueError) as exc:
+        read_bag(path, BagTopics("/odom", "/truth"), BagImportConfig(max_truth_gap=gap - 0.01))
+    text = _one_line(exc)
+    assert "truth topic '/truth' has 1 gap longer than max_truth_gap" in text
+    assert f"the first {gap:.3f} s from {t[4] * 1e-9:.3f} s to {t[8] * 1e-9:.3f} s" in text
+    ep = read_bag(path, BagTopics("/odom", "/truth"), BagImportConfig(max_truth_gap=gap + 0.01))
+    assert len(ep) == 11  # allowed: interpolated across it
 
 
 def test_without_rosbags_the_error_says_how_to_install(tmp_path, monkeypatch):
