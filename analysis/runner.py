@@ -2,11 +2,12 @@
 
 A run is (estimator configuration, scenario, seed), a :class:`RunSpec`. :func:`run_one` replays the
 scenario's recorded episode to a fresh estimator (each step validated once and restricted to the
-sensors in the estimator's ``uses``), times each ``step``, scores the trajectory with
-:mod:`analysis.metrics` and writes the run folder (:mod:`analysis.results`). :func:`run_many`
+sensors in the estimator's ``uses``), times each ``step``, scores the trajectory
+(:mod:`analysis.scoring`) and writes the run folder (:mod:`analysis.results`). :func:`run_many`
 records every needed episode once, skips runs already finished with the same configuration, and
 runs the rest in a process pool (or any ``concurrent.futures.Executor``, a Dask
-``Client.get_executor()`` included) with a progress bar, rewriting ``runs.csv`` after each run.
+``Client.get_executor()`` included; :mod:`analysis.pool`) with a progress bar, rewriting
+``runs.csv`` after each run.
 
 Seeding: the run seed is split by :func:`ratslam2.seeds.split_run_seed`; the estimator gets its
 ``estimator`` stream (the ``world`` and ``sensors`` streams drove the recording of the episode).
@@ -17,14 +18,10 @@ from __future__ import annotations
 import concurrent.futures as cf
 import hashlib
 import json
-import math
 import os
 import shutil
-import signal
-import sys
-import threading
 import time
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -32,15 +29,15 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from analysis import metrics
 from analysis.beliefs import BELIEF_FILE, BeliefRecorder
 from analysis.estimators import EstimatorSpec
+from analysis.pool import imap_calls, map_calls, progress_bar
+from analysis.scoring import METRIC_SETTINGS, score_run
 from analysis.threads import single_blas_thread
 from analysis.results import (
     finished_record,
     folder_lock,
     load_runs,
-    provenance,
     remove_stale_temporaries,
     row_from_record,
     tum_text,
@@ -51,27 +48,8 @@ from ratslam2.interface import Estimate, restrict_step, validate_step
 from ratslam2.paths import slug
 from ratslam2.seeds import split_run_seed
 
-__all__ = ["METRIC_SETTINGS", "RunSpec", "score_kidnaps", "config_key", "run_one", "run_many", "replay",
-           "load_episode"]
+__all__ = ["RunSpec", "config_key", "run_one", "run_many", "replay", "load_episode"]
 
-#: Settings of the scoring; part of every run's configuration key, so changing them redoes runs.
-METRIC_SETTINGS: dict[str, Any] = {
-    "align": "none",
-    "rpe_delta": 1,
-    "recovery_position_m": 0.5,
-    "recovery_heading_deg": 15.0,
-    "recovery_hold": 5,
-    "recovery_visit_m": 0.5,
-    "recovery_map_margin_m": 0.25,
-    # a place passed within this heading is familiar: the cameras' 90 degree field of view
-    # (scenarios.spec.CameraSpec.fov_deg) overlaps itself by two thirds or more (analysis.kidnaps)
-    "recovery_visit_heading_deg": 30.0,
-    "jump_m": metrics.JUMP_M,
-    "kidnap_window_steps": metrics.KIDNAP_WINDOW_STEPS,
-    "divergence_m": metrics.DIVERGENCE_M,
-    "divergence_steps": metrics.DIVERGENCE_STEPS,
-    "version": 4,
-}
 
 def _scenario_slug(scenario: str) -> str:
     """A folder-safe name: a shipped name as is; a path as its stem plus a hash of the path."""
@@ -161,7 +139,9 @@ def run_one(spec: RunSpec, out_dir: Path, cache_dir: Path | None = None,
     poses, durations, infos, uses, associations = _replay_blas(
         spec.estimator, episode, spec.seed, run_id, recorder)
     truth = np.asarray(episode.truth, dtype=float)
-    record, trajectory = _score(spec, episode, poses, truth, durations, infos, uses, associations)
+    key = config_key(spec, str(episode.spec_hash))
+    record, trajectory = score_run(
+        spec, episode, poses, truth, durations, infos, uses, associations, config_key=key)
     extra = None
     if recorder is not None:
         meta = {"estimator": spec.estimator.label,
@@ -269,94 +249,6 @@ def _replay(estimator: EstimatorSpec, episode, seed: int, run_id: str, recorder=
     return poses, durations, infos, uses, ((assigned, labels) if associates else None)
 
 
-def score_kidnaps(episode, poses, relocalised=None) -> list:
-    """:func:`analysis.metrics.kidnap_recovery` of ``poses`` (``(n, 3)``, one per step of
-    ``episode``) with :data:`METRIC_SETTINGS`; ``relocalised`` is the estimator's flag per step
-    (None when it has none)."""
-    s = METRIC_SETTINGS
-    truth = np.asarray(episode.truth, dtype=float)
-    err = metrics.error_series(poses, truth)
-    return metrics.kidnap_recovery(
-        np.hypot(err[:, 0], err[:, 1]),
-        err[:, 2],
-        [k.step for k in episode.kidnaps if 0 <= k.step < len(truth)],
-        position_threshold=s["recovery_position_m"],
-        heading_threshold=math.radians(s["recovery_heading_deg"]),
-        hold=s["recovery_hold"],
-        truth=truth,
-        visit_radius=s["recovery_visit_m"],
-        map_margin=s["recovery_map_margin_m"],
-        visit_heading=math.radians(s["recovery_visit_heading_deg"]),
-        relocalised=relocalised,
-        jumps=metrics.worsening_jumps(poses, truth, episode.odometry, episode.initial_pose.as_array(),
-                                      s["jump_m"]),
-    )
-
-
-def _score(spec, episode, poses, truth, durations, infos, uses=(), associations=None):
-    s = METRIC_SETTINGS
-    err = metrics.error_series(poses, truth)
-    pos_err = np.hypot(err[:, 0], err[:, 1])
-    kidnap_steps = [k.step for k in episode.kidnaps if 0 <= k.step < len(truth)]
-    flags = [info.get("relocalised", np.nan) for info in infos]
-    flags = flags if any("relocalised" in info for info in infos) else None
-    start = episode.initial_pose.as_array()
-    events = score_kidnaps(episode, poses, flags)
-    m = {
-        "ate_m": metrics.ate(poses, truth, align=s["align"]),
-        "ate_se2_m": metrics.ate(poses, truth, align="se2"),
-        "heading_rmse_deg": math.degrees(metrics.heading_rmse(poses, truth, align=s["align"])),
-        "final_error_m": metrics.final_error(poses, truth),
-        "final_heading_error_deg": math.degrees(abs(err[-1, 2])),
-        "max_error_m": float(pos_err.max()),
-        "rpe_m": metrics.rpe(poses, truth, delta=s["rpe_delta"]),
-        "ms_per_step": 1e3 * float(durations.mean()),
-        "ms_per_step_p95": 1e3 * float(np.percentile(durations, 95)),
-        "n_steps": len(truth),
-    }
-    if associations is not None:  # only estimators that associate readings themselves
-        assigned, labels = associations
-        m["association_correct"], m["association_dropped"] = metrics.association_scores(
-            assigned, episode.landmarks[:, 1], labels)
-    m.update(metrics.robustness(
-        poses, truth, episode.odometry, start, kidnap_steps, flags,
-        jump_m=s["jump_m"], window=s["kidnap_window_steps"],
-        divergence_m=s["divergence_m"], divergence_steps=s["divergence_steps"],
-    ).to_dict())
-    record = {
-        "run_id": spec.run_id,
-        # uses: what the built estimator consumed (sorted values); not part of the config key
-        "estimator": {**spec.estimator.to_dict(), "uses": sorted(
-            str(getattr(u, "value", u)) for u in uses)},
-        "config_key": config_key(spec, str(episode.spec_hash)),
-        "scenario": spec.scenario,
-        "scenario_name": episode.scenario,
-        "spec_hash": str(episode.spec_hash),
-        "seed": spec.seed,
-        "metrics": m,
-        "metric_settings": dict(s),
-        "kidnap_events": [e.to_dict() for e in events],
-        "provenance": provenance(),
-    }
-    cols: dict[str, Any] = {
-        "step": np.arange(len(truth)),  # results.TRAJECTORY_COLUMNS, in order
-        "t": np.asarray(episode.times, dtype=float),
-        "x": poses[:, 0], "y": poses[:, 1], "theta": poses[:, 2],
-        "true_x": truth[:, 0], "true_y": truth[:, 1], "true_theta": truth[:, 2],
-        "err_x": err[:, 0], "err_y": err[:, 1], "err_theta": err[:, 2],
-    }
-    keys = sorted({k for info in infos for k in info})
-    for key in keys:
-        cols[f"info_{key}"] = np.array([float(info.get(key, np.nan)) for info in infos])
-    return record, pd.DataFrame(cols)
-
-
-def _progress(total: int, enabled: bool, desc: str):
-    from tqdm import tqdm
-
-    return tqdm(total=total, file=sys.stderr, disable=not enabled or total == 0, desc=desc, unit="run")
-
-
 def run_many(
     specs: Iterable[RunSpec],
     out_dir: Path,
@@ -416,9 +308,10 @@ def run_many(
 
     # 1. Record every needed episode once (in parallel over distinct episodes), so runs never race.
     pairs = sorted({(s.scenario, s.seed) for s in unique.values()})
-    bar = _progress(len(pairs), progress, "episodes")
+    bar = progress_bar(len(pairs), progress, "episodes")
     try:
-        hashes = _map(_prepare, [(sc, sd, cache_dir) for sc, sd in pairs], executor, workers, bar.update)
+        hashes = map_calls(_prepare, [(sc, sd, cache_dir) for sc, sd in pairs], executor, workers,
+                           bar.update, failure=_failure)
     finally:
         bar.close()
     spec_hash = dict(zip(pairs, hashes))
@@ -443,10 +336,10 @@ def run_many(
     created = not out_dir.exists()
     if todo:
         _check_writable(out_dir)
-    bar = _progress(len(todo), progress, f"runs ({len(rows)} done before)")
+    bar = progress_bar(len(todo), progress, f"runs ({len(rows)} done before)")
     try:
         jobs = [(s, out_dir, cache_dir, record_belief) for s in todo]
-        for args, row in _imap(run_one, jobs, executor, workers):
+        for args, row in imap_calls(run_one, jobs, executor, workers, failure=_failure):
             rows[args[0].run_id] = row
             update_runs_csv(out_dir, [row])
             bar.update(1)
@@ -461,56 +354,6 @@ def run_many(
     return table
 
 
-def _map(fn, arg_tuples: Sequence[tuple], executor, workers, done=lambda n: None) -> list:
-    """``[fn(*args) for args in arg_tuples]``, computed on the executor (or pool)."""
-    results: dict[int, Any] = {}
-    for i, value in _imap(fn, list(enumerate(arg_tuples)), executor, workers, indexed=True):
-        results[i] = value
-        done(1)
-    return [results[i] for i in range(len(arg_tuples))]
-
-
-def _imap(fn, arg_tuples, executor, workers, indexed: bool = False):
-    """Yield ``(args, result)`` as each call finishes; the first failure cancels the rest and raises.
-
-    With ``indexed`` the items are ``(i, args)`` and ``(i, result)`` is yielded.
-    """
-    items = list(arg_tuples)
-    if not items:
-        return
-    unpack = (lambda it: it[1]) if indexed else (lambda it: it)
-    label = (lambda it: it[0]) if indexed else (lambda it: it)
-    n_workers = workers if workers is not None else min(os.cpu_count() or 1, len(items))
-    if executor is None and n_workers == 1:
-        for it in items:
-            yield label(it), _call(fn, unpack(it))
-        return
-    own = executor is None
-    pool = (
-        cf.ProcessPoolExecutor(
-            max_workers=n_workers, initializer=exit_with_parent, initargs=(os.getpid(),)
-        )
-        if own
-        else executor
-    )
-    futures = {}
-    try:
-        for it in items:
-            futures[pool.submit(fn, *unpack(it))] = it
-        for fut in cf.as_completed(futures):
-            it = futures[fut]
-            try:
-                value = fut.result()
-            except Exception as exc:
-                for other in futures:
-                    other.cancel()
-                raise _failure(fn, unpack(it), exc) from exc
-            yield label(it), value
-    finally:
-        if own:
-            pool.shutdown(wait=True, cancel_futures=True)
-
-
 def _check_writable(out_dir: Path) -> None:
     """Fail in one line, before any run, when ``out_dir`` cannot hold runs and ``runs.csv``."""
     try:
@@ -523,40 +366,9 @@ def _check_writable(out_dir: Path) -> None:
         raise ValueError(f"results folder {out_dir} cannot be written ({exc.strerror or exc})") from None
 
 
-def exit_with_parent(parent_pid: int) -> None:
-    """Make this worker process end when ``parent_pid`` does (a pool initializer).
-
-    On Linux the kernel sends SIGTERM at the parent's death (``prctl(PR_SET_PDEATHSIG)``); a
-    daemon thread that polls the parent's id covers the rest, so a killed ``compare`` leaves no
-    worker finishing its queue or blocked on a pipe.
-    """
-    if sys.platform.startswith("linux"):
-        try:
-            import ctypes
-
-            libc = ctypes.CDLL(None, use_errno=True)
-            libc.prctl(1, int(signal.SIGTERM))  # PR_SET_PDEATHSIG = 1
-        except (OSError, AttributeError):
-            pass
-    if os.getppid() != parent_pid:  # the parent died before the signal was armed
-        os._exit(1)
-
-    def watch() -> None:
-        while os.getppid() == parent_pid:
-            time.sleep(0.5)
-        os._exit(1)
-
-    threading.Thread(target=watch, daemon=True, name="exit-with-parent").start()
-
-
-def _call(fn, args):
-    try:
-        return fn(*args)
-    except Exception as exc:
-        raise _failure(fn, args, exc) from exc
-
-
 def _failure(fn, args, exc: BaseException) -> ValueError:
+    """The one-line error of a failed :func:`_prepare` or :func:`run_one` call (``failure``
+    of :func:`analysis.pool.imap_calls`)."""
     if isinstance(exc, ValueError) and str(exc).startswith("run "):
         return ValueError(" ".join(str(exc).split()))
     if fn is _prepare:

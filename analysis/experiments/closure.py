@@ -14,7 +14,7 @@ the map pose than a closure bridges (the preset's rule: :func:`ratslam2.relocali
 of the node's pose less the map pose, in units of ``relocalisation.distance`` and
 ``relocalisation.heading``, above ``experience_map.closure_contradiction``), it *relocalises*:
 it arrives at the node with the node's covariance and adds no link. Each row's kidnaps are scored
-by :func:`analysis.runner.score_kidnaps` and counted by where they landed
+by :func:`analysis.scoring.score_kidnaps` and counted by where they landed
 (:mod:`analysis.kidnaps`).
 
 What it has shown is in ``docs/findings.md``.
@@ -145,7 +145,8 @@ def run_closure_ceiling(args: ExperimentArgs) -> list[Path]:
 
     from analysis import metrics
     from analysis.io import atomic_write_text, save_figure
-    from analysis.runner import load_episode, replay, score_kidnaps
+    from analysis.runner import load_episode, replay
+    from analysis.scoring import score_kidnaps
     from analysis.estimators import EstimatorSpec
     from ratslam2.slam import RatSLAM2
 
