@@ -1,19 +1,19 @@
 """Recording an estimator's belief per step (``compare --record-belief``) and reading it back.
 
-An estimator with a ``belief()`` read-out (:class:`ratslam2.interface.BeliefReadout`) is asked
+An estimator with a ``belief()`` read-out (:class:`ratslam2.readouts.BeliefReadout`) is asked
 for it after every step; one without it but with ``Estimate.covariance`` gives a Gaussian over
 position from its estimate and covariance; any other records nothing but its kind ``"none"``.
 What is kept, compactly, in ``OUT/runs/<run_id>/belief.npz`` (:data:`BELIEF_FILE`):
 
-- a grid belief (:class:`~ratslam2.interface.GridBelief2D`): its mass summed onto a fixed
+- a grid belief (:class:`~ratslam2.readouts.GridBelief2D`): its mass summed onto a fixed
   coarse grid over the arena (:func:`arena_grid`: :data:`GRID_CELLS` cells along the longer
   side, a :data:`GRID_MARGIN` margin around it), stored as float16 relative to each step's
   peak (``grid_mass``, with ``grid_peak``) and the mass that falls outside the grid
   (``grid_outside``);
-- particles (:class:`~ratslam2.interface.ParticleBelief`): at most :data:`MAX_PARTICLES` of
+- particles (:class:`~ratslam2.readouts.ParticleBelief`): at most :data:`MAX_PARTICLES` of
   them, chosen by weight (:func:`subsample_particles`), as ``particles_xy`` and
   ``particles_w`` (float32, NaN / 0 padded);
-- a Gaussian (:class:`~ratslam2.interface.GaussianBelief`): ``mean`` and ``cov`` (float32);
+- a Gaussian (:class:`~ratslam2.readouts.GaussianBelief`): ``mean`` and ``cov`` (float32);
 - for every kind, ``pose_cov``: the 3×3 ``Estimate.covariance`` of each step (NaN where none).
 
 The belief is read after ``step`` returns, outside the time the runner measures.
@@ -29,13 +29,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ratslam2.interface import (
-    BeliefReadout,
-    Estimate,
-    GaussianBelief,
-    GridBelief2D,
-    ParticleBelief,
-)
+from ratslam2.interface import Estimate
+from ratslam2.readouts import BeliefReadout, GaussianBelief, GridBelief2D, ParticleBelief
 
 __all__ = [
     "BELIEF_FILE",

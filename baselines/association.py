@@ -37,7 +37,8 @@ from scipy.stats import chi2
 
 from ratslam2.angles import wrap_angle
 from ratslam2.config import check_choice, check_integer, check_range
-from ratslam2.interface import Sensor, SensorSetup
+from ratslam2.interface import Sensor
+from ratslam2.setup import SensorSetup
 
 __all__ = [
     "AssociationConfig",

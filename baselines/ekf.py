@@ -3,7 +3,7 @@
 The state is the robot pose followed, in SLAM mode, by one ``(m_x, m_y)`` block per landmark in
 the order the landmarks were first seen (Probabilistic Robotics Table 10.2, with landmarks
 initialised from their first reading instead of at infinity). In map mode the state is the pose
-alone and the landmark positions come from :attr:`ratslam2.interface.SensorSetup.landmark_map`
+alone and the landmark positions come from :attr:`ratslam2.setup.SensorSetup.landmark_map`
 (Table 7.2).
 
 Data association (the ``association`` section, :mod:`baselines.association`): ``known`` uses the
@@ -63,7 +63,9 @@ from baselines.models import (
 from ratslam2 import se2
 from ratslam2.angles import wrap_angle
 from ratslam2.config import check_choice, check_range, estimator_config, require_positive
-from ratslam2.interface import Estimate, GaussianBelief, NotResetError, Pose2, Sensor, SensorSetup, Step
+from ratslam2.interface import Estimate, NotResetError, Pose2, Sensor, Step
+from ratslam2.readouts import GaussianBelief
+from ratslam2.setup import SensorSetup
 
 __all__ = ["EKFConfig", "EKF", "range_bearing_residual", "mahalanobis_squared"]
 

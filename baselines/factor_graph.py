@@ -52,7 +52,8 @@ from baselines.models import NoiseConfig, inverse_observation, observation_jacob
 from ratslam2 import se2
 from ratslam2.angles import angle_diff, wrap_angle
 from ratslam2.config import check_choice, check_integer, estimator_config, require_positive
-from ratslam2.interface import Estimate, NotResetError, Pose2, Sensor, SensorSetup, Step
+from ratslam2.interface import Estimate, NotResetError, Pose2, Sensor, Step
+from ratslam2.setup import SensorSetup
 
 __all__ = ["FactorGraphConfig", "FactorGraph", "KERNELS", "body_to_world_covariance", "robust_noise",
            "pose_from_landmarks"]

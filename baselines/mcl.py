@@ -46,7 +46,9 @@ from baselines.models import NoiseConfig, observation_model
 from ratslam2 import se2
 from ratslam2.angles import angle_diff, circular_mean, wrap_angle
 from ratslam2.config import check_integer, check_probability, estimator_config, require_positive
-from ratslam2.interface import Estimate, NotResetError, ParticleBelief, Pose2, Sensor, SensorSetup, Step
+from ratslam2.interface import Estimate, NotResetError, Pose2, Sensor, Step
+from ratslam2.readouts import ParticleBelief
+from ratslam2.setup import SensorSetup
 
 __all__ = [
     "MCLConfig",

@@ -8,8 +8,8 @@ axes, so the particle filter calls the same kernel for all its particles at once
 it for one pose.
 
 :class:`NoiseConfig` is the one noise section of the three baselines' configurations: how each
-turns the sensors' nominal noise (:class:`~ratslam2.interface.OdometryNoise`,
-:class:`~ratslam2.interface.LandmarkSensorSetup`) into the noise its model assumes.
+turns the sensors' nominal noise (:class:`~ratslam2.setup.OdometryNoise`,
+:class:`~ratslam2.setup.LandmarkSensorSetup`) into the noise its model assumes.
 
 References
 ----------
@@ -25,7 +25,7 @@ import numpy as np
 
 from ratslam2.angles import wrap_angle
 from ratslam2.config import require_positive
-from ratslam2.interface import LandmarkSensorSetup, OdometryNoise
+from ratslam2.setup import LandmarkSensorSetup, OdometryNoise
 
 __all__ = [
     "NoiseConfig",
@@ -211,7 +211,7 @@ def odometry_sigmas(
         \sigma_{xy} = \max(s\,\sigma^{nom}_{xy} + c_{xy}|\Delta\theta|,\ f_{xy}),\qquad
         \sigma_{\theta} = \max(s\,\sigma^{nom}_{\theta} + c_{\theta}|\Delta\theta|,\ f_{\theta})
 
-    The nominal model of :class:`ratslam2.interface.OdometryNoise` times ``scale`` (s), plus
+    The nominal model of :class:`ratslam2.setup.OdometryNoise` times ``scale`` (s), plus
     slip terms proportional to the angle turned (wheels slip most when the robot turns on the
     spot, which the nominal model does not describe), bounded below by the floors so that a
     noise-free nominal model never yields a singular covariance.

@@ -2,7 +2,7 @@
 
 The floor every other estimator must beat. The pose is the composition of the robot-frame
 increments, :math:`x_{k} = x_{k-1} \\oplus u_k`; optionally the covariance is propagated to first
-order with the robot's nominal odometry noise (from :class:`ratslam2.interface.SensorSetup`), so
+order with the robot's nominal odometry noise (from :class:`ratslam2.setup.SensorSetup`), so
 a user can see how fast the belief should widen. Dead reckoning never uses observations, so it
 cannot notice or recover from a kidnapping.
 """
@@ -19,12 +19,11 @@ from ratslam2.config import check_bool, estimator_config, require_positive
 from ratslam2.interface import (
     Estimate,
     NotResetError,
-    OdometryNoise,
     Pose2,
     Sensor,
-    SensorSetup,
     Step,
 )
+from ratslam2.setup import OdometryNoise, SensorSetup
 
 __all__ = ["DeadReckoningConfig", "DeadReckoning", "compose_covariance"]
 

@@ -14,7 +14,7 @@ model of :mod:`baselines.range_models`:
 ``gate_sigmas`` is dropped (the Plaza logs have outlier ranges).
 
 In ``map`` mode the state is the pose and the beacons come from
-:attr:`ratslam2.interface.SensorSetup.beacon_map` (readings of unmapped beacons are ignored). In
+:attr:`ratslam2.setup.SensorSetup.beacon_map` (readings of unmapped beacons are ignored). In
 ``slam`` mode a beacon's readings are gathered, with the filter's position at each, until
 :class:`~baselines.range_models.BeaconInitialiser` can trilaterate it; the beacon is then
 appended to the state with the trilateration's covariance plus the current position
@@ -37,11 +37,10 @@ from ratslam2.interface import (
     Estimate,
     NotResetError,
     Pose2,
-    RangeSensorSetup,
     Sensor,
-    SensorSetup,
     Step,
 )
+from ratslam2.setup import RangeSensorSetup, SensorSetup
 
 __all__ = ["RangeEKFConfig", "RangeEKF", "range_sensor_of"]
 

@@ -29,7 +29,8 @@ from baselines.range_models import range_model
 from ratslam2 import se2
 from ratslam2.angles import wrap_angle
 from ratslam2.config import check_integer, check_probability, estimator_config, require_positive
-from ratslam2.interface import Estimate, NotResetError, Pose2, Sensor, SensorSetup, Step
+from ratslam2.interface import Estimate, NotResetError, Pose2, Sensor, Step
+from ratslam2.setup import SensorSetup
 
 __all__ = ["RangeMCLConfig", "RangeMCL", "range_log_likelihood"]
 

@@ -6,7 +6,7 @@ A beacon at ``m = (m_x, m_y)`` read from a pose ``(x, y, theta)`` gives the dist
 
     h(x, m) = \\sqrt{(m_x - x)^2 + (m_y - y)^2}
 
-plus the sensor's constant ``range_bias`` (:class:`ratslam2.interface.RangeSensorSetup`), which
+plus the sensor's constant ``range_bias`` (:class:`ratslam2.setup.RangeSensorSetup`), which
 estimators subtract from a reading before using it. A range carries no bearing, so one reading
 constrains the robot to a circle; a beacon whose position is unknown is initialised by
 trilateration from readings at several poses (:func:`trilaterate`, robust least squares with

@@ -69,7 +69,8 @@ from baselines.models import NoiseConfig
 from baselines.place_recognition import PlaceRecognitionConfig, PlaceRecognizer
 from ratslam2 import se2
 from ratslam2.config import check_choice, check_integer, estimator_config, require_positive
-from ratslam2.interface import Estimate, NotResetError, Pose2, Sensor, SensorSetup, Step
+from ratslam2.interface import Estimate, NotResetError, Pose2, Sensor, Step
+from ratslam2.setup import SensorSetup
 
 __all__ = ["ClosureConfig", "VisualGraphConfig", "VisualGraph"]
 

@@ -5,18 +5,15 @@ classic estimators in :mod:`baselines`, and the runner, metrics, tables and CLI 
 """
 
 from ratslam2.interface import (
-    CameraSetup,
     Estimate,
     Estimator,
     LandmarkObservation,
-    LandmarkSensorSetup,
     Odometry,
-    OdometryNoise,
     Pose2,
     Sensor,
-    SensorSetup,
     Step,
 )
+from ratslam2.setup import CameraSetup, LandmarkSensorSetup, OdometryNoise, SensorSetup
 
 __version__ = "0.1.0"
 

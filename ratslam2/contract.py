@@ -24,11 +24,12 @@ rejects them), so an estimator need not check its input.
 the registry calls it when it loads a class.
 
 :func:`synthetic_episode` makes the synthetic world: a true trajectory, odometry corrupted by the
-nominal :class:`~ratslam2.interface.OdometryNoise`, and range-bearing readings of a landmark map
-with the :class:`~ratslam2.interface.LandmarkSensorSetup` noise, limits and field of view. It is
+nominal :class:`~ratslam2.setup.OdometryNoise`, and range-bearing readings of a landmark map
+with the :class:`~ratslam2.setup.LandmarkSensorSetup` noise, limits and field of view. It is
 public so tests and benchmarks can drive estimators without a simulator.
 
-This module imports only numpy, :mod:`ratslam2.angles` and :mod:`ratslam2.interface`.
+This module imports only numpy, :mod:`ratslam2.angles`, :mod:`ratslam2.interface` and
+:mod:`ratslam2.setup`.
 """
 
 from __future__ import annotations
@@ -41,21 +42,18 @@ import numpy as np
 
 from ratslam2.angles import wrap_angle
 from ratslam2.interface import (
-    CameraSetup,
     Estimate,
     Estimator,
     LandmarkObservation,
-    LandmarkSensorSetup,
     NotResetError,
     Odometry,
-    OdometryNoise,
     Pose2,
     Sensor,
-    SensorSetup,
     Step,
     restrict_step,
     validate_step,
 )
+from ratslam2.setup import CameraSetup, LandmarkSensorSetup, OdometryNoise, SensorSetup
 
 __all__ = [
     "ContractError",

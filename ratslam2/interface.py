@@ -8,15 +8,15 @@ for. A registered estimator class satisfies :class:`EstimatorFamily` (``name``, 
 ``config_class``, ``presets``); its instances satisfy :class:`Estimator`. A run is fully described by
 (estimator configuration, scenario spec, seed); what the robot's designer knows about the robot
 (nominal sensor noise, sensor limits, the arena and, for map-based localisation, the landmark map)
-reaches the estimator once, in :meth:`Estimator.reset`, as a :class:`SensorSetup`. Ground truth and
-scenario events never reach an estimator.
+reaches the estimator once, in :meth:`Estimator.reset`, as a :class:`~ratslam2.setup.SensorSetup`
+(:mod:`ratslam2.setup`). Ground truth and scenario events never reach an estimator. The optional
+belief read-outs are in :mod:`ratslam2.readouts`.
 
 Units are metres, radians and seconds everywhere. Headings are wrapped to (-pi, pi].
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from enum import Enum
@@ -26,7 +26,8 @@ import numpy as np
 
 from ratslam2 import se2
 from ratslam2.angles import wrap_angle
-from ratslam2.config import check_finite, check_positive
+from ratslam2.config import check_finite
+from ratslam2.setup import SensorSetup
 
 __all__ = [
     "Pose2",
@@ -36,11 +37,6 @@ __all__ = [
     "Step",
     "Estimate",
     "Sensor",
-    "OdometryNoise",
-    "LandmarkSensorSetup",
-    "RangeSensorSetup",
-    "CameraSetup",
-    "SensorSetup",
     "Estimator",
     "EstimatorFamily",
     "NotResetError",
@@ -320,141 +316,6 @@ class Estimate:
             object.__setattr__(self, "associations", tuple(None if a is None else int(a) for a in assoc))
 
 
-@dataclass(frozen=True)
-class OdometryNoise:
-    """Nominal odometry noise: independent Gaussian errors on each robot-frame increment.
-
-    Standard deviations per step (all >= 0):
-
-    .. math::
-
-        \\sigma_{x} = \\sigma_{y} = a_{xy} + b_{xy} d, \\qquad
-        \\sigma_{\\theta} = a_{\\theta} + b_{\\theta} |\\Delta\\theta| + c_{\\theta} d
-
-    where :math:`d = \\sqrt{dx^2 + dy^2}` is the distance travelled in the step.
-    """
-
-    translation_floor: float = 0.0  # a_xy, m per step
-    translation_fraction: float = 0.0  # b_xy, m per metre travelled
-    rotation_floor: float = 0.0  # a_theta, rad per step
-    rotation_fraction: float = 0.0  # b_theta, rad per radian turned
-    rotation_per_metre: float = 0.0  # c_theta, rad per metre travelled
-
-    def __post_init__(self) -> None:
-        for name in (
-            "translation_floor",
-            "translation_fraction",
-            "rotation_floor",
-            "rotation_fraction",
-            "rotation_per_metre",
-        ):
-            check_positive("OdometryNoise", name, getattr(self, name), allow_zero=True)
-
-    def sigmas(self, dx: float, dy: float, dtheta: float) -> np.ndarray:
-        """Standard deviations ``[sigma_x, sigma_y, sigma_theta]`` for one increment."""
-        d = math.hypot(dx, dy)
-        s_xy = self.translation_floor + self.translation_fraction * d
-        s_th = self.rotation_floor + self.rotation_fraction * abs(dtheta) + self.rotation_per_metre * d
-        return np.array([s_xy, s_xy, s_th], dtype=float)
-
-    def covariance(self, odometry: Odometry) -> np.ndarray:
-        """Diagonal 3×3 covariance of an odometry reading (robot frame)."""
-        return np.diag(self.sigmas(odometry.dx, odometry.dy, odometry.dtheta) ** 2)
-
-
-@dataclass(frozen=True)
-class LandmarkSensorSetup:
-    """Nominal range-bearing landmark sensor: limits, Gaussian noise, whether it gives identities.
-
-    ``identities`` is False when the sensor withholds landmark identities (every reading's
-    ``id`` is None); an estimator that needs known association then refuses to reset.
-    """
-
-    max_range: float  # m
-    field_of_view: float  # rad, full angle, centred on the heading
-    range_sigma: float  # m
-    bearing_sigma: float  # rad
-    identities: bool = True  # the readings carry the landmark's id
-
-
-@dataclass(frozen=True)
-class RangeSensorSetup:
-    """Nominal range-only beacon sensor: Gaussian noise, constant offset, reach.
-
-    A reading is modelled as ``true distance + range_bias + N(0, range_sigma^2)``, with occasional
-    outliers that the nominal model does not describe (estimators that expect them use robust
-    kernels or gates).
-    """
-
-    range_sigma: float  # m, standard deviation of a reading
-    max_range: float  # m, no reading beyond it
-    range_bias: float = 0.0  # m, constant offset of every reading (calibrated)
-
-    def __post_init__(self) -> None:
-        check_positive("RangeSensorSetup", "range_sigma", self.range_sigma)
-        check_positive("RangeSensorSetup", "max_range", self.max_range)
-        check_finite("RangeSensorSetup", "range_bias", self.range_bias)
-
-
-@dataclass(frozen=True)
-class CameraSetup:
-    """The forward camera: image size in pixels and horizontal field of view (rad)."""
-
-    width: int
-    height: int
-    field_of_view: float
-
-
-@dataclass(frozen=True)
-class SensorSetup:
-    """What the robot's designer knows before a run; handed to :meth:`Estimator.reset`.
-
-    Parameters
-    ----------
-    dt : float
-        Nominal time between steps (s).
-    bounds : tuple of float
-        The arena ``(x_min, y_min, x_max, y_max)`` in metres.
-    odometry_noise : OdometryNoise
-        The odometry's nominal noise (an estimator may read it, never the truth).
-    landmark_sensor : LandmarkSensorSetup or None
-        The landmark sensor, or None if the robot has none.
-    camera : CameraSetup or None
-        The camera, or None if the robot has none.
-    landmark_map : Mapping[int, tuple[float, float]]
-        Known landmark positions (m) for map-based localisation; SLAM estimators ignore it.
-    range_sensor : RangeSensorSetup or None
-        The range-only beacon sensor, or None if the robot has none.
-    beacon_map : Mapping[int, tuple[float, float]]
-        Surveyed beacon positions (m) for map-based range localisation; SLAM estimators ignore it.
-    """
-
-    dt: float
-    bounds: tuple[float, float, float, float]
-    odometry_noise: OdometryNoise = field(default_factory=OdometryNoise)
-    landmark_sensor: LandmarkSensorSetup | None = None
-    camera: CameraSetup | None = None
-    landmark_map: Mapping[int, tuple[float, float]] = field(default_factory=dict)
-    range_sensor: RangeSensorSetup | None = None
-    beacon_map: Mapping[int, tuple[float, float]] = field(default_factory=dict)
-
-    def __post_init__(self) -> None:
-        x0, y0, x1, y1 = (float(v) for v in self.bounds)
-        if not (x1 > x0 and y1 > y0):
-            raise ValueError(f"SensorSetup.bounds must be (x_min, y_min, x_max, y_max), got {self.bounds}")
-        object.__setattr__(self, "bounds", (x0, y0, x1, y1))
-        object.__setattr__(
-            self,
-            "landmark_map",
-            {int(k): (float(v[0]), float(v[1])) for k, v in self.landmark_map.items()},
-        )
-        object.__setattr__(
-            self,
-            "beacon_map",
-            {int(k): (float(v[0]), float(v[1])) for k, v in self.beacon_map.items()},
-        )
-
-
 @runtime_checkable
 class Estimator(Protocol):
     """The protocol every estimator implements.
@@ -513,134 +374,3 @@ class EstimatorFamily(Protocol):
     presets: ClassVar[Mapping[str, Any]]
 
     def __call__(self, *args: Any) -> Estimator: ...
-
-
-
-# ------------------------------------------------------------------------------------- beliefs
-# An optional read-out: an estimator may expose ``belief()`` returning one of the frozen kinds
-# below (what it believes about its position after the last step). The runner records it only
-# when asked (``ratslam2 compare --record-belief``); nothing else depends on it.
-
-
-def _float_array(owner: str, name: str, value, shape: tuple[int | None, ...]) -> np.ndarray:
-    arr = np.array(value, dtype=float)  # a copy: the belief does not alias the estimator's state
-    if arr.ndim != len(shape) or any(s is not None and a != s for a, s in zip(arr.shape, shape)):
-        want = "(" + ", ".join("n" if s is None else str(s) for s in shape) + ")"
-        raise ValueError(f"{owner}.{name} must have shape {want}, got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{owner}.{name} must be finite")
-    arr.setflags(write=False)
-    return arr
-
-
-@dataclass(frozen=True, eq=False)
-class GridBelief2D:
-    """A belief over position on a rectangular grid of cells (world frame).
-
-    Parameters
-    ----------
-    x_edges : array_like, shape (nx + 1,)
-        Cell edges along x (m), strictly increasing.
-    y_edges : array_like, shape (ny + 1,)
-        Cell edges along y (m), strictly increasing.
-    density : array_like, shape (ny, nx)
-        Probability density (1/m²) of each cell, row ``j`` along y, column ``i`` along x;
-        non-negative, with total mass ``sum(density * cell areas)`` of 1.
-    """
-
-    x_edges: np.ndarray
-    y_edges: np.ndarray
-    density: np.ndarray
-
-    def __post_init__(self) -> None:
-        xe = _float_array("GridBelief2D", "x_edges", self.x_edges, (None,))
-        ye = _float_array("GridBelief2D", "y_edges", self.y_edges, (None,))
-        for name, e in (("x_edges", xe), ("y_edges", ye)):
-            if len(e) < 2 or np.any(np.diff(e) <= 0):
-                raise ValueError(f"GridBelief2D.{name} must be at least 2 strictly increasing values")
-        d = _float_array("GridBelief2D", "density", self.density, (len(ye) - 1, len(xe) - 1))
-        if np.any(d < 0):
-            raise ValueError("GridBelief2D.density must be non-negative")
-        mass = float(np.sum(d * np.outer(np.diff(ye), np.diff(xe))))
-        if not abs(mass - 1.0) <= 1e-6:
-            raise ValueError(f"GridBelief2D.density must integrate to 1 over the cells, got {mass:.6g}")
-        for name, value in (("x_edges", xe), ("y_edges", ye), ("density", d)):
-            object.__setattr__(self, name, value)
-
-    def mass(self) -> np.ndarray:
-        """Probability of each cell, shape (ny, nx), summing to 1."""
-        return self.density * np.outer(np.diff(self.y_edges), np.diff(self.x_edges))
-
-
-@dataclass(frozen=True, eq=False)
-class ParticleBelief:
-    """A belief over position as weighted particles (world frame).
-
-    Parameters
-    ----------
-    xy : array_like, shape (n, 2)
-        Particle positions (m), ``n >= 1``.
-    weights : array_like, shape (n,)
-        Non-negative weights summing to 1.
-    """
-
-    xy: np.ndarray
-    weights: np.ndarray
-
-    def __post_init__(self) -> None:
-        xy = _float_array("ParticleBelief", "xy", self.xy, (None, 2))
-        if len(xy) == 0:
-            raise ValueError("ParticleBelief.xy must hold at least one particle")
-        w = _float_array("ParticleBelief", "weights", self.weights, (len(xy),))
-        if np.any(w < 0) or not abs(float(w.sum()) - 1.0) <= 1e-6:
-            raise ValueError(f"ParticleBelief.weights must be non-negative and sum to 1, got sum {w.sum():.6g}")
-        object.__setattr__(self, "xy", xy)
-        object.__setattr__(self, "weights", w)
-
-
-@dataclass(frozen=True, eq=False)
-class GaussianBelief:
-    """A Gaussian belief over position (world frame).
-
-    Parameters
-    ----------
-    mean : array_like, shape (2,)
-        Mean position (m).
-    cov : array_like, shape (2, 2)
-        Covariance of the position (m²), symmetric positive semi-definite.
-    """
-
-    mean: np.ndarray
-    cov: np.ndarray
-
-    def __post_init__(self) -> None:
-        mean = _float_array("GaussianBelief", "mean", self.mean, (2,))
-        cov = _float_array("GaussianBelief", "cov", self.cov, (2, 2))
-        scale = max(1.0, float(np.abs(cov).max()))
-        if not np.allclose(cov, cov.T, rtol=0.0, atol=1e-9 * scale):
-            raise ValueError("GaussianBelief.cov must be symmetric")
-        if np.linalg.eigvalsh(cov).min() < -1e-9 * scale:
-            raise ValueError("GaussianBelief.cov must be positive semi-definite")
-        object.__setattr__(self, "mean", mean)
-        object.__setattr__(self, "cov", cov)
-
-
-#: The kinds a ``belief()`` read-out returns.
-Belief = GridBelief2D | ParticleBelief | GaussianBelief
-BELIEF_KINDS: tuple[type, ...] = (GridBelief2D, ParticleBelief, GaussianBelief)
-
-
-@runtime_checkable
-class BeliefReadout(Protocol):
-    """An estimator with a belief read-out (optional, beside :class:`Estimator`).
-
-    ``belief()`` returns the belief over position after the last ``step`` as a
-    :class:`GridBelief2D`, :class:`ParticleBelief` or :class:`GaussianBelief`; it raises
-    :class:`NotResetError` before ``reset`` and leaves the estimator's state unchanged.
-    """
-
-    def belief(self) -> Belief: ...
-
-
-__all__ += ["GridBelief2D", "ParticleBelief", "GaussianBelief", "Belief", "BELIEF_KINDS",
-            "BeliefReadout"]

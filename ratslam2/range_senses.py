@@ -28,10 +28,11 @@ from dataclasses import replace
 import numpy as np
 
 from ratslam2.config import check_integer, check_positive
-from ratslam2.interface import Sensor, SensorSetup, Step
+from ratslam2.interface import Sensor, Step
 from ratslam2.presets import OURS
 from ratslam2.recall import Recall
 from ratslam2.senses import SensesConfig
+from ratslam2.setup import SensorSetup
 from ratslam2.slam import RatSLAM2
 from ratslam2.slam_config import RatSLAM2Config
 

@@ -41,21 +41,20 @@ from ratslam2.hypotheses import Hypotheses
 from ratslam2.experience import ExperienceMap
 from ratslam2.interface import (
     Estimate,
-    GaussianBelief,
-    GridBelief2D,
     NotResetError,
     Pose2,
     Sensor,
-    SensorSetup,
     Step,
     validate_step,
 )
 from ratslam2.map_loop import map_update
 from ratslam2.policy import grid_update
 from ratslam2.presets import PRESETS
+from ratslam2.readouts import GaussianBelief, GridBelief2D
 from ratslam2.recall import Recall, in_wake, scaffold_for
 from ratslam2.relocalise import KidnapDetector
 from ratslam2.run_state import RunState
+from ratslam2.setup import SensorSetup
 from ratslam2.slam_config import RatSLAM2Config
 from ratslam2.tracking import MapTracker
 
@@ -205,9 +204,9 @@ class RatSLAM2:
 
     def belief(self) -> GridBelief2D | GaussianBelief:
         """The belief over position. The grid loop: :meth:`belief_xy` as a
-        :class:`ratslam2.interface.GridBelief2D` (cells centred on its cell centres, density in
+        :class:`ratslam2.readouts.GridBelief2D` (cells centred on its cell centres, density in
         1/m²). With the experience map: the map pose and the covariance of the drift since the
-        last closure, a :class:`ratslam2.interface.GaussianBelief` (the grid is a point there)."""
+        last closure, a :class:`ratslam2.readouts.GaussianBelief` (the grid is a point there)."""
         run = self._state("belief")
         if run.cells is not None:
             m = run.tracker.pose()

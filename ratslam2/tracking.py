@@ -43,7 +43,7 @@ class MapTracker:
     map_ : ExperienceMap
     anchor : numpy.ndarray, shape (3,)
         The pose (m, m, rad) the robot starts at, before it is at any node.
-    noise : ratslam2.interface.OdometryNoise or None
+    noise : ratslam2.setup.OdometryNoise or None
         The odometry's calibrated noise (``SensorSetup.odometry_noise``): the per-step variances
         of the drift model. None (or all zero) uses the map configuration's
         :meth:`ExperienceMapConfig.odometry_variance`.

@@ -26,16 +26,18 @@ from pathlib import Path
 import numpy as np
 
 from ratslam2.interface import (
-    CameraSetup,
     LandmarkObservation,
-    LandmarkSensorSetup,
     Odometry,
-    OdometryNoise,
     Pose2,
     RangeObservation,
+    Step,
+)
+from ratslam2.setup import (
+    CameraSetup,
+    LandmarkSensorSetup,
+    OdometryNoise,
     RangeSensorSetup,
     SensorSetup,
-    Step,
 )
 
 __all__ = [

@@ -13,7 +13,7 @@ from importlib import resources
 from pathlib import Path
 
 from ratslam2.config import load_toml
-from ratslam2.interface import OdometryNoise
+from ratslam2.setup import OdometryNoise
 
 __all__ = ["OdometryCalibration", "calibration_path", "save_calibration", "load_calibration",
            "shipped_calibrations"]

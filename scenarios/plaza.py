@@ -57,7 +57,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ratslam2.interface import OdometryNoise, Pose2, RangeSensorSetup, SensorSetup
+from ratslam2.interface import Pose2
+from ratslam2.setup import OdometryNoise, RangeSensorSetup, SensorSetup
 from scenarios.episode import Episode
 
 __all__ = [

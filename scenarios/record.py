@@ -23,9 +23,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ratslam2.interface import CameraSetup, LandmarkSensorSetup, OdometryNoise, Pose2, SensorSetup
+from ratslam2.interface import Pose2
 from ratslam2.paths import inside, safe_name
 from ratslam2.seeds import split_run_seed
+from ratslam2.setup import CameraSetup, LandmarkSensorSetup, OdometryNoise, SensorSetup
 from scenarios.bullet import connect
 from scenarios.episode import FORMAT_VERSION, Episode, Kidnap
 from scenarios.odometry_model import load_calibration

@@ -52,8 +52,8 @@ from pathlib import Path
 from typing import Any
 
 from ratslam2.config import load_toml, to_mapping
-from ratslam2.interface import OdometryNoise
 from ratslam2.paths import safe_name
+from ratslam2.setup import OdometryNoise
 
 __all__ = [
     "Color",
@@ -525,7 +525,7 @@ def route_step_bounds(segments, start: tuple[float, float] | None,
 @dataclass(frozen=True)
 class OdometrySpec(OdometryNoise):
     """The odometry: the Gaussian noise added on top of the measured increment (the
-    :class:`~ratslam2.interface.OdometryNoise` fields, as before), and ``calibration``, a shipped
+    :class:`~ratslam2.setup.OdometryNoise` fields, as before), and ``calibration``, a shipped
     odometry calibration (``scenarios/specs/odometry/NAME.toml``) or a ``.toml`` path.
 
     Estimators are told the calibration's fitted noise model when one is named (it covers the

@@ -8,11 +8,11 @@ from ratslam2.interface import (
     LandmarkObservation,
     Odometry,
     RangeObservation,
-    RangeSensorSetup,
     Sensor,
     Step,
     restrict_step,
 )
+from ratslam2.setup import RangeSensorSetup
 
 
 def test_a_range_reading_must_be_finite_and_positive():

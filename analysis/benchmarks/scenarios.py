@@ -19,7 +19,8 @@ import numpy as np
 
 from analysis.benchmarks import Benchmark, BenchResult
 from ratslam2.angles import angle_diff
-from ratslam2.interface import OdometryNoise, Pose2
+from ratslam2.interface import Pose2
+from ratslam2.setup import OdometryNoise
 from scenarios.record import episode_for, record
 from scenarios.spec import load_spec
 

@@ -11,7 +11,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 from matplotlib.patches import Circle, Rectangle
 
-from ratslam2.interface import SensorSetup
+from ratslam2.setup import SensorSetup
 from scenarios.episode import Episode
 from scenarios.spec import ScenarioSpec, parse_spec
 from scenarios.world import WALL_THICKNESS, panel_colors
@@ -38,7 +38,7 @@ def plot_arena(ax, arena: ScenarioSpec | SensorSetup | Episode | Mapping,
     ax : matplotlib.axes.Axes
     arena : ScenarioSpec, SensorSetup, Episode or spec mapping
         A spec (or an episode's) gives wall colours, pillar colours and sizes; a
-        :class:`~ratslam2.interface.SensorSetup` (or the setup of an episode imported from a
+        :class:`~ratslam2.setup.SensorSetup` (or the setup of an episode imported from a
         log) gives only the bounds and the landmark map.
     clutter : numpy.ndarray, shape (c, 3), optional
         ``x, y, side`` of clutter boxes (:func:`scenarios.world.place_clutter`).

@@ -32,7 +32,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ratslam2.config import estimator_config
-from ratslam2.interface import Estimate, NotResetError, Pose2, Sensor, SensorSetup, Step
+from ratslam2.interface import Estimate, NotResetError, Pose2, Sensor, Step
+from ratslam2.setup import SensorSetup
 
 from .experiences import ExperienceConfig, Experiences
 from .local_view import LocalView, LocalViewConfig

@@ -137,7 +137,8 @@ def write_episode(path: Path, seed: int, n_steps: int = 30, kidnap_at: int | Non
     The true increments are fixed; the measured odometry adds seeded Gaussian noise; a kidnap
     (if any) moves the robot 1 m sideways before step ``kidnap_at``.
     """
-    from ratslam2.interface import OdometryNoise, Pose2, SensorSetup
+    from ratslam2.interface import Pose2
+    from ratslam2.setup import OdometryNoise, SensorSetup
     from scenarios.episode import Episode, Kidnap
 
     rng = np.random.default_rng(np.random.SeedSequence(seed).spawn(3)[1])

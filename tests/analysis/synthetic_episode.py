@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ratslam2.interface import OdometryNoise, Pose2, SensorSetup
+from ratslam2.interface import Pose2
+from ratslam2.setup import OdometryNoise, SensorSetup
 from scenarios.episode import Episode, Kidnap
 
 

@@ -23,18 +23,13 @@ from analysis.estimators import EstimatorSpec, parse_estimator
 from analysis.plots.animation import frame_steps
 from analysis.runner import RunSpec, run_many
 from ratslam2.interface import (
-    CameraSetup,
     Estimate,
-    GaussianBelief,
-    GridBelief2D,
-    LandmarkSensorSetup,
     Odometry,
-    OdometryNoise,
-    ParticleBelief,
     Pose2,
-    SensorSetup,
 )
+from ratslam2.readouts import GaussianBelief, GridBelief2D, ParticleBelief
 from ratslam2.seeds import split_run_seed
+from ratslam2.setup import CameraSetup, LandmarkSensorSetup, OdometryNoise, SensorSetup
 from scenarios.episode import Episode, Kidnap
 
 LANDMARKS = {0: (1.0, 4.0), 1: (4.0, 4.0), 2: (4.0, 1.0), 3: (1.0, 1.0)}

@@ -10,7 +10,8 @@ import pytest
 from analysis.experiments import ExperimentArgs
 from analysis.experiments.closure import oracle_closures, run_closure_ceiling
 from ratslam2.experience import ExperienceMapConfig
-from ratslam2.interface import Odometry, OdometryNoise, Pose2
+from ratslam2.interface import Odometry, Pose2
+from ratslam2.setup import OdometryNoise
 from scenarios.episode import Kidnap
 
 

@@ -9,7 +9,8 @@ import numpy as np
 
 from analysis.beliefs import BeliefRecorder
 from analysis.cli import main
-from ratslam2.interface import Estimate, GridBelief2D, Pose2
+from ratslam2.interface import Estimate, Pose2
+from ratslam2.readouts import GridBelief2D
 
 
 def _rows():

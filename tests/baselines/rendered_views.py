@@ -48,7 +48,7 @@ def camera_episode(n_steps: int, seed: int, colours: np.ndarray, **kwargs):
     """:func:`ratslam2.contract.synthetic_episode` with a rendered view of the true pose each step."""
     from dataclasses import replace
 
-    from ratslam2.interface import CameraSetup
+    from ratslam2.setup import CameraSetup
 
     ep = synthetic_episode(n_steps, seed, camera=CameraSetup(32, 24, math.radians(90.0)), **kwargs)
     steps = tuple(replace(s, image=render(ep.truth[k], colours)) for k, s in enumerate(ep.steps))

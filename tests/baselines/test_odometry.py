@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from baselines.odometry import DeadReckoning, DeadReckoningConfig, compose_covariance
-from ratslam2.interface import Estimator, NotResetError, Odometry, OdometryNoise, Pose2, SensorSetup, Step
+from ratslam2.interface import Estimator, NotResetError, Odometry, Pose2, Step
+from ratslam2.setup import OdometryNoise, SensorSetup
 
 SETUP = SensorSetup(
     dt=0.1,

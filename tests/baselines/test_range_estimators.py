@@ -11,13 +11,11 @@ from baselines.range_models import trilaterate
 from ratslam2 import se2
 from ratslam2.interface import (
     Odometry,
-    OdometryNoise,
     Pose2,
     RangeObservation,
-    RangeSensorSetup,
-    SensorSetup,
     Step,
 )
+from ratslam2.setup import OdometryNoise, RangeSensorSetup, SensorSetup
 
 BEACONS = {0: (-6.0, -6.0), 1: (7.0, -5.0), 5: (6.0, 8.0), 6: (-7.0, 6.0)}
 NOISE = OdometryNoise(translation_floor=0.005, rotation_floor=0.002)

@@ -12,7 +12,8 @@ from baselines.odometry import DeadReckoning
 from baselines.ratslam import RatSLAM, RatSLAMConfig
 from ratslam2.config import from_mapping
 from ratslam2.contract import synthetic_episode
-from ratslam2.interface import CameraSetup, NotResetError, Odometry, Pose2, Step
+from ratslam2.interface import NotResetError, Odometry, Pose2, Step
+from ratslam2.setup import CameraSetup
 
 
 def test_step_before_reset_raises_not_reset_error():

@@ -12,7 +12,8 @@ from baselines.place_recognition import PlaceRecognitionConfig
 from baselines.visual_graph import ClosureConfig, VisualGraph, VisualGraphConfig
 from ratslam2.config import from_mapping
 from ratslam2.contract import synthetic_episode
-from ratslam2.interface import NotResetError, Odometry, OdometryNoise, Pose2, SensorSetup, Step
+from ratslam2.interface import NotResetError, Odometry, Pose2, Step
+from ratslam2.setup import OdometryNoise, SensorSetup
 
 NOISY = OdometryNoise(0.01, 0.05, 0.005, 0.05, 0.03)
 # the synthetic loop is 116 steps a lap (29 a side): a wake of 10 views, runs of 3

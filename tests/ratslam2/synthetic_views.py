@@ -7,7 +7,8 @@ import math
 
 import numpy as np
 
-from ratslam2.interface import CameraSetup, Odometry, OdometryNoise, Pose2, SensorSetup, Step
+from ratslam2.interface import Odometry, Pose2, Step
+from ratslam2.setup import CameraSetup, OdometryNoise, SensorSetup
 
 SIDE = 6.0  # m, the circuit's side
 SPEED = 0.1  # m per step

@@ -9,9 +9,10 @@ import pytest
 from ratslam2.config import from_mapping
 from ratslam2.contract import check_estimator
 from ratslam2.experience import ExperienceMapConfig
-from ratslam2.interface import CameraSetup, NotResetError, Odometry, OdometryNoise, Pose2, SensorSetup, Step
+from ratslam2.interface import NotResetError, Odometry, Pose2, Step
 from ratslam2.policy import merge_beliefs
 from ratslam2.senses import SensesConfig
+from ratslam2.setup import CameraSetup, OdometryNoise, SensorSetup
 from ratslam2.slam import RatSLAM2
 from ratslam2.slam_config import (
     AttractorConfig,

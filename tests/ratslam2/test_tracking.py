@@ -8,7 +8,7 @@ import math
 import numpy as np
 
 from ratslam2.experience import ExperienceMap, ExperienceMapConfig
-from ratslam2.interface import OdometryNoise
+from ratslam2.setup import OdometryNoise
 from ratslam2.tracking import MapTracker, squared_mahalanobis
 
 NOISE = OdometryNoise(translation_floor=0.01, translation_fraction=0.05, rotation_floor=0.002,
