@@ -80,7 +80,7 @@ def scenario_labels(scenarios: Sequence[str]) -> dict[str, str]:
 
     A name two different scenarios would share keeps the scenario as given instead.
     """
-    from scenarios.spec import load_spec
+    from scenarios.spec_io import load_spec
 
     names: dict[str, str] = {}
     for scenario in dict.fromkeys(map(str, scenarios)):
@@ -103,7 +103,7 @@ def _arena(scenario: str, seed: int):
         from analysis.runner import load_episode
 
         return load_episode(scenario, seed)
-    from scenarios.spec import load_spec
+    from scenarios.spec_io import load_spec
 
     return load_spec(scenario)
 
@@ -158,7 +158,7 @@ def _trajectory_figure(
     from analysis.plots.errors import kidnap_steps
     from analysis.plots.trajectories import plot_trajectory_panels
     from analysis.results import load_trajectory
-    from scenarios.spec import parse_spec
+    from scenarios.spec_io import parse_spec
 
     sel = runs[runs["scenario"] == scenario]
     seed = int(sel["seed"].min())

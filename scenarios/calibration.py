@@ -40,7 +40,9 @@ from scenarios.odometry_model import (OdometryCalibration, load_calibration, sav
                                       shipped_calibrations)
 from scenarios.record import record
 from scenarios.robot import HUSKY_TRACK
-from scenarios.spec import RobotSpec, ScenarioSpec, Waypoints, load_spec
+from scenarios.route import Waypoints
+from scenarios.spec import RobotSpec, ScenarioSpec
+from scenarios.spec_io import load_spec
 
 __all__ = ["COURSE", "TRACK_WINDOW", "CALIBRATION_WINDOW", "OdometryCalibration", "course_spec",
            "calibrate_track_width", "step_errors", "window_errors", "fit_noise", "calibrate_odometry",

@@ -42,8 +42,9 @@ import numpy as np
 
 from ratslam2.config import load_toml
 from ratslam2.paths import safe_name
-from scenarios.spec import (Clutter, Color, OdometrySpec, RobotSpec, ScenarioSpec, SensorsSpec, SpecError,
-                            _build, _number, _rgb)
+from scenarios.spec import Clutter, OdometrySpec, RobotSpec, ScenarioSpec, SensorsSpec
+from scenarios.spec_io import _build
+from scenarios.validation import Color, SpecError, _number, _rgb
 
 __all__ = ["Family", "WorldRef", "list_families", "load_family", "world_ref", "parse_world_ref",
            "SPLITS"]

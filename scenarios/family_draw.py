@@ -12,8 +12,8 @@ import math
 
 import numpy as np
 
-from scenarios.spec import (Clutter, KidnapEvent, Landmark, RandomTour, RobotSpec, ScenarioSpec,
-                            StartPose, Waypoints, WorldSpec, route_step_bounds)
+from scenarios.route import KidnapEvent, RandomTour, Waypoints, route_step_bounds
+from scenarios.spec import Clutter, Landmark, RobotSpec, ScenarioSpec, StartPose, WorldSpec
 from scenarios.world import segment_clearance
 
 __all__ = ["draw_spec"]

@@ -32,7 +32,8 @@ from scenarios.odometry_model import load_calibration
 from scenarios.plaza import data_file, is_log, load_log
 from scenarios.robot import HUSKY_EFFECTIVE_TRACK, Controller, HuskyRobot, KinematicRobot
 from scenarios.sensors import noisy_odometry, render_camera, sense_landmarks
-from scenarios.spec import ScenarioSpec, load_spec, spec_to_dict
+from scenarios.spec import ScenarioSpec
+from scenarios.spec_io import load_spec, spec_to_dict
 from scenarios.world import build_world
 
 __all__ = ["record", "record_many", "episode_for", "CacheWarning", "setup_for", "odometry_model",
@@ -269,7 +270,7 @@ def record_many(jobs, cache_dir: Path | None = None, workers: int | None = None)
 
 def _length(spec: ScenarioSpec) -> int:
     """A guess at a spec's steps, to start the longest recordings first."""
-    from scenarios.spec import route_step_bounds
+    from scenarios.route import route_step_bounds
 
     lo, _ = route_step_bounds(spec.trajectory, (spec.robot.start.x, spec.robot.start.y),
                               spec.robot.dt)

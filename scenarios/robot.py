@@ -47,7 +47,8 @@ import numpy as np
 from ratslam2.angles import angle_diff
 from ratslam2.interface import Odometry, Pose2
 from scenarios.bullet import BulletClient, pybullet, pybullet_data, quiet_c_output
-from scenarios.spec import Forward, RandomTour, RobotSpec, Turn, Waypoints
+from scenarios.route import Forward, RandomTour, Turn, Waypoints
+from scenarios.spec import RobotSpec
 from scenarios.world import World, segment_clearance
 
 __all__ = [

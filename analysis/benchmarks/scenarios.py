@@ -21,7 +21,7 @@ from analysis.benchmarks import Benchmark, BenchResult
 from ratslam2.angles import angle_diff
 from ratslam2.interface import OdometryNoise, Pose2
 from scenarios.record import episode_for, record
-from scenarios.spec import load_spec
+from scenarios.spec_io import load_spec
 
 __all__ = ["BENCHMARKS", "dead_reckon"]
 

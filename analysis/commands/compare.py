@@ -78,7 +78,7 @@ def check_scenario(scenario: str) -> None:
             raise ValueError(f"scenario {scenario!r}: no such episode file")
         return
     from scenarios.plaza import is_log
-    from scenarios.spec import load_spec
+    from scenarios.spec_io import load_spec
 
     if not is_log(scenario):
         load_spec(scenario)

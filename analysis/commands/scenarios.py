@@ -50,9 +50,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run_list(args: argparse.Namespace) -> int:
-    from scenarios.spec import DEFAULT_SCENARIOS, load_spec, shipped_scenarios
-
-    from scenarios.spec import route_step_bounds
+    from scenarios.route import route_step_bounds
+    from scenarios.spec import DEFAULT_SCENARIOS
+    from scenarios.spec_io import load_spec, shipped_scenarios
 
     print(f"{'scenario':18s} {'mode':10s} {'steps':>6s}  description")
     routed = False
@@ -90,7 +90,7 @@ def run_list(args: argparse.Namespace) -> int:
 def run_record(args: argparse.Namespace) -> int:
     from scenarios.plaza import is_log
     from scenarios.record import cache_path, episode_for, record_many
-    from scenarios.spec import load_spec
+    from scenarios.spec_io import load_spec
 
     jobs = [(name, seed) for name in args.name for seed in args.seed]
     if len(jobs) > 1:
@@ -122,7 +122,7 @@ def run_show(args: argparse.Namespace) -> int:
 
     from analysis.plots.arena import plot_episode
     from scenarios.record import episode_for
-    from scenarios.spec import parse_spec
+    from scenarios.spec_io import parse_spec
     from scenarios.world import place_clutter
 
     ep = episode_for(args.name, args.seed, args.cache)
@@ -148,7 +148,7 @@ def run_show(args: argparse.Namespace) -> int:
 
 def run_draw(args: argparse.Namespace) -> int:
     from scenarios.family import load_family, world_ref
-    from scenarios.spec import spec_to_toml
+    from scenarios.spec_io import spec_to_toml
 
     fam = load_family(args.family)
     spec = fam.draw(args.split, args.world)

@@ -39,7 +39,7 @@ from matplotlib.patches import Ellipse
 from analysis.beliefs import RecordedBelief
 from analysis.plots.arena import plot_arena, plot_kidnaps
 from scenarios.episode import Episode
-from scenarios.spec import parse_spec
+from scenarios.spec_io import parse_spec
 
 __all__ = ["FORMATS", "MAX_FRAMES", "DPI", "frame_steps", "RunAnimation", "animate_run", "render_frames",
            "save_animation", "MissingExtra"]

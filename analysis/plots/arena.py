@@ -13,7 +13,8 @@ from matplotlib.patches import Circle, Rectangle
 
 from ratslam2.interface import SensorSetup
 from scenarios.episode import Episode
-from scenarios.spec import ScenarioSpec, parse_spec
+from scenarios.spec import ScenarioSpec
+from scenarios.spec_io import parse_spec
 from scenarios.world import WALL_THICKNESS, panel_colors
 
 __all__ = ["plot_arena", "plot_trajectory", "plot_kidnaps", "plot_episode"]

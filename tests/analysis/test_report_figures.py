@@ -26,7 +26,7 @@ from analysis.plots.trajectories import (  # noqa: E402
 from analysis.report import estimator_order, record_order  # noqa: E402
 from analysis.report_markdown import heading_ids, unique_headings  # noqa: E402
 from analysis.tables import summarise  # noqa: E402
-from scenarios.spec import load_spec  # noqa: E402
+from scenarios.spec_io import load_spec  # noqa: E402
 
 
 def _ax():

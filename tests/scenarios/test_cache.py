@@ -11,7 +11,7 @@ import pytest
 
 from scenarios.episode import Episode
 from scenarios.record import CacheWarning, cache_path, episode_for
-from scenarios.spec import load_spec
+from scenarios.spec_io import load_spec
 
 SCENARIO = "seed-kidnap"  # kinematic, 35 steps: records in well under a second
 
@@ -72,7 +72,7 @@ def test_a_tampered_file_is_refused_by_load(tmp_path):
 
 
 def test_no_scenario_name_makes_the_cache_write_outside_its_folder(tmp_path):
-    from scenarios.spec import parse_spec, spec_to_dict
+    from scenarios.spec_io import parse_spec, spec_to_dict
 
     data = spec_to_dict(load_spec(SCENARIO))
     for hostile in ("../../../../elsewhere/x", "/abs/x", "a/b", "..", "x" * 300):

@@ -10,7 +10,7 @@ from ratslam2.interface import OdometryNoise
 from scenarios.calibration import calibrate_odometry, course_spec, fit_noise
 from scenarios.odometry_model import load_calibration, save_calibration
 from scenarios.record import setup_for
-from scenarios.spec import parse_spec
+from scenarios.spec_io import parse_spec
 
 INJECTED = OdometryNoise(translation_floor=0.002, translation_fraction=0.03, rotation_floor=0.004,
                          rotation_fraction=0.05, rotation_per_metre=0.03)

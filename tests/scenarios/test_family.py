@@ -7,8 +7,9 @@ import pytest
 
 from scenarios.family import list_families, load_family, parse_world_ref, world_ref
 from scenarios.record import record
-from scenarios.spec import (ScenarioSpec, Waypoints, load_spec, route_step_bounds,
-                            spec_to_dict, spec_to_toml)
+from scenarios.route import Waypoints, route_step_bounds
+from scenarios.spec import ScenarioSpec
+from scenarios.spec_io import load_spec, spec_to_dict, spec_to_toml
 
 SMALL = """
 name = "small"
@@ -175,7 +176,7 @@ def test_visited_step_beyond_the_route_is_caught_at_load_time():
                 trajectory=[{"kind": "forward", "steps": 10, "distance": 1.0},
                             {"kind": "forward", "steps": 5, "distance": 0.5}],
                 events=[{"kind": "kidnap", "after_segment": 0, "to": "visited", "visited_step": 10}])
-    from scenarios.spec import parse_spec
+    from scenarios.spec_io import parse_spec
 
     with pytest.raises(ValueError, match=r"events\[0\]\.visited_step.*exactly 10 steps"):
         parse_spec(base)

@@ -13,7 +13,7 @@ from ratslam2.interface import OdometryNoise, Pose2
 from scenarios.episode import Episode
 from scenarios.record import cache_path, episode_for, record, setup_for
 from scenarios.robot import HUSKY_EFFECTIVE_TRACK, HUSKY_TRACK
-from scenarios.spec import load_spec, parse_spec
+from scenarios.spec_io import load_spec, parse_spec
 
 
 def _kinematic_kidnap_spec(noise: dict | None = None):
@@ -187,7 +187,7 @@ def test_physics_encoder_odometry_differs_from_truth_without_injected_noise():
 
 
 def test_recording_prints_nothing(tmp_path):
-    code = ("from scenarios.record import record; from scenarios.spec import load_spec; "
+    code = ("from scenarios.record import record; from scenarios.spec_io import load_spec; "
             "record(load_spec('tiny'), 0)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout == "" and out.stderr == ""

@@ -7,7 +7,8 @@ import numpy as np
 
 from ratslam2.interface import Pose2
 from scenarios.robot import TOUR_BACKUP_STEPS, TOUR_STUCK_STEPS, Controller
-from scenarios.spec import RandomTour, RobotSpec, WorldSpec
+from scenarios.route import RandomTour
+from scenarios.spec import RobotSpec, WorldSpec
 
 
 def _controller(steps):
@@ -49,7 +50,7 @@ def test_waypoints_with_via_clearance_go_round_a_pillar_in_the_way():
     import numpy as np
 
     from scenarios.record import record
-    from scenarios.spec import parse_spec
+    from scenarios.spec_io import parse_spec
 
     def path(via):
         leg = {"kind": "waypoints", "points": [[6.0, 2.0]], "speed": 0.5}

@@ -5,16 +5,9 @@ from pathlib import Path
 
 import pytest
 
-from scenarios.spec import (
-    DEFAULT_SCENARIOS,
-    Forward,
-    KidnapEvent,
-    ScenarioSpec,
-    load_spec,
-    parse_spec,
-    shipped_scenarios,
-    spec_to_dict,
-)
+from scenarios.route import Forward, KidnapEvent
+from scenarios.spec import DEFAULT_SCENARIOS, ScenarioSpec
+from scenarios.spec_io import load_spec, parse_spec, shipped_scenarios, spec_to_dict
 
 
 def _base() -> dict:
