@@ -22,7 +22,7 @@ from ratslam2.angles import angle_diff
 from ratslam2.interface import Pose2
 from ratslam2.setup import OdometryNoise
 from scenarios.record import episode_for, record
-from scenarios.spec import load_spec
+from scenarios.spec_io import load_spec
 
 __all__ = ["BENCHMARKS", "dead_reckon"]
 
