@@ -1,5 +1,5 @@
-"""Hippocampal-sensory learners (ratslam2.memory): exact recall where promised, closed forms,
-the Greville/OPIUM recursion against direct references, validation."""
+"""Hippocampal-sensory learners (ratslam2.memory, ratslam2.pseudoinverse): exact recall where
+promised, closed forms, the Greville/OPIUM recursion against direct references, validation."""
 
 import math
 
@@ -9,14 +9,16 @@ from scipy.stats import norm
 
 from ratslam2.memory import (
     KINDS,
-    AnalyticPinvLearner,
-    IterativePinvLearner,
     Learner,
     MemoryConfig,
-    greville_update,
     make_learner,
-    pinv_weights,
     rectified_normal_mean,
+)
+from ratslam2.pseudoinverse import (
+    AnalyticPinvLearner,
+    IterativePinvLearner,
+    greville_update,
+    pinv_weights,
 )
 
 N_S, N_H = 24, 40
