@@ -20,7 +20,7 @@ __all__ = ["BENCHMARKS", "PARTS", "run"]
 
 #: Each part of a step: the (module file, function) pairs whose cumulative times add up to it.
 PARTS = {
-    "pose-graph solve": (("experience.py", "solve_pose_graph"),),
+    "pose-graph solve": (("pose_graph.py", "solve_pose_graph"),),
     "memory learning at a store": (("memory.py", "learn"),),
     "recall and proposal": (("map_loop.py", "_propose"),),
     "drift gate": (("map_loop.py", "_gated"),),
