@@ -36,11 +36,14 @@ from typing import Any
 
 from ratslam2.config import from_mapping, load_toml, to_mapping
 from ratslam2.contract import family_problems
-from ratslam2.interface import Estimator
+from ratslam2.interface import Estimator, Sensor
 
 __all__ = [
     "BUILTIN",
     "DEFAULT_ESTIMATORS",
+    "RANGE_ESTIMATORS",
+    "setup_sensors",
+    "runs_on",
     "EstimatorSpec",
     "parse_estimator",
     "load_class",
@@ -62,12 +65,36 @@ BUILTIN: dict[str, str] = {
     "ratslam2-ranges": "ratslam2.range_senses:RangeRatSLAM2",
 }
 
-#: What ``ratslam2 compare`` runs when no ``--estimators`` are given.
+#: What ``ratslam2 compare`` runs when no ``--estimators`` are given (on a scenario with the
+#: sensors each uses; see :func:`runs_on`).
 DEFAULT_ESTIMATORS: tuple[str, ...] = (
     "odometry", "ekf", "ekf:map", "mcl", "mcl:augmented", "factor-graph", "factor-graph:robust",
     "ekf:nn", "ekf:map-nn", "mcl:nn", "mcl:augmented-nn", "factor-graph:nn",
     "ratslam", "ratslam2:report", "ratslam2",
 )
+
+#: Run by default as well, where a scenario has range-only beacons (the Plaza logs).
+RANGE_ESTIMATORS: tuple[str, ...] = (
+    "ekf-ranges", "mcl-ranges", "range-graph", "ekf-ranges:slam", "range-graph:reference",
+    "ratslam2-ranges",
+)
+
+
+def setup_sensors(setup) -> frozenset[Sensor]:
+    """The kinds of data a robot with this :class:`ratslam2.setup.SensorSetup` gives."""
+    have = {Sensor.ODOMETRY}
+    if setup.camera is not None:
+        have.add(Sensor.CAMERA)
+    if setup.landmark_sensor is not None:
+        have |= {Sensor.LANDMARKS, Sensor.ANONYMOUS_LANDMARKS}
+    if setup.range_sensor is not None:
+        have.add(Sensor.RANGES)
+    return frozenset(have)
+
+
+def runs_on(estimator: Estimator, setup) -> bool:
+    """Whether every sensor the (built) ``estimator`` uses is on a robot with ``setup``."""
+    return frozenset(estimator.uses) <= setup_sensors(setup)
 
 
 def _import_module(module_name: str):

@@ -49,7 +49,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--estimators", nargs="+", metavar="ESTIMATOR", default=None,
         help="built-in names with an optional preset (odometry, name:preset), estimator TOML "
-        "files, or package.module:Class (default: the default estimators; see `ratslam2 estimators list`)",
+        "files, or package.module:Class (default: the default estimators, each on the scenarios "
+        "with the sensors it uses, and the range-only ones on range logs; see `ratslam2 estimators list`)",
     )
     p.add_argument(
         "--family", nargs="+", metavar="FAMILY", default=None,
@@ -82,6 +83,54 @@ def check_scenario(scenario: str) -> None:
 
     if not is_log(scenario):
         load_spec(scenario)
+
+
+def scenario_setup(scenario: str):
+    """The :class:`ratslam2.setup.SensorSetup` of a scenario (a spec, a world ref, a log or an
+    episode file), without recording it."""
+    if scenario.endswith(".npz"):
+        from scenarios.episode import Episode
+
+        return Episode.load(scenario).setup
+    from scenarios.plaza import is_log, load_log
+
+    if is_log(scenario):
+        return load_log(scenario).setup
+    from scenarios.record import setup_for
+    from scenarios.spec_io import load_spec
+
+    return setup_for(load_spec(scenario))
+
+
+def default_runs(scenarios: list[str]):
+    """The default estimators (:data:`~analysis.estimators.DEFAULT_ESTIMATORS`, and the range
+    ones) that run on each scenario, the sensors it has deciding (:func:`runs_on`).
+
+    Returns ``(estimators, runs)``: the specs that run somewhere, in order, and per scenario the
+    labels of those that run on it.
+    """
+    from analysis.estimators import DEFAULT_ESTIMATORS, RANGE_ESTIMATORS, parse_estimator, runs_on
+
+    candidates = [parse_estimator(text) for text in DEFAULT_ESTIMATORS + RANGE_ESTIMATORS]
+    built = [spec.build() for spec in candidates]
+    runs = {}
+    for scenario in scenarios:
+        setup = scenario_setup(scenario)
+        runs[scenario] = {spec.label for spec, est in zip(candidates, built) if runs_on(est, setup)}
+    return [spec for spec in candidates if any(spec.label in r for r in runs.values())], runs
+
+
+def _left_out(scenarios: list[str], runs: dict[str, set[str]]) -> list[str]:
+    """One line per set of scenarios that leaves the same default estimators out."""
+    from analysis.estimators import DEFAULT_ESTIMATORS
+
+    groups: dict[tuple[str, ...], list[str]] = {}
+    for scenario in scenarios:
+        missing = tuple(t for t in DEFAULT_ESTIMATORS if t not in runs[scenario])
+        if missing:
+            groups.setdefault(missing, []).append(scenario)
+    return [f"left out on {', '.join(names)} (without the sensors they use): {', '.join(missing)}"
+            for missing, names in groups.items()]
 
 
 #: Bounds on the request sizes (a typo such as --seeds 100000000000 fails at once).
@@ -199,7 +248,7 @@ def format_tables(table: pd.DataFrame, scenarios: list[str] | None = None, estim
 
 
 def run(args: argparse.Namespace) -> int:
-    from analysis.estimators import DEFAULT_ESTIMATORS, parse_estimator
+    from analysis.estimators import parse_estimator
     from analysis.runner import RunSpec, run_many
 
     if not 1 <= args.seeds <= MAX_SEEDS:
@@ -214,13 +263,21 @@ def run(args: argparse.Namespace) -> int:
     else:
         fixed = list(dict.fromkeys(args.scenarios or []))
     scenarios = list(dict.fromkeys(fixed + refs))
-    estimators = [parse_estimator(text) for text in (args.estimators or DEFAULT_ESTIMATORS)]
+    if args.estimators:
+        estimators = [parse_estimator(text) for text in args.estimators]
     for scenario in scenarios:  # every input checked before anything runs or is written
         check_scenario(scenario)
+    if args.estimators:
+        runs = {scenario: {est.label for est in estimators} for scenario in scenarios}
+    else:  # the defaults, each where the scenario has the sensors it uses
+        estimators, runs = default_runs(scenarios)
+        for line in _left_out(scenarios, runs):
+            print(line)
     specs = [
         RunSpec(est, scenario, seed)
         for scenario in scenarios
         for est in estimators
+        if est.label in runs[scenario]
         for seed in range(args.seeds)
     ]
     table = run_many(

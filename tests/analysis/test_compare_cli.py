@@ -57,6 +57,17 @@ def _assert_failed_cleanly(capsys, code, out, pattern):
     assert not out.exists()
 
 
+def test_default_estimators_run_only_where_the_scenario_has_their_sensors(tmp_path, episodes, capsys):
+    loop, _ = episodes  # odometry only: no camera, no landmarks, no ranges
+    out = tmp_path / "defaults"
+    assert main(["compare", "--scenarios", loop, "--seeds", "1", "--out", str(out), "--workers", "1",
+                 "--no-progress"]) == 0
+    printed = capsys.readouterr().out
+    assert set(load_runs(out).estimator) == {"odometry"}
+    assert f"left out on {loop} (without the sensors they use): ekf, ekf:map," in printed
+    assert printed.count("left out on") == 1 and "ratslam2" in printed.split("\n")[0]
+
+
 def test_unknown_scenario_exits_2_in_one_line(tmp_path, capsys):
     out = tmp_path / "out"
     code = main(["compare", "--scenarios", "no-such-scenario", "--out", str(out), "--no-progress"])

@@ -185,3 +185,25 @@ def test_noise_section_is_one_nested_table_in_params(tmp_path):
 def test_unknown_name_lists_the_builtins():
     with pytest.raises(ValueError, match="odometry"):
         reg.parse_estimator("kalmanish")
+
+
+def test_defaults_run_where_the_robot_has_the_sensors_they_use():
+    from ratslam2.setup import CameraSetup, LandmarkSensorSetup, RangeSensorSetup, SensorSetup
+    from scenarios.record import setup_for
+    from scenarios.spec_io import load_spec
+
+    def running(setup):
+        return {t for t in reg.DEFAULT_ESTIMATORS + reg.RANGE_ESTIMATORS
+                if reg.runs_on(reg.parse_estimator(t).build(), setup)}
+
+    bare = SensorSetup(dt=0.1, bounds=(0.0, 0.0, 5.0, 5.0))
+    assert running(bare) == {"odometry"}
+    camera = dataclasses.replace(bare, camera=CameraSetup(64, 48, 1.5))
+    assert running(camera) == {"odometry", "ratslam", "ratslam2", "ratslam2:report"}
+    landmarks = dataclasses.replace(bare, landmark_sensor=LandmarkSensorSetup(
+        max_range=5.0, field_of_view=3.0, range_sigma=0.1, bearing_sigma=0.05))
+    assert running(landmarks) == set(reg.DEFAULT_ESTIMATORS) - {"ratslam", "ratslam2", "ratslam2:report"}
+    ranges = dataclasses.replace(bare, range_sensor=RangeSensorSetup(range_sigma=0.1, max_range=50.0))
+    assert running(ranges) == {"odometry", *reg.RANGE_ESTIMATORS}
+    # a shipped scenario carries landmarks and a camera: every default runs there, no range one
+    assert running(setup_for(load_spec("square-loop"))) == set(reg.DEFAULT_ESTIMATORS)
