@@ -211,22 +211,18 @@ class AnalyticPinvLearner(_LearnerBase):
 
     @property
     def weights_hs(self) -> np.ndarray:
-        """W_hs = H S^+, shape (n_h, n_s)."""
+        """W_hs = H S^+, shape (n_h, n_s) (read-only view; solved first if stale)."""
         if self._w_hs is None:
             self._solve()
-        v = self._w_hs.view()
-        v.flags.writeable = False
-        return v
+        return super().weights_hs
 
     @property
     def weights_sh(self) -> np.ndarray:
-        """W_sh = S H^+, shape (n_s, n_h)."""
+        """W_sh = S H^+, shape (n_s, n_h) (read-only view; solved first if stale)."""
         self._check_views()
         if self._w_sh is None:
             self._solve()
-        v = self._w_sh.view()
-        v.flags.writeable = False
-        return v
+        return super().weights_sh
 
 
 class IterativePinvLearner(_LearnerBase):

@@ -263,12 +263,11 @@ def run(args: argparse.Namespace) -> int:
     else:
         fixed = list(dict.fromkeys(args.scenarios or []))
     scenarios = list(dict.fromkeys(fixed + refs))
-    if args.estimators:
-        estimators = [parse_estimator(text) for text in args.estimators]
+    named = [parse_estimator(text) for text in args.estimators or ()]
     for scenario in scenarios:  # every input checked before anything runs or is written
         check_scenario(scenario)
-    if args.estimators:
-        runs = {scenario: {est.label for est in estimators} for scenario in scenarios}
+    if named:
+        estimators, runs = named, {scenario: {est.label for est in named} for scenario in scenarios}
     else:  # the defaults, each where the scenario has the sensors it uses
         estimators, runs = default_runs(scenarios)
         for line in _left_out(scenarios, runs):

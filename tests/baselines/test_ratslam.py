@@ -12,7 +12,7 @@ from baselines.odometry import DeadReckoning
 from baselines.ratslam import RatSLAM, RatSLAMConfig
 from ratslam2.config import from_mapping
 from ratslam2.contract import synthetic_episode
-from ratslam2.interface import NotResetError, Odometry, Pose2, Step
+from ratslam2.interface import NotResetError, Odometry, Step
 from ratslam2.setup import CameraSetup
 
 
