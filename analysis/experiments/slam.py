@@ -13,7 +13,8 @@ preset). ``--quick`` keeps the multiplicative, hard, psi 0.1, always configurati
 
 Outputs in ``args.out``: ``steps.csv`` (configuration columns and, per seed and step, ``err_x``,
 ``err_y``, ``err_theta``, the belief mass within one cell of the true x-y position,
-``relocalised`` and ``familiarity``), ``summary.csv`` (per configuration: mean |error| over the
+``relocalised`` and ``familiarity``: the grid loop's recall familiarity, NaN for the
+configurations with the experience map, whose loop has no such read-out), ``summary.csv`` (per configuration: mean |error| over the
 25 steps before the kidnap, recovery after it as :func:`analysis.metrics.kidnap_recovery` judges
 it, the belief mass at the true place right after the kidnap), and PNG figures like figures
 13-18 plus one of the mass at the true place.
@@ -89,13 +90,15 @@ def _replay(config, episode, seed: int):
     poses = np.empty((n, 3))
     mass = np.empty(n)
     rel = np.empty(n)
-    fam = np.empty(n)
+    fam = np.full(n, np.nan)
+    grid_loop = not config.experience_map.enabled  # only the grid loop reads out a familiarity
     for i in range(n):
         e = est.step(episode.step(i))
         poses[i] = e.pose.as_array()
         mass[i] = _mass_at_truth(est, episode.truth[i])
         rel[i] = e.info["relocalised"]
-        fam[i] = e.info["familiarity"]
+        if grid_loop:
+            fam[i] = e.info["familiarity"]
     return metrics.error_series(poses, episode.truth), mass, rel, fam
 
 
