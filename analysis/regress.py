@@ -12,6 +12,12 @@ with ``b`` the baseline value, ``r`` the relative tolerance and ``a`` the absolu
 metric's unit). Timing (``ms_per_step``) is never gated: it depends on the machine; speed goes into
 ``ratslam2 bench``. A pair that is in the baseline but missing from the results, or whose scenario
 spec or number of seeds changed, fails too: the comparison would not be like for like.
+
+A results table the gate cannot trust is refused before anything is compared
+(:func:`check_runs`): two rows of one (estimator, scenario, seed), a seed that is not a whole
+number. A pair where any run's value of a metric every run has (:data:`ALWAYS_FINITE`) is not a
+finite number (infinite, or lost: NaN) fails as ``not finite``, whatever the other seeds say;
+and a gate that compares nothing (a baseline with no rows, or no pair in both) is an error.
 """
 
 from __future__ import annotations
@@ -32,6 +38,7 @@ __all__ = [
     "GATED_METRICS",
     "FAILING",
     "Tolerance",
+    "check_runs",
     "baseline_frame",
     "read_baseline",
     "write_baseline",
@@ -61,8 +68,13 @@ DEFAULT_ABSOLUTE: dict[str, float] = {
 
 #: Statuses that make the gate fail (``new`` too, unless new rows are allowed).
 FAILING = frozenset(
-    {"worse", "missing", "spec changed", "seeds changed", "lost value", "no baseline value", "new"}
+    {"worse", "missing", "spec changed", "seeds changed", "lost value", "no baseline value", "new",
+     "not finite"}
 )
+
+#: Statuses of a check where the baseline and the results both had the pair.
+COMPARED = frozenset({"ok", "better", "worse", "lost value", "no baseline value", "not finite",
+                      "spec changed", "seeds changed"})
 
 #: Metrics every finished run has a finite value of; a baseline without one is refused.
 ALWAYS_FINITE = ("ate_m", "heading_rmse_deg", "final_error_m", "rpe_m")
@@ -100,8 +112,59 @@ class Tolerance:
         return max(rel * abs(baseline), self.absolute_by_metric.get(metric, 0.0))
 
 
+def check_runs(runs: pd.DataFrame) -> None:
+    """Refuse (``ValueError``, one line) a runs table the gate cannot average honestly.
+
+    Every row needs an ``estimator``, a ``scenario`` and a whole-number ``seed`` >= 0, and no two
+    rows may share an (estimator, scenario, seed): a copied row would weigh a seed twice.
+    """
+    for column in ("estimator", "scenario", "seed"):
+        if column not in runs.columns:
+            raise ValueError(f"runs table lacks column {column!r}")
+    seeds = pd.to_numeric(runs["seed"], errors="coerce").to_numpy(dtype=float)
+    bad = ~np.isfinite(seeds) | (seeds < 0) | (seeds != np.round(seeds))
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        raise ValueError(f"runs table row {i + 1}: seed must be a whole number >= 0, "
+                         f"got {runs['seed'].iloc[i]!r}")
+    key = pd.DataFrame({"estimator": runs["estimator"].astype(str),
+                        "scenario": runs["scenario"].astype(str), "seed": seeds})
+    dup = key.duplicated(keep=False).to_numpy()
+    if dup.any():
+        r = key[dup].iloc[0]
+        raise ValueError(
+            f"runs table: {int(dup.sum())} rows share estimator {r.estimator!r}, scenario "
+            f"{r.scenario!r}, seed {int(r.seed)} (a run counted twice); one row per run")
+
+
+def _all_finite(runs: pd.DataFrame) -> dict[tuple[str, str, str], bool]:
+    """Per (estimator, scenario, metric): whether no run's value is infinite, and, for the
+    :data:`ALWAYS_FINITE` metrics, whether every run has a value."""
+    out = {}
+    keys = [runs["estimator"].astype(str), runs["scenario"].astype(str)]
+    for (estimator, scenario), group in runs.groupby(keys, sort=False):
+        for metric in GATED_METRICS:
+            if metric == "recovery_rate":
+                continue
+            if metric not in group:
+                out[(estimator, scenario, metric)] = metric not in ALWAYS_FINITE
+                continue
+            values = pd.to_numeric(group[metric], errors="coerce").to_numpy(dtype=float)
+            ok = not np.isinf(values).any()
+            if metric in ALWAYS_FINITE:
+                ok = ok and bool(np.isfinite(values).all())
+            out[(estimator, scenario, metric)] = ok
+    return out
+
+
 def baseline_frame(runs: pd.DataFrame) -> pd.DataFrame:
-    """The long table of gated means, one row per (estimator, scenario, metric)."""
+    """The long table of gated means, one row per (estimator, scenario, metric).
+
+    A column ``finite`` says whether every run of the pair had a finite value of the metric
+    (:func:`_all_finite`); the mean is taken over the runs that have one.
+    """
+    check_runs(runs)
+    finite = _all_finite(runs)
     summary = summarise(runs)
     hashes = (
         runs.groupby(["scenario", "estimator"])["spec_hash"].agg(
@@ -118,8 +181,9 @@ def baseline_frame(runs: pd.DataFrame) -> pd.DataFrame:
                 value = row.kidnaps_recovered / row.kidnaps if row.kidnaps else math.nan
             else:
                 value = row[f"{metric}_mean"]
-            rows.append([row.estimator, row.scenario, metric, value, int(row.n_seeds), spec_hash])
-    return pd.DataFrame(rows, columns=BASELINE_COLUMNS)
+            ok = finite.get((str(row.estimator), str(row.scenario), metric), True)
+            rows.append([row.estimator, row.scenario, metric, value, int(row.n_seeds), spec_hash, ok])
+    return pd.DataFrame(rows, columns=[*BASELINE_COLUMNS, "finite"])
 
 
 def read_baseline(path: str | os.PathLike) -> pd.DataFrame:
@@ -153,7 +217,22 @@ def read_baseline(path: str | os.PathLike) -> pd.DataFrame:
             f"baseline {path}: duplicate row for estimator {r.estimator!r}, scenario "
             f"{r.scenario!r}, metric {r.metric!r}"
         )
+    if frame.empty:
+        raise ValueError(f"baseline {path}: no rows (a gate that compares nothing passes anything)")
     values = pd.to_numeric(frame["value"], errors="coerce")
+    text = frame["value"].astype(str).str.strip()
+    garbled = values.isna() & frame["value"].notna() & ~text.str.lower().isin(["nan", ""])
+    if garbled.any():
+        r = frame[garbled].iloc[0]
+        raise ValueError(
+            f"baseline {path}: value of {r.metric} for estimator {r.estimator!r}, scenario "
+            f"{r.scenario!r} must be a number, got {r.value!r}")
+    infinite = np.isinf(values.to_numpy(float))
+    if infinite.any():
+        r = frame[infinite].iloc[0]
+        raise ValueError(
+            f"baseline {path}: value of {r.metric} for estimator {r.estimator!r}, scenario "
+            f"{r.scenario!r} must be finite or empty, got {r.value!r}")
     bad = frame[frame.metric.isin(ALWAYS_FINITE) & ~np.isfinite(values.to_numpy(float))]
     if len(bad):
         r = bad.iloc[0]
@@ -162,15 +241,27 @@ def read_baseline(path: str | os.PathLike) -> pd.DataFrame:
             f"{r.scenario!r} must be a finite number, got {frame.loc[r.name, 'value']!r}"
         )
     seeds = pd.to_numeric(frame["n_seeds"], errors="coerce")
-    if (~np.isfinite(seeds.to_numpy(float)) | (seeds < 1)).any():
+    seeds_f = seeds.to_numpy(float)
+    if (~np.isfinite(seeds_f) | (seeds_f < 1) | (seeds_f != np.round(seeds_f))).any():
         raise ValueError(f"baseline {path}: n_seeds must be an integer >= 1 in every row")
+    frame["n_seeds"] = seeds_f.astype(int)
     frame["value"] = values
     return frame
 
 
 def write_baseline(runs: pd.DataFrame, path: str | os.PathLike) -> Path:
-    """Write the baseline for ``runs`` atomically (a temporary file renamed over ``path``)."""
+    """Write the baseline for ``runs`` atomically (a temporary file renamed over ``path``).
+
+    Refused (``ValueError``) when a run's value of a gated metric is not finite: a baseline
+    must hold what a good run measures.
+    """
     frame = baseline_frame(runs)
+    if not frame["finite"].all():
+        r = frame[~frame["finite"]].iloc[0]
+        raise ValueError(
+            f"cannot write a baseline: a run of estimator {r.estimator!r} on scenario "
+            f"{r.scenario!r} has no finite {r.metric}")
+    frame = frame[BASELINE_COLUMNS]
     return atomic_write_text(path, frame.to_csv(index=False, float_format="%.12g"))
 
 
@@ -179,6 +270,7 @@ def compare(
     baseline: pd.DataFrame,
     tolerance: Tolerance | None = None,
     allow_new: bool = False,
+    require_overlap: bool = True,
 ) -> pd.DataFrame:
     """Compare the runs' means with the baseline.
 
@@ -190,13 +282,21 @@ def compare(
         positive is worse. ``status`` is one of ``ok``, ``better``, ``worse``, ``lost value``
         (the baseline had a value, the results have none), ``no baseline value`` (the results
         have a value, the baseline none), ``missing`` (not in the results), ``spec changed``,
-        ``seeds changed``, ``new`` (not in the baseline: fails) or ``allowed new`` (not in the
-        baseline, with ``allow_new``).
+        ``seeds changed``, ``not finite`` (a run of the pair has an infinite value, or none of a
+        metric every run has), ``new`` (not in the baseline: fails) or ``allowed new`` (not in
+        the baseline, with ``allow_new``).
+
+    Raises
+    ------
+    ValueError
+        When the runs table is refused by :func:`check_runs`, or (with ``require_overlap``, the
+        default) when no (estimator, scenario) pair is in both the baseline and the results:
+        nothing would be compared.
     """
     tolerance = tolerance or Tolerance()
     current = baseline_frame(runs)
     key = ["estimator", "scenario", "metric"]
-    merged = baseline.merge(
+    merged = baseline.drop(columns=["finite"], errors="ignore").merge(
         current, on=key, how="outer", suffixes=("_base", "_now"), indicator=True
     )
     out = []
@@ -214,6 +314,8 @@ def compare(
             status = "spec changed"
         elif int(r.n_seeds_base) != int(r.n_seeds_now):
             status = "seeds changed"
+        elif not bool(r.finite):
+            status = "not finite"
         elif not math.isfinite(base):
             status = "ok" if not math.isfinite(now) else "no baseline value"
         elif not math.isfinite(now):
@@ -241,10 +343,17 @@ def compare(
     frame = pd.DataFrame(
         out, columns=[*key, "baseline", "current", "change", "change_pct", "allowed", "status"]
     )
+    if require_overlap and not frame.status.isin(COMPARED).any():
+        raise ValueError(
+            "the gate compares nothing: no (estimator, scenario) pair is in both the baseline "
+            f"({baseline[['estimator', 'scenario']].drop_duplicates().shape[0]} pairs) and the "
+            f"results ({current[['estimator', 'scenario']].drop_duplicates().shape[0]} pairs)")
     return frame.sort_values(key, kind="stable").reset_index(drop=True)
 
 
 def _num(value: float, digits: int = 4) -> str:
+    if np.isinf(value):
+        return "inf" if value > 0 else "-inf"
     return "–" if not np.isfinite(value) else f"{value:.{digits}g}"
 
 

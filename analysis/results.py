@@ -197,7 +197,8 @@ def read_tum(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _plain(value: Any) -> Any:
-    """JSON-safe: NaN/inf become null, numpy scalars become Python numbers."""
+    """JSON-safe: NaN becomes null, an infinity the string ``"inf"`` or ``"-inf"`` (read back by
+    ``float``, so a resumed run keeps it), numpy scalars become Python numbers."""
     if isinstance(value, Mapping):
         return {str(k): _plain(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
@@ -206,6 +207,8 @@ def _plain(value: Any) -> Any:
         return int(value)
     if isinstance(value, (float, np.floating)):
         f = float(value)
+        if math.isinf(f):
+            return "inf" if f > 0 else "-inf"
         return f if math.isfinite(f) else None
     if isinstance(value, np.bool_):
         return bool(value)
@@ -238,7 +241,7 @@ def row_from_record(record: Mapping[str, Any]) -> dict[str, Any]:
     nan = float("nan")
 
     def num(v):
-        return nan if v is None else float(v)
+        return nan if v is None else float(v)  # "inf" / "-inf" as written by _plain
 
     return {
         "run_id": record["run_id"],

@@ -234,6 +234,9 @@ def display_table(summary: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:
                 summary[f"{column.key}_n"],
                 summary["n_seeds"],
             ):
+                if math.isinf(mean):  # a run whose error diverged: not a missing value
+                    texts.append("inf" if mean > 0 else "-inf")
+                    continue
                 if not math.isfinite(mean):
                     texts.append("–")
                     continue

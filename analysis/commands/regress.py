@@ -86,7 +86,8 @@ def run(args: argparse.Namespace) -> int:
         if args.baseline.is_file():
             print(
                 format_comparison(
-                    compare(runs, read_baseline(args.baseline), tolerance, allow_new=True),
+                    compare(runs, read_baseline(args.baseline), tolerance, allow_new=True,
+                            require_overlap=False),
                     only_failures=not args.all,
                 ),
                 end="",

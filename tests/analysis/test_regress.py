@@ -122,7 +122,9 @@ def test_missing_pair_spec_change_and_seed_change_fail():
     base = regress.baseline_frame(_two_seeds())
     other = _two_seeds()
     other["estimator"] = "f"
-    cmp = regress.compare(other, base)
+    with pytest.raises(ValueError, match="compares nothing"):
+        regress.compare(other, base)  # no pair in both: the gate would pass anything
+    cmp = regress.compare(other, base, require_overlap=False)
     assert set(cmp[cmp.estimator == "e"].status) == {"missing"}
     assert set(cmp[cmp.estimator == "f"].status) == {"new"}
     changed = _two_seeds()
