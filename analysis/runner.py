@@ -4,8 +4,8 @@ A run is (estimator configuration, scenario, seed), a :class:`RunSpec`. :func:`r
 scenario's recorded episode to a fresh estimator (each step validated once and restricted to the
 sensors in the estimator's ``uses``), times each ``step``, scores the trajectory
 (:mod:`analysis.scoring`) and writes the run folder (:mod:`analysis.results`). :func:`run_many`
-records every needed episode once, skips runs already finished with the same configuration, and
-runs the rest in a process pool (or any ``concurrent.futures.Executor``, a Dask
+records every needed episode once, skips runs already finished with the same configuration and
+made by the same code (:mod:`analysis.code_key`), and runs the rest in a process pool (or any ``concurrent.futures.Executor``, a Dask
 ``Client.get_executor()`` included; :mod:`analysis.pool`) with a progress bar, rewriting
 ``runs.csv`` after each run.
 
@@ -30,6 +30,7 @@ import numpy as np
 import pandas as pd
 
 from analysis.beliefs import BELIEF_FILE, BeliefRecorder
+from analysis.code_key import code_key
 from analysis.estimators import EstimatorSpec
 from analysis.pool import imap_calls, map_calls, progress_bar
 from analysis.scoring import METRIC_SETTINGS, score_run
@@ -142,6 +143,7 @@ def run_one(spec: RunSpec, out_dir: Path, cache_dir: Path | None = None,
     key = config_key(spec, str(episode.spec_hash))
     record, trajectory = score_run(
         spec, episode, poses, truth, durations, infos, uses, associations, config_key=key)
+    record["code_key"] = code_key(spec.estimator.class_path)
     extra = None
     if recorder is not None:
         meta = {"estimator": spec.estimator.label,
@@ -258,6 +260,8 @@ def run_many(
     progress: bool = True,
     cache_dir: Path | None = None,
     record_belief: bool = False,
+    rerun: bool = False,
+    report=None,
 ) -> pd.DataFrame:
     """Run every spec (skipping finished ones) and return the ``runs.csv`` rows of all of them.
 
@@ -279,6 +283,18 @@ def run_many(
     record_belief : bool
         Write each run's belief per step (``belief.npz``, :func:`run_one`); a finished run
         without one is run again.
+    rerun : bool
+        Run every spec again, finished or not.
+    report : callable, optional
+        Called once with a line saying how many runs are reused and why the others run
+        (``compare`` prints it).
+
+    Notes
+    -----
+    A finished run is reused when its configuration key (:func:`config_key`) and its code key
+    (:func:`analysis.code_key.code_key`: the package version and the estimator's source) are
+    those of the spec. A run recorded before runs carried a code key is run again: which code
+    made it cannot be told.
 
     Returns
     -------
@@ -316,17 +332,24 @@ def run_many(
         bar.close()
     spec_hash = dict(zip(pairs, hashes))
 
-    # 2. Resume: a finished run with the same configuration key is kept.
+    # 2. Resume: a finished run with the same configuration and code keys is kept.
     rows: dict[str, dict] = {}
     todo: list[RunSpec] = []
+    codes = {path: code_key(path) for path in {s.estimator.class_path for s in unique.values()}}
+    other_code = 0
     for run_id in order:
         spec = unique[run_id]
-        record = finished_record(out_dir, run_id, config_key(spec, spec_hash[(spec.scenario, spec.seed)]),
-                                 (BELIEF_FILE,) if record_belief else ())
+        record = None if rerun else finished_record(
+            out_dir, run_id, config_key(spec, spec_hash[(spec.scenario, spec.seed)]),
+            (BELIEF_FILE,) if record_belief else ())
+        if record is not None and record.get("code_key") != codes[spec.estimator.class_path]:
+            record, other_code = None, other_code + 1
         if record is None:
             todo.append(spec)
         else:
             rows[run_id] = row_from_record(record)
+    if report is not None:
+        report(_reuse_line(len(order), len(rows), other_code, rerun))
     remove_stale_temporaries(out_dir, [s.run_id for s in todo])
     if rows:
         # runs.csv may be missing or stale even though these run folders are finished
@@ -352,6 +375,17 @@ def run_many(
     table = load_runs(out_dir)
     table = table.set_index("run_id", drop=False).loc[order].reset_index(drop=True)
     return table
+
+
+def _reuse_line(total: int, reused: int, other_code: int, rerun: bool) -> str:
+    """The one line :func:`run_many` reports about resuming."""
+    if rerun:
+        return f"running all {total} runs again (--rerun)"
+    text = f"reusing {reused} of {total} finished runs (same configuration and code)"
+    if other_code:
+        text += (f"; {other_code} finished with this configuration but other code (or before runs "
+                 "carried a code key) run again")
+    return text + ("; --rerun runs them all again" if reused else "")
 
 
 def _check_writable(out_dir: Path) -> None:

@@ -1,7 +1,8 @@
 """``ratslam2 compare``: run estimators on scenarios over seeds and print the comparison table.
 
-Runs every (estimator, scenario, seed) with :func:`analysis.runner.run_many` (resuming finished
-runs), writes the results folder (``OUT/runs.csv`` and ``OUT/runs/<run_id>/``), and prints, per
+Runs every (estimator, scenario, seed) with :func:`analysis.runner.run_many` (resuming runs
+finished with the same configuration and code, and saying in one line how many; ``--rerun``
+runs them all again), writes the results folder (``OUT/runs.csv`` and ``OUT/runs/<run_id>/``), and prints, per
 sensing group (:mod:`analysis.groups`: what the estimators sense; dead reckoning repeated as
 each group's floor row) and scenario, the mean ± std over seeds of ATE, heading RMSE, final
 error, kidnaps recovered (k/n), steps to recover and ms per step, estimators in the order given.
@@ -68,6 +69,10 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--record-belief", action="store_true",
         help="also write each run's belief per step (OUT/runs/<run_id>/belief.npz: grid, particles "
         "or covariance, for `ratslam2 animate`); finished runs without one are run again",
+    )
+    p.add_argument(
+        "--rerun", action="store_true",
+        help="run every run again, even those finished with the same configuration and code",
     )
     p.set_defaults(func=run)
 
@@ -281,7 +286,7 @@ def run(args: argparse.Namespace) -> int:
     ]
     table = run_many(
         specs, args.out, workers=args.workers, progress=not args.no_progress, cache_dir=args.cache,
-        record_belief=args.record_belief,
+        record_belief=args.record_belief, rerun=args.rerun, report=print,
     )
     labels = [e.label for e in estimators]
     from analysis.report import record_order

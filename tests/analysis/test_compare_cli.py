@@ -23,7 +23,8 @@ def test_compare_prints_one_table_per_scenario_and_writes_results(tmp_path, epis
     code = main(["compare", "--scenarios", loop, clean, "--estimators", "odometry", "odometry:no-covariance",
                  "--seeds", "2", "--out", str(out), "--workers", "1", "--no-progress"])
     assert code == 0
-    text = capsys.readouterr().out
+    first, text = capsys.readouterr().out.split("\n", 1)
+    assert first == "reusing 0 of 8 finished runs (same configuration and code)"
     runs = load_runs(out)
     assert len(runs) == 2 * 2 * 2
     # Both blocks, both estimators, each with its seed count and the kidnap column.
@@ -45,7 +46,8 @@ def test_compare_prints_one_table_per_scenario_and_writes_results(tmp_path, epis
     # A re-run resumes: the same table.
     assert main(["compare", "--scenarios", loop, clean, "--estimators", "odometry", "odometry:no-covariance",
                  "--seeds", "2", "--out", str(out), "--workers", "1", "--no-progress"]) == 0
-    assert capsys.readouterr().out == text
+    first, again = capsys.readouterr().out.split("\n", 1)
+    assert first.startswith("reusing 8 of 8 finished runs") and again == text
 
 
 def _assert_failed_cleanly(capsys, code, out, pattern):
