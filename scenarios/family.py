@@ -44,7 +44,17 @@ from ratslam2.config import load_toml
 from ratslam2.paths import safe_name
 from scenarios.spec import Clutter, OdometrySpec, RobotSpec, ScenarioSpec, SensorsSpec
 from scenarios.spec_io import _build
-from scenarios.validation import Color, SpecError, _number, _rgb
+from scenarios.validation import (
+    MAX_ARENA_M,
+    MAX_CLUTTER,
+    MAX_LANDMARKS,
+    MAX_STEPS,
+    MAX_WALL_PANELS,
+    Color,
+    SpecError,
+    _number,
+    _rgb,
+)
 
 __all__ = ["Family", "WorldRef", "list_families", "load_family", "world_ref", "parse_world_ref",
            "SPLITS"]
@@ -54,10 +64,15 @@ SPLITS: dict[str, int] = {"tune": 0, "test": 1}
 KIDNAP_KINDS = ("none", "visited", "unvisited", "double")
 STEPS_PER_LENGTH = 0.7  # share of a loops route's steps spent driving (the rest turning)
 DRAW_ATTEMPTS = 20  # draws of one world before giving up (each from its own child stream)
+#: Most steps of a ``loops`` route: its planner checks each new leg against every place so far,
+#: so drawing grows with the square of the length (10,000 steps draw in about 2 s, the spec's
+#: own limit of 100,000 in minutes).
+MAX_LOOP_STEPS = 10_000
 
 
-def _range(owner: Any, name: str, lo: float, integer: bool = False) -> None:
-    """Validate ``[min, max]`` (a scalar means ``[v, v]``) with ``lo <= min <= max``."""
+def _range(owner: Any, name: str, lo: float, integer: bool = False, hi: float | None = None) -> None:
+    """Validate ``[min, max]`` (a scalar means ``[v, v]``) with ``lo <= min <= max`` (``<= hi``:
+    the spec's own limit, checked here so an oversized family fails before anything is drawn)."""
     value = getattr(owner, name)
     if not isinstance(value, (tuple, list)):
         value = (value, value)
@@ -70,6 +85,8 @@ def _range(owner: Any, name: str, lo: float, integer: bool = False) -> None:
             raise SpecError(name, f"must be [min, max] of integers, got {list(value)!r}")
         if v < lo:
             raise SpecError(name, f"must be >= {lo}, got {list(value)!r}")
+        if hi is not None and v > hi:
+            raise SpecError(name, f"must be <= {hi:g} (the spec's limit), got {list(value)!r}")
     if value[0] > value[1]:
         raise SpecError(name, f"has min > max: {list(value)!r}")
     object.__setattr__(owner, name, tuple(int(v) if integer else float(v) for v in value))
@@ -101,8 +118,8 @@ class ArenaDist:
     wall_height: float = 1.5
 
     def __post_init__(self) -> None:
-        _range(self, "width", lo=2.0)
-        _range(self, "height", lo=2.0)
+        _range(self, "width", lo=2.0, hi=MAX_ARENA_M)
+        _range(self, "height", lo=2.0, hi=MAX_ARENA_M)
         _number(self, "wall_height", lo=0, lo_open=True)
 
 
@@ -121,7 +138,7 @@ class WallsDist:
         _probability(self, "alike")
         if not isinstance(self.mirror, bool):
             raise SpecError("mirror", f"must be true or false, got {self.mirror!r}")
-        _range(self, "panels", lo=1, integer=True)
+        _range(self, "panels", lo=1, integer=True, hi=MAX_WALL_PANELS)
 
 
 @dataclass(frozen=True)
@@ -140,7 +157,7 @@ class PillarsDist:
     min_spacing: float = 2.0
 
     def __post_init__(self) -> None:
-        _range(self, "count", lo=0, integer=True)
+        _range(self, "count", lo=0, integer=True, hi=MAX_LANDMARKS)
         _palette(self, "palette")
         _probability(self, "repeat")
         if not isinstance(self.mirror, bool):
@@ -164,7 +181,7 @@ class ClutterDist:
     clearance: float = 1.2
 
     def __post_init__(self) -> None:
-        _range(self, "count", lo=0, integer=True)
+        _range(self, "count", lo=0, integer=True, hi=MAX_CLUTTER)
         Clutter(0, self.min_size, self.max_size, self.height, self.clearance)  # validates the rest
 
 
@@ -186,7 +203,7 @@ class RouteDist:
     def __post_init__(self) -> None:
         if self.kind not in ("loops", "random_tour"):
             raise SpecError("kind", f"must be one of 'loops', 'random_tour', got {self.kind!r}")
-        _range(self, "steps", lo=10, integer=True)
+        _range(self, "steps", lo=10, integer=True, hi=MAX_STEPS)
         _probability(self, "revisit")
         for name in ("speed", "margin", "clearance", "tolerance", "min_leg"):
             _number(self, name, lo=0, lo_open=name in ("speed", "tolerance"))
@@ -269,6 +286,9 @@ class Family:
                             "tours steer around clutter)")
         if r.kind != "loops" and set(self.kidnap.kinds) != {"none"}:
             raise SpecError("kidnap.kinds", 'other than "none" need route.kind = "loops"')
+        if r.kind == "loops" and r.steps[1] > MAX_LOOP_STEPS:
+            raise SpecError("route.steps", f"= {list(r.steps)}: a loops route draws at most "
+                            f"{MAX_LOOP_STEPS} steps (a random_tour takes up to {MAX_STEPS})")
         if r.speed > RobotSpec.max_speed:
             raise SpecError("route.speed", f"must be <= the robot's max_speed {RobotSpec.max_speed}")
 
@@ -289,13 +309,18 @@ class Family:
             [fid, SPLITS[split], int(world)]).spawn(DRAW_ATTEMPTS + 1)
         kinds = self.kidnap.kinds
         kind = kinds[int(np.random.default_rng(kind_ss).integers(len(kinds)))]
+        # A draw whose robot could not drive its route (scenarios.drivable) is drawn again too.
+        from scenarios.drivable import route_problems
+
         for ss in attempts:
             try:
-                return draw_spec(self, np.random.default_rng(ss), name, about, kind)
+                spec = draw_spec(self, np.random.default_rng(ss), name, about, kind)
             except RouteError:
                 continue
-        raise ValueError(f"family {self.name}: world {world} of {split}: no route found in "
-                         f"{DRAW_ATTEMPTS} draws; lower route.clearance or pillars.count")
+            if not route_problems(spec, self.route.clearance):
+                return spec
+        raise ValueError(f"family {self.name}: world {world} of {split}: no drivable route found "
+                         f"in {DRAW_ATTEMPTS} draws; lower route.clearance or pillars.count")
 
 
 @dataclass(frozen=True)

@@ -47,6 +47,7 @@ import numpy as np
 from ratslam2.angles import angle_diff
 from ratslam2.interface import Odometry, Pose2
 from scenarios.bullet import BulletClient, pybullet, pybullet_data, quiet_c_output
+from scenarios.drivable import grid_via
 from scenarios.route import Forward, RandomTour, Turn, Waypoints
 from scenarios.spec import RobotSpec
 from scenarios.world import World, segment_clearance
@@ -343,7 +344,8 @@ class Controller:
     def _via(self, goal: np.ndarray, need: float) -> np.ndarray | None:
         """A via point for a waypoint whose straight leg from here passes within ``need`` m of
         an obstacle: the first of :data:`TOUR_VIA_TRIES` random points (world stream) with both
-        legs clear; None when the leg is clear or no via point is found."""
+        legs clear, else the shortest way round through a point of a fixed grid
+        (:func:`scenarios.drivable.grid_via`); None when the leg is clear or no point will do."""
         here = np.array([self._pose.x, self._pose.y])
         obstacles = self.world.obstacles
         if segment_clearance(here, goal, obstacles) > need:
@@ -355,7 +357,7 @@ class Controller:
             if (segment_clearance(here, via, obstacles) > first
                     and segment_clearance(via, goal, obstacles) > need):
                 return via
-        return None
+        return grid_via(here, goal, obstacles, need, w.width, w.height)
 
     def _random_tour(self, seg: RandomTour) -> Iterator[tuple[float, float]]:
         """Drive between random waypoints for ``seg.steps`` steps.

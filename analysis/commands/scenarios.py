@@ -1,6 +1,13 @@
 """``ratslam2 scenarios list | record NAME... [--seed N...] [--workers W] |
 show NAME [--seed N] [--out PNG] |
-draw FAMILY --split S --world N [--out TOML]``.
+draw FAMILY --split S --world N [--out TOML] |
+check [FAMILY...] [--worlds N] [--record K]``.
+
+``check`` draws worlds ``0..N-1`` of both splits of each family (every shipped one by default);
+each draw passes the drawing-time drivability check (:mod:`scenarios.drivable`) or is drawn
+again, so a world that cannot be drawn fails the command. With ``--record K`` it then records
+``K`` worlds per family and split, evenly spaced (worlds ``i * (N // K)`` for ``i < K``), with
+run seed 0, into the episode cache.
 
 NAME is a shipped scenario, a spec ``.toml`` or a drawn world ``FAMILY:SPLIT:WORLD``.
 """
@@ -39,6 +46,14 @@ def register(sub: argparse._SubParsersAction) -> None:
                            "under the current directory)")
     show.add_argument("--cache", type=Path, default=None, help="cache folder")
     show.set_defaults(func=run_show)
+    check = verbs.add_parser("check", help="draw (and record a sample of) the worlds of families")
+    check.add_argument("family", nargs="*", help="families (default: every shipped one)")
+    check.add_argument("--worlds", type=int, default=2000, help="worlds 0..N-1 of each split (default 2000)")
+    check.add_argument("--record", type=int, default=0, metavar="K",
+                       help="record K evenly spaced worlds per family and split (default 0)")
+    check.add_argument("--workers", type=int, default=None, help="worker processes (default: the CPU count)")
+    check.add_argument("--cache", type=Path, default=None, help="cache folder for --record")
+    check.set_defaults(func=run_check)
     draw = verbs.add_parser("draw", help="draw one world of a scenario family as a spec file")
     draw.add_argument("family", help="shipped family name or path to a family .toml")
     draw.add_argument("--split", choices=("tune", "test"), required=True,
@@ -158,4 +173,49 @@ def run_draw(args: argparse.Namespace) -> int:
     ref = world_ref(fam.name, args.split, args.world)
     atomic_write_text(out, spec_to_toml(spec, header=f"World {ref}, drawn by `ratslam2 scenarios draw`."))
     print(f"wrote {out} ({ref}, spec hash {spec.hash})")
+    return 0
+
+
+def _draw_range(job: tuple[str, str, int, int]) -> int:
+    """Draw worlds ``lo..hi-1`` of one family and split (each passes the drivability check, or
+    ``Family.draw`` raises); the number drawn."""
+    from scenarios.family import load_family
+
+    name, split, lo, hi = job
+    fam = load_family(name)
+    for world in range(lo, hi):
+        fam.draw(split, world)
+    return hi - lo
+
+
+def run_check(args: argparse.Namespace) -> int:
+    from analysis.pool import map_calls
+    from scenarios.family import list_families, load_family, world_ref
+    from scenarios.record import record_many
+
+    families = list(dict.fromkeys(args.family or list_families()))
+    if not 1 <= args.worlds <= 100_000:
+        raise ValueError(f"--worlds must be in 1..100000, got {args.worlds}")
+    if not 0 <= args.record <= args.worlds:
+        raise ValueError(f"--record must be in 0..--worlds ({args.worlds}), got {args.record}")
+    if args.workers is not None and args.workers < 1:
+        raise ValueError(f"--workers must be >= 1, got {args.workers}")
+    names = [load_family(f).name for f in families]  # an unknown family fails before any draw
+    chunk = 100
+    jobs = [(f, split, lo, min(lo + chunk, args.worlds)) for f in families for split in ("tune", "test")
+            for lo in range(0, args.worlds, chunk)]
+    t0 = time.perf_counter()
+    map_calls(_draw_range, [(j,) for j in jobs], None, args.workers,
+              failure=lambda fn, a, exc: ValueError(" ".join(str(exc).split())))
+    print(f"drew {len(families) * 2 * args.worlds} worlds ({', '.join(names)}; tune and test; "
+          f"0..{args.worlds - 1}) in {time.perf_counter() - t0:.0f} s: every one passes the "
+          "drivability check")
+    if args.record:
+        step = args.worlds // args.record
+        refs = [world_ref(n, split, i * step) for n in names for split in ("tune", "test")
+                for i in range(args.record)]
+        t0 = time.perf_counter()
+        record_many([(ref, 0) for ref in refs], cache_dir=args.cache, workers=args.workers)
+        print(f"recorded {len(refs)} worlds (worlds i * {step} for i < {args.record}, seed 0) in "
+              f"{time.perf_counter() - t0:.0f} s")
     return 0
