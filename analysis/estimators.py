@@ -131,7 +131,9 @@ def load_class(path: str) -> type:
     sys.dont_write_bytecode = True
     try:
         module = _import_module(module_name)
-    except Exception as exc:  # any failure of a user's module at import time is the user's
+    except (Exception, SystemExit, KeyboardInterrupt) as exc:  # at import time: the user's failure
+        # (a module that calls sys.exit() or raises KeyboardInterrupt on import does not end the
+        # command with its own exit code, silently)
         raise ValueError(
             f"estimator {path!r}: cannot import module {module_name!r} "
             f"({type(exc).__name__}: {exc})"

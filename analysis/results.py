@@ -24,6 +24,7 @@ id; only temporaries whose writer is gone are removed as stale.
 from __future__ import annotations
 
 import contextlib
+import csv
 import fcntl
 import functools
 import json
@@ -330,7 +331,17 @@ def folder_lock(out_dir: str | os.PathLike) -> Iterator[None]:
     """Hold the exclusive lock of a results folder (``OUT/.lock``, ``flock``) for the block."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    with open(out / ".lock", "a+b") as fh:
+    path = out / ".lock"
+    try:  # never through a link: a .lock that points elsewhere would be written outside OUT
+        fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_CLOEXEC, 0o666)
+    except OSError as exc:
+        if path.is_symlink():
+            raise ValueError(f"{path} is a symbolic link; a results folder's lock must be a plain "
+                             "file (remove it)") from None
+        raise
+    with os.fdopen(fd, "a+b") as fh:
+        if not os.path.samestat(os.fstat(fh.fileno()), os.lstat(path)) or not path.is_file():
+            raise ValueError(f"{path} is not a plain file; a results folder's lock must be one")
         fcntl.flock(fh.fileno(), fcntl.LOCK_EX)
         try:
             yield
@@ -470,6 +481,7 @@ def load_runs(out_dir: str | os.PathLike) -> pd.DataFrame:
     missing = [c for c in _REQUIRED_COLUMNS if c not in frame.columns]
     if missing and len(frame.columns):
         raise ValueError(f"{path}: missing column {missing[0]!r} (expected {', '.join(RUNS_COLUMNS)})")
+    _check_rows(path, frame)
     for column in ("family", "split", "sensors"):
         if column in frame:
             frame[column] = frame[column].fillna("")
@@ -477,6 +489,27 @@ def load_runs(out_dir: str | os.PathLike) -> pd.DataFrame:
 
 
 _REQUIRED_COLUMNS = ("run_id", "estimator", "scenario", "seed", "ate_m")
+
+
+def _check_rows(path: Path, frame: pd.DataFrame) -> None:
+    """Refuse a runs table with a row cut short (fewer fields than the header: a file cut mid-row)
+    or with text where a number belongs (``ate_m = lots``)."""
+    with open(path, newline="", encoding="utf-8") as fh:
+        rows = csv.reader(fh)
+        width = len(next(rows, []))
+        for i, row in enumerate(rows, start=2):
+            if row and len(row) != width:
+                raise ValueError(f"{path}: line {i} has {len(row)} fields, the header {width} "
+                                 "(a row cut short or run on)")
+    for column in frame.columns:
+        if column in _STRING_COLUMNS or pd.api.types.is_numeric_dtype(frame[column]):
+            continue
+        text = frame[column].astype(str).str.strip()
+        numbers = pd.to_numeric(frame[column], errors="coerce")
+        bad = numbers.isna() & frame[column].notna() & ~text.str.lower().isin(["", "nan"])
+        if bad.any():
+            i = int(np.flatnonzero(bad.to_numpy())[0])
+            raise ValueError(f"{path}: row {i + 1}: {column} must be a number, got {frame[column].iloc[i]!r}")
 
 
 def _run_file(out_dir: str | os.PathLike, run_id: str, name: str) -> Path:
@@ -499,11 +532,23 @@ def load_run(out_dir: str | os.PathLike, run_id: str) -> dict:
     """The record (``run.json``) of one run; ``run_id`` may not lead outside ``OUT/runs``."""
     path = _run_file(out_dir, run_id, "run.json")
     try:
-        return json.loads(path.read_text())
+        record = json.loads(path.read_text())
     except FileNotFoundError:
         raise FileNotFoundError(f"{path}: no such run") from None
     except (ValueError, UnicodeDecodeError) as exc:
         raise ValueError(f"{path}: not a readable run record ({' '.join(str(exc).split())})") from None
+    if not isinstance(record, dict):
+        raise ValueError(f"{path}: a run record is a JSON object, got a {type(record).__name__}")
+    missing = [k for k in _RECORD_KEYS if k not in record]
+    if missing:
+        raise ValueError(f"{path}: the run record lacks {missing[0]!r} (has {', '.join(record) or 'nothing'})")
+    if not isinstance(record["estimator"], dict) or not isinstance(record.get("kidnap_events", []), list):
+        raise ValueError(f"{path}: the run record's estimator must be an object and kidnap_events a list")
+    return record
+
+
+#: What every run record holds (``run.json``), read by the report and ``animate``.
+_RECORD_KEYS = ("run_id", "estimator", "scenario", "seed", "spec_hash")
 
 
 def load_trajectory(out_dir: str | os.PathLike, run_id: str) -> pd.DataFrame:

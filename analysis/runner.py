@@ -210,7 +210,7 @@ def _replay(estimator: EstimatorSpec, episode, seed: int, run_id: str, recorder=
         est = estimator.build()
         est.reset(episode.initial_pose, split_run_seed(seed).estimator, episode.setup)
         uses = est.uses
-    except (Exception, SystemExit) as exc:  # an estimator's sys.exit() is its failure too
+    except (Exception, SystemExit, GeneratorExit) as exc:  # an estimator's sys.exit() is its failure too
         raise ValueError(f"run {run_id}: building the estimator: {_one_line(exc)}") from exc
     poses = np.empty((n, 3))
     durations = np.empty(n)
@@ -244,7 +244,7 @@ def _replay(estimator: EstimatorSpec, episode, seed: int, run_id: str, recorder=
             infos.append(estimate.info)
             if recorder is not None:
                 recorder.add(i, est, estimate)
-    except (Exception, SystemExit) as exc:
+    except (Exception, SystemExit, GeneratorExit) as exc:
         where = f"estimator {estimator.label!r}, scenario {episode.scenario!r}, seed {seed}"
         raise ValueError(f"run {run_id} ({where}): step {i}: {_one_line(exc)}") from exc
     labels = "map" if getattr(est, "association_ids", "own") == "map" else "own"
@@ -304,7 +304,8 @@ def run_many(
     Raises
     ------
     ValueError
-        When a scenario cannot be recorded or a run fails (one line); the failed run leaves nothing.
+        When a scenario cannot be recorded or a run fails (one line); the failed run leaves
+        nothing, and a results folder this call made is removed with the runs it finished.
     """
     out_dir = Path(out_dir)
     cache_dir = None if cache_dir is None else Path(cache_dir)
@@ -366,8 +367,10 @@ def run_many(
             rows[args[0].run_id] = row
             update_runs_csv(out_dir, [row])
             bar.update(1)
-    except BaseException:
-        if created and not rows:  # a folder this call made and no run finished: leave nothing
+    except BaseException as exc:
+        # A folder this call made is removed when a run fails (bad input leaves nothing), or
+        # when it is interrupted before any run finished; an interrupted one keeps what finished.
+        if created and (not rows or not isinstance(exc, KeyboardInterrupt)):
             shutil.rmtree(out_dir, ignore_errors=True)
         raise
     finally:
@@ -391,8 +394,8 @@ def _reuse_line(total: int, reused: int, other_code: int, rerun: bool) -> str:
 def _check_writable(out_dir: Path) -> None:
     """Fail in one line, before any run, when ``out_dir`` cannot hold runs and ``runs.csv``."""
     try:
-        (out_dir / "runs").mkdir(parents=True, exist_ok=True)
-        with folder_lock(out_dir):
+        with folder_lock(out_dir):  # first: a lock that is no plain file stops all writing
+            (out_dir / "runs").mkdir(parents=True, exist_ok=True)
             probe = out_dir / f".write-probe-{os.getpid()}"
             probe.write_bytes(b"")
             probe.unlink()

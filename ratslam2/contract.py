@@ -34,6 +34,8 @@ This module imports only numpy, :mod:`ratslam2.angles`, :mod:`ratslam2.interface
 
 from __future__ import annotations
 
+import dataclasses
+
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
@@ -326,7 +328,7 @@ def family_problems(cls: object) -> list[str]:
     """What ``cls`` lacks to be an :class:`EstimatorFamily`, as short phrases (empty when none).
 
     Checks that it is a class with a non-empty ``str`` ``name``, a ``frozenset`` of
-    :class:`Sensor` as ``uses``, a ``config_class`` that is a class or None, a ``presets``
+    :class:`Sensor` as ``uses``, a ``config_class`` that is a dataclass or None, a ``presets``
     mapping (with ``"default"`` unless empty, whose values are instances of ``config_class``), and
     ``reset`` and ``step`` methods.
     """
@@ -345,8 +347,9 @@ def family_problems(cls: object) -> list[str]:
     ):
         problems.append(f"uses must be a frozenset of ratslam2.interface.Sensor, got {uses!r}")
     config_class = getattr(cls, "config_class", None)
-    if "config_class" not in missing and config_class is not None and not isinstance(config_class, type):
-        problems.append(f"config_class must be a class or None, got {config_class!r}")
+    if "config_class" not in missing and config_class is not None and not (
+            isinstance(config_class, type) and dataclasses.is_dataclass(config_class)):
+        problems.append(f"config_class must be a dataclass or None, got {config_class!r}")
     presets = getattr(cls, "presets", {})
     if "presets" not in missing:
         if not isinstance(presets, Mapping):

@@ -151,6 +151,8 @@ class SensorSetup:
     beacon_map: Mapping[int, tuple[float, float]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
+        check_positive("SensorSetup", "dt", self.dt)
+        object.__setattr__(self, "dt", float(self.dt))
         x0, y0, x1, y1 = (float(v) for v in self.bounds)
         if not (x1 > x0 and y1 > y0):
             raise ValueError(f"SensorSetup.bounds must be (x_min, y_min, x_max, y_max), got {self.bounds}")

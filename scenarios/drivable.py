@@ -34,7 +34,8 @@ from scenarios.route import Waypoints
 from scenarios.spec import ScenarioSpec
 from scenarios.world import segment_clearance
 
-__all__ = ["route_problems", "grid_via", "via_grid", "SAMPLE_SPACING", "VIA_GRID", "VIA_MARGIN"]
+__all__ = ["route_problems", "grid_via", "via_grid", "leg_clearances", "SAMPLE_SPACING", "VIA_GRID",
+           "VIA_MARGIN", "GRID_FIRST_CLEARANCE"]
 
 #: Spacing (m) of the points along the driven route where a visited kidnap may land.
 SAMPLE_SPACING = 0.25
@@ -42,6 +43,10 @@ SAMPLE_SPACING = 0.25
 VIA_GRID = 0.25
 #: Margin (m) of via points from the walls (that of the recorder's random ones).
 VIA_MARGIN = 0.8
+#: Clearance (m) the first leg to a grid via point keeps (or the robot's own, where less): the
+#: robot may have landed closer to a pillar than the planned legs go (the Husky cuts corners),
+#: and from there a leg that keeps the full clearance may lead nowhere. The Husky is 0.67 m wide.
+GRID_FIRST_CLEARANCE = 0.4
 #: Factor on the path length the robot can drive by a visited step (the Husky may overshoot
 #: its commanded speed a little), plus 0.5 m.
 SPEED_SLACK = 1.2
@@ -84,19 +89,21 @@ def via_grid(width: float, height: float) -> np.ndarray:
 
 
 def _firsts(origins: np.ndarray, obstacles: np.ndarray, need: float) -> np.ndarray:
-    """What the first leg to a via point must clear: ``need``, or less where the origin itself
-    is closer to an obstacle (as ``Controller._via`` asks)."""
+    """What the first leg to a grid via point must clear: :data:`GRID_FIRST_CLEARANCE` (at most
+    ``need``), or less where the origin itself is closer to an obstacle."""
+    first = min(need, GRID_FIRST_CLEARANCE)
     if len(obstacles) == 0:
-        return np.full(len(origins), float(need))
+        return np.full(len(origins), float(first))
     own = np.linalg.norm(origins[:, None, :] - obstacles[None, :, :2], axis=-1) - obstacles[None, :, 2]
-    return np.minimum(need, own.min(axis=1) - 1e-6)
+    return np.minimum(first, own.min(axis=1) - 1e-6)
 
 
 def grid_via(here, goal, obstacles: np.ndarray, need: float, width: float,
              height: float) -> np.ndarray | None:
     """The via point of :func:`via_grid` with the shortest path ``here -> via -> goal`` whose
-    second leg keeps ``need`` m from every obstacle and whose first keeps ``need`` (or the
-    clearance of ``here`` itself, if that is less); None when no grid point does."""
+    second leg keeps ``need`` m from every obstacle and whose first keeps
+    :data:`GRID_FIRST_CLEARANCE` (or the clearance of ``here`` itself, if that is less); None
+    when no grid point does."""
     vias = via_grid(width, height)
     here = np.asarray(here, dtype=float).reshape(1, 2)
     first = _firsts(here, obstacles, need)[0]

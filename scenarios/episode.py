@@ -341,6 +341,8 @@ class Episode:
         """Read an episode written by :meth:`save` (never unpickles)."""
         data = load_arrays(path, required=("meta", "times", "odometry", "truth", "landmarks"))
         meta = json.loads(bytes(data.pop("meta")).decode())
+        if not isinstance(meta, dict):
+            raise ValueError(f"episode {path}: its metadata is a {type(meta).__name__}, not a table")
         if meta.get("format_version") != FORMAT_VERSION:
             raise ValueError(
                 f"episode {path} has format version {meta.get('format_version')}, "
@@ -350,6 +352,23 @@ class Episode:
         if stored is None or stored != content_checksum(meta, data):
             raise ValueError(f"episode {path}: content checksum mismatch (the file was altered "
                              "or written without one)")
+        try:
+            return cls._from_meta(meta, data)
+        except (KeyError, TypeError, AttributeError, IndexError) as exc:  # a checksummed but odd file
+            what = f"missing {exc}" if isinstance(exc, KeyError) else " ".join(str(exc).split())
+            raise ValueError(f"episode {path}: malformed metadata ({what})") from None
+        except ValueError as exc:
+            raise ValueError(f"episode {path}: {' '.join(str(exc).split())}") from None
+
+    @classmethod
+    def _from_meta(cls, meta: dict, data: dict) -> Episode:
+        """The episode of a checked file's metadata and arrays (:meth:`load`)."""
+        if not isinstance(meta.get("setup"), Mapping) or not isinstance(meta.get("kidnaps"), list):
+            raise TypeError("setup must be a table and kidnaps a list")
+        for k in meta["kidnaps"]:
+            if not (isinstance(k, list) and len(k) == 4
+                    and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in k)):
+                raise TypeError(f"a kidnap must be [step, x, y, theta], got {k!r}")
         return cls(
             scenario=meta["scenario"],
             spec_hash=meta["spec_hash"],

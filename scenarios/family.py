@@ -337,7 +337,7 @@ def world_ref(family: str, split: str, world: int) -> str:
     return f"{family}:{split}:{int(world)}"
 
 
-_REF = re.compile(r"([A-Za-z0-9_.-]+):(tune|test):(\d+)")
+_REF = re.compile(r"([A-Za-z0-9_./~-]+):(tune|test):(\d+)")  # a family name or a path
 
 
 def parse_world_ref(text: str) -> WorldRef | None:

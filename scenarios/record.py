@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 import os
+import shutil
 import warnings
 from pathlib import Path
 
@@ -222,6 +223,8 @@ def episode_for(name_or_path: str, seed: int, cache_dir: Path | None = None) -> 
             warnings.warn(f"cached episode {path} is unusable ({reason}); recording it again",
                           CacheWarning, stacklevel=2)
     episode = record(spec, seed)
+    if path.is_dir() and not path.is_symlink():  # a folder where the entry belongs: damage too
+        shutil.rmtree(path)
     episode.save(path)
     return episode
 

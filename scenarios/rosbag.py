@@ -397,6 +397,11 @@ def _episode(path: Path, topics: BagTopics, config: BagImportConfig, name: str, 
     if len(odo_s) < 2:
         raise ValueError(f"{where}: fewer than two odometry messages ({topics.odometry!r}) lie "
                          f"within the truth's time span ({topics.truth!r}), so there is no step")
+    for role, values in (("odometry", odo), ("truth", truth)):
+        bad = ~np.isfinite(np.asarray(values, dtype=float)).all(axis=1)
+        if bad.any():
+            raise ValueError(f"{where}: {role} message {int(np.flatnonzero(bad)[0])} on "
+                             f"{getattr(topics, role)!r} has a pose that is not finite (NaN or inf)")
     t0 = odo_s[0]
     increments = se2.between(odo[:-1], odo[1:])
     dt = np.diff(odo_s) * 1e-9

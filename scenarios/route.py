@@ -28,7 +28,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from scenarios.validation import MAX_ARENA_M, MAX_STEPS, SpecError, _choice, _number
+from scenarios.validation import MAX_ARENA_M, MAX_STEPS, MIN_SPEED, SpecError, _choice, _number
 
 __all__ = [
     "Forward",
@@ -95,7 +95,7 @@ class Waypoints:
                                and math.isfinite(v) for v in pt)):
                 raise SpecError(f"points[{i}]", f"must be [x, y] (finite numbers), got {pt!r}")
         object.__setattr__(self, "points", tuple((float(a), float(b)) for a, b in pts))
-        _number(self, "speed", lo=0, lo_open=True)
+        _number(self, "speed", lo=MIN_SPEED)
         _number(self, "laps", lo=1, hi=1000, integer=True)
         _number(self, "tolerance", lo=0, lo_open=True)
         _number(self, "max_steps", lo=1, hi=MAX_STEPS, integer=True)

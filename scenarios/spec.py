@@ -32,6 +32,7 @@ from ratslam2.setup import OdometryNoise
 from scenarios.route import (Forward, KidnapEvent, RandomTour, Segment, Turn, Waypoints,
                              route_step_bounds)
 from scenarios.validation import (MAX_ARENA_M, MAX_CLUTTER, MAX_LANDMARKS, MAX_NAME_LENGTH,
+                                  MAX_ODOMETRY_NOISE,
                                   MAX_STEPS, MAX_WALL_PANELS, Color, SpecError, _choice, _color,
                                   _number, _rgb)
 
@@ -293,6 +294,9 @@ class OdometrySpec(OdometryNoise):
 
     def __post_init__(self) -> None:
         super().__post_init__()
+        for f in dataclasses.fields(OdometryNoise):  # noise past this is no odometry at all
+            if getattr(self, f.name) > MAX_ODOMETRY_NOISE:
+                raise SpecError(f.name, f"must be <= {MAX_ODOMETRY_NOISE}, got {getattr(self, f.name)!r}")
         if self.calibration is not None:
             if not isinstance(self.calibration, str) or not self.calibration:
                 raise SpecError("calibration", f"must name a calibration, got {self.calibration!r}")

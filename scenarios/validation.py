@@ -42,6 +42,8 @@ MAX_WALL_PANELS = 200  # panels per wall
 MAX_LANDMARKS = 500  # pillars in one world
 MAX_CLUTTER = 500  # clutter boxes in one world
 MAX_NAME_LENGTH = 100  # characters of a scenario name
+MAX_ODOMETRY_NOISE = 1.0  # each added odometry noise term (m or rad per step, per metre, per rad)
+MIN_SPEED = 1e-3  # m/s, the slowest waypoint speed (slower routes take more than MAX_STEPS)
 
 
 def _number(owner: Any, name: str, lo: float | None = None, hi: float | None = None,

@@ -2,7 +2,7 @@
 
 ``RUN_DIR`` is a run folder ``OUT/runs/<run_id>/`` recorded with ``compare --record-belief``.
 The run's episode (the camera images, the kidnaps) is loaded from the episode cache the run
-used (noted in its ``belief.npz``), or ``--cache``; it must be the episode the run replayed (same
+used (noted in its ``belief.npz``; only read, never recorded into), or ``--cache``; it must be the episode the run replayed (same
 spec hash).
 """
 
@@ -52,13 +52,30 @@ def _load(run_dir: Path, cache: Path | None):
                          "`ratslam2 compare ... --record-belief` first")
     belief = load_belief(belief_path)
     if cache is None and belief.meta.get("episode_cache"):
-        cache = Path(belief.meta["episode_cache"])
+        named = Path(str(belief.meta["episode_cache"]))
+        if not _holds_episode(named, str(record["scenario"]), int(record["seed"])):
+            raise ValueError(f"{run_dir}: the episode cache its {BELIEF_FILE} names ({named}) does not "
+                             "hold the run's episode; give --cache (animate records into no folder a "
+                             "results file names)")
+        cache = named
     episode = load_episode(str(record["scenario"]), int(record["seed"]), cache)
     if str(episode.spec_hash) != str(record["spec_hash"]):
         raise ValueError(f"{run_dir}: the episode of {record['scenario']!r} seed {record['seed']} has "
                          f"spec hash {episode.spec_hash}, the run {record['spec_hash']}: the scenario "
                          "changed since the run")
     return record, trajectory, belief, episode
+
+
+def _holds_episode(cache: Path, scenario: str, seed: int) -> bool:
+    """Whether ``cache`` already holds the episode of ``scenario`` and ``seed`` (an episode file
+    or a robot log needs no cache)."""
+    from scenarios.plaza import is_log
+    from scenarios.record import cache_path
+    from scenarios.spec_io import load_spec
+
+    if scenario.endswith(".npz") or is_log(scenario):
+        return True
+    return cache_path(load_spec(scenario), seed, cache).is_file()
 
 
 def run(args: argparse.Namespace) -> int:

@@ -107,6 +107,27 @@ def scenario_setup(scenario: str):
     return setup_for(load_spec(scenario))
 
 
+def check_sensors(estimators, scenarios: list[str]) -> None:
+    """Build every named estimator and refuse (``ValueError``, one line) one that uses a sensor a
+    scenario lacks, before anything runs or is written."""
+    from analysis.estimators import runs_on, setup_sensors
+
+    built = []
+    for spec in estimators:
+        try:
+            built.append(spec.build())
+        except (Exception, SystemExit, GeneratorExit) as exc:  # a user's constructor
+            raise ValueError(f"estimator {spec.label!r}: building it: {type(exc).__name__}: {exc}") from None
+    for scenario in scenarios:
+        setup = scenario_setup(scenario)
+        for spec, est in zip(estimators, built):
+            if not runs_on(est, setup):
+                lacks = sorted(str(getattr(u, "value", u)) for u in set(est.uses) - setup_sensors(setup))
+                has = sorted(str(getattr(u, "value", u)) for u in setup_sensors(setup))
+                raise ValueError(f"estimator {spec.label!r} uses {', '.join(lacks)}, which scenario "
+                                 f"{scenario!r} lacks (it has {', '.join(has)})")
+
+
 def default_runs(scenarios: list[str]):
     """The default estimators (:data:`~analysis.estimators.DEFAULT_ESTIMATORS`, and the range
     ones) that run on each scenario, the sensors it has deciding (:func:`runs_on`).
@@ -272,6 +293,7 @@ def run(args: argparse.Namespace) -> int:
     for scenario in scenarios:  # every input checked before anything runs or is written
         check_scenario(scenario)
     if named:
+        check_sensors(named, scenarios)
         estimators, runs = named, {scenario: {est.label for est in named} for scenario in scenarios}
     else:  # the defaults, each where the scenario has the sensors it uses
         estimators, runs = default_runs(scenarios)

@@ -38,6 +38,10 @@ def run(args: argparse.Namespace) -> int:
         if not sep or not key:
             raise ValueError(f"--set expects KEY=VALUE, got {item!r}")
         options[key.strip()] = value.strip()
+    unknown = sorted(set(options) - experiments[args.name].options)
+    if unknown:
+        allowed = ", ".join(sorted(experiments[args.name].options)) or "none"
+        raise ValueError(f"experiment {args.name!r} has no option {unknown[0]!r} (--set); its options: {allowed}")
     paths = experiments[args.name].run(
         ExperimentArgs(out=out, runs=args.runs, seed=args.seed, quick=args.quick, mnist=args.mnist,
                        options=options)

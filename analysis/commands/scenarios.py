@@ -107,6 +107,9 @@ def run_record(args: argparse.Namespace) -> int:
     from scenarios.record import cache_path, episode_for, record_many
     from scenarios.spec_io import load_spec
 
+    bad = [seed for seed in args.seed if seed < 0]
+    if bad:
+        raise ValueError(f"--seed must be >= 0, got {bad[0]}")
     jobs = [(name, seed) for name in args.name for seed in args.seed]
     if len(jobs) > 1:
         t0 = time.perf_counter()
@@ -140,6 +143,8 @@ def run_show(args: argparse.Namespace) -> int:
     from scenarios.spec_io import parse_spec
     from scenarios.world import place_clutter
 
+    if args.seed < 0:
+        raise ValueError(f"--seed must be >= 0, got {args.seed}")
     ep = episode_for(args.name, args.seed, args.cache)
     if ep.from_log:  # a robot's log: no world to draw
         x0, y0, x1, y1 = ep.setup.bounds

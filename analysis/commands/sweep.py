@@ -45,8 +45,21 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
+def check_dashboard(address: str) -> None:
+    """Refuse (``ValueError``) a ``--dashboard`` that is not ``HOST:PORT`` with a port in 0..65535."""
+    host, sep, port = str(address).rpartition(":")
+    if not sep or not host or not port.isdigit() or not 0 <= int(port) <= 65535:
+        raise ValueError(f"--dashboard must be HOST:PORT with a port in 0..65535 (0: a free one), "
+                         f"got {address!r}")
+
+
 def run(args: argparse.Namespace) -> int:
+    from analysis.commands.compare import check_scenario
+
+    check_dashboard(args.dashboard)
     grid = load_grid(args.grid)
+    for scenario in grid.scenarios:  # a dry run too: an unknown scenario is refused at once
+        check_scenario(scenario)
     out = args.out or Path("results") / "sweeps" / safe_name(grid.name)
     print(
         f"sweep {grid.name}: {len(grid.estimators)} configurations "

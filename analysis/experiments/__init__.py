@@ -38,6 +38,8 @@ class Experiment:
     name: str
     summary: str
     run: Callable[[ExperimentArgs], list[Path]]
+    #: The ``--set KEY=VALUE`` keys it reads; any other key is refused.
+    options: frozenset[str] = frozenset()
 
 
 def all_experiments() -> dict[str, Experiment]:

@@ -228,5 +228,5 @@ def run_closure_ceiling(args: ExperimentArgs) -> list[Path]:
 EXPERIMENTS = (
     Experiment("closure-ceiling", "ATE with perfect place recognition in the experience map, vs dead "
                                   "reckoning and the ratslam2 preset (what loop closures can correct)",
-               run_closure_ceiling),
+               run_closure_ceiling, frozenset({"scenarios", "relocalise"})),
 )

@@ -257,8 +257,12 @@ def summarise(df, n_h: int) -> dict:
 # ------------------------------------------------------------------------------------------------
 
 
+#: The memory experiments' ``--set`` options.
+MEMORY_OPTIONS = frozenset({"source", "whiten", "n_max", "points", "h_mean", "n_h"})
+
+
 def _options(args: ExperimentArgs) -> dict:
-    allowed = {"source", "whiten", "n_max", "points", "h_mean", "n_h"}
+    allowed = MEMORY_OPTIONS
     unknown = sorted(set(args.options) - allowed)
     if unknown:
         raise ValueError(f"unknown option {unknown[0]!r} for the memory experiments; allowed: {', '.join(sorted(allowed))}")
@@ -391,6 +395,8 @@ def run_hebbian(args: ExperimentArgs) -> list[Path]:
 
 
 EXPERIMENTS = (
-    Experiment("memory-pinv", "figures 6, 9: analytic vs iterative pseudoinverse hippocampal-sensory memory", run_pinv),
-    Experiment("memory-hebbian", "figures 7, 8, 10-12: Hebbian variants of hippocampal-sensory memory", run_hebbian),
+    Experiment("memory-pinv", "figures 6, 9: analytic vs iterative pseudoinverse hippocampal-sensory memory", run_pinv,
+               MEMORY_OPTIONS),
+    Experiment("memory-hebbian", "figures 7, 8, 10-12: Hebbian variants of hippocampal-sensory memory", run_hebbian,
+               MEMORY_OPTIONS),
 )

@@ -409,10 +409,10 @@ def _summary(df: pd.DataFrame, path: Path, seconds: float) -> Path:
 
 EXPERIMENTS = (
     Experiment("scaffold-init", "Fig. 1: hippocampal error vs N_h and patterns, sparse vs mean init",
-               run_init),
+               run_init, frozenset({"inits"})),
     Experiment("scaffold-shape", "Figs. 2-3: 1-D/2-D/3-D modules of similar capacity vs N_h",
-               run_shape),
+               run_shape, frozenset({"inits"})),
     Experiment("scaffold-modules", "Figs. 4-5: N_h needed for full recovery vs modules and sizes "
                "(report and VectorHaSH setups)",
-               run_modules),
+               run_modules, frozenset({"variants"})),
 )

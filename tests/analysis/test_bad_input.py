@@ -22,6 +22,7 @@ def _spec(old: str, new: str, base: str = TINY) -> str:
 
 
 # ------------------------------------------------------------------ inputs the cases refer to
+WP = '\n[[trajectory]]\nkind = "waypoints"\npoints = [[2.5, 2.5]]\n'
 SPECS = {
     "width-negative": _spec("width = 6.0", "width = -1.0"),
     "width-huge": _spec("width = 6.0", "width = 1e308"),
@@ -58,6 +59,59 @@ SPECS = {
     "kidnap-pose-missing": TINY + '\n[[events]]\nkind = "kidnap"\nstep = 5\nto = "pose"\n',
     "malformed-toml": 'name = "tiny\n[world',
     "not-a-table": "trajectory = 3\n" + TINY,
+    "waypoint-speed-denormal": TINY + WP + "speed = 5e-324\n",
+    "waypoint-speed-subnormal": TINY + WP + "speed = 1e-310\n",
+    "waypoint-speed-huge": TINY + WP + "speed = 1e300\n",
+    "waypoint-tolerance-zero": TINY + WP + "tolerance = 0.0\n",
+    "waypoint-tolerance-denormal": TINY + WP + "tolerance = 5e-324\n",
+    "waypoint-laps-zero": TINY + WP + "laps = 0\n",
+    "waypoint-max-steps-zero": TINY + WP + "max_steps = 0\n",
+    "waypoint-outside": TINY + '\n[[trajectory]]\nkind = "waypoints"\npoints = [[25.0, 2.5]]\n',
+    "waypoint-no-points": TINY + '\n[[trajectory]]\nkind = "waypoints"\npoints = []\n',
+    "waypoint-point-shape": TINY + '\n[[trajectory]]\nkind = "waypoints"\npoints = [[1.0, 2.0, 3.0]]\n',
+    "waypoint-point-nan": TINY + '\n[[trajectory]]\nkind = "waypoints"\npoints = [[nan, 2.0]]\n',
+    "waypoint-via-negative": TINY + WP + "via_clearance = -1.0\n",
+    "kinematic-dt-denormal": _spec('mode = "physics"\ndt = 0.25', 'mode = "kinematic"\ndt = 5e-324'),
+    "kinematic-dt-subnormal": _spec('mode = "physics"\ndt = 0.25', 'mode = "kinematic"\ndt = 1e-310'),
+    "dt-string": _spec("dt = 0.25", 'dt = "fast"'),
+    "dt-negative": _spec("dt = 0.25", "dt = -0.25"),
+    "physics-hz-zero": _spec("dt = 0.25", "dt = 0.25\nphysics_hz = 0"),
+    "physics-hz-huge": _spec("dt = 0.25", "dt = 0.25\nphysics_hz = 10000000"),
+    "max-speed-zero": _spec("dt = 0.25", "dt = 0.25\nmax_speed = 0.0"),
+    "translation-fraction-huge": _spec("translation_fraction = 0.02", "translation_fraction = 1e308"),
+    "translation-fraction-negative": _spec("translation_fraction = 0.02", "translation_fraction = -0.1"),
+    "rotation-floor-huge": _spec("rotation_floor = 0.002", "rotation_floor = 1e308"),
+    "rotation-floor-nan": _spec("rotation_floor = 0.002", "rotation_floor = nan"),
+    "calibration-unknown": _spec("rotation_floor = 0.002", 'rotation_floor = 0.002\ncalibration = "nope"'),
+    "width-inf": _spec("width = 6.0", "width = inf"),
+    "width-string": _spec("width = 6.0", 'width = "wide"'),
+    "start-theta-nan": _spec("theta_deg = 0.0 }", "theta_deg = nan }"),
+    "start-x-string": _spec("start = { x = 1.5,", 'start = { x = "a",'),
+    "landmark-x-nan": _spec("{ id = 1, x = 4.5", "{ id = 1, x = nan"),
+    "landmark-id-float": _spec("{ id = 1,", "{ id = 1.5,"),
+    "landmark-color-short": _spec("color = [0.9, 0.1, 0.1]", "color = [0.9, 0.1]"),
+    "landmark-radius-negative": _spec("color = [0.9, 0.1, 0.1] }", "color = [0.9, 0.1, 0.1], radius = -0.1 }"),
+    "camera-height-zero": _spec("height = 24", "height = 0"),
+    "camera-fov-zero": _spec("height = 24", "height = 24\nfov_deg = 0.0"),
+    "camera-fov-huge": _spec("height = 24", "height = 24\nfov_deg = 720.0"),
+    "landmark-range-negative": TINY + "\n[sensors.landmarks]\nmax_range = -1.0\n",
+    "landmark-sigma-nan": TINY + "\n[sensors.landmarks]\nrange_sigma = nan\n",
+    "landmark-identities-string": TINY + '\n[sensors.landmarks]\nidentities = "yes"\n',
+    "forward-distance-nan": _spec("distance = 0.5", "distance = nan"),
+    "turn-angle-inf": _spec("angle_deg = 60.0", "angle_deg = inf"),
+    "steps-float": _spec("steps = 4\n", "steps = 4.5\n"),
+    "steps-negative": _spec("steps = 4\n", "steps = -4\n"),
+    "kidnap-pose-outside": TINY + ('\n[[events]]\nkind = "kidnap"\nstep = 5\nto = "pose"\n'
+                                   'x = 50.0\ny = 1.0\ntheta_deg = 0.0\n'),
+    "kidnap-theta-nan": TINY + ('\n[[events]]\nkind = "kidnap"\nstep = 5\nto = "pose"\n'
+                                'x = 2.0\ny = 1.0\ntheta_deg = nan\n'),
+    "kidnap-step-zero": TINY + '\n[[events]]\nkind = "kidnap"\nstep = 0\nto = "start"\n',
+    "kidnap-visited-negative": TINY + ('\n[[events]]\nkind = "kidnap"\nstep = 8\nto = "visited"\n'
+                                       'visited_step = -3\n'),
+    "kidnap-unknown-target": TINY + '\n[[events]]\nkind = "kidnap"\nstep = 5\nto = "moon"\n',
+    "event-unknown-kind": TINY + '\n[[events]]\nkind = "earthquake"\nstep = 5\n',
+    "events-not-a-list": "events = 3\n" + TINY,
+    "description-number": _spec('description = "Tiny', 'description = 3\nx = "Tiny'),
 }
 FAMILIES = {
     "min-above-max": _spec("width = [10.0, 16.0]", "width = [16.0, 10.0]", ROOMS),
@@ -68,6 +122,17 @@ FAMILIES = {
     "negative-steps": _spec("steps = [450, 800]", "steps = [-5, 800]", ROOMS),
     "empty-range": _spec("height = [7.0, 11.0]", "height = []", ROOMS),
     "unknown-mode": _spec('modes = ["physics"]', 'modes = ["flying"]', ROOMS),
+    "steps-over-limit": _spec("steps = [450, 800]", "steps = [100000000, 100000000]", ROOMS),
+    "loop-steps-over-limit": _spec("steps = [450, 800]", "steps = [20000, 20000]", ROOMS),
+    "pillars-over-limit": _spec("count = [4, 8]", "count = [50000, 50000]", ROOMS),
+    "width-over-limit": _spec("width = [10.0, 16.0]", "width = [10.0, 1e300]", ROOMS),
+    "panels-over-limit": _spec("panels = [4, 6]", "panels = [4, 6000000]", ROOMS),
+    "steps-float": _spec("steps = [450, 800]", "steps = [450.5, 800]", ROOMS),
+    "revisit-above-one": _spec("revisit = 0.4", "revisit = 1.5", ROOMS),
+    "width-nan": _spec("width = [10.0, 16.0]", "width = [nan, 16.0]", ROOMS),
+    "kinds-empty": ROOMS + "\n[kidnap]\nkinds = []\n",
+    "kinds-unknown": ROOMS + '\n[kidnap]\nkinds = ["sideways"]\n',
+    "speed-too-fast": _spec("[route]", "[route]\nspeed = 5.0", ROOMS),
 }
 GRIDS = {
     "params-not-table": 'scenarios = ["{ep}"]\nseeds = 1\n[[estimators]]\nestimator = "odometry"\nparams = 3\n',
@@ -84,6 +149,7 @@ GRIDS = {
                       '[estimators.grid]\nbogus = [1]\n'),
     "missing-episode": 'scenarios = ["nope.npz"]\nseeds = 1\n[[estimators]]\nestimator = "odometry"\n',
     "malformed": 'scenarios = [\n',
+    "unknown-scenario": 'scenarios = ["no-such-scenario"]\nseeds = 1\n[[estimators]]\nestimator = "odometry"\n',
     "too-big": ('scenarios = ["{ep}"]\nseeds = 1000\n[[estimators]]\nestimator = "odometry"\n'
                 '[estimators.grid]\ninitial_sigma_xy = [' + ", ".join(["0.1"] * 200) + ']\n'),
 }
@@ -96,12 +162,41 @@ ESTIMATOR_FILES = {
     "malformed": 'estimator = "ekf\n',
     "bad-nested": 'estimator = "ratslam2"\n[params.belief]\nbogus = 1\n',
 }
+CLASS = """
+from ratslam2.interface import Estimate, Pose2, Sensor
+
+
+class Estimator:
+    name = "mine"
+    uses = frozenset({{Sensor.ODOMETRY}})
+    config_class = {config}
+    presets = {{}}
+
+    def reset(self, initial_pose, seed, setup):
+        self.pose = initial_pose
+
+    def step(self, step):
+        {body}
+"""
 MODULES = {
     "syntaxerr": "def broken(:\n",
     "raiser": "raise RuntimeError('licence server down')\n",
     "importer": "import module_that_is_not_there\n",
     "notaclass": "Estimator = 3\n",
     "halfclass": "class Estimator:\n    name = 'half'\n",
+    "exitzero": "import sys\nsys.exit(0)\n",
+    "exitseven": "import sys\nsys.exit(7)\n",
+    "interrupts": "raise KeyboardInterrupt\n",
+    "configint": CLASS.format(config="int", body="return Estimate(self.pose)"),
+    "stepgenexit": CLASS.format(config="None", body="raise GeneratorExit"),
+    "stepraises": CLASS.format(config="None", body="raise RuntimeError('bang')"),
+    "stepexits": CLASS.format(config="None", body="raise SystemExit(3)"),
+    "stepbadpose": CLASS.format(config="None", body="return Estimate(Pose2(float('nan'), 0.0, 0.0))"),
+    "stepnotestimate": CLASS.format(config="None", body="return 3"),
+    "camerauser": CLASS.format(config="None", body="return Estimate(self.pose)").replace(
+        "Sensor.ODOMETRY", "Sensor.CAMERA"),
+    "buildraises": CLASS.format(config="None", body="return Estimate(self.pose)").replace(
+        "    def reset", "    def __init__(self):\n        raise RuntimeError('no licence')\n\n    def reset"),
 }
 
 
@@ -150,8 +245,90 @@ def inputs_root(tmp_path_factory):
     bad.loc[0, "metric"] = "bogus"
     bad.to_csv(inputs / "baseline-metric.csv", index=False)
     (inputs / "baseline-garbage.csv").write_bytes(b'a,"b\n\x00\xff')
+    (inputs / "baseline-header.csv").write_text(",".join(base.columns) + "\n")
+    for name, column, value in (("seeds-fraction", "n_seeds", "2.7"), ("recovery-maybe", "value", "maybe"),
+                                ("steps-inf", "value", "inf"), ("ate-text", "value", "good")):
+        bad = base.astype(str).copy()
+        metric = "ate_m" if name == "ate-text" else ("recovery_rate" if name == "recovery-maybe" else "steps_to_recover")
+        row = bad.index[bad.metric == metric][0] if name != "seeds-fraction" else 0
+        bad.loc[row, column] = value
+        bad.to_csv(inputs / f"baseline-{name}.csv", index=False)
     (inputs / "a-file").write_text("x")
+    _damaged_results(inputs)
+    _damaged_episodes(inputs, ep)
     return tmp_path
+
+
+def _copy_good(inputs: Path, name: str) -> Path:
+    dst = inputs / name
+    dst.mkdir()
+    os.system(f"cp -r {inputs / 'good'}/. {dst}")  # noqa: S605 (a test's own files)
+    return dst
+
+
+def _damaged_results(inputs: Path) -> None:
+    """Results folders whose run.json, runs.csv or lock is damaged in one way each."""
+    import json
+
+    for name, record in (("json-list", []), ("json-empty", {}), ("json-noscenario", "drop"),
+                         ("json-estimator-text", "estimator")):
+        dst = _copy_good(inputs, name)
+        path = next((dst / "runs").glob("*/run.json"))
+        if record == "drop":
+            record = json.loads(path.read_text())
+            del record["scenario"]
+        elif record == "estimator":
+            record = {**json.loads(path.read_text()), "estimator": "odometry"}
+        path.write_text(json.dumps(record))
+        (dst / "run-dir").symlink_to(path.parent)  # for animate: the run folder by a fixed name
+    text = (inputs / "good" / "runs.csv").read_text()
+    _copy_good(inputs, "runs-cut")
+    (inputs / "runs-cut" / "runs.csv").write_text(text[: text.index("\n") + 1 + len(text.split("\n")[1]) // 2])
+    runs = pd.read_csv(inputs / "good" / "runs.csv")
+    for name, column, value in (("ate-lots", "ate_m", "lots"), ("seed-text", "seed", "first"),
+                                ("steps-text", "n_steps", "many")):
+        _copy_good(inputs, name)
+        bad = runs.astype(object).copy()
+        bad.loc[0, column] = value
+        bad.to_csv(inputs / name / "runs.csv", index=False)
+    _copy_good(inputs, "dup-rows")
+    pd.concat([runs] * 3).to_csv(inputs / "dup-rows" / "runs.csv", index=False)
+    _copy_good(inputs, "seed-fraction")
+    frac = runs.copy()
+    frac["seed"] = 0.5
+    frac.to_csv(inputs / "seed-fraction" / "runs.csv", index=False)
+    (inputs / "lock-target").write_text("")
+    (inputs / "lock-link").mkdir()
+    (inputs / "lock-link" / ".lock").symlink_to(inputs / "lock-target")
+
+
+def _damaged_episodes(inputs: Path, ep: Path) -> None:
+    """Episode files whose checksum is right but whose metadata is not what an episode holds."""
+    import json
+
+    import numpy as np
+
+    from scenarios.episode import content_checksum, save_arrays
+
+    data = dict(np.load(ep))
+    meta = json.loads(bytes(data.pop("meta")).decode())
+    meta.pop("checksum")
+
+    def write(name, new_meta):
+        if isinstance(new_meta, dict):
+            new_meta = {**new_meta, "checksum": content_checksum(new_meta, data)}
+        save_arrays(inputs / f"ep-{name}.npz",
+                    {**data, "meta": np.frombuffer(json.dumps(new_meta).encode(), dtype=np.uint8)})
+
+    write("meta-list", [1, 2, 3])
+    write("no-dt", {**meta, "setup": {k: v for k, v in meta["setup"].items() if k != "dt"}})
+    write("dt-fast", {**meta, "setup": {**meta["setup"], "dt": "fast"}})
+    write("dt-zero", {**meta, "setup": {**meta["setup"], "dt": 0.0}})
+    write("kidnaps-text", {**meta, "kidnaps": "none"})
+    write("kidnaps-short", {**meta, "kidnaps": [[3, 1.0]]})
+    write("no-setup", {k: v for k, v in meta.items() if k != "setup"})
+    write("pose-short", {**meta, "initial_pose": [1.0]})
+    write("bounds-flat", {**meta, "setup": {**meta["setup"], "bounds": [0, 0, 0, 0]}})
 
 
 @pytest.fixture
@@ -251,6 +428,48 @@ CASES += [
     ("calibrate bad mode", ["calibrate", "--mode", "flying"]),
     ("unknown command", ["nope"]),
 ]
+CASES += [(f"report {k}", ["report", f"{{tmp}}/in/{k}", "--out", "{tmp}/out"])
+          for k in ("json-list", "json-empty", "json-noscenario", "json-estimator-text", "runs-cut",
+                    "ate-lots", "seed-text", "steps-text")]
+CASES += [(f"animate {k}", ["animate", f"{{tmp}}/in/{k}/run-dir", "--out", "{tmp}/out.gif"])
+          for k in ("json-list", "json-empty", "json-noscenario", "json-estimator-text")]
+CASES += [(f"regress baseline {k}", ["regress", "{tmp}/in/good", "--baseline", f"{{tmp}}/in/baseline-{k}.csv"])
+          for k in ("seeds-fraction", "recovery-maybe", "steps-inf", "ate-text")]
+CASES += [(f"regress results {k}", ["regress", f"{{tmp}}/in/{k}", "--baseline", "{tmp}/in/baseline.csv"])
+          for k in ("runs-cut", "ate-lots", "dup-rows", "seed-fraction", "seed-text")]
+CASES += [(f"episode {k}", _cmp("--scenarios", f"{{tmp}}/in/ep-{k}.npz", "--seeds", "1"))
+          for k in ("meta-list", "no-dt", "dt-fast", "dt-zero", "kidnaps-text", "kidnaps-short",
+                    "no-setup", "pose-short", "bounds-flat")]
+CASES += [(f"episode {k} named", _cmp("--scenarios", f"{{tmp}}/in/ep-{k}.npz", "--estimators", "odometry"))
+          for k in ("meta-list", "no-dt", "kidnaps-short")]
+CASES += [
+    ("regress header-only baseline allow-new", ["regress", "{tmp}/in/good", "--baseline",
+                                                "{tmp}/in/baseline-header.csv", "--allow-new"]),
+    ("regress header-only baseline", ["regress", "{tmp}/in/good", "--baseline", "{tmp}/in/baseline-header.csv"]),
+    ("compare lock is a link", ["compare", "--workers", "1", "--no-progress", "--out", "{tmp}/in/lock-link",
+                                "--scenarios", EP, "--estimators", "odometry", "--seeds", "1"]),
+    ("compare good and failing estimators", _cmp("--scenarios", EP, "--estimators", "odometry",
+                                                 "stepraises:Estimator", "--seeds", "1")),
+    ("compare good and camera estimators", _cmp("--scenarios", EP, "--estimators", "odometry",
+                                                "camerauser:Estimator", "--seeds", "1")),
+    ("compare camera estimator on plaza1", _cmp("--scenarios", "plaza1", "--estimators", "ratslam", "--seeds", "1")),
+    ("compare ratslam2 on plaza1", _cmp("--scenarios", "plaza1", "--estimators", "ratslam2", "--seeds", "1")),
+    ("compare ekf on plaza1", _cmp("--scenarios", "plaza1", "--estimators", "odometry", "ekf", "--seeds", "1")),
+    ("compare visual-graph on an episode without a camera", _cmp("--scenarios", EP, "--estimators", "visual-graph")),
+    ("compare range ekf on an episode without ranges", _cmp("--scenarios", EP, "--estimators", "ekf-ranges")),
+    ("sweep dashboard not a port", ["sweep", "{tmp}/in/grid-seeds-zero.toml", "--dashboard", "127.0.0.1:notaport"]),
+    ("sweep dashboard port too big", ["sweep", "{tmp}/in/grid-seeds-zero.toml", "--dashboard", "127.0.0.1:99999"]),
+    ("sweep dashboard no host", ["sweep", "{tmp}/in/grid-seeds-zero.toml", "--dashboard", "8787"]),
+    ("sweep dry-run unknown scenario", ["sweep", "{tmp}/in/grid-unknown-scenario.toml", "--dry-run"]),
+    ("experiment unknown option", ["experiment", "closure-ceiling", "--set", "nosuch=1"]),
+    ("experiment option for another", ["experiment", "seed-slam", "--set", "inits=sparse"]),
+    ("scenarios show negative seed", ["scenarios", "show", "plaza1", "--seed", "-3"]),
+    ("scenarios record negative seed", ["scenarios", "record", "tiny", "--seed", "-3"]),
+    ("scenarios check unknown family", ["scenarios", "check", "nope", "--worlds", "1"]),
+    ("scenarios check worlds zero", ["scenarios", "check", "rooms", "--worlds", "0"]),
+    ("scenarios check record too many", ["scenarios", "check", "rooms", "--worlds", "2", "--record", "3"]),
+    ("compare rerun unknown scenario", _cmp("--scenarios", "nope", "--rerun")),
+]
 
 
 def _tree(root: Path) -> set[str]:
@@ -274,5 +493,5 @@ def test_bad_input_is_one_line_exit_2_and_leaves_nothing(env, capsys, argv):
     after = _tree(inputs) | _tree(here)
     assert after - before == set(), f"left behind: {sorted(after - before)}"
 
-def test_the_table_holds_at_least_a_hundred_cases():
-    assert len(CASES) >= 100
+def test_the_table_holds_more_than_two_hundred_cases():
+    assert len(CASES) > 200
