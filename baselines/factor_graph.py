@@ -14,7 +14,9 @@ odometry hides a jump) becomes one outlier factor that re-observed landmarks can
 New poses are initialised by composing the odometry with the current estimate; where the robot
 reads landmarks already in the graph and that guess explains them badly, the initial guess is
 replaced by the pose that fits those readings best (a small front-end step, needed because the
-bearing-range factors are far from linear around a guess that is metres off).
+bearing-range factors are far from linear around a guess that is metres off), when that pose
+fits them better than the guess and lies within the arena (``SensorSetup.bounds``, with
+:data:`ARENA_MARGIN`).
 
 Without identities (``association.method = "nn"``) each step's readings are paired by nearest
 neighbour (:mod:`baselines.association`) with the landmarks in the graph, from the new pose's
@@ -57,6 +59,9 @@ from ratslam2.setup import SensorSetup
 
 __all__ = ["FactorGraphConfig", "FactorGraph", "KERNELS", "body_to_world_covariance", "robust_noise",
            "pose_from_landmarks"]
+
+#: How far (m) outside the arena's bounds a pose re-guessed from landmarks may lie (ours).
+ARENA_MARGIN = 0.5
 
 #: The robust kernels :func:`robust_noise` knows ("none": the Gaussian itself).
 KERNELS = ("none", "cauchy", "huber")
@@ -214,6 +219,7 @@ class FactorGraph:
             raise ValueError("FactorGraph needs SensorSetup.landmark_sensor (range and bearing noise)")
         check_identities("FactorGraph", "FactorGraphConfig", "factor-graph:nn", cfg.association, setup)
         self._max_range = setup.landmark_sensor.max_range
+        self._bounds = setup.bounds
         params = gtsam.ISAM2Params()
         params.setRelinearizeThreshold(cfg.relinearize_threshold)
         params.relinearizeSkip = cfg.relinearize_skip
@@ -262,10 +268,15 @@ class FactorGraph:
             z = np.array([[o.range, o.bearing] for o in known])
             zhat = observation_model(guess, lm)
             sb, sr = self._meas_sigmas
-            chi = np.mean(((z[:, 0] - zhat[:, 0]) / sr) ** 2 + (angle_diff(z[:, 1], zhat[:, 1]) / sb) ** 2)
+            chi = self._chi(guess, lm, z)
             if chi > cfg.reinit_threshold:
-                guess = pose_from_landmarks(lm, z, guess)
-                reinitialised = 1.0
+                # Taken only where it explains the readings better and lies in the arena: with
+                # landmarks the graph misplaced after a first kidnap, the fit can land far outside,
+                # and iSAM2, its odometry factor down-weighted, then follows it there.
+                candidate = pose_from_landmarks(lm, z, guess)
+                if self._chi(candidate, lm, z) < chi and self._in_arena(candidate):
+                    guess = candidate
+                    reinitialised = 1.0
         values.insert(X(k), gtsam.Pose2(*guess))
         self._initial.insert(X(k), gtsam.Pose2(*guess))
         associations = None
@@ -294,6 +305,18 @@ class FactorGraph:
         if associations is not None:
             info["n_dropped"] = float(sum(a is None for a in associations))
         return Estimate(Pose2.from_array(self._pose), cov, info, associations)
+
+    def _chi(self, pose: np.ndarray, landmarks: np.ndarray, z: np.ndarray) -> float:
+        """Mean whitened squared error of range-bearing readings ``z`` of ``landmarks`` from ``pose``."""
+        zhat = observation_model(pose, landmarks)
+        sb, sr = self._meas_sigmas
+        return float(np.mean(((z[:, 0] - zhat[:, 0]) / sr) ** 2 + (angle_diff(z[:, 1], zhat[:, 1]) / sb) ** 2))
+
+    def _in_arena(self, pose: np.ndarray) -> bool:
+        """Whether ``pose`` lies within the arena (``SensorSetup.bounds``) or :data:`ARENA_MARGIN` of it."""
+        x0, y0, x1, y1 = self._bounds
+        return bool(x0 - ARENA_MARGIN <= pose[0] <= x1 + ARENA_MARGIN
+                    and y0 - ARENA_MARGIN <= pose[1] <= y1 + ARENA_MARGIN)
 
     def _innovation_covariances(self, keys, positions, guess, u, prev) -> np.ndarray:
         """``S_j = H_j C H_j^T + R`` (L, 2, 2), C the joint covariance of the new pose and landmarks.

@@ -140,3 +140,33 @@ def test_step_and_accessors_before_reset_raise_not_reset():
     for call, what in ((lambda: fg.graph, "graph"), (fg.refine, "refine"), (fg.current_estimate, "current_estimate")):
         with pytest.raises(NotResetError, match=f"FactorGraph.{what}"):
             call()
+
+
+def test_a_landmark_re_guess_outside_the_arena_is_refused(monkeypatch):
+    """After a kidnap, a re-guess from the landmarks is taken only inside the arena: one that
+    lands outside (here forced to (-50.5, -15.2), 60 m away) leaves the odometry's guess."""
+    import baselines.factor_graph as fg_module
+
+    ep = synthetic_episode(200, 6, kidnap_at=140, kidnap_pose=Pose2(7.5, 7.5, np.pi))
+    real = fg_module.pose_from_landmarks
+    taken = _errors(FactorGraph(_nominal(FactorGraph.presets["robust"])), ep)
+    monkeypatch.setattr(fg_module, "pose_from_landmarks", lambda lm, z, guess: np.array([-50.5, -15.2, 0.0]))
+    fg = FactorGraph(_nominal(FactorGraph.presets["robust"]))
+    fg.reset(ep.initial_pose, 0, ep.setup)
+    poses = np.array([fg.step(s).pose.as_array() for s in ep.steps])
+    x0, y0, _, _ = ep.setup.bounds
+    # never taken: the graph follows the odometry (it drifts on past the arena's edge, as dead
+    # reckoning from a kidnap does), not the fit 60 m away
+    assert poses[:, 0].min() > x0 - 1 and poses[:, 1].min() > y0 - 1
+    assert real is not fg_module.pose_from_landmarks and np.all(taken[146:] < 0.3)
+
+
+def test_a_landmark_re_guess_that_fits_worse_than_the_odometry_is_refused():
+    fg = FactorGraph(_nominal(FactorGraph.presets["robust"]))
+    ep = synthetic_episode(5, 6)
+    fg.reset(ep.initial_pose, 0, ep.setup)
+    lm = np.array([[3.0, 3.0], [6.0, 2.0]])
+    truth = np.array([2.0, 2.0, 0.3])
+    z = observation_model(truth, lm)
+    assert fg._chi(truth, lm, z) < 1e-9 < fg._chi(truth + [1.0, 0.0, 0.0], lm, z)
+    assert fg._in_arena(truth) and not fg._in_arena(np.array([-50.5, -15.2, 0.0]))
