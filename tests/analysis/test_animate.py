@@ -241,7 +241,8 @@ def test_animate_bad_input_is_one_line_exit_2(recorded, tmp_path, capsys):
     assert not list(tmp_path.glob("*.gif")) and not list(tmp_path.glob("*.avi"))
     broken = tmp_path / "runs" / "x"
     broken.mkdir(parents=True)
-    (broken / "run.json").write_text("{}")
+    (broken / "run.json").write_text('{"run_id": "x", "estimator": {}, "scenario": "s", "seed": 0, '
+                                     '"spec_hash": "h"}')
     (broken / "trajectory.csv").write_text("step\n0\n")
     (broken / BELIEF_FILE).write_bytes(b"not a zip")
     assert main(["animate", str(broken)]) == 2
@@ -288,3 +289,27 @@ def test_belief_before_reset_is_refused_and_after_it_matches_the_estimate(name):
         yc = 0.5 * (belief.y_edges[j] + belief.y_edges[j + 1])
         truth = episode.truth[-1]
         assert np.hypot(xc - truth[0], yc - truth[1]) < 0.5
+
+
+def test_animate_records_into_no_cache_a_results_file_names(tmp_path, capsys):
+    """A belief.npz whose episode cache names a folder elsewhere: animate refuses instead of
+    recording the episode there; --cache still works."""
+    import numpy as np
+
+    cache = tmp_path / "cache"
+    assert main(["compare", "--scenarios", "tiny", "--estimators", "odometry", "--seeds", "1",
+                 "--record-belief", "--cache", str(cache), "--out", str(tmp_path / "out"),
+                 "--workers", "1", "--no-progress"]) == 0
+    run = next((tmp_path / "out" / "runs").iterdir())
+    with np.load(run / BELIEF_FILE) as data:
+        arrays = {k: data[k] for k in data.files}
+    elsewhere = tmp_path / "elsewhere"
+    arrays["meta_episode_cache"] = np.array(str(elsewhere))
+    with open(run / BELIEF_FILE, "wb") as fh:
+        np.savez(fh, **arrays)
+    capsys.readouterr()
+    assert main(["animate", str(run), "--out", str(tmp_path / "a.gif")]) == 2
+    err = capsys.readouterr().err
+    assert "does not hold the run's episode" in err and err.count("\n") == 1
+    assert not elsewhere.exists() and not (tmp_path / "a.gif").exists()
+    assert main(["animate", str(run), "--out", str(tmp_path / "a.gif"), "--cache", str(cache)]) == 0

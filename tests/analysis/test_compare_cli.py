@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from synthetic_episode import make_episode
@@ -185,6 +187,9 @@ def fake_families(monkeypatch):
     monkeypatch.setattr(runner, "load_episode", load_episode)
     monkeypatch.setattr(compare, "check_scenario",
                         lambda s: None if parse_world_ref(s) else real_check(s))
+    real_setup = compare.scenario_setup
+    monkeypatch.setattr(compare, "scenario_setup",
+                        lambda s: load_episode(s, 0).setup if parse_world_ref(s) else real_setup(s))
     return fake
 
 
@@ -286,7 +291,13 @@ class Looker(_Sensing):
     uses = frozenset({Sensor.ODOMETRY, Sensor.CAMERA})
 
 
-def test_compare_prints_a_block_per_sensing_group_with_the_floor_row(tmp_path, episodes, capsys):
+def test_compare_prints_a_block_per_sensing_group_with_the_floor_row(tmp_path, episodes, capsys,
+                                                                     monkeypatch):
+    from analysis.commands import compare
+
+    # Seer and Looker declare sensors the synthetic log lacks (compare refuses that: see
+    # test_bad_input); the grouping is what is tested here, so the sensor check is lifted.
+    monkeypatch.setattr(compare, "check_sensors", lambda estimators, scenarios: None)
     loop, _ = episodes
     out = tmp_path / "out"
     code = main(["compare", "--scenarios", loop, "--estimators", f"{__name__}:Seer",
@@ -303,3 +314,18 @@ def test_compare_prints_a_block_per_sensing_group_with_the_floor_row(tmp_path, e
     rows = [line.split()[0] for line in ids.splitlines()[3:] if line.strip()]
     assert rows[:2] == ["seer", "odometry"] and "odometry (floor)" in ids
     assert "looker" not in ids and "seer" not in camera  # no row outside its group
+
+
+def test_a_family_given_by_an_absolute_path_is_expanded_and_loads(tmp_path):
+    from analysis.commands.compare import check_scenario, expand_families
+    from scenarios.spec_io import load_spec
+
+    src = Path(__file__).resolve().parents[2] / "scenarios" / "specs" / "families" / "rooms.toml"
+    fam = tmp_path / "fams" / "myrooms.toml"
+    fam.parent.mkdir()
+    fam.write_text(src.read_text().replace('name = "rooms"', 'name = "myrooms"'))
+    refs = expand_families([str(fam)], "test", 2)
+    assert refs == [f"{fam}:test:0", f"{fam}:test:1"]
+    for ref in refs:
+        check_scenario(ref)
+    assert load_spec(refs[0]).name == "myrooms-test-0"

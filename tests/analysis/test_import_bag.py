@@ -120,6 +120,14 @@ def test_bad_input_is_one_line_exit_2(tmp_path, bag, capsys):
     _fails(capsys, ["import", "bag", str(backwards), *TOPICS, "--out", str(out)],
            "odometry topic '/odom': stamps must increase, message 3")
     assert not out.exists()
+    for role, key in (("odometry", "odo"), ("truth", "truth")):
+        s = bag_writer.stream(n=6)
+        s[key] = s[key].copy()
+        s[key][3, 0] = np.nan
+        nan_bag = bag_writer.write_bag(tmp_path / f"nan-{role}.bag", "ros1", bag_writer.stream_topics("ros1", s))
+        _fails(capsys, ["import", "bag", str(nan_bag), *TOPICS, "--out", str(out)],
+               f"{role} message 3", "not finite")
+        assert not out.exists()
 
 
 def test_a_missing_argument_is_a_usage_error(capsys, bag):

@@ -47,7 +47,14 @@ def _other_seed(path):
     path.write_bytes(other.read_bytes())
 
 
-@pytest.mark.parametrize("damage", [_truncate, _flip, _empty, _tamper, _other_seed])
+def _folder(path):
+    """A folder where the entry's file belongs."""
+    path.unlink()
+    path.mkdir()
+    (path / "stray").write_text("x")
+
+
+@pytest.mark.parametrize("damage", [_truncate, _flip, _empty, _tamper, _other_seed, _folder])
 def test_a_damaged_cached_episode_is_named_and_recorded_again(tmp_path, damage):
     good = episode_for(SCENARIO, 0, tmp_path)
     path = cache_path(load_spec(SCENARIO), 0, tmp_path)
