@@ -32,6 +32,7 @@ import numpy as np
 import pandas as pd
 
 from analysis.io import atomic_write_text
+from analysis.run_checks import check_runs
 from analysis.tables import summarise
 
 __all__ = [
@@ -110,31 +111,6 @@ class Tolerance:
     def allowance(self, metric: str, baseline: float) -> float:
         rel = self.relative_by_metric.get(metric, self.relative)
         return max(rel * abs(baseline), self.absolute_by_metric.get(metric, 0.0))
-
-
-def check_runs(runs: pd.DataFrame) -> None:
-    """Refuse (``ValueError``, one line) a runs table the gate cannot average honestly.
-
-    Every row needs an ``estimator``, a ``scenario`` and a whole-number ``seed`` >= 0, and no two
-    rows may share an (estimator, scenario, seed): a copied row would weigh a seed twice.
-    """
-    for column in ("estimator", "scenario", "seed"):
-        if column not in runs.columns:
-            raise ValueError(f"runs table lacks column {column!r}")
-    seeds = pd.to_numeric(runs["seed"], errors="coerce").to_numpy(dtype=float)
-    bad = ~np.isfinite(seeds) | (seeds < 0) | (seeds != np.round(seeds))
-    if bad.any():
-        i = int(np.flatnonzero(bad)[0])
-        raise ValueError(f"runs table row {i + 1}: seed must be a whole number >= 0, "
-                         f"got {runs['seed'].iloc[i]!r}")
-    key = pd.DataFrame({"estimator": runs["estimator"].astype(str),
-                        "scenario": runs["scenario"].astype(str), "seed": seeds})
-    dup = key.duplicated(keep=False).to_numpy()
-    if dup.any():
-        r = key[dup].iloc[0]
-        raise ValueError(
-            f"runs table: {int(dup.sum())} rows share estimator {r.estimator!r}, scenario "
-            f"{r.scenario!r}, seed {int(r.seed)} (a run counted twice); one row per run")
 
 
 def _all_finite(runs: pd.DataFrame) -> dict[tuple[str, str, str], bool]:

@@ -24,7 +24,6 @@ id; only temporaries whose writer is gone are removed as stale.
 from __future__ import annotations
 
 import contextlib
-import csv
 import fcntl
 import functools
 import json
@@ -45,6 +44,7 @@ import numpy as np
 import pandas as pd
 
 from analysis.io import atomic_write_text
+from analysis.run_checks import check_record, check_table
 from ratslam2.angles import wrap_angle
 from ratslam2.paths import inside, safe_name
 
@@ -481,7 +481,7 @@ def load_runs(out_dir: str | os.PathLike) -> pd.DataFrame:
     missing = [c for c in _REQUIRED_COLUMNS if c not in frame.columns]
     if missing and len(frame.columns):
         raise ValueError(f"{path}: missing column {missing[0]!r} (expected {', '.join(RUNS_COLUMNS)})")
-    _check_rows(path, frame)
+    check_table(path, frame, _STRING_COLUMNS)
     for column in ("family", "split", "sensors"):
         if column in frame:
             frame[column] = frame[column].fillna("")
@@ -489,27 +489,6 @@ def load_runs(out_dir: str | os.PathLike) -> pd.DataFrame:
 
 
 _REQUIRED_COLUMNS = ("run_id", "estimator", "scenario", "seed", "ate_m")
-
-
-def _check_rows(path: Path, frame: pd.DataFrame) -> None:
-    """Refuse a runs table with a row cut short (fewer fields than the header: a file cut mid-row)
-    or with text where a number belongs (``ate_m = lots``)."""
-    with open(path, newline="", encoding="utf-8") as fh:
-        rows = csv.reader(fh)
-        width = len(next(rows, []))
-        for i, row in enumerate(rows, start=2):
-            if row and len(row) != width:
-                raise ValueError(f"{path}: line {i} has {len(row)} fields, the header {width} "
-                                 "(a row cut short or run on)")
-    for column in frame.columns:
-        if column in _STRING_COLUMNS or pd.api.types.is_numeric_dtype(frame[column]):
-            continue
-        text = frame[column].astype(str).str.strip()
-        numbers = pd.to_numeric(frame[column], errors="coerce")
-        bad = numbers.isna() & frame[column].notna() & ~text.str.lower().isin(["", "nan"])
-        if bad.any():
-            i = int(np.flatnonzero(bad.to_numpy())[0])
-            raise ValueError(f"{path}: row {i + 1}: {column} must be a number, got {frame[column].iloc[i]!r}")
 
 
 def _run_file(out_dir: str | os.PathLike, run_id: str, name: str) -> Path:
@@ -537,18 +516,8 @@ def load_run(out_dir: str | os.PathLike, run_id: str) -> dict:
         raise FileNotFoundError(f"{path}: no such run") from None
     except (ValueError, UnicodeDecodeError) as exc:
         raise ValueError(f"{path}: not a readable run record ({' '.join(str(exc).split())})") from None
-    if not isinstance(record, dict):
-        raise ValueError(f"{path}: a run record is a JSON object, got a {type(record).__name__}")
-    missing = [k for k in _RECORD_KEYS if k not in record]
-    if missing:
-        raise ValueError(f"{path}: the run record lacks {missing[0]!r} (has {', '.join(record) or 'nothing'})")
-    if not isinstance(record["estimator"], dict) or not isinstance(record.get("kidnap_events", []), list):
-        raise ValueError(f"{path}: the run record's estimator must be an object and kidnap_events a list")
+    check_record(path, record)
     return record
-
-
-#: What every run record holds (``run.json``), read by the report and ``animate``.
-_RECORD_KEYS = ("run_id", "estimator", "scenario", "seed", "spec_hash")
 
 
 def load_trajectory(out_dir: str | os.PathLike, run_id: str) -> pd.DataFrame:

@@ -153,21 +153,29 @@ def test_builtin_classes_satisfy_the_registry_protocol():
 
 
 def test_preset_of_the_wrong_type_is_named():
+    from dataclasses import dataclass
+
     from ratslam2.contract import family_problems
+
+    @dataclass(frozen=True)
+    class Cfg:
+        gain: float = 1.0
 
     class Wrong:
         name = "w"
         uses = frozenset({Sensor.ODOMETRY})
-        config_class = dict
-        presets = {"default": {}, "odd": 3}
+        config_class = Cfg
+        presets = {"default": Cfg(), "odd": 3}
 
         def reset(self, pose, seed, setup): ...
 
         def step(self, step): ...
 
-    assert family_problems(Wrong) == ["presets 'odd' are not dict instances"]
-    Wrong.presets = {"odd": {}}
+    assert family_problems(Wrong) == ["presets 'odd' are not Cfg instances"]
+    Wrong.presets = {"odd": Cfg()}
     assert family_problems(Wrong) == ["presets must include 'default', got 'odd'"]
+    Wrong.config_class, Wrong.presets = int, {}  # a class, but no configuration: refused at load
+    assert family_problems(Wrong) == ["config_class must be a dataclass or None, got <class 'int'>"]
 
 
 def test_noise_section_is_one_nested_table_in_params(tmp_path):
