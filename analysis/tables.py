@@ -143,7 +143,8 @@ def summarise(runs: pd.DataFrame, estimators: Sequence[str] | None = None) -> pd
                 else np.empty(0)
             )
             row[f"{metric}_mean"] = float(values.mean()) if values.size else math.nan
-            row[f"{metric}_std"] = float(values.std(ddof=1)) if values.size > 1 else math.nan
+            with np.errstate(invalid="ignore"):  # an infinite value: its std is NaN, quietly
+                row[f"{metric}_std"] = float(values.std(ddof=1)) if values.size > 1 else math.nan
             row[f"{metric}_n"] = int(values.size)
         for count in ("kidnaps", "kidnaps_recovered"):
             col = pd.to_numeric(group[count], errors="coerce") if count in group else pd.Series([0])
