@@ -384,7 +384,8 @@ def _reuse_line(total: int, reused: int, other_code: int, rerun: bool) -> str:
     """The one line :func:`run_many` reports about resuming."""
     if rerun:
         return f"running all {total} runs again (--rerun)"
-    text = f"reusing {reused} of {total} finished runs (same configuration and code)"
+    text = (f"reusing {reused} of {total} runs (finished before with the same configuration "
+            "and code)")
     if other_code:
         text += (f"; {other_code} finished with this configuration but other code (or before runs "
                  "carried a code key) run again")

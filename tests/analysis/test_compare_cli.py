@@ -26,7 +26,7 @@ def test_compare_prints_one_table_per_scenario_and_writes_results(tmp_path, epis
                  "--seeds", "2", "--out", str(out), "--workers", "1", "--no-progress"])
     assert code == 0
     first, text = capsys.readouterr().out.split("\n", 1)
-    assert first == "reusing 0 of 8 finished runs (same configuration and code)"
+    assert first == "reusing 0 of 8 runs (finished before with the same configuration and code)"
     runs = load_runs(out)
     assert len(runs) == 2 * 2 * 2
     # Both blocks, both estimators, each with its seed count and the kidnap column.
@@ -49,7 +49,7 @@ def test_compare_prints_one_table_per_scenario_and_writes_results(tmp_path, epis
     assert main(["compare", "--scenarios", loop, clean, "--estimators", "odometry", "odometry:no-covariance",
                  "--seeds", "2", "--out", str(out), "--workers", "1", "--no-progress"]) == 0
     first, again = capsys.readouterr().out.split("\n", 1)
-    assert first.startswith("reusing 8 of 8 finished runs") and again == text
+    assert first.startswith("reusing 8 of 8 runs") and again == text
 
 
 def _assert_failed_cleanly(capsys, code, out, pattern):

@@ -59,18 +59,18 @@ def _keys(tmp_path):
 
 def test_unchanged_code_reuses_every_run_and_edited_code_runs_again(world, capsys):
     tmp_path, ep = world
-    assert _compare(tmp_path, ep, capsys) == ["reusing 0 of 2 finished runs (same configuration and code)"]
+    assert _compare(tmp_path, ep, capsys) == ["reusing 0 of 2 runs (finished before with the same configuration and code)"]
     first = _keys(tmp_path)
-    assert _compare(tmp_path, ep, capsys)[0].startswith("reusing 2 of 2 finished runs")
+    assert _compare(tmp_path, ep, capsys)[0].startswith("reusing 2 of 2 runs")
     (tmp_path / "unrelated.py").write_text("X = 2  # an unrelated edit\n")
-    assert _compare(tmp_path, ep, capsys)[0].startswith("reusing 2 of 2 finished runs")
+    assert _compare(tmp_path, ep, capsys)[0].startswith("reusing 2 of 2 runs")
 
     # the estimator's configuration is unchanged (it has none); its code changes
     source = (tmp_path / "keyed_mod.py").read_text()
     (tmp_path / "keyed_mod.py").write_text(source.replace("compose(step.odometry)",
                                                           "compose(step.odometry)  # edited"))
     line = _compare(tmp_path, ep, capsys)[0]
-    assert line.startswith("reusing 0 of 2 finished runs") and "2 finished with this configuration but other code" in line
+    assert line.startswith("reusing 0 of 2 runs") and "2 finished with this configuration but other code" in line
     second = _keys(tmp_path)
     assert len(set(second)) == 1 and set(second) != set(first)
 
