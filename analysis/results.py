@@ -44,6 +44,7 @@ import numpy as np
 import pandas as pd
 
 from analysis.io import atomic_write_text
+from analysis.run_checks import check_record, check_table
 from ratslam2.angles import wrap_angle
 from ratslam2.paths import inside, safe_name
 
@@ -197,7 +198,8 @@ def read_tum(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _plain(value: Any) -> Any:
-    """JSON-safe: NaN/inf become null, numpy scalars become Python numbers."""
+    """JSON-safe: NaN becomes null, an infinity the string ``"inf"`` or ``"-inf"`` (read back by
+    ``float``, so a resumed run keeps it), numpy scalars become Python numbers."""
     if isinstance(value, Mapping):
         return {str(k): _plain(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
@@ -206,6 +208,8 @@ def _plain(value: Any) -> Any:
         return int(value)
     if isinstance(value, (float, np.floating)):
         f = float(value)
+        if math.isinf(f):
+            return "inf" if f > 0 else "-inf"
         return f if math.isfinite(f) else None
     if isinstance(value, np.bool_):
         return bool(value)
@@ -238,7 +242,7 @@ def row_from_record(record: Mapping[str, Any]) -> dict[str, Any]:
     nan = float("nan")
 
     def num(v):
-        return nan if v is None else float(v)
+        return nan if v is None else float(v)  # "inf" / "-inf" as written by _plain
 
     return {
         "run_id": record["run_id"],
@@ -327,7 +331,17 @@ def folder_lock(out_dir: str | os.PathLike) -> Iterator[None]:
     """Hold the exclusive lock of a results folder (``OUT/.lock``, ``flock``) for the block."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    with open(out / ".lock", "a+b") as fh:
+    path = out / ".lock"
+    try:  # never through a link: a .lock that points elsewhere would be written outside OUT
+        fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_CLOEXEC, 0o666)
+    except OSError as exc:
+        if path.is_symlink():
+            raise ValueError(f"{path} is a symbolic link; a results folder's lock must be a plain "
+                             "file (remove it)") from None
+        raise
+    with os.fdopen(fd, "a+b") as fh:
+        if not os.path.samestat(os.fstat(fh.fileno()), os.lstat(path)) or not path.is_file():
+            raise ValueError(f"{path} is not a plain file; a results folder's lock must be one")
         fcntl.flock(fh.fileno(), fcntl.LOCK_EX)
         try:
             yield
@@ -467,6 +481,7 @@ def load_runs(out_dir: str | os.PathLike) -> pd.DataFrame:
     missing = [c for c in _REQUIRED_COLUMNS if c not in frame.columns]
     if missing and len(frame.columns):
         raise ValueError(f"{path}: missing column {missing[0]!r} (expected {', '.join(RUNS_COLUMNS)})")
+    check_table(path, frame, _STRING_COLUMNS)
     for column in ("family", "split", "sensors"):
         if column in frame:
             frame[column] = frame[column].fillna("")
@@ -496,11 +511,13 @@ def load_run(out_dir: str | os.PathLike, run_id: str) -> dict:
     """The record (``run.json``) of one run; ``run_id`` may not lead outside ``OUT/runs``."""
     path = _run_file(out_dir, run_id, "run.json")
     try:
-        return json.loads(path.read_text())
+        record = json.loads(path.read_text())
     except FileNotFoundError:
         raise FileNotFoundError(f"{path}: no such run") from None
     except (ValueError, UnicodeDecodeError) as exc:
         raise ValueError(f"{path}: not a readable run record ({' '.join(str(exc).split())})") from None
+    check_record(path, record)
+    return record
 
 
 def load_trajectory(out_dir: str | os.PathLike, run_id: str) -> pd.DataFrame:

@@ -1,7 +1,8 @@
 """``ratslam2 compare``: run estimators on scenarios over seeds and print the comparison table.
 
-Runs every (estimator, scenario, seed) with :func:`analysis.runner.run_many` (resuming finished
-runs), writes the results folder (``OUT/runs.csv`` and ``OUT/runs/<run_id>/``), and prints, per
+Runs every (estimator, scenario, seed) with :func:`analysis.runner.run_many` (resuming runs
+finished with the same configuration and code, and saying in one line how many; ``--rerun``
+runs them all again), writes the results folder (``OUT/runs.csv`` and ``OUT/runs/<run_id>/``), and prints, per
 sensing group (:mod:`analysis.groups`: what the estimators sense; dead reckoning repeated as
 each group's floor row) and scenario, the mean ± std over seeds of ATE, heading RMSE, final
 error, kidnaps recovered (k/n), steps to recover and ms per step, estimators in the order given.
@@ -69,6 +70,10 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="also write each run's belief per step (OUT/runs/<run_id>/belief.npz: grid, particles "
         "or covariance, for `ratslam2 animate`); finished runs without one are run again",
     )
+    p.add_argument(
+        "--rerun", action="store_true",
+        help="run every run again, even those finished with the same configuration and code",
+    )
     p.set_defaults(func=run)
 
 
@@ -100,6 +105,27 @@ def scenario_setup(scenario: str):
     from scenarios.spec_io import load_spec
 
     return setup_for(load_spec(scenario))
+
+
+def check_sensors(estimators, scenarios: list[str]) -> None:
+    """Build every named estimator and refuse (``ValueError``, one line) one that uses a sensor a
+    scenario lacks, before anything runs or is written."""
+    from analysis.estimators import runs_on, setup_sensors
+
+    built = []
+    for spec in estimators:
+        try:
+            built.append(spec.build())
+        except (Exception, SystemExit, GeneratorExit) as exc:  # a user's constructor
+            raise ValueError(f"estimator {spec.label!r}: building it: {type(exc).__name__}: {exc}") from None
+    for scenario in scenarios:
+        setup = scenario_setup(scenario)
+        for spec, est in zip(estimators, built):
+            if not runs_on(est, setup):
+                lacks = sorted(str(getattr(u, "value", u)) for u in set(est.uses) - setup_sensors(setup))
+                has = sorted(str(getattr(u, "value", u)) for u in setup_sensors(setup))
+                raise ValueError(f"estimator {spec.label!r} uses {', '.join(lacks)}, which scenario "
+                                 f"{scenario!r} lacks (it has {', '.join(has)})")
 
 
 def default_runs(scenarios: list[str]):
@@ -267,6 +293,7 @@ def run(args: argparse.Namespace) -> int:
     for scenario in scenarios:  # every input checked before anything runs or is written
         check_scenario(scenario)
     if named:
+        check_sensors(named, scenarios)
         estimators, runs = named, {scenario: {est.label for est in named} for scenario in scenarios}
     else:  # the defaults, each where the scenario has the sensors it uses
         estimators, runs = default_runs(scenarios)
@@ -281,7 +308,7 @@ def run(args: argparse.Namespace) -> int:
     ]
     table = run_many(
         specs, args.out, workers=args.workers, progress=not args.no_progress, cache_dir=args.cache,
-        record_belief=args.record_belief,
+        record_belief=args.record_belief, rerun=args.rerun, report=print,
     )
     labels = [e.label for e in estimators]
     from analysis.report import record_order
