@@ -213,7 +213,9 @@ def _plain(value: Any) -> Any:
 
 
 def world_fields(scenario: str) -> dict[str, Any]:
-    """``family``, ``split`` and ``world`` of a world ref such as ``"rooms:test:7"``.
+    """``family``, ``split`` and ``world`` of a world ref such as ``"rooms:test:7"``; the family
+    carries the world's non-default axes (``"rooms+textured+panoramic"``), so tables keep each
+    appearance and camera apart.
 
     Parsed by ``scenarios.family.parse_world_ref`` (imported here, so this module works where the
     families are not installed); for any other scenario, or without that module, the family and
@@ -227,7 +229,8 @@ def world_fields(scenario: str) -> dict[str, Any]:
         ref = parse_world_ref(str(scenario))
     if ref is None:
         return {"family": "", "split": "", "world": float("nan")}
-    return {"family": str(ref.family), "split": str(ref.split), "world": int(ref.world)}
+    return {"family": str(getattr(ref, "label", ref.family)), "split": str(ref.split),
+            "world": int(ref.world)}
 
 
 def row_from_record(record: Mapping[str, Any]) -> dict[str, Any]:

@@ -110,11 +110,18 @@ class RangeSensorSetup:
 
 @dataclass(frozen=True)
 class CameraSetup:
-    """The forward camera: image size in pixels and horizontal field of view (rad)."""
+    """The camera: image size in pixels and horizontal field of view (rad); ``2 pi`` for a
+    panorama (columns spread evenly over 360 degrees, the centre column straight ahead, columns
+    left of centre to the robot's left, wrapping round at the edges)."""
 
     width: int
     height: int
     field_of_view: float
+
+    @property
+    def panoramic(self) -> bool:
+        """Whether the image is a 360-degree panorama (``field_of_view >= 2 pi - 1e-9``)."""
+        return self.field_of_view >= 2 * math.pi - 1e-9
 
 
 @dataclass(frozen=True)

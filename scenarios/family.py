@@ -8,6 +8,14 @@ the draw's generator is seeded by ``SeedSequence([family id, split code, world])
 family id taken from a SHA-256 of its name, so ``tune`` and ``test`` worlds come from separate
 streams and never coincide.
 
+Two paired axes change how a world looks and what the camera sees, never its geometry, route or
+noise: the appearance (``plain``, today's flat colours, or ``textured``, see
+:mod:`scenarios.appearance`) and the camera (``forward`` or ``panoramic``, see
+:mod:`scenarios.panorama`). A world reference names them as suffixes of the family:
+``rooms:test:7`` (plain, forward), ``rooms+textured:test:7``, ``rooms+panoramic:test:7``,
+``rooms+textured+panoramic:test:7`` (suffixes in any order, each at most once; ``+plain`` and
+``+forward`` name the defaults).
+
 Routes (``route.kind``)
 -----------------------
 - ``loops``: waypoints through random places in the arena; with probability ``route.revisit``
@@ -16,6 +24,9 @@ Routes (``route.kind``)
   steps (driven at ``route.speed``; ``STEPS_PER_LENGTH`` turns time into path length).
 - ``random_tour``: one ``random_tour`` segment of ``route.steps`` steps (the tour's waypoints are
   drawn at recording time from the run seed's world stream, and avoid clutter).
+- ``ratinabox``: a rat's foraging path from RatInABox (:mod:`scenarios.rat_route`), drawn with
+  the world, of the length ``route.steps`` aims at, inside ``route.margin`` and
+  ``route.clearance`` m from every pillar, as waypoints ``route.spacing`` m apart.
 
 Clutter is placed at recording time (from the run seed) and only random tours steer around it, so
 ``clutter.count`` above 0 needs ``route.kind = "random_tour"``.
@@ -33,7 +44,8 @@ from __future__ import annotations
 import hashlib
 import math
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
+from functools import lru_cache
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -42,7 +54,9 @@ import numpy as np
 
 from ratslam2.config import load_toml
 from ratslam2.paths import safe_name
-from scenarios.spec import Clutter, OdometrySpec, RobotSpec, ScenarioSpec, SensorsSpec
+from scenarios.appearance import APPEARANCES, Appearance
+from scenarios.spec import (CAMERA_KINDS, CameraSpec, Clutter, OdometrySpec, RobotSpec,
+                            ScenarioSpec, SensorsSpec)
 from scenarios.spec_io import _build
 from scenarios.validation import Color, SpecError, _number, _rgb
 
@@ -52,6 +66,7 @@ __all__ = ["Family", "WorldRef", "list_families", "load_family", "world_ref", "p
 #: Split name -> the code mixed into the draw's seed.
 SPLITS: dict[str, int] = {"tune": 0, "test": 1}
 KIDNAP_KINDS = ("none", "visited", "unvisited", "double")
+ROUTE_KINDS = ("loops", "random_tour", "ratinabox")
 STEPS_PER_LENGTH = 0.7  # share of a loops route's steps spent driving (the rest turning)
 DRAW_ATTEMPTS = 20  # draws of one world before giving up (each from its own child stream)
 
@@ -170,9 +185,11 @@ class ClutterDist:
 
 @dataclass(frozen=True)
 class RouteDist:
-    """The route: ``kind`` (``loops`` or ``random_tour``), target ``steps`` range, ``revisit`` (chance
-    0-1 the next place is an earlier one), ``speed`` (m/s), ``margin`` (m from the walls),
-    ``clearance`` (m from pillars), ``tolerance`` (m, waypoint reached), ``min_leg`` (m)."""
+    """The route: ``kind`` (``loops``, ``random_tour`` or ``ratinabox``), target ``steps`` range,
+    ``revisit`` (chance 0-1 the next place is an earlier one), ``speed`` (m/s), ``margin`` (m from
+    the walls), ``clearance`` (m from pillars), ``tolerance`` (m, waypoint reached), ``min_leg``
+    (m); for ``ratinabox``, ``spacing`` (m along the rat's path between waypoints) and
+    ``rat_scale`` (the arena is this many times a rat's box, see :mod:`scenarios.rat_route`)."""
 
     kind: str = "loops"
     steps: tuple[int, int] = (400, 900)
@@ -182,14 +199,19 @@ class RouteDist:
     clearance: float = 0.8
     tolerance: float = 0.2
     min_leg: float = 2.0
+    spacing: float = 0.5
+    rat_scale: float = 10.0
 
     def __post_init__(self) -> None:
-        if self.kind not in ("loops", "random_tour"):
-            raise SpecError("kind", f"must be one of 'loops', 'random_tour', got {self.kind!r}")
+        if self.kind not in ROUTE_KINDS:
+            raise SpecError("kind", f"must be one of {', '.join(map(repr, ROUTE_KINDS))}, "
+                            f"got {self.kind!r}")
         _range(self, "steps", lo=10, integer=True)
         _probability(self, "revisit")
         for name in ("speed", "margin", "clearance", "tolerance", "min_leg"):
             _number(self, name, lo=0, lo_open=name in ("speed", "tolerance"))
+        _number(self, "spacing", lo=0.1, hi=5.0)
+        _number(self, "rat_scale", lo=1.0, hi=100.0)
 
 
 @dataclass(frozen=True)
@@ -272,12 +294,34 @@ class Family:
         if r.speed > RobotSpec.max_speed:
             raise SpecError("route.speed", f"must be <= the robot's max_speed {RobotSpec.max_speed}")
 
-    def draw(self, split: str, world: int) -> ScenarioSpec:
-        """The scenario of world ``world`` (an integer >= 0) of split ``split`` (tune or test)."""
+    def draw(self, split: str, world: int, appearance: str = "plain",
+             camera: str = "forward") -> ScenarioSpec:
+        """The scenario of world ``world`` (an integer >= 0) of split ``split`` (tune or test),
+        with ``appearance`` (plain or textured) and ``camera`` (forward or panoramic).
+
+        The axes change only how the world looks and what the camera sees: the world is drawn
+        first, as a plain world with a forward camera, and the axes are applied to it, so one
+        world index has the same geometry, route, odometry noise and kidnaps under every
+        appearance and camera. A textured world's texture seed comes from a child stream of the
+        world's seed of its own, which no plain draw uses.
+        """
+        _check_axes(appearance, camera)
         if split not in SPLITS:
             raise ValueError(f"split must be one of {', '.join(SPLITS)}, got {split!r}")
         if isinstance(world, bool) or not isinstance(world, (int, np.integer)) or world < 0:
             raise ValueError(f"world must be an integer >= 0, got {world!r}")
+        spec = _draw_plain(self, split, int(world))
+        if (appearance, camera) == ("plain", "forward"):
+            return spec
+        fid = int.from_bytes(hashlib.sha256(self.name.encode()).digest()[:8], "little")
+        texture_ss = np.random.SeedSequence([fid, SPLITS[split], int(world)]).spawn(
+            DRAW_ATTEMPTS + 2)[-1]
+        seed = int(texture_ss.generate_state(1, np.uint64)[0] >> np.uint64(1))
+        name = "-".join([spec.name, *(a for a in (appearance, camera) if a not in ("plain", "forward"))])
+        about = f"{self.description} [{world_ref(self.name, split, int(world), appearance, camera)}]"
+        return replace(_with_axes(self, spec, appearance, camera, seed), name=name, description=about)
+
+    def _draw_plain(self, split: str, world: int) -> ScenarioSpec:
         fid = int.from_bytes(hashlib.sha256(self.name.encode()).digest()[:8], "little")
         from scenarios.family_draw import RouteError, draw_spec  # the drawing, kept apart from the schema
 
@@ -298,27 +342,88 @@ class Family:
                          f"{DRAW_ATTEMPTS} draws; lower route.clearance or pillars.count")
 
 
+@lru_cache(maxsize=512)
+def _draw_plain(fam: Family, split: str, world: int) -> ScenarioSpec:
+    """The plain, forward-camera draw of a world, remembered (a draw is a pure function of its
+    arguments, and a ``ratinabox`` route takes seconds)."""
+    return fam._draw_plain(split, world)
+
+
+def _check_axes(appearance: str, camera: str) -> None:
+    if appearance not in APPEARANCES:
+        raise ValueError(f"appearance must be one of {', '.join(APPEARANCES)}, got {appearance!r}")
+    if camera not in CAMERA_KINDS:
+        raise ValueError(f"camera must be one of {', '.join(CAMERA_KINDS)}, got {camera!r}")
+
+
+def _with_axes(fam: Family, spec: ScenarioSpec, appearance: str, camera: str,
+               texture_seed: int) -> ScenarioSpec:
+    """``spec`` (a plain world with the family's camera) under ``appearance`` and ``camera``."""
+    world, sensors = spec.world, spec.sensors
+    if appearance == "textured":
+        mirrored = fam.walls.mirror or fam.pillars.mirror
+        world = replace(world, appearance=Appearance(kind="textured", seed=texture_seed,
+                                                     symmetric=mirrored))
+    if camera == "panoramic":
+        cam = sensors.camera
+        sensors = replace(sensors, camera=CameraSpec(
+            enabled=cam.enabled, mount_height=cam.mount_height, far=cam.far, kind="panoramic"))
+    return replace(spec, world=world, sensors=sensors)
+
+
 @dataclass(frozen=True)
 class WorldRef:
-    """A reference ``FAMILY:SPLIT:WORLD`` to one drawn world."""
+    """A reference ``FAMILY[+AXIS...]:SPLIT:WORLD`` to one drawn world (see :func:`world_ref`)."""
 
     family: str
     split: str
     world: int
+    appearance: str = "plain"
+    camera: str = "forward"
+
+    @property
+    def label(self) -> str:
+        """The family with its non-default axes, e.g. ``"rooms+textured"``: what tables group by."""
+        return world_ref(self.family, self.split, self.world, self.appearance,
+                         self.camera).split(":")[0]
 
 
-def world_ref(family: str, split: str, world: int) -> str:
-    """``"FAMILY:SPLIT:WORLD"``, e.g. ``"rooms:test:7"``."""
-    return f"{family}:{split}:{int(world)}"
+def world_ref(family: str, split: str, world: int, appearance: str = "plain",
+              camera: str = "forward") -> str:
+    """``"FAMILY:SPLIT:WORLD"`` with the non-default axes as suffixes of the family, e.g.
+    ``"rooms:test:7"``, ``"rooms+textured:test:7"``, ``"rooms+textured+panoramic:test:7"``."""
+    _check_axes(appearance, camera)
+    axes = "".join(f"+{a}" for a in (appearance, camera) if a not in ("plain", "forward"))
+    return f"{family}{axes}:{split}:{int(world)}"
 
 
-_REF = re.compile(r"([A-Za-z0-9_.-]+):(tune|test):(\d+)")
+_REF = re.compile(r"([A-Za-z0-9_.-]+)((?:\+[A-Za-z0-9_.-]*)*):(tune|test):(\d+)")
+_AXES = {"plain": "appearance", "textured": "appearance", "forward": "camera",
+         "panoramic": "camera"}
 
 
 def parse_world_ref(text: str) -> WorldRef | None:
-    """The :class:`WorldRef` of ``text`` when it reads ``FAMILY:SPLIT:WORLD``, else None."""
+    """The :class:`WorldRef` of ``text`` when it reads ``FAMILY[+AXIS...]:SPLIT:WORLD``, else None.
+
+    The axes (``+plain`` or ``+textured``, ``+forward`` or ``+panoramic``) come in any order,
+    each axis at most once; a suffix that is neither, or a second value of one axis, raises
+    ValueError naming it.
+    """
     m = _REF.fullmatch(str(text).strip())
-    return WorldRef(m[1], m[2], int(m[3])) if m else None
+    if not m:
+        return None
+    axes: dict[str, str] = {}
+    for suffix in m[2].split("+")[1:]:
+        axis = _AXES.get(suffix)
+        if axis is None:
+            raise ValueError(f"world reference {text!r}: unknown axis {suffix!r}; allowed: "
+                             f"+plain or +textured (appearance), +forward or +panoramic (camera)")
+        if axis in axes:
+            raise ValueError(f"world reference {text!r}: the {axis} is given twice "
+                             f"({axes[axis]!r} and {suffix!r})")
+        axes[axis] = suffix
+    return WorldRef(m[1], m[3], int(m[4]), axes.get("appearance", "plain"),
+                    axes.get("camera", "forward"))
 
 
 def _families_dir() -> Path:

@@ -210,6 +210,21 @@ def _loops(fam, rng, plan: _Planner, start, steps: int, kind: str):
     return segments, events
 
 
+def _rat_route(fam, rng, plan: _Planner, start, steps: int) -> Waypoints:
+    """A ``ratinabox`` route: one waypoints segment along a RatInABox path from ``start``."""
+    from scenarios.family import STEPS_PER_LENGTH
+    from scenarios.rat_route import rat_waypoints
+
+    r = fam.route
+    length = steps * r.speed * fam.robot.dt * STEPS_PER_LENGTH
+    pts = rat_waypoints(tuple(plan.lo), tuple(plan.hi), plan.obstacles, r.clearance, start,
+                        length, r.spacing, r.rat_scale, rng)
+    legs = zip([start] + pts[:-1], pts)
+    if any(not plan.clear(a, b, extra=-r.clearance / 2) for a, b in legs):
+        raise RouteError("route: a leg of the rat's path cuts within half the clearance of a pillar")
+    return Waypoints(points=tuple(pts), speed=r.speed, tolerance=r.tolerance)
+
+
 def draw_spec(fam, rng: np.random.Generator, name: str, description: str,
               kind: str) -> ScenarioSpec:
     """One scenario of ``fam`` (see :mod:`scenarios.family`) with kidnaps of ``kind``, every
@@ -233,9 +248,23 @@ def draw_spec(fam, rng: np.random.Generator, name: str, description: str,
     r = fam.route
     plan = _Planner(fam, rng, w, h, landmarks)
     start = plan.place()
+    if r.kind == "ratinabox":  # outside the polygon RatInABox keeps round each pillar
+        from scenarios.rat_route import PILLAR_SIDES
+
+        reach = (fam.pillars.radius + r.clearance) / math.cos(math.pi / PILLAR_SIDES)
+        for _ in range(_TRIES):
+            if plan.clear(start, start, extra=reach - fam.pillars.radius - r.clearance + 0.01):
+                break
+            start = plan.place()
+        else:
+            raise RouteError("route: found no start clear of the pillars' walls")
     steps = int(rng.integers(r.steps[0], r.steps[1] + 1))
     segments, events = [], []
-    if r.kind == "random_tour":
+    if r.kind == "ratinabox":
+        segments = [_rat_route(fam, rng, plan, start, steps)]
+        first = segments[0].points[0]
+        heading = _r(math.degrees(math.atan2(first[1] - start[1], first[0] - start[0])), 1)
+    elif r.kind == "random_tour":
         segments.append(RandomTour(steps=steps, speed=r.speed, margin=r.margin,
                                    clearance=r.clearance, tolerance=r.tolerance))
         heading = _r(rng.uniform(-180, 180), 1)

@@ -1,4 +1,4 @@
-"""Sensors: the forward camera (TinyRenderer), the range-bearing landmark sensor, odometry noise.
+"""Sensors: the camera (TinyRenderer; forward or panoramic), the range-bearing landmark sensor, odometry noise.
 
 The pure parts (:func:`landmark_candidates`, :func:`noisy_odometry`) take every input as an argument;
 the PyBullet parts (:func:`render_camera`, :func:`line_of_sight`) take the client.
@@ -13,6 +13,7 @@ import numpy as np
 from ratslam2.interface import Pose2
 from ratslam2.setup import OdometryNoise
 from scenarios.bullet import BulletClient, pybullet
+from scenarios.panorama import render_panorama
 from scenarios.spec import CameraSpec, LandmarkSensorSpec
 
 __all__ = [
@@ -34,7 +35,11 @@ def vertical_fov_deg(horizontal_fov_deg: float, width: int, height: int) -> floa
 
 
 def render_camera(client: BulletClient, pose: Pose2, spec: CameraSpec) -> np.ndarray:
-    """The forward camera's image at ``pose``: shape ``(height, width, 3)``, uint8 RGB."""
+    """The camera's image at ``pose``: shape ``(height, width, 3)``, uint8 RGB (a panoramic
+    camera's: :func:`scenarios.panorama.render_panorama`)."""
+    if spec.panoramic:
+        return render_panorama(client, pose, spec.width, spec.height, spec.views,
+                               spec.mount_height, spec.far)
     c, s = math.cos(pose.theta), math.sin(pose.theta)
     eye = [pose.x + CAMERA_FORWARD_OFFSET * c, pose.y + CAMERA_FORWARD_OFFSET * s, spec.mount_height]
     target = [eye[0] + c, eye[1] + s, spec.mount_height]

@@ -114,7 +114,7 @@ def load_spec(name_or_path: str | Path) -> ScenarioSpec:
 
     ref = parse_world_ref(text)
     if ref is not None and not Path(text).is_file():
-        return load_family(ref.family).draw(ref.split, ref.world)
+        return load_family(ref.family).draw(ref.split, ref.world, ref.appearance, ref.camera)
     path = Path(text)
     if text.endswith(".toml") or path.is_file():
         if not path.is_file():

@@ -15,6 +15,8 @@ import numpy as np
 
 from scenarios.bullet import BulletClient, pybullet, quiet_c_output
 from scenarios.spec import StartPose, WorldSpec
+from scenarios.textured import (TextureLoader, texture_folder, textured_floor, textured_panel,
+                                textured_pillar)
 
 __all__ = [
     "World", "build_world", "place_clutter", "panel_colors", "segment_clearance", "WALL_THICKNESS",
@@ -62,7 +64,8 @@ def panel_colors(base: tuple[float, float, float], panels: int) -> np.ndarray:
     return np.where(odd, 0.7 * rgb + 0.3, rgb).clip(0.0, 1.0)
 
 
-def _walls(client: BulletClient, spec: WorldSpec) -> None:
+def _walls(client: BulletClient, spec: WorldSpec, loader: TextureLoader | None = None) -> None:
+    """The four walls of panels; with ``loader``, each panel's inner face is textured."""
     w, h, t, z = spec.width, spec.height, WALL_THICKNESS, spec.wall_height
     # (start, end) of each wall's centre line, running south, east, north, west.
     lines = [((-t, -t / 2), (w + t, -t / 2)), ((w + t / 2, -t), (w + t / 2, h + t)),
@@ -76,7 +79,14 @@ def _walls(client: BulletClient, spec: WorldSpec) -> None:
             c = a + along * (k + 0.5) * length / spec.wall_panels
             half_len = length / spec.wall_panels / 2
             half = [half_len, t / 2, z / 2] if abs(along[0]) > 0.5 else [t / 2, half_len, z / 2]
-            _box(client, [c[0], c[1], z / 2], half, [*colors[k], 1.0])
+            if loader is None:
+                _box(client, [c[0], c[1], z / 2], half, [*colors[k], 1.0])
+                continue
+            step = along * length / spec.wall_panels
+            inward = np.array([-along[1], along[0]]) * t / 2  # the walls run counter-clockwise
+            textured_panel(client, loader, spec.appearance, [c[0], c[1], z / 2], half,
+                           a + step * k, a + step * (k + 1), inward, z, tuple(colors[k]),
+                           (1, k, spec.wall_panels))
 
 
 def segment_clearance(a: np.ndarray, b: np.ndarray, obstacles: np.ndarray) -> float:
@@ -132,12 +142,30 @@ def build_world(client: BulletClient, spec: WorldSpec, start: StartPose,
     ----------
     rng : numpy.random.Generator
         The world stream (clutter placement and colours).
+
+    A textured world (``spec.appearance``) gets its wall panels, pillars and floor from
+    :mod:`scenarios.textured`, with the same collision shapes made in the same order and no
+    draw from ``rng``; clutter keeps its plain colours.
     """
+    if spec.appearance.textured:
+        with texture_folder() as folder:
+            return _build(client, spec, start, rng, TextureLoader(client, folder))
+    return _build(client, spec, start, rng, None)
+
+
+def _build(client: BulletClient, spec: WorldSpec, start: StartPose, rng: np.random.Generator,
+           loader: TextureLoader | None) -> World:
     with quiet_c_output():
         client.loadURDF("plane.urdf", [spec.width / 2, spec.height / 2, 0.0])
-    _walls(client, spec)
+    _walls(client, spec, loader)
     bodies: dict[int, int] = {}
     for lm in spec.landmarks:
+        if loader is not None:
+            # Turned to face away from the centre, so point-symmetric pillar pairs look alike.
+            yaw = math.atan2(lm.y - spec.height / 2, lm.x - spec.width / 2)
+            bodies[lm.id], _ = textured_pillar(client, loader, spec.appearance, lm.x, lm.y,
+                                               lm.radius, lm.height, lm.color, yaw)
+            continue
         vis = client.createVisualShape(pybullet.GEOM_CYLINDER, radius=lm.radius, length=lm.height,
                                        rgbaColor=[*lm.color, 1.0])
         col = client.createCollisionShape(pybullet.GEOM_CYLINDER, radius=lm.radius, height=lm.height)
@@ -149,6 +177,8 @@ def build_world(client: BulletClient, spec: WorldSpec, start: StartPose,
         rgb = rng.uniform(0.15, 0.95, size=3)
         _box(client, [x, y, spec.clutter.height / 2], [side / 2, side / 2, spec.clutter.height / 2],
              [*rgb, 1.0])
+    if loader is not None and spec.appearance.floor:
+        textured_floor(client, loader, spec.appearance, spec.width, spec.height)
     obstacles = np.concatenate([
         np.array([(lm.x, lm.y, lm.radius) for lm in spec.landmarks], dtype=float).reshape(-1, 3),
         np.column_stack([clutter[:, :2], clutter[:, 2] * math.sqrt(0.5)]) if len(clutter)

@@ -7,7 +7,9 @@ each group's floor row) and scenario, the mean ± std over seeds of ATE, heading
 error, kidnaps recovered (k/n), steps to recover and ms per step, estimators in the order given.
 
 ``--family NAME ... --split test --worlds N`` adds the worlds ``0..N-1`` of each scenario family
-(:func:`scenarios.family.world_ref`, e.g. ``rooms:test:7``), run like any scenario; their results
+(:func:`scenarios.family.world_ref`, e.g. ``rooms:test:7``), run like any scenario, under each
+``--appearance`` (plain, textured) and ``--camera`` (forward, panoramic) given (their product:
+``rooms+textured+panoramic:test:7``, tabled as family ``rooms+textured+panoramic``); their results
 are printed per family (:mod:`analysis.family_tables`: means over worlds with 95 % bootstrap
 intervals, recovery rates, robustness counts, paired comparisons within each sensing group on
 ATE and, where the family has kidnaps, the recovery rate) and written to
@@ -56,6 +58,16 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--family", nargs="+", metavar="FAMILY", default=None,
         help="scenario families whose drawn worlds to run as well (see `ratslam2 scenarios`); "
         "without --scenarios, only the families run",
+    )
+    p.add_argument(
+        "--appearance", nargs="+", metavar="APPEARANCE", default=None,
+        help="the families' appearances: plain and/or textured (default plain); each world runs "
+        "under each (same geometry, route and noise)",
+    )
+    p.add_argument(
+        "--camera", nargs="+", metavar="CAMERA", default=None,
+        help="the families' cameras: forward and/or panoramic (default forward); each world runs "
+        "with each",
     )
     p.add_argument("--split", default="test", help="the families' split: tune or test (default test)")
     p.add_argument("--worlds", type=int, default=20, help="worlds 0..N-1 of each family (default 20)")
@@ -138,12 +150,24 @@ MAX_SEEDS = 1000
 MAX_WORLDS = 10_000
 
 
-def expand_families(families: list[str], split: str, worlds: int) -> list[str]:
-    """The world refs ``FAMILY:SPLIT:i`` of each family for ``i`` in ``range(worlds)`` (in order).
+def expand_families(families: list[str], split: str, worlds: int,
+                    appearances: list[str] | None = None,
+                    cameras: list[str] | None = None) -> list[str]:
+    """The world refs of each family for ``i`` in ``range(worlds)``, under every appearance and
+    camera (their product; in the order family, appearance, camera, world): ``FAMILY:SPLIT:i``
+    for a plain world seen by the forward camera, else with the axes as suffixes
+    (``rooms+textured+panoramic:test:7``, :func:`scenarios.family.world_ref`).
 
     Raises ``ValueError`` (one line) for a split other than tune/test, ``worlds < 1``, an unknown
-    family, or a build without :mod:`scenarios.family`.
+    family, appearance or camera, or a build without :mod:`scenarios.family`.
     """
+    appearances = list(dict.fromkeys(appearances or ["plain"]))
+    cameras = list(dict.fromkeys(cameras or ["forward"]))
+    for flag, values, allowed in (("--appearance", appearances, ("plain", "textured")),
+                                  ("--camera", cameras, ("forward", "panoramic"))):
+        for v in values:
+            if v not in allowed:
+                raise ValueError(f"{flag} must be one or more of {', '.join(allowed)}, got {v!r}")
     if split not in SPLITS:
         raise ValueError(f"--split must be one of {', '.join(SPLITS)}, got {split!r}")
     if isinstance(worlds, bool) or not isinstance(worlds, int) or not 1 <= worlds <= MAX_WORLDS:
@@ -160,7 +184,10 @@ def expand_families(families: list[str], split: str, worlds: int) -> list[str]:
             families_module.load_family(name)
         except (ValueError, OSError, KeyError) as exc:
             raise ValueError(f"--family {name!r}: {exc}") from None
-        refs += [families_module.world_ref(name, split, i) for i in range(worlds)]
+        for appearance in appearances:
+            for camera in cameras:
+                axes = () if (appearance, camera) == ("plain", "forward") else (appearance, camera)
+                refs += [families_module.world_ref(name, split, i, *axes) for i in range(worlds)]
     return refs
 
 
@@ -255,7 +282,7 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError(f"--seeds must be in 1..{MAX_SEEDS}, got {args.seeds}")
     if args.workers is not None and args.workers < 1:
         raise ValueError(f"--workers must be >= 1, got {args.workers}")
-    refs = expand_families(args.family or [], args.split, args.worlds)
+    refs = expand_families(args.family or [], args.split, args.worlds, args.appearance, args.camera)
     if args.scenarios is None and not refs:
         from scenarios.spec import DEFAULT_SCENARIOS
 

@@ -1,6 +1,6 @@
 """``ratslam2 scenarios list | record NAME... [--seed N...] [--workers W] |
 show NAME [--seed N] [--out PNG] |
-draw FAMILY --split S --world N [--out TOML]``.
+draw FAMILY --split S --world N [--appearance A] [--camera C] [--out TOML]``.
 
 NAME is a shipped scenario, a spec ``.toml`` or a drawn world ``FAMILY:SPLIT:WORLD``.
 """
@@ -44,6 +44,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     draw.add_argument("--split", choices=("tune", "test"), required=True,
                       help="tune (for choosing constants) or test (for tables and claims)")
     draw.add_argument("--world", type=int, required=True, help="world index (>= 0)")
+    draw.add_argument("--appearance", default="plain",
+                      help="plain (default) or textured: the same world, textured")
+    draw.add_argument("--camera", default="forward",
+                      help="forward (default) or panoramic: the same world, seen all round")
     draw.add_argument("--out", type=Path, default=None,
                       help="spec .toml to write (default FAMILY-SPLIT-WORLD.toml)")
     draw.set_defaults(func=run_draw)
@@ -151,11 +155,11 @@ def run_draw(args: argparse.Namespace) -> int:
     from scenarios.spec_io import spec_to_toml
 
     fam = load_family(args.family)
-    spec = fam.draw(args.split, args.world)
+    spec = fam.draw(args.split, args.world, args.appearance, args.camera)
     out = args.out or Path(f"{spec.name}.toml")
     if out.is_dir():
         out = out / f"{spec.name}.toml"
-    ref = world_ref(fam.name, args.split, args.world)
+    ref = world_ref(fam.name, args.split, args.world, args.appearance, args.camera)
     atomic_write_text(out, spec_to_toml(spec, header=f"World {ref}, drawn by `ratslam2 scenarios draw`."))
     print(f"wrote {out} ({ref}, spec hash {spec.hash})")
     return 0
