@@ -281,14 +281,15 @@ class CameraSpec:
         if self.width < 2 * self.views:
             raise SpecError("width", f"= {self.width} must be >= 2 columns per view "
                             f"({2 * self.views} for {self.views} views)")
-        # Rows span tan(elevation) in [-t, t] with square pixels at the horizon; each view must
-        # cover t / cos(half a view) within a 150-degree vertical field.
+        # Rows span tan(elevation) in [-t, t] with square pixels at the horizon: at most +-60
+        # degrees, and each view must cover t / cos(half a view) within a 150-degree field.
         t = self.height * math.pi / self.width
-        if t / math.cos(math.pi / self.views) > math.tan(math.radians(75.0)):
+        if t > math.tan(math.radians(60.0)) or (
+                t / math.cos(math.pi / self.views) > math.tan(math.radians(75.0))):
             raise SpecError("height", f"= {self.height} is too tall for a {self.width}-column "
-                            f"panorama of {self.views} views (rows would span "
-                            f"+-{math.degrees(math.atan(t)):.0f} degrees; the views cannot cover "
-                            "it): lower height or raise width or views")
+                            f"panorama of {self.views} views: its rows would span "
+                            f"+-{math.degrees(math.atan(t)):.0f} degrees of elevation (at most "
+                            f"+-60, and {self.views} views cover less): lower height or raise width")
 
     @property
     def panoramic(self) -> bool:

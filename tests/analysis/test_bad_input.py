@@ -58,6 +58,17 @@ SPECS = {
     "kidnap-pose-missing": TINY + '\n[[events]]\nkind = "kidnap"\nstep = 5\nto = "pose"\n',
     "malformed-toml": 'name = "tiny\n[world',
     "not-a-table": "trajectory = 3\n" + TINY,
+    "appearance-unknown": _spec("height = 6.0", 'height = 6.0\nappearance = { kind = "shiny" }'),
+    "texture-kind-unknown": _spec("height = 6.0", 'height = 6.0\nappearance = { kind = "textured", '
+                                  'kinds = ["marble"] }'),
+    "texels-zero": _spec("height = 6.0", 'height = 6.0\nappearance = { kind = "textured", '
+                         'texels_per_m = 0.0 }'),
+    "texture-contrast-huge": _spec("height = 6.0", 'height = 6.0\nappearance = { contrast = 3.0 }'),
+    "camera-kind-unknown": _spec("width = 32", 'kind = "fisheye"\nwidth = 32'),
+    "panorama-two-views": _spec("width = 32", 'kind = "panoramic"\nviews = 2\nwidth = 32'),
+    "panorama-too-tall": _spec("width = 32", 'kind = "panoramic"\nwidth = 32'),
+    "panorama-fov": _spec("width = 32", 'kind = "panoramic"\nfov_deg = 90.0\nwidth = 96'),
+    "views-on-forward": _spec("width = 32", "views = 4\nwidth = 32"),
 }
 FAMILIES = {
     "min-above-max": _spec("width = [10.0, 16.0]", "width = [16.0, 10.0]", ROOMS),
@@ -68,6 +79,8 @@ FAMILIES = {
     "negative-steps": _spec("steps = [450, 800]", "steps = [-5, 800]", ROOMS),
     "empty-range": _spec("height = [7.0, 11.0]", "height = []", ROOMS),
     "unknown-mode": _spec('modes = ["physics"]', 'modes = ["flying"]', ROOMS),
+    "rat-scale-zero": _spec('kind = "loops"', 'kind = "ratinabox"\nrat_scale = 0.0', ROOMS),
+    "rat-spacing-huge": _spec('kind = "loops"', 'kind = "ratinabox"\nspacing = 50.0', ROOMS),
 }
 GRIDS = {
     "params-not-table": 'scenarios = ["{ep}"]\nseeds = 1\n[[estimators]]\nestimator = "odometry"\nparams = 3\n',
@@ -206,6 +219,14 @@ CASES += [
     ("compare worlds huge", _cmp("--family", "rooms", "--worlds", "100000000")),
     ("compare world ref bad split", _cmp("--scenarios", "rooms:train:1")),
     ("compare world ref unknown family", _cmp("--scenarios", "nope:test:1")),
+    ("compare world ref unknown axis", _cmp("--scenarios", "rooms+shiny:test:1")),
+    ("compare world ref axis twice", _cmp("--scenarios", "rooms+textured+plain:test:1")),
+    ("compare unknown appearance", _cmp("--family", "rooms", "--worlds", "1", "--appearance", "shiny")),
+    ("compare unknown camera", _cmp("--family", "rooms", "--worlds", "1", "--camera", "fisheye")),
+    ("scenarios draw unknown appearance", ["scenarios", "draw", "rooms", "--split", "test", "--world",
+                                           "0", "--appearance", "shiny"]),
+    ("scenarios draw unknown camera", ["scenarios", "draw", "rooms", "--split", "test", "--world",
+                                       "0", "--camera", "fisheye"]),
     ("compare unknown option", _cmp("--bogus")),
     ("scenarios show unknown", ["scenarios", "show", "nope"]),
     ("scenarios record unknown", ["scenarios", "record", "nope"]),

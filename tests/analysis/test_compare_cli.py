@@ -301,3 +301,19 @@ def test_compare_prints_a_block_per_sensing_group_with_the_floor_row(tmp_path, e
     rows = [line.split()[0] for line in ids.splitlines()[3:] if line.strip()]
     assert rows[:2] == ["seer", "odometry"] and "odometry (floor)" in ids
     assert "looker" not in ids and "seer" not in camera  # no row outside its group
+
+
+def test_compare_expands_families_over_appearances_and_cameras():
+    from analysis.commands.compare import expand_families
+    from analysis.results import world_fields
+
+    refs = expand_families(["rooms"], "test", 2, ["plain", "textured"], ["forward", "panoramic"])
+    assert refs == ["rooms:test:0", "rooms:test:1", "rooms+panoramic:test:0", "rooms+panoramic:test:1",
+                    "rooms+textured:test:0", "rooms+textured:test:1",
+                    "rooms+textured+panoramic:test:0", "rooms+textured+panoramic:test:1"]
+    assert expand_families(["rooms"], "tune", 1, ["textured"]) == ["rooms+textured:tune:0"]
+    assert world_fields("rooms+textured+panoramic:test:4") == {
+        "family": "rooms+textured+panoramic", "split": "test", "world": 4}
+    assert world_fields("rooms:test:4")["family"] == "rooms"
+    with pytest.raises(ValueError, match="--appearance must be one or more of plain, textured"):
+        expand_families(["rooms"], "test", 1, ["glossy"])
