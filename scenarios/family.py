@@ -43,7 +43,6 @@ from __future__ import annotations
 
 import hashlib
 import math
-import re
 from dataclasses import dataclass, field, replace
 from functools import lru_cache
 from importlib import resources
@@ -54,11 +53,11 @@ import numpy as np
 
 from ratslam2.config import load_toml
 from ratslam2.paths import safe_name
-from scenarios.appearance import APPEARANCES, Appearance
-from scenarios.spec import (CAMERA_KINDS, CameraSpec, Clutter, OdometrySpec, RobotSpec,
-                            ScenarioSpec, SensorsSpec)
+from scenarios.appearance import Appearance
+from scenarios.spec import CameraSpec, Clutter, OdometrySpec, RobotSpec, ScenarioSpec, SensorsSpec
 from scenarios.spec_io import _build
 from scenarios.validation import Color, SpecError, _number, _rgb
+from scenarios.world_ref import WorldRef, _check_axes, parse_world_ref, world_ref
 
 __all__ = ["Family", "WorldRef", "list_families", "load_family", "world_ref", "parse_world_ref",
            "SPLITS"]
@@ -349,13 +348,6 @@ def _draw_plain(fam: Family, split: str, world: int) -> ScenarioSpec:
     return fam._draw_plain(split, world)
 
 
-def _check_axes(appearance: str, camera: str) -> None:
-    if appearance not in APPEARANCES:
-        raise ValueError(f"appearance must be one of {', '.join(APPEARANCES)}, got {appearance!r}")
-    if camera not in CAMERA_KINDS:
-        raise ValueError(f"camera must be one of {', '.join(CAMERA_KINDS)}, got {camera!r}")
-
-
 def _with_axes(fam: Family, spec: ScenarioSpec, appearance: str, camera: str,
                texture_seed: int) -> ScenarioSpec:
     """``spec`` (a plain world with the family's camera) under ``appearance`` and ``camera``."""
@@ -369,61 +361,6 @@ def _with_axes(fam: Family, spec: ScenarioSpec, appearance: str, camera: str,
         sensors = replace(sensors, camera=CameraSpec(
             enabled=cam.enabled, mount_height=cam.mount_height, far=cam.far, kind="panoramic"))
     return replace(spec, world=world, sensors=sensors)
-
-
-@dataclass(frozen=True)
-class WorldRef:
-    """A reference ``FAMILY[+AXIS...]:SPLIT:WORLD`` to one drawn world (see :func:`world_ref`)."""
-
-    family: str
-    split: str
-    world: int
-    appearance: str = "plain"
-    camera: str = "forward"
-
-    @property
-    def label(self) -> str:
-        """The family with its non-default axes, e.g. ``"rooms+textured"``: what tables group by."""
-        return world_ref(self.family, self.split, self.world, self.appearance,
-                         self.camera).split(":")[0]
-
-
-def world_ref(family: str, split: str, world: int, appearance: str = "plain",
-              camera: str = "forward") -> str:
-    """``"FAMILY:SPLIT:WORLD"`` with the non-default axes as suffixes of the family, e.g.
-    ``"rooms:test:7"``, ``"rooms+textured:test:7"``, ``"rooms+textured+panoramic:test:7"``."""
-    _check_axes(appearance, camera)
-    axes = "".join(f"+{a}" for a in (appearance, camera) if a not in ("plain", "forward"))
-    return f"{family}{axes}:{split}:{int(world)}"
-
-
-_REF = re.compile(r"([A-Za-z0-9_.-]+)((?:\+[A-Za-z0-9_.-]*)*):(tune|test):(\d+)")
-_AXES = {"plain": "appearance", "textured": "appearance", "forward": "camera",
-         "panoramic": "camera"}
-
-
-def parse_world_ref(text: str) -> WorldRef | None:
-    """The :class:`WorldRef` of ``text`` when it reads ``FAMILY[+AXIS...]:SPLIT:WORLD``, else None.
-
-    The axes (``+plain`` or ``+textured``, ``+forward`` or ``+panoramic``) come in any order,
-    each axis at most once; a suffix that is neither, or a second value of one axis, raises
-    ValueError naming it.
-    """
-    m = _REF.fullmatch(str(text).strip())
-    if not m:
-        return None
-    axes: dict[str, str] = {}
-    for suffix in m[2].split("+")[1:]:
-        axis = _AXES.get(suffix)
-        if axis is None:
-            raise ValueError(f"world reference {text!r}: unknown axis {suffix!r}; allowed: "
-                             f"+plain or +textured (appearance), +forward or +panoramic (camera)")
-        if axis in axes:
-            raise ValueError(f"world reference {text!r}: the {axis} is given twice "
-                             f"({axes[axis]!r} and {suffix!r})")
-        axes[axis] = suffix
-    return WorldRef(m[1], m[3], int(m[4]), axes.get("appearance", "plain"),
-                    axes.get("camera", "forward"))
 
 
 def _families_dir() -> Path:
