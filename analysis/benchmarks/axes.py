@@ -2,9 +2,10 @@
 
 ``record-axes`` records world ``rooms:test:0`` (quick: the ``tiny`` scenario) as plain and
 textured, with the forward and the panoramic camera (the same route, physics and noise each
-time), into a temporary cache, and prints the recording time per step of each and its ratio to
-plain + forward; then, in the same world, the cost of one camera frame alone of each, the
-minimum over three interleaved rounds of 40 frames (the least disturbed by other processes).
+time), and prints the recording cost per step of each and its ratio to plain + forward; then,
+in the same world, the cost of one camera frame alone of each. Costs are the process's CPU time
+(PyBullet's DIRECT client runs in it), the minimum over interleaved rounds (two recordings, three
+rounds of 40 frames), so other processes on the machine disturb them least.
 """
 
 from __future__ import annotations
@@ -56,11 +57,11 @@ def _frame_ms(spec, n: int = 40) -> float:
     try:
         build_world(client, spec.world, spec.robot.start, np.random.default_rng(0))
         s = spec.robot.start
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         for k in range(n):
             pose = Pose2(s.x, s.y, math.radians(s.theta_deg) + k * 0.157)
             render_camera(client, pose, spec.sensors.camera)
-        return (time.perf_counter() - t0) / n * 1e3
+        return (time.process_time() - t0) / n * 1e3
     finally:
         client.disconnect()
 
@@ -69,14 +70,16 @@ def _record_axes(quick: bool) -> list[BenchResult]:
     name = "tiny" if quick else "rooms:test:0"
     variants = axis_variants(name)
     b = "record-axes"
-    rows, per_step = [], {}
-    for axes, spec in variants.items():
-        t0 = time.perf_counter()
-        ep = record(spec, 0)
-        per_step[axes] = (time.perf_counter() - t0) / len(ep) * 1e3
-        shape = "x".join(map(str, ep.images.shape[1:3][::-1]))
+    rows, per_step, notes = [], dict.fromkeys(AXES, math.inf), {}
+    for _round in range(1 if quick else 2):
+        for axes, spec in variants.items():
+            t0 = time.process_time()
+            ep = record(spec, 0)
+            per_step[axes] = min(per_step[axes], (time.process_time() - t0) / len(ep) * 1e3)
+            notes[axes] = f"{len(ep)} steps, {'x'.join(map(str, ep.images.shape[1:3][::-1]))} px"
+    for axes in AXES:
         rows.append(BenchResult(b, f"record {name} {axes[0]} + {axes[1]}, per step",
-                                per_step[axes], "ms", f"{len(ep)} steps, {shape} px"))
+                                per_step[axes], "ms CPU", notes[axes]))
     base = per_step[("plain", "forward")]
     for axes in AXES[1:]:
         rows.append(BenchResult(b, f"{axes[0]} + {axes[1]} / plain + forward, recording",
@@ -86,7 +89,8 @@ def _record_axes(quick: bool) -> list[BenchResult]:
         for axes in AXES:
             frames[axes] = min(frames[axes], _frame_ms(variants[axes]))
     for axes in AXES:
-        rows.append(BenchResult(b, f"one camera frame, {axes[0]} + {axes[1]}", frames[axes], "ms"))
+        rows.append(BenchResult(b, f"one camera frame, {axes[0]} + {axes[1]}", frames[axes],
+                                "ms CPU"))
     for axes in AXES[1:]:
         rows.append(BenchResult(b, f"{axes[0]} + {axes[1]} / plain + forward, one frame",
                                 frames[axes] / frames[("plain", "forward")], "x"))

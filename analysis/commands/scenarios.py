@@ -82,7 +82,9 @@ def run_list(args: argparse.Namespace) -> int:
         lo, hi = fam.route.steps
         print(f"{name:18s} {','.join(fam.robot.modes):10s} {f'~{lo}-{hi}':>10s}  {fam.description}")
     print("~A-B: the steps of a world's route lie between A and B, drawn with the world")
-    print("worlds: FAMILY:tune:N (choose constants) or FAMILY:test:N (score), e.g. rooms:test:7")
+    print("worlds: FAMILY:tune:N (choose constants) or FAMILY:test:N (score), e.g. rooms:test:7;")
+    print("  the same world textured and/or seen all round: rooms+textured:test:7, "
+          "rooms+textured+panoramic:test:7")
     from scenarios.plaza import LOGS, load_log
 
     print(f"\n{'log':18s} {'mode':10s} {'steps':>6s}  description")
