@@ -129,11 +129,12 @@ def kidnap_columns(events) -> dict[str, int]:
 
 
 def _group(scenario: str) -> str:
-    """A family world's family and split (``rooms:test``), or the scenario itself."""
+    """A family world's family (with its non-default axes) and split (``rooms:test``,
+    ``rooms+textured:test``), or the scenario itself."""
     from scenarios.family import parse_world_ref
 
     ref = parse_world_ref(str(scenario))
-    return str(scenario) if ref is None else f"{ref.family}:{ref.split}"
+    return str(scenario) if ref is None else f"{ref.label}:{ref.split}"
 
 
 def run_closure_ceiling(args: ExperimentArgs) -> list[Path]:
