@@ -9,7 +9,7 @@ family id taken from a SHA-256 of its name, so ``tune`` and ``test`` worlds come
 streams and never coincide.
 
 Two paired axes change how a world looks and what the camera sees, never its geometry, route or
-noise: the appearance (``plain``, today's flat colours, or ``textured``, see
+noise (a family's ``[appearance]`` table sets its textured worlds' texture options): the appearance (``plain``, today's flat colours, or ``textured``, see
 :mod:`scenarios.appearance`) and the camera (``forward`` or ``panoramic``, see
 :mod:`scenarios.panorama`). A world reference names them as suffixes of the family:
 ``rooms:test:7`` (plain, forward), ``rooms+textured:test:7``, ``rooms+panoramic:test:7``,
@@ -267,10 +267,18 @@ class Family:
     robot: RobotDist = field(default_factory=RobotDist)
     sensors: SensorsSpec = field(default_factory=SensorsSpec)
     odometry: OdometrySpec = field(default_factory=OdometrySpec)
+    appearance: Appearance = field(default_factory=Appearance)
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or safe_name(self.name) != self.name:
             raise SpecError("name", f"must be letters, digits, '_', '.' or '-', got {self.name!r}")
+        if self.appearance.kind != "plain" or self.appearance.seed != 0:
+            raise SpecError("appearance", "sets a textured world's textures (kinds, texels_per_m, "
+                            "floor, symmetric, contrast); its kind and seed come from the world "
+                            "reference (+textured) and the draw")
+        if self.sensors.camera.panoramic:
+            raise SpecError("sensors.camera.kind", "is chosen by the world reference "
+                            "(+panoramic), not the family")
         p, a, r = self.pillars, self.arena, self.route
         w, h = a.width[0], a.height[0]  # the smallest arena must hold the most pillars
         free_w, free_h = w - 2 * p.margin, h - 2 * p.margin
@@ -353,9 +361,9 @@ def _with_axes(fam: Family, spec: ScenarioSpec, appearance: str, camera: str,
     """``spec`` (a plain world with the family's camera) under ``appearance`` and ``camera``."""
     world, sensors = spec.world, spec.sensors
     if appearance == "textured":
-        mirrored = fam.walls.mirror or fam.pillars.mirror
-        world = replace(world, appearance=Appearance(kind="textured", seed=texture_seed,
-                                                     symmetric=mirrored))
+        mirrored = fam.walls.mirror or fam.pillars.mirror or fam.appearance.symmetric
+        world = replace(world, appearance=replace(fam.appearance, kind="textured",
+                                                  seed=texture_seed, symmetric=mirrored))
     if camera == "panoramic":
         cam = sensors.camera
         sensors = replace(sensors, camera=CameraSpec(

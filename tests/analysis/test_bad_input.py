@@ -81,6 +81,9 @@ FAMILIES = {
     "unknown-mode": _spec('modes = ["physics"]', 'modes = ["flying"]', ROOMS),
     "rat-scale-zero": _spec('kind = "loops"', 'kind = "ratinabox"\nrat_scale = 0.0', ROOMS),
     "rat-spacing-huge": _spec('kind = "loops"', 'kind = "ratinabox"\nspacing = 50.0', ROOMS),
+    "family-texture-kind": ROOMS + '\n[appearance]\nkinds = ["marble"]\n',
+    "family-appearance-kind": ROOMS + '\n[appearance]\nkind = "textured"\n',
+    "family-panoramic": ROOMS + '\n[sensors.camera]\nkind = "panoramic"\n',
 }
 GRIDS = {
     "params-not-table": 'scenarios = ["{ep}"]\nseeds = 1\n[[estimators]]\nestimator = "odometry"\nparams = 3\n',

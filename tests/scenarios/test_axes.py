@@ -244,3 +244,14 @@ def test_a_textured_panoramic_world_drawn_to_toml_replays_bit_identically(paired
     a, b = record(back, 0), record(drawn, 0)
     for name in ("odometry", "truth", "landmarks", "images"):
         assert getattr(a, name).tobytes() == getattr(b, name).tobytes(), name
+
+
+def test_a_family_appearance_table_sets_its_textured_worlds_textures(paired, tmp_path):
+    path = tmp_path / "striped.toml"
+    path.write_text(PAIRED.replace('name = "paired"', 'name = "striped"')
+                    + '[appearance]\nkinds = ["stripes"]\ntexels_per_m = 16.0\n')
+    fam = load_family(path)
+    app = fam.draw("test", 0, "textured").world.appearance
+    assert (app.kind, app.kinds, app.texels_per_m, app.symmetric) == ("textured", ("stripes",), 16.0, False)
+    assert fam.draw("test", 0).world.appearance == Appearance()
+    assert load_family("aliased").draw("test", 0, "textured").world.appearance.symmetric
