@@ -217,8 +217,11 @@ def _rat_route(fam, rng, plan: _Planner, start, steps: int) -> Waypoints:
 
     r = fam.route
     length = steps * r.speed * fam.robot.dt * STEPS_PER_LENGTH
-    pts = rat_waypoints(tuple(plan.lo), tuple(plan.hi), plan.obstacles, r.clearance, start,
-                        length, r.spacing, r.rat_scale, rng)
+    try:
+        pts = rat_waypoints(tuple(plan.lo), tuple(plan.hi), plan.obstacles, r.clearance, start,
+                            length, r.spacing, r.rat_scale, rng)
+    except ValueError as exc:  # the rat was boxed in: draw the world again
+        raise RouteError(str(exc)) from None
     legs = zip([start] + pts[:-1], pts)
     if any(not plan.clear(a, b, extra=-r.clearance / 2) for a, b in legs):
         raise RouteError("route: a leg of the rat's path cuts within half the clearance of a pillar")

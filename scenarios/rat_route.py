@@ -24,11 +24,12 @@ import warnings
 
 import numpy as np
 
-__all__ = ["rat_waypoints", "RAT_DT", "PILLAR_SIDES"]
+__all__ = ["rat_waypoints", "RAT_DT", "RAT_SPEED", "PILLAR_SIDES"]
 
 RAT_DT = 0.05  # s, RatInABox's own default time step (its processes are integrated by Euler)
 PILLAR_SIDES = 12  # sides of the wall kept around each pillar
-MAX_RAT_STEPS = 200_000  # updates before giving up on reaching the route's length
+RAT_SPEED = 0.08  # m/s, RatInABox's default mean speed (in the rat's box)
+PATIENCE = 5.0  # updates allowed, as a multiple of those the length takes at that speed
 
 
 def _pillar_walls(x: float, y: float, reach: float) -> list[np.ndarray]:
@@ -87,14 +88,15 @@ def _run_agent(lo, hi, obstacles, clearance, start, length, scale) -> np.ndarray
         agent = Agent(env, params={"dt": RAT_DT, "save_history": False})
         agent.pos = np.array(start, dtype=float) * s
         points, travelled = [np.array(start, dtype=float)], 0.0
-        for _ in range(MAX_RAT_STEPS):
+        for _ in range(int(PATIENCE * length / scale / RAT_SPEED / RAT_DT) + 100):
             agent.update()
             p = np.asarray(agent.pos, dtype=float) * scale
             travelled += float(np.linalg.norm(p - points[-1]))
             points.append(p)
             if travelled >= length:
                 return np.asarray(points)
-    raise ValueError(f"route: the rat covered {travelled:.1f} m of {length:.1f} m")
+    raise ValueError(f"route: the rat covered {travelled:.1f} m of {length:.1f} m in the time "
+                     "allowed")
 
 
 def _resample(path: np.ndarray, spacing: float) -> list[tuple[float, float]]:
