@@ -173,7 +173,7 @@ def _posters(rng: np.random.Generator, h: int, w: int) -> np.ndarray:
         elif shape == 1:
             mask = (np.abs(xx - cx) < r) & (np.abs(yy - cy) < r * rng.uniform(0.3, 1.0))
         else:
-            mask = (yy > cy - r) & (np.abs(xx - cx) < (yy - (cy - r)) / 2)  & (yy < cy + r)
+            mask = (yy > cy - r) & (yy < cy + r) & (np.abs(xx - cx) < (yy - (cy - r)) / 2)
         out[mask] = rng.uniform(0.3, 1.0)
     return out
 

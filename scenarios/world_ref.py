@@ -41,13 +41,13 @@ class WorldRef:
                          self.camera).split(":")[0]
 
 
-def world_ref(family: str, split: str, world: int, appearance: str = "plain",
+def world_ref(family: str, split: str, index: int, appearance: str = "plain",
               camera: str = "forward") -> str:
     """``"FAMILY:SPLIT:WORLD"`` with the non-default axes as suffixes of the family, e.g.
     ``"rooms:test:7"``, ``"rooms+textured:test:7"``, ``"rooms+textured+panoramic:test:7"``."""
     _check_axes(appearance, camera)
     axes = "".join(f"+{a}" for a in (appearance, camera) if a not in ("plain", "forward"))
-    return f"{family}{axes}:{split}:{int(world)}"
+    return f"{family}{axes}:{split}:{int(index)}"
 
 
 _REF = re.compile(r"([A-Za-z0-9_.-]+)((?:\+[A-Za-z0-9_.-]*)*):(tune|test):(\d+)")
