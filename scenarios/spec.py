@@ -2,9 +2,10 @@
 
 A spec is written in TOML (see ``scenarios/specs/*.toml``; copy one and edit it) and loaded with
 :func:`scenarios.spec_io.load_spec`. Every table maps onto one frozen dataclass below (the
-trajectory segments and kidnap events: :mod:`scenarios.route`); an unknown key, a value out of
-range or a landmark outside the arena raises one ``ValueError`` naming the field's full path, for
-example ``world.landmarks[2].x``.
+trajectory segments and kidnap events: :mod:`scenarios.route`; ``[world.appearance]``:
+:mod:`scenarios.appearance`; ``[sensors.camera]``: :mod:`scenarios.camera`); an unknown key, a
+value out of range or a landmark outside the arena raises one ``ValueError`` naming the field's
+full path, for example ``world.landmarks[2].x``.
 
 Coordinates
 -----------
