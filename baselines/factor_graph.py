@@ -266,7 +266,6 @@ class FactorGraph:
             # start the new pose where they put it (the robust kernel then lets the graph agree).
             lm = np.array([self._isam.calculateEstimatePoint2(L(o.id)) for o in known])
             z = np.array([[o.range, o.bearing] for o in known])
-            zhat = observation_model(guess, lm)
             sb, sr = self._meas_sigmas
             chi = self._chi(guess, lm, z)
             if chi > cfg.reinit_threshold:

@@ -8,6 +8,14 @@ the draw's generator is seeded by ``SeedSequence([family id, split code, world])
 family id taken from a SHA-256 of its name, so ``tune`` and ``test`` worlds come from separate
 streams and never coincide.
 
+Two paired axes change how a world looks and what the camera sees, never its geometry, route or
+noise (a family's ``[appearance]`` table sets its textured worlds' texture options): the appearance (``plain``, today's flat colours, or ``textured``, see
+:mod:`scenarios.appearance`) and the camera (``forward`` or ``panoramic``, see
+:mod:`scenarios.panorama`). A world reference names them as suffixes of the family:
+``rooms:test:7`` (plain, forward), ``rooms+textured:test:7``, ``rooms+panoramic:test:7``,
+``rooms+textured+panoramic:test:7`` (suffixes in any order, each at most once; ``+plain`` and
+``+forward`` name the defaults).
+
 Routes (``route.kind``)
 -----------------------
 - ``loops``: waypoints through random places in the arena; with probability ``route.revisit``
@@ -16,6 +24,9 @@ Routes (``route.kind``)
   steps (driven at ``route.speed``; ``STEPS_PER_LENGTH`` turns time into path length).
 - ``random_tour``: one ``random_tour`` segment of ``route.steps`` steps (the tour's waypoints are
   drawn at recording time from the run seed's world stream, and avoid clutter).
+- ``ratinabox``: a rat's foraging path from RatInABox (:mod:`scenarios.rat_route`), drawn with
+  the world, of the length ``route.steps`` aims at, inside ``route.margin`` and
+  ``route.clearance`` m from every pillar, as waypoints ``route.spacing`` m apart.
 
 Clutter is placed at recording time (from the run seed) and only random tours steer around it, so
 ``clutter.count`` above 0 needs ``route.kind = "random_tour"``.
@@ -32,8 +43,8 @@ from __future__ import annotations
 
 import hashlib
 import math
-import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
+from functools import lru_cache
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -42,7 +53,8 @@ import numpy as np
 
 from ratslam2.config import load_toml
 from ratslam2.paths import safe_name
-from scenarios.spec import Clutter, OdometrySpec, RobotSpec, ScenarioSpec, SensorsSpec
+from scenarios.appearance import Appearance
+from scenarios.spec import CameraSpec, Clutter, OdometrySpec, RobotSpec, ScenarioSpec, SensorsSpec
 from scenarios.spec_io import _build
 from scenarios.validation import (
     MAX_ARENA_M,
@@ -55,6 +67,7 @@ from scenarios.validation import (
     _number,
     _rgb,
 )
+from scenarios.world_ref import WorldRef, _check_axes, parse_world_ref, world_ref
 
 __all__ = ["Family", "WorldRef", "list_families", "load_family", "world_ref", "parse_world_ref",
            "SPLITS"]
@@ -62,6 +75,7 @@ __all__ = ["Family", "WorldRef", "list_families", "load_family", "world_ref", "p
 #: Split name -> the code mixed into the draw's seed.
 SPLITS: dict[str, int] = {"tune": 0, "test": 1}
 KIDNAP_KINDS = ("none", "visited", "unvisited", "double")
+ROUTE_KINDS = ("loops", "random_tour", "ratinabox")
 STEPS_PER_LENGTH = 0.7  # share of a loops route's steps spent driving (the rest turning)
 DRAW_ATTEMPTS = 20  # draws of one world before giving up (each from its own child stream)
 #: Most steps of a ``loops`` route: its planner checks each new leg against every place so far,
@@ -187,9 +201,11 @@ class ClutterDist:
 
 @dataclass(frozen=True)
 class RouteDist:
-    """The route: ``kind`` (``loops`` or ``random_tour``), target ``steps`` range, ``revisit`` (chance
-    0-1 the next place is an earlier one), ``speed`` (m/s), ``margin`` (m from the walls),
-    ``clearance`` (m from pillars), ``tolerance`` (m, waypoint reached), ``min_leg`` (m)."""
+    """The route: ``kind`` (``loops``, ``random_tour`` or ``ratinabox``), target ``steps`` range,
+    ``revisit`` (chance 0-1 the next place is an earlier one), ``speed`` (m/s), ``margin`` (m from
+    the walls), ``clearance`` (m from pillars), ``tolerance`` (m, waypoint reached), ``min_leg``
+    (m); for ``ratinabox``, ``spacing`` (m along the rat's path between waypoints) and
+    ``rat_scale`` (the arena is this many times a rat's box, see :mod:`scenarios.rat_route`)."""
 
     kind: str = "loops"
     steps: tuple[int, int] = (400, 900)
@@ -199,14 +215,19 @@ class RouteDist:
     clearance: float = 0.8
     tolerance: float = 0.2
     min_leg: float = 2.0
+    spacing: float = 0.5
+    rat_scale: float = 10.0
 
     def __post_init__(self) -> None:
-        if self.kind not in ("loops", "random_tour"):
-            raise SpecError("kind", f"must be one of 'loops', 'random_tour', got {self.kind!r}")
+        if self.kind not in ROUTE_KINDS:
+            raise SpecError("kind", f"must be one of {', '.join(map(repr, ROUTE_KINDS))}, "
+                            f"got {self.kind!r}")
         _range(self, "steps", lo=10, integer=True, hi=MAX_STEPS)
         _probability(self, "revisit")
         for name in ("speed", "margin", "clearance", "tolerance", "min_leg"):
             _number(self, name, lo=0, lo_open=name in ("speed", "tolerance"))
+        _number(self, "spacing", lo=0.1, hi=5.0)
+        _number(self, "rat_scale", lo=1.0, hi=100.0)
 
 
 @dataclass(frozen=True)
@@ -263,10 +284,18 @@ class Family:
     robot: RobotDist = field(default_factory=RobotDist)
     sensors: SensorsSpec = field(default_factory=SensorsSpec)
     odometry: OdometrySpec = field(default_factory=OdometrySpec)
+    appearance: Appearance = field(default_factory=Appearance)
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or safe_name(self.name) != self.name:
             raise SpecError("name", f"must be letters, digits, '_', '.' or '-', got {self.name!r}")
+        if self.appearance.kind != "plain" or self.appearance.seed != 0:
+            raise SpecError("appearance", "sets a textured world's textures (kinds, texels_per_m, "
+                            "floor, symmetric, contrast); its kind and seed come from the world "
+                            "reference (+textured) and the draw")
+        if self.sensors.camera.panoramic:
+            raise SpecError("sensors.camera.kind", "is chosen by the world reference "
+                            "(+panoramic), not the family")
         p, a, r = self.pillars, self.arena, self.route
         w, h = a.width[0], a.height[0]  # the smallest arena must hold the most pillars
         free_w, free_h = w - 2 * p.margin, h - 2 * p.margin
@@ -292,12 +321,34 @@ class Family:
         if r.speed > RobotSpec.max_speed:
             raise SpecError("route.speed", f"must be <= the robot's max_speed {RobotSpec.max_speed}")
 
-    def draw(self, split: str, world: int) -> ScenarioSpec:
-        """The scenario of world ``world`` (an integer >= 0) of split ``split`` (tune or test)."""
+    def draw(self, split: str, world: int, appearance: str = "plain",
+             camera: str = "forward") -> ScenarioSpec:
+        """The scenario of world ``world`` (an integer >= 0) of split ``split`` (tune or test),
+        with ``appearance`` (plain or textured) and ``camera`` (forward or panoramic).
+
+        The axes change only how the world looks and what the camera sees: the world is drawn
+        first, as a plain world with a forward camera, and the axes are applied to it, so one
+        world index has the same geometry, route, odometry noise and kidnaps under every
+        appearance and camera. A textured world's texture seed comes from a child stream of the
+        world's seed of its own, which no plain draw uses.
+        """
+        _check_axes(appearance, camera)
         if split not in SPLITS:
             raise ValueError(f"split must be one of {', '.join(SPLITS)}, got {split!r}")
         if isinstance(world, bool) or not isinstance(world, (int, np.integer)) or world < 0:
             raise ValueError(f"world must be an integer >= 0, got {world!r}")
+        spec = _draw_plain(self, split, int(world))
+        if (appearance, camera) == ("plain", "forward"):
+            return spec
+        fid = int.from_bytes(hashlib.sha256(self.name.encode()).digest()[:8], "little")
+        texture_ss = np.random.SeedSequence([fid, SPLITS[split], int(world)]).spawn(
+            DRAW_ATTEMPTS + 2)[-1]
+        seed = int(texture_ss.generate_state(1, np.uint64)[0] >> np.uint64(1))
+        name = "-".join([spec.name, *(a for a in (appearance, camera) if a not in ("plain", "forward"))])
+        about = f"{self.description} [{world_ref(self.name, split, int(world), appearance, camera)}]"
+        return replace(_with_axes(self, spec, appearance, camera, seed), name=name, description=about)
+
+    def _draw_plain(self, split: str, world: int) -> ScenarioSpec:
         fid = int.from_bytes(hashlib.sha256(self.name.encode()).digest()[:8], "little")
         from scenarios.family_draw import RouteError, draw_spec  # the drawing, kept apart from the schema
 
@@ -323,27 +374,26 @@ class Family:
                          f"in {DRAW_ATTEMPTS} draws; lower route.clearance or pillars.count")
 
 
-@dataclass(frozen=True)
-class WorldRef:
-    """A reference ``FAMILY:SPLIT:WORLD`` to one drawn world."""
-
-    family: str
-    split: str
-    world: int
+@lru_cache(maxsize=512)
+def _draw_plain(fam: Family, split: str, world: int) -> ScenarioSpec:
+    """The plain, forward-camera draw of a world, remembered (a draw is a pure function of its
+    arguments, and a ``ratinabox`` route takes seconds)."""
+    return fam._draw_plain(split, world)
 
 
-def world_ref(family: str, split: str, world: int) -> str:
-    """``"FAMILY:SPLIT:WORLD"``, e.g. ``"rooms:test:7"``."""
-    return f"{family}:{split}:{int(world)}"
-
-
-_REF = re.compile(r"([A-Za-z0-9_./~-]+):(tune|test):(\d+)")  # a family name or a path
-
-
-def parse_world_ref(text: str) -> WorldRef | None:
-    """The :class:`WorldRef` of ``text`` when it reads ``FAMILY:SPLIT:WORLD``, else None."""
-    m = _REF.fullmatch(str(text).strip())
-    return WorldRef(m[1], m[2], int(m[3])) if m else None
+def _with_axes(fam: Family, spec: ScenarioSpec, appearance: str, camera: str,
+               texture_seed: int) -> ScenarioSpec:
+    """``spec`` (a plain world with the family's camera) under ``appearance`` and ``camera``."""
+    world, sensors = spec.world, spec.sensors
+    if appearance == "textured":
+        mirrored = fam.walls.mirror or fam.pillars.mirror or fam.appearance.symmetric
+        world = replace(world, appearance=replace(fam.appearance, kind="textured",
+                                                  seed=texture_seed, symmetric=mirrored))
+    if camera == "panoramic":
+        cam = sensors.camera
+        sensors = replace(sensors, camera=CameraSpec(
+            enabled=cam.enabled, mount_height=cam.mount_height, far=cam.far, kind="panoramic"))
+    return replace(spec, world=world, sensors=sensors)
 
 
 def _families_dir() -> Path:

@@ -2,9 +2,10 @@
 
 A spec is written in TOML (see ``scenarios/specs/*.toml``; copy one and edit it) and loaded with
 :func:`scenarios.spec_io.load_spec`. Every table maps onto one frozen dataclass below (the
-trajectory segments and kidnap events: :mod:`scenarios.route`); an unknown key, a value out of
-range or a landmark outside the arena raises one ``ValueError`` naming the field's full path, for
-example ``world.landmarks[2].x``.
+trajectory segments and kidnap events: :mod:`scenarios.route`; ``[world.appearance]``:
+:mod:`scenarios.appearance`; ``[sensors.camera]``: :mod:`scenarios.camera`); an unknown key, a
+value out of range or a landmark outside the arena raises one ``ValueError`` naming the field's
+full path, for example ``world.landmarks[2].x``.
 
 Coordinates
 -----------
@@ -29,6 +30,8 @@ from typing import Any
 from ratslam2.config import to_mapping
 from ratslam2.paths import safe_name
 from ratslam2.setup import OdometryNoise
+from scenarios.appearance import TEXTURE_VERSION, Appearance
+from scenarios.camera import CAMERA_KINDS, PANORAMA_VERSION, CameraSpec
 from scenarios.route import (Forward, KidnapEvent, RandomTour, Segment, Turn, Waypoints,
                              route_step_bounds)
 from scenarios.validation import (MAX_ARENA_M, MAX_CLUTTER, MAX_LANDMARKS, MAX_NAME_LENGTH,
@@ -44,6 +47,7 @@ __all__ = [
     "StartPose",
     "RobotSpec",
     "CameraSpec",
+    "CAMERA_KINDS",
     "LandmarkSensorSpec",
     "SensorsSpec",
     "OdometrySpec",
@@ -118,7 +122,8 @@ class WorldSpec:
 
     Each wall has its own colour (``wall_colors``: south, east, north, west) and is split into
     ``wall_panels`` panels whose brightness steps along the wall (a coarse texture), so views of
-    different places and directions differ.
+    different places and directions differ. ``appearance`` (:mod:`scenarios.appearance`) keeps
+    these flat colours (``plain``, the default) or textures walls, pillars and floor.
     """
 
     width: float = 10.0
@@ -128,8 +133,11 @@ class WorldSpec:
     wall_panels: int = 5
     landmarks: tuple[Landmark, ...] = ()
     clutter: Clutter = field(default_factory=Clutter)
+    appearance: Appearance = field(default_factory=Appearance)
 
     def __post_init__(self) -> None:
+        if not isinstance(self.appearance, Appearance):
+            raise SpecError("appearance", "must be an [appearance] table")
         _number(self, "width", lo=0, lo_open=True, hi=MAX_ARENA_M)
         _number(self, "height", lo=0, lo_open=True, hi=MAX_ARENA_M)
         _number(self, "wall_height", lo=0, lo_open=True, hi=20.0)
@@ -218,27 +226,6 @@ class RobotSpec:
 
 
 # -------------------------------------------------------------------------------------- sensors
-
-
-@dataclass(frozen=True)
-class CameraSpec:
-    """Forward camera (TinyRenderer): resolution (px), horizontal field of view, mount height (m)."""
-
-    enabled: bool = True
-    width: int = 64
-    height: int = 48
-    fov_deg: float = 90.0
-    mount_height: float = 0.6
-    far: float = 30.0  # m, far clipping plane
-
-    def __post_init__(self) -> None:
-        if not isinstance(self.enabled, bool):
-            raise SpecError("enabled", f"must be true or false, got {self.enabled!r}")
-        _number(self, "width", lo=1, hi=1024, integer=True)
-        _number(self, "height", lo=1, hi=1024, integer=True)
-        _number(self, "fov_deg", lo=0, lo_open=True, hi=170.0)
-        _number(self, "mount_height", lo=0, lo_open=True)
-        _number(self, "far", lo=0.5)
 
 
 @dataclass(frozen=True)
@@ -413,6 +400,10 @@ class ScenarioSpec:
         """A stable 16-hex-digit digest of the canonical spec (sorted-key JSON of every field,
         and of the named odometry calibration's noise model, so refitting it changes the hash)."""
         data = spec_to_dict(self)
+        if self.world.appearance.textured:  # redrawn textures record again
+            data["texture_version"] = TEXTURE_VERSION
+        if self.sensors.camera.panoramic:
+            data["panorama_version"] = PANORAMA_VERSION
         if self.sensors.landmarks.identities:  # the default: specs from before the option keep their hash
             del data["sensors"]["landmarks"]["identities"]
         name = getattr(self.odometry, "calibration", None)
@@ -425,7 +416,12 @@ class ScenarioSpec:
 
 
 def spec_to_dict(spec: ScenarioSpec) -> dict[str, Any]:
-    """The spec as plain JSON/TOML-serialisable data; :func:`scenarios.spec_io.parse_spec` inverts it."""
+    """The spec as plain JSON/TOML-serialisable data; :func:`scenarios.spec_io.parse_spec` inverts it.
+
+    The appearance and camera-kind fields are left out at their defaults (a plain world, a
+    forward camera), so such a spec's data, hash and TOML are those it had before the fields
+    existed.
+    """
 
     def strip_none(v: Any) -> Any:
         if isinstance(v, dict):
@@ -434,4 +430,9 @@ def spec_to_dict(spec: ScenarioSpec) -> dict[str, Any]:
             return [strip_none(x) for x in v]
         return v
 
-    return strip_none(to_mapping(spec))
+    data = strip_none(to_mapping(spec))
+    if spec.world.appearance == Appearance():
+        del data["world"]["appearance"]
+    if not spec.sensors.camera.panoramic:
+        del data["sensors"]["camera"]["kind"]
+    return data

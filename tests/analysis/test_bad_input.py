@@ -112,6 +112,17 @@ SPECS = {
     "event-unknown-kind": TINY + '\n[[events]]\nkind = "earthquake"\nstep = 5\n',
     "events-not-a-list": "events = 3\n" + TINY,
     "description-number": _spec('description = "Tiny', 'description = 3\nx = "Tiny'),
+    "appearance-unknown": _spec("height = 6.0", 'height = 6.0\nappearance = { kind = "shiny" }'),
+    "texture-kind-unknown": _spec("height = 6.0", 'height = 6.0\nappearance = { kind = "textured", '
+                                  'kinds = ["marble"] }'),
+    "texels-zero": _spec("height = 6.0", 'height = 6.0\nappearance = { kind = "textured", '
+                         'texels_per_m = 0.0 }'),
+    "texture-contrast-huge": _spec("height = 6.0", 'height = 6.0\nappearance = { contrast = 3.0 }'),
+    "camera-kind-unknown": _spec("width = 32", 'kind = "fisheye"\nwidth = 32'),
+    "panorama-two-views": _spec("width = 32", 'kind = "panoramic"\nviews = 2\nwidth = 32'),
+    "panorama-too-tall": _spec("width = 32", 'kind = "panoramic"\nwidth = 32'),
+    "panorama-fov": _spec("width = 32", 'kind = "panoramic"\nfov_deg = 90.0\nwidth = 96'),
+    "views-on-forward": _spec("width = 32", "views = 4\nwidth = 32"),
 }
 FAMILIES = {
     "min-above-max": _spec("width = [10.0, 16.0]", "width = [16.0, 10.0]", ROOMS),
@@ -133,6 +144,11 @@ FAMILIES = {
     "kinds-empty": ROOMS + "\n[kidnap]\nkinds = []\n",
     "kinds-unknown": ROOMS + '\n[kidnap]\nkinds = ["sideways"]\n',
     "speed-too-fast": _spec("[route]", "[route]\nspeed = 5.0", ROOMS),
+    "rat-scale-zero": _spec('kind = "loops"', 'kind = "ratinabox"\nrat_scale = 0.0', ROOMS),
+    "rat-spacing-huge": _spec('kind = "loops"', 'kind = "ratinabox"\nspacing = 50.0', ROOMS),
+    "family-texture-kind": ROOMS + '\n[appearance]\nkinds = ["marble"]\n',
+    "family-appearance-kind": ROOMS + '\n[appearance]\nkind = "textured"\n',
+    "family-panoramic": ROOMS + '\n[sensors.camera]\nkind = "panoramic"\n',
 }
 GRIDS = {
     "params-not-table": 'scenarios = ["{ep}"]\nseeds = 1\n[[estimators]]\nestimator = "odometry"\nparams = 3\n',
@@ -383,6 +399,14 @@ CASES += [
     ("compare worlds huge", _cmp("--family", "rooms", "--worlds", "100000000")),
     ("compare world ref bad split", _cmp("--scenarios", "rooms:train:1")),
     ("compare world ref unknown family", _cmp("--scenarios", "nope:test:1")),
+    ("compare world ref unknown axis", _cmp("--scenarios", "rooms+shiny:test:1")),
+    ("compare world ref axis twice", _cmp("--scenarios", "rooms+textured+plain:test:1")),
+    ("compare unknown appearance", _cmp("--family", "rooms", "--worlds", "1", "--appearance", "shiny")),
+    ("compare unknown camera", _cmp("--family", "rooms", "--worlds", "1", "--camera", "fisheye")),
+    ("scenarios draw unknown appearance", ["scenarios", "draw", "rooms", "--split", "test", "--world",
+                                           "0", "--appearance", "shiny"]),
+    ("scenarios draw unknown camera", ["scenarios", "draw", "rooms", "--split", "test", "--world",
+                                       "0", "--camera", "fisheye"]),
     ("compare unknown option", _cmp("--bogus")),
     ("scenarios show unknown", ["scenarios", "show", "nope"]),
     ("scenarios record unknown", ["scenarios", "record", "nope"]),
