@@ -18,6 +18,10 @@ floor, never an estimator with one of another group; the Holm correction is over
 one (family, split, group, metric). Where a (family, split) has kidnaps, the per-run kidnap
 recovery rate (:data:`RECOVERY_METRIC`, recovered / kidnaps) is compared beside ATE. The kidnaps
 are also shown by where they landed (:mod:`analysis.kidnaps`, :data:`LANDING_HEADERS`).
+
+Where a family has too few worlds for any verdict (:func:`analysis.stats.worlds_for_verdict`),
+the verdict reads "too few worlds" and :func:`power_notes` gives one line per (family, split)
+saying so and how many worlds would be needed; the written tables carry that line.
 """
 
 from __future__ import annotations
@@ -56,6 +60,7 @@ __all__ = [
     "family_to_latex",
     "paired_to_markdown",
     "paired_to_latex",
+    "power_notes",
     "write_family_tables",
 ]
 
@@ -365,7 +370,8 @@ def paired_table(
     lead = ["family", "split", "group"]
     if not parts:
         return pd.DataFrame(columns=lead + ["a", "b", "metric", "n_worlds", "mean_diff",
-                                            "ci_low", "ci_high", "p_value", "p_holm", "winner"])
+                                            "ci_low", "ci_high", "p_value", "p_holm", "winner",
+                                            "decidable"])
     out = pd.concat(parts, ignore_index=True)
     return out[lead + [c for c in out.columns if c not in lead]]
 
@@ -404,10 +410,35 @@ def paired_display_table(paired: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFra
             _p_text(r["p_value"]),
             _p_text(r["p_holm"]),
             (f"{r['winner']} beats {r['b'] if r['winner'] == r['a'] else r['a']} on {metric}"
-             if r["winner"] else "no clear difference"),
+             if r["winner"] else "no clear difference" if r.get("decidable", True)
+             else "too few worlds"),
         ]
         best.loc[i, "Verdict"] = bool(r["winner"])
     return cells, best
+
+
+def power_notes(paired: pd.DataFrame, alpha: float = stats.ALPHA) -> list[str]:
+    """One line per (family, split) of ``paired`` whose worlds are too few for some verdict.
+
+    The line names the worlds there are, the smallest p-value they allow and the worlds the
+    largest set of pairs Holm corrects over would need (:func:`analysis.stats.worlds_for_verdict`).
+    """
+    if paired.empty or "decidable" not in paired.columns:
+        return []
+    lines = []
+    for (family, split), block in paired.groupby(["family", "split"], sort=True):
+        if block["decidable"].astype(bool).all():
+            continue
+        sets = block.groupby([c for c in ("group", "metric") if c in block.columns]).size()
+        m = int(sets.max())
+        n = int(block["n_worlds"].min())
+        need = stats.worlds_for_verdict(m, alpha)
+        lines.append(
+            f"{_group_label(family, split)}: {n} world{'s' * (n != 1)} cannot give a verdict "
+            f"(smallest Wilcoxon p {stats.smallest_wilcoxon_p(n):.3g}, times up to {m} pairs by "
+            f"Holm); a verdict at α = {alpha:g} needs at least {need} worlds (--worlds {need})."
+        )
+    return lines
 
 
 def family_to_markdown(summary: pd.DataFrame) -> str:
@@ -454,11 +485,13 @@ def write_family_tables(
     def csv(frame: pd.DataFrame) -> str:
         return frame.to_csv(index=False, float_format="%.10g")
 
+    notes = "".join(f"\n*{line}*\n" for line in power_notes(paired))
     return {
-        "family_markdown": atomic_write_text(out / f"{stem}.md", family_to_markdown(summary)),
+        "family_markdown": atomic_write_text(out / f"{stem}.md", family_to_markdown(summary) + notes),
         "family_latex": atomic_write_text(out / f"{stem}.tex", family_to_latex(summary)),
         "family_csv": atomic_write_text(out / f"{stem}.csv", csv(summary)),
-        "paired_markdown": atomic_write_text(out / f"{stem}-paired.md", paired_to_markdown(paired)),
+        "paired_markdown": atomic_write_text(out / f"{stem}-paired.md",
+                                             paired_to_markdown(paired) + notes),
         "paired_latex": atomic_write_text(out / f"{stem}-paired.tex", paired_to_latex(paired)),
         "paired_csv": atomic_write_text(out / f"{stem}-paired.csv", csv(paired)),
     }

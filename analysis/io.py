@@ -44,5 +44,11 @@ def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
 
 
 def save_figure(fig, path: str | os.PathLike, dpi: int = 120) -> Path:
-    """Save a matplotlib figure atomically as PNG (the format is fixed, the suffix may be anything)."""
-    return atomic_write(path, lambda fh: fig.savefig(fh, format="png", dpi=dpi, bbox_inches="tight"))
+    """Save a matplotlib figure atomically as PNG (the format is fixed, the suffix may be anything).
+
+    A figure with a layout engine (constrained layout, which keeps legends and titles inside)
+    is drawn once; one without is cropped to its drawn extent (``bbox_inches="tight"``, a
+    second drawing).
+    """
+    tight = "tight" if fig.get_layout_engine() is None else None
+    return atomic_write(path, lambda fh: fig.savefig(fh, format="png", dpi=dpi, bbox_inches=tight))

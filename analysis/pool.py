@@ -22,11 +22,12 @@ from typing import Any
 __all__ = ["progress_bar", "map_calls", "imap_calls", "exit_with_parent"]
 
 
-def progress_bar(total: int, enabled: bool, desc: str):
-    """A tqdm bar of ``total`` runs on stderr, described by ``desc``; off unless ``enabled``."""
+def progress_bar(total: int | None, enabled: bool, desc: str, unit: str = "run"):
+    """A tqdm bar of ``total`` items (``unit``) on stderr, described by ``desc``; off unless
+    ``enabled``, and for ``total == 0`` (``None``: a count with no known end)."""
     from tqdm import tqdm
 
-    return tqdm(total=total, file=sys.stderr, disable=not enabled or total == 0, desc=desc, unit="run")
+    return tqdm(total=total, file=sys.stderr, disable=not enabled or total == 0, desc=desc, unit=unit)
 
 
 def map_calls(fn, arg_tuples: Sequence[tuple], executor, workers, done=lambda n: None, *,

@@ -27,6 +27,10 @@ spec's ``name``. Every heading is unique. The page is laid out and rendered by
 Belief figures: a run folder may hold ``belief.npz`` with ``steps (k,)``, ``marginals (k, ny, nx)``
 and ``bounds (4,)`` (what RatSLAM 2.0 decodes as its x-y marginal); the report draws them.
 
+The page reads top to bottom: verdicts and tables first, then the extra sections of
+:data:`REPORT_SECTIONS`, then the figures, then a folded appendix (configurations, scenarios,
+provenance, the run list). A new section is a function added to :data:`REPORT_SECTIONS`.
+
 The report is built in a temporary folder beside ``OUT`` and renamed over it when complete, so a
 failure leaves the previous report (or nothing) and never a partial one. Text that comes from
 labels and names is escaped in the Markdown as in the HTML.
@@ -38,7 +42,8 @@ import json
 import os
 import shutil
 import uuid
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -52,13 +57,33 @@ from analysis.report_figures import report_figures, scenario_labels
 from analysis.report_markdown import page_blocks, render_html, render_markdown, unique_headings
 from ratslam2.paths import slug
 
-__all__ = ["ORDER_FILE", "build_report", "estimator_order", "record_order"]
+__all__ = ["ORDER_FILE", "REPORT_SECTIONS", "SectionInput", "build_report", "estimator_order",
+           "record_order"]
 
 _unique_headings = unique_headings  # the name tests and other modules import
 
 
 #: The file in a results folder where ``ratslam2 compare`` records the order it was given.
 ORDER_FILE = "comparison.json"
+
+
+@dataclass(frozen=True)
+class SectionInput:
+    """What an extra report section gets: the results folder, its runs (``runs.csv`` as a
+    DataFrame), the estimators in the comparison's order, and the report's folder being built
+    (figures go under ``out / "figures"``; a block ``("figure", (path, caption))`` embeds one)."""
+
+    results: Path
+    runs: pd.DataFrame
+    order: tuple[str, ...]
+    out: Path
+
+
+#: Extra sections of the report, in page order, after the comparison and before the figures.
+#: Each is a function ``section(SectionInput) -> blocks``: a list of
+#: :mod:`analysis.report_markdown` blocks starting with its ``("h2", title)``, verdicts and
+#: tables first, or ``[]`` when the results hold nothing for it (the section is then left out).
+REPORT_SECTIONS: list[Callable[[SectionInput], list[tuple[str, Any]]]] = []
 
 
 def record_order(
@@ -144,8 +169,12 @@ def build_report(
     out_dir: str | os.PathLike | None = None,
     *,
     title: str | None = None,
+    progress: Callable[[str], None] | None = None,
 ) -> dict[str, Path]:
     """Write the report of ``results_dir`` into ``out_dir`` (default ``RESULTS/report``).
+
+    ``progress``, when given, is called with a short description as each part (the tables,
+    each figure, the page) is done.
 
     Returns
     -------
@@ -166,7 +195,7 @@ def build_report(
     out = final.parent / f".{final.name}.tmp-{uuid.uuid4().hex[:12]}"
     out.mkdir()
     try:
-        paths = _build(results, out, runs, title)
+        paths = _build(results, out, runs, title, progress or (lambda what: None))
         _replace_folder(out, final)
     except BaseException:
         shutil.rmtree(out, ignore_errors=True)
@@ -214,7 +243,23 @@ def _comparison(runs: pd.DataFrame, order: list[str]) -> dict[str, Any]:
     }
 
 
-def _build(results: Path, out: Path, runs: pd.DataFrame, title: str | None) -> dict[str, Any]:
+def _log_notes(scenarios, names: Mapping[str, str]) -> list[str]:
+    """A line for each robot log whose ground-truth heading is not independent of its odometry."""
+    from scenarios.plaza import LOGS
+
+    lines = []
+    for scenario in dict.fromkeys(map(str, scenarios)):
+        log = LOGS.get(scenario)
+        if log is not None and log.heading_from_odometry:
+            lines.append(
+                f"{names.get(scenario, scenario)}: the log's ground-truth heading is the heading "
+                "integrated from its odometry, so its heading RMSE measures departure from the "
+                "odometry's heading (dead reckoning scores 0), not heading error."
+            )
+    return lines
+
+
+def _build(results: Path, out: Path, runs: pd.DataFrame, title: str | None, progress) -> dict[str, Any]:
     from analysis.results import load_run
 
     records = {str(r): load_run(results, str(r)) for r in runs["run_id"]}
@@ -226,8 +271,13 @@ def _build(results: Path, out: Path, runs: pd.DataFrame, title: str | None) -> d
         shown, out, caption=title or f"Results of {results.name}", estimators=order
     )
     comparison = _comparison(shown, order)
+    progress("tables")
+    section_input = SectionInput(results, runs, tuple(order), out)
+    sections = [blocks for blocks in (section(section_input) for section in REPORT_SECTIONS)
+                if blocks]
     figures, notes = report_figures(
-        results, runs, order, comparison["groups"], comparison["families"], out / "figures"
+        results, runs, order, comparison["groups"], comparison["families"], out / "figures",
+        progress=progress,
     )
 
     records_by_label: dict[str, Mapping] = {}
@@ -263,6 +313,8 @@ def _build(results: Path, out: Path, runs: pd.DataFrame, title: str | None) -> d
         est_files=est_files,
         prov=_provenance(records),
         names=names,
+        sections=sections,
+        log_notes=_log_notes(runs["scenario"], names),
     )
     paths = {
         "html": atomic_write_text(out / "report.html", render_html(page, out)),
@@ -272,4 +324,5 @@ def _build(results: Path, out: Path, runs: pd.DataFrame, title: str | None) -> d
         "table_csv": table_paths["csv"],
     }
     paths["figures"] = [f.path for f in figures]  # type: ignore[assignment]
+    progress("page")
     return paths

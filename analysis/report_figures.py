@@ -23,6 +23,7 @@ import pandas as pd
 
 from analysis import family_tables
 from analysis.io import save_figure
+from analysis.plots.styles import estimator_colors
 from ratslam2.paths import slug
 
 __all__ = ["ReportFigure", "error_columns", "report_figures", "scenario_labels"]
@@ -98,11 +99,16 @@ def scenario_labels(scenarios: Sequence[str]) -> dict[str, str]:
 
 
 def _arena(scenario: str, seed: int):
-    """What the arena is drawn from: the spec, or a saved episode (which carries its spec)."""
+    """What the arena is drawn from: the spec, or a saved episode or robot log (which carry
+    their setup and, for an episode, its spec)."""
+    from scenarios.plaza import is_log, load_log
+
     if scenario.endswith(".npz"):
         from analysis.runner import load_episode
 
         return load_episode(scenario, seed)
+    if is_log(scenario):
+        return load_log(scenario, seed)
     from scenarios.spec_io import load_spec
 
     return load_spec(scenario)
@@ -132,7 +138,7 @@ def _error_figure(results: Path, scenario: str, title: str, path: Path, colors, 
     curves = {axis: error_curves(results, scenario, axis) for axis in ("x", "y", "theta")}
     columns = error_columns(groups, list(curves["x"]))
     n = max(1, len(columns))
-    fig = _figure(min(18.0, 4.4 * n + 0.8), 8.6)
+    fig = _figure(min(14.0, 3.6 * n + 0.8), 9.0)
     axes = fig.subplots(3, n, sharex=True, sharey="row", squeeze=False)
     for j, (group, members) in enumerate(columns):
         for i, axis in enumerate(("x", "y", "theta")):
@@ -147,7 +153,7 @@ def _error_figure(results: Path, scenario: str, title: str, path: Path, colors, 
         axes[0, j].set_title(group, fontsize="medium")
         handles, labels = axes[0, j].get_legend_handles_labels()
         axes[2, j].legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, -0.3),
-                          ncols=2, fontsize="small", frameon=False)
+                          ncols=1, fontsize="medium", frameon=False)
     fig.suptitle(f"{title}: absolute error per axis and sensing group, mean ± 1 std over seeds")
     return save_figure(fig, path)
 
@@ -219,6 +225,15 @@ def _summary_figure(runs: pd.DataFrame, labels: Mapping[str, str], order, colors
             )
     fig.suptitle("Fixed scenarios: every seed (dots) and the mean over seeds (diamond)")
     return save_figure(fig, path)
+
+
+def summary_sets(runs: pd.DataFrame) -> list[list[str]]:
+    """The fixed scenarios of ``runs`` grouped by the set of estimators run on them (in order of
+    appearance), so a summary figure has no rows of estimators that did not run there."""
+    sets: dict[frozenset, list[str]] = {}
+    for scenario, block in runs.groupby("scenario", sort=False):
+        sets.setdefault(frozenset(map(str, block["estimator"])), []).append(str(scenario))
+    return list(sets.values())
 
 
 def _family_figures(runs: pd.DataFrame, families: pd.DataFrame, order, colors, figures: Path):
@@ -314,33 +329,45 @@ def report_figures(
     groups: Mapping[str, str],
     families: pd.DataFrame | None,
     figures: Path,
+    progress=None,
 ) -> tuple[list[ReportFigure], list[str]]:
     """Every figure of the report, written under ``figures``, and notes on figures skipped.
 
-    ``order`` is the estimators' order (one colour each, the same in every figure), ``groups``
-    their sensing groups, ``families`` the family summary (None without runs on drawn worlds).
+    ``order`` is the estimators' order, ``groups`` their sensing groups, ``families`` the family
+    summary (None without runs on drawn worlds); each estimator has its colour of
+    :mod:`analysis.plots.styles`, the same in every figure and report. ``progress``, when
+    given, is called with each figure's section heading once it is written.
     """
     labels = scenario_labels(runs["scenario"])
-    colors = {label: f"C{i % 10}" for i, label in enumerate(order)}
+    colors = estimator_colors(order)  # fixed per label: the same in every report
     out: list[ReportFigure] = []
     notes: list[str] = []
+
+    def add(figure: ReportFigure) -> None:
+        out.append(figure)
+        if progress is not None:
+            progress(figure.section)
+
     on_worlds = set(family_tables.family_runs(runs)["scenario"])
     fixed = runs[~runs["scenario"].isin(on_worlds)]
-    if len(fixed):
-        out.append(ReportFigure(
-            "Summary: fixed scenarios", "ATE and final error of every run, per scenario and "
-            "estimator.", _HOW_SUMMARY, _summary_figure(fixed, labels, order, colors,
-                                                        figures / "summary.png")))
+    sets = summary_sets(fixed) if len(fixed) else []
+    for k, scenarios in enumerate(sets):
+        name = "fixed scenarios" if len(sets) == 1 else ", ".join(labels.get(x, x) for x in scenarios)
+        add(ReportFigure(
+            f"Summary: {name}", "ATE and final error of every run, per scenario and "
+            "estimator.", _HOW_SUMMARY,
+            _summary_figure(fixed[fixed["scenario"].isin(scenarios)], labels, order, colors,
+                            figures / ("summary.png" if k == 0 else f"summary-{k + 1}.png"))))
     if families is not None and len(families):
         for name, path in _family_figures(runs, families, order, colors, figures):
-            out.append(ReportFigure(
+            add(ReportFigure(
                 f"Family {name}: distribution over worlds",
                 f"ATE and final error per world of the family {name}.", _HOW_FAMILY, path))
     for scenario in _example_scenarios(runs):
         title = labels.get(scenario, scenario)
         example = " (the family's first world, as an example)" if scenario in on_worlds else ""
         stem = slug(title)
-        out.append(ReportFigure(
+        add(ReportFigure(
             f"{title}: error per axis", f"Absolute error in x, y (m) and θ (°) per step{example}.",
             _HOW_ERRORS,
             _error_figure(results, scenario, title, figures / f"errors_{stem}.png", colors,
@@ -348,13 +375,13 @@ def report_figures(
         path, note = _trajectory_figure(results, runs, scenario, title,
                                         figures / f"trajectories_{stem}.png", colors, groups)
         if path is not None:
-            out.append(ReportFigure(
+            add(ReportFigure(
                 f"{title}: trajectories",
                 f"Estimated and true trajectories over the arena{example}.", _HOW_TRAJECTORIES,
                 path))
         elif note:
             notes.append(f"{title}: {note}")
     for name, path in _belief_figures(results, runs, labels, figures):
-        out.append(ReportFigure(f"Belief: {name}", f"Decoded x-y belief of {name}.",
+        add(ReportFigure(f"Belief: {name}", f"Decoded x-y belief of {name}.",
                                 _HOW_BELIEF, path))
     return out, notes

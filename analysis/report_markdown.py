@@ -1,8 +1,15 @@
 """The report's page as blocks, rendered to Markdown and to HTML (:mod:`analysis.report`).
 
-:func:`page_blocks` lays the page out as a list of ``(kind, payload)`` blocks: headings (made
-unique by :func:`unique_headings`), paragraphs, notes, result tables, figures with their
-reading notes, code and plain tables. :func:`render_markdown` and :func:`render_html` turn the
+:func:`page_blocks` lays the page out, to be read top to bottom: the comparison (verdicts and
+tables by sensing group), then any extra sections (:data:`analysis.report.REPORT_SECTIONS`),
+then the figures, then an appendix whose parts (configurations, scenarios and seeds,
+provenance, the run list) are folded away (``<details>``, open on a click).
+
+A page is a list of ``(kind, payload)`` blocks. Kinds: ``h1``–``h4`` (text; made unique by
+:func:`unique_headings`), ``p`` and ``note`` (text), ``list`` (texts), ``cells`` (a result
+table: ``(cells, best, group_column)`` of :mod:`analysis.tables`), ``table`` (``(headers,
+rows)``), ``figure`` (``(png_path, caption)``), ``code`` (``(language, text)``), and
+``fold`` / ``endfold`` (a folded part: its one-line summary / None) around other blocks. :func:`render_markdown` and :func:`render_html` turn the
 blocks into the two pages; the HTML heading ids (anchors) are the slugs of the unique heading
 texts, so they are unique as well, and figures are embedded as base64 PNG. Text from labels and
 names is escaped in the Markdown as in the HTML.
@@ -64,6 +71,8 @@ figure{margin:1em 0} figcaption{font-size:92%;margin-top:.3em}
 div.scroll{overflow-x:auto;max-width:100%}
 nav.toc ul{columns:2;font-size:92%}
 .note{color:#666;font-size:90%}
+details{margin:.6em 0;border:1px solid #ddd;border-radius:4px;padding:.3em .8em}
+summary{cursor:pointer;font-weight:600}
 """
 
 
@@ -105,13 +114,15 @@ _RERUN = (
 
 def page_blocks(
     *, heading, results, out, runs, records, summary, figures, notes, estimators, est_files, prov,
-    names=None,
+    names=None, sections=(), log_notes=(),
 ) -> list[tuple[str, Any]]:
     """The report as a list of blocks ``(kind, payload)``, rendered to Markdown and to HTML.
 
     ``estimators`` maps each label to its record's estimator entry, in the comparison's order;
     ``names`` maps a scenario to the name shown (its spec's); ``figures`` are
-    :class:`analysis.report_figures.ReportFigure`.
+    :class:`analysis.report_figures.ReportFigure`; ``sections`` are block lists of extra
+    sections (each starting with its ``h2``), placed after the comparison and before the
+    figures; ``log_notes`` are lines about the scenarios' ground truth (under the comparison).
     """
     names = dict(names or {})
     created = prov["created"]
@@ -132,23 +143,32 @@ def page_blocks(
                   for group, members, _ in sensing.group_layout(summary["groups"])]),
         ("p", _STATS_NOTE),
     ]
+    if summary["paired"] is not None:
+        blocks += [("note", line) for line in family_tables.power_notes(summary["paired"])]
     blocks += _comparison_blocks(summary)
+    blocks += [("note", line) for line in log_notes]
     blocks += [
         ("p", "Also as table.tex (LaTeX, booktabs) and table.csv beside this page"
               + (", and table-families.{md,tex,csv} and table-families-paired.{md,tex,csv}"
                  if summary["families"] is not None else "") + "."),
-        ("h2", "Figures"),
     ]
+    for section in sections:
+        blocks += list(section)
+    blocks.append(("h2", "Figures"))
     for fig in figures:
         blocks += [("h3", fig.section), ("figure", (fig.path, fig.caption)),
                    ("note", fig.how_to_read)]
     if notes:
         blocks += [("h2", "Notes"), ("list", notes)]
-    blocks.append(("h2", "Configurations"))
+    blocks += [("h2", "Appendix: configurations, scenarios, provenance, runs"),
+               ("p", "Each part is folded: click its line to open it."),
+               ("fold", f"Configurations: {len(estimators)} estimators (estimator files and "
+                        "resolved configurations)"),
+               ("h3", "Configurations")]
     for label, est in estimators.items():
         uses = est.get("uses")
         group = sensing.group_name("+".join(uses)) if uses else sensing.UNKNOWN
-        blocks.append(("h3", label))
+        blocks.append(("h4", label))
         blocks.append(
             (
                 "p",
@@ -178,15 +198,20 @@ def page_blocks(
         for scenario, group in runs.groupby("scenario", sort=False)
     ]
     blocks += [
-        ("h2", "Scenarios and seeds"),
+        ("endfold", None),
+        ("fold", f"Scenarios and seeds: {len(scen_rows)} scenarios"),
+        ("h3", "Scenarios and seeds"),
         ("table", (["scenario", "given as", "spec hash", "seeds"], scen_rows)),
+        ("endfold", None),
     ]
     commits = ", ".join(f"{c} ({n} runs)" for c, n in prov["commits"].items())
     dirty = {frozenset({False}): "clean", frozenset({True}): "DIRTY (uncommitted changes)"}.get(
         frozenset(prov["dirty"]), "mixed / unknown"
     )
     blocks += [
-        ("h2", "Provenance"),
+        ("fold", f"Provenance: git commit, working tree, platform, {len(prov['versions'])} "
+                 "package versions"),
+        ("h3", "Provenance"),
         (
             "p",
             f"git commit: {commits}; working tree: {dirty}; "
@@ -196,6 +221,7 @@ def page_blocks(
             "table",
             (["package", "version"], [[k, ", ".join(v)] for k, v in prov["versions"].items()]),
         ),
+        ("endfold", None),
     ]
     run_rows = []
     rank = {e: i for i, e in enumerate(estimators)}
@@ -208,10 +234,12 @@ def page_blocks(
         commit = str(p.get("git_commit", ""))[:12] + (" (dirty)" if p.get("git_dirty") else "")
         run_rows.append([r.run_id, r.estimator, r.scenario, str(r.seed), str(r.spec_hash), commit])
     blocks += [
-        ("h2", "Rerunning a row"),
+        ("fold", f"Rerunning a row: the {len(run_rows)} runs"),
+        ("h3", "Rerunning a row"),
         ("p", "Each run below is (estimator file, scenario, seed); check out its commit and run:"),
         ("code", ("python", _RERUN)),
         ("table", (["run", "estimator", "scenario", "seed", "spec hash", "git commit"], run_rows)),
+        ("endfold", None),
     ]
     return unique_headings(blocks)
 
@@ -256,6 +284,8 @@ def _comparison_blocks(summary: Mapping[str, Any]) -> list[tuple[str, Any]]:
                 ("cells", (*family_tables.family_display_table(rows), "Family")),
                 ("p", sentence),
             ]
+        if paired is not None and "decidable" in paired.columns:
+            paired = paired[paired["decidable"].astype(bool)]  # the rest: one power note above
         if paired is not None and (paired["group"] == group).any():
             rows = paired[paired["group"] == group].drop(columns="group")
             blocks += [
@@ -290,6 +320,10 @@ def render_markdown(blocks: list[tuple[str, Any]], out: Path) -> str:
             parts.append(f"```{lang}\n{text.rstrip()}\n```\n")
         elif kind == "table":
             parts.append(_md_table(*payload))
+        elif kind == "fold":
+            parts.append(f"<details><summary>{html.escape(str(payload))}</summary>\n")
+        elif kind == "endfold":
+            parts.append("</details>\n")
     return "\n".join(parts)
 
 
@@ -346,6 +380,10 @@ def render_html(blocks: list[tuple[str, Any]], out: Path) -> str:
             parts.append(f"<pre>{esc(payload[1].rstrip())}</pre>")
         elif kind == "table":
             parts.append(f"<div class='scroll'>{_html_table(*payload)}</div>")
+        elif kind == "fold":
+            parts.append(f"<details><summary>{esc(str(payload))}</summary>")
+        elif kind == "endfold":
+            parts.append("</details>")
     parts.append("</body></html>")
     return "\n".join(parts) + "\n"
 

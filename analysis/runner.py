@@ -308,7 +308,7 @@ def run_many(
 
     # 1. Record every needed episode once (in parallel over distinct episodes), so runs never race.
     pairs = sorted({(s.scenario, s.seed) for s in unique.values()})
-    bar = progress_bar(len(pairs), progress, "episodes")
+    bar = progress_bar(len(pairs), progress, "episodes (recorded once, then read from the cache)")
     try:
         hashes = map_calls(_prepare, [(sc, sd, cache_dir) for sc, sd in pairs], executor, workers,
                            bar.update, failure=_failure)
@@ -336,7 +336,7 @@ def run_many(
     created = not out_dir.exists()
     if todo:
         _check_writable(out_dir)
-    bar = progress_bar(len(todo), progress, f"runs ({len(rows)} done before)")
+    bar = progress_bar(len(todo), progress, f"runs ({len(rows)} already done)" if rows else "runs")
     try:
         jobs = [(s, out_dir, cache_dir, record_belief) for s in todo]
         for args, row in imap_calls(run_one, jobs, executor, workers, failure=_failure):

@@ -13,6 +13,11 @@ p-values of all pairs compared in one family are Holm-corrected (Holm 1979), whi
 family-wise error rate without assuming independence. A difference is called only when both
 agree: the interval excludes zero and the corrected p-value is below ``alpha``.
 
+Few worlds cannot reach a verdict at all: the exact two-sided signed-rank p-value of ``n``
+differences is at least ``2 / 2**n`` (all of one sign; :func:`smallest_wilcoxon_p`), and Holm
+multiplies the smallest of ``m`` p-values by ``m``. A comparison is *decidable* when
+``m * 2 / 2**n < alpha``; :func:`worlds_for_verdict` is the fewest worlds that allow it.
+
 Every resampling draws from a seeded :class:`numpy.random.Generator` the caller passes in.
 
 References
@@ -43,6 +48,8 @@ __all__ = [
     "wilson_interval",
     "holm",
     "paired_comparison",
+    "smallest_wilcoxon_p",
+    "worlds_for_verdict",
 ]
 
 #: Confidence level of every interval.
@@ -184,6 +191,21 @@ def holm(pvalues) -> np.ndarray:
     return out
 
 
+def smallest_wilcoxon_p(n: int) -> float:
+    """The smallest two-sided p-value the exact Wilcoxon signed-rank test gives ``n`` nonzero
+    differences: ``2 / 2**n`` (every difference of one sign); 1 for ``n <= 0``."""
+    return 1.0 if n <= 0 else min(1.0, 2.0 ** (1 - int(n)))
+
+
+def worlds_for_verdict(n_pairs: int, alpha: float = ALPHA) -> int:
+    """The fewest worlds with which one of ``n_pairs`` Holm-corrected comparisons can be called:
+    the smallest ``n`` with ``n_pairs * smallest_wilcoxon_p(n) < alpha``."""
+    if not 0.0 < alpha < 1.0:
+        raise ValueError(f"alpha must be in (0, 1), got {alpha!r}")
+    m = max(1, int(n_pairs))
+    return max(1, math.floor(math.log2(2.0 * m / alpha)) + 1)
+
+
 def _wilcoxon(diffs: np.ndarray) -> float:
     """Two-sided Wilcoxon signed-rank p-value of per-world differences (1 when all are zero)."""
     nonzero = diffs[diffs != 0]
@@ -236,7 +258,9 @@ def paired_comparison(
         metric, n_worlds`` (worlds with a finite value of both on some seed), ``mean_diff`` (mean
         over worlds of ``a - b``), ``ci_low, ci_high`` (nested bootstrap), ``p_value`` (Wilcoxon
         on per-world mean differences), ``p_holm``, and ``winner``: the better estimator's label
-        where the interval excludes zero and ``p_holm < alpha``, else ``""``.
+        where the interval excludes zero and ``p_holm < alpha``, else ``""``; ``decidable``:
+        whether ``n_worlds`` could give a verdict at all among these pairs
+        (``len(pairs) * smallest_wilcoxon_p(n_worlds) < alpha``).
     """
     if better not in ("lower", "higher"):
         raise ValueError(f"better must be 'lower' or 'higher', got {better!r}")
@@ -274,4 +298,5 @@ def paired_comparison(
         a_lower = r.ci_high < 0
         winners.append("" if not significant else (r.a if a_lower == (better == "lower") else r.b))
     out["winner"] = winners
+    out["decidable"] = [len(out) * smallest_wilcoxon_p(int(n)) < alpha for n in out["n_worlds"]]
     return out

@@ -81,12 +81,14 @@ class PlazaLog:
     file: str  # in gtsam's Data folder
     heading_offset: float  # rad, added to GT's heading (GTSAM's example's headingOffset)
     description: str
+    heading_from_odometry: bool = False  # GT's heading is the one integrated from DR
 
 
 #: The logs, by scenario name.
 LOGS: dict[str, PlazaLog] = {
     "plaza1": PlazaLog("plaza1", "Plaza1_.mat", 0.0,
-                       "real robot, range-only: 4 beacons, 1.86 km, 32 min (CMU Plaza1, GTSAM data)"),
+                       "real robot, range-only: 4 beacons, 1.86 km, 32 min (CMU Plaza1, GTSAM data)",
+                       heading_from_odometry=True),
     "plaza2": PlazaLog("plaza2", "Plaza2_.mat", float(np.pi),
                        "real robot, range-only: 4 beacons, 1.35 km, 7 min (CMU Plaza2, GTSAM data)"),
 }

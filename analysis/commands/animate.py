@@ -80,7 +80,8 @@ def run(args: argparse.Namespace) -> int:
                              "(or write a .gif)") from None
     record, trajectory, belief, episode = _load(args.run_dir, args.cache)
     steps = frame_steps(len(trajectory), args.every, [k.step for k in episode.kidnaps])
-    animation = animate_run(episode, trajectory, belief, steps, title=str(record["run_id"]), fps=args.fps)
+    animation = animate_run(episode, trajectory, belief, steps, title=str(record["run_id"]), fps=args.fps,
+                             label=str(record.get("estimator", {}).get("label", "")) or None)
     path = save_animation(animation, out, fps=args.fps)
     print(f"{len(steps)} frames ({len(trajectory)} steps) in {path}")
     return 0

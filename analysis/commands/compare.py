@@ -26,7 +26,7 @@ if TYPE_CHECKING:
     import pandas as pd
 
 __all__ = ["register", "run", "format_tables", "format_family_tables", "check_scenario",
-           "expand_families", "SPLITS"]
+           "expand_families", "table_width", "SPLITS"]
 
 #: The splits of a scenario family (``--split``).
 SPLITS = ("tune", "test")
@@ -133,6 +133,20 @@ def _left_out(scenarios: list[str], runs: dict[str, set[str]]) -> list[str]:
             for missing, names in groups.items()]
 
 
+#: Columns of the family table left out of the printed one (all are in OUT/families.md).
+TERMINAL_LEFT_OUT = ("Runs", "Visited recovered", "Visited: steps after familiar (median)",
+                     "Unvisited recovered", "Wrong relocalisations (unvisited)",
+                     "False relocalisations")
+
+
+def table_width() -> int:
+    """Characters a printed table may take before its columns wrap: the terminal's width
+    (``$COLUMNS``; 120 when it is not known), at least 80."""
+    import shutil
+
+    return max(80, shutil.get_terminal_size((120, 24)).columns)
+
+
 #: Bounds on the request sizes (a typo such as --seeds 100000000000 fails at once).
 MAX_SEEDS = 1000
 MAX_WORLDS = 10_000
@@ -190,6 +204,7 @@ def format_family_tables(table: pd.DataFrame, estimators: list[str] | None = Non
         family_display_table,
         paired_display_table,
         paired_table,
+        power_notes,
         summarise_families,
     )
 
@@ -197,7 +212,8 @@ def format_family_tables(table: pd.DataFrame, estimators: list[str] | None = Non
     summary = summarise_families(table, rng, estimators)
     if summary.empty:
         return ""
-    paired = paired_table(table, rng, estimators, metrics=("ate_m",))
+    every_pair = paired_table(table, rng, estimators, metrics=("ate_m",))
+    paired = every_pair[every_pair["decidable"].astype(bool)].reset_index(drop=True)
     cells, _ = family_display_table(summary)
     pairs, _ = paired_display_table(paired)
     blocks = []
@@ -207,7 +223,8 @@ def format_family_tables(table: pd.DataFrame, estimators: list[str] | None = Non
         texts = []
         for family in dict.fromkeys(cells.loc[in_group, "Family"]):
             block = cells[in_group & (cells["Family"] == family)].drop(columns=["Group", "Family"])
-            text = f"{family}\n{block.to_string(index=False)}"
+            block = block.drop(columns=[c for c in TERMINAL_LEFT_OUT if c in block.columns])
+            text = f"{family}\n{block.to_string(index=False, line_width=table_width())}"
             mine = (pairs["Group"] == group) & (pairs["Family"] == family)
             comparisons = pairs[mine].drop(columns=["Group", "Family"])
             if not comparisons.empty:
@@ -215,9 +232,10 @@ def format_family_tables(table: pd.DataFrame, estimators: list[str] | None = Non
                 text += (f"\n\n{family}: paired comparisons on ATE"
                          f"{' and recovery rate' if recovery else ''} within {group} "
                          "(A − B per world; Holm over the pairs)\n")
-                text += comparisons.to_string(index=False)
+                text += comparisons.to_string(index=False, line_width=table_width())
             texts.append(text)
         blocks.append(_group_heading(group, floor) + "\n" + "\n\n".join(texts))
+    blocks += power_notes(every_pair)  # one line for the comparisons too few worlds cannot decide
     return "\n\n".join(blocks)
 
 
@@ -241,7 +259,7 @@ def format_tables(table: pd.DataFrame, scenarios: list[str] | None = None, estim
         for scenario in scenarios:
             block = cells[in_group & (cells["Scenario"] == scenario)].drop(columns=["Group", "Scenario"])
             if not block.empty:
-                texts.append(f"{scenario}\n{block.to_string(index=False)}")
+                texts.append(f"{scenario}\n{block.to_string(index=False, line_width=table_width())}")
         if texts:
             blocks.append(_group_heading(group, floor) + "\n" + "\n\n".join(texts))
     return "\n\n".join(blocks)

@@ -13,6 +13,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("results", type=Path, help="results folder (with runs.csv)")
     p.add_argument("--out", type=Path, default=None, help="output folder (default RESULTS/report)")
     p.add_argument("--title", default=None, help="page title")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
 
@@ -22,7 +23,14 @@ def run(args: argparse.Namespace) -> int:
     matplotlib.use("Agg")
     from analysis.report import build_report
 
-    paths = build_report(args.results, args.out, title=args.title)
+    from analysis.pool import progress_bar
+
+    with progress_bar(None, not args.no_progress, "report", unit="part") as bar:
+        def step(what: str) -> None:
+            bar.set_postfix_str(what[:40], refresh=False)
+            bar.update(1)
+
+        paths = build_report(args.results, args.out, title=args.title, progress=step)
     print(paths["html"])
     print(paths["markdown"])
     return 0

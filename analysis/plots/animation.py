@@ -37,7 +37,8 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Ellipse
 
 from analysis.beliefs import RecordedBelief
-from analysis.plots.arena import plot_arena, plot_kidnaps
+from analysis.plots.arena import kidnap_artists, plot_arena, plot_trajectory
+from analysis.plots.styles import KIDNAP_COLOR, estimator_style
 from scenarios.episode import Episode
 from scenarios.spec_io import parse_spec
 
@@ -118,7 +119,7 @@ class RunAnimation:
 
 def animate_run(episode: Episode, trajectory: pd.DataFrame, belief: RecordedBelief | None,
                 steps: np.ndarray, *, title: str = "", fps: int = 10,
-                figsize: tuple[float, float] = (11.0, 8.0)) -> RunAnimation:
+                figsize: tuple[float, float] = (11.0, 8.0), label: str | None = None) -> RunAnimation:
     """Build the figure and the animation of a run over ``steps``.
 
     Parameters
@@ -135,6 +136,12 @@ def animate_run(episode: Episode, trajectory: pd.DataFrame, belief: RecordedBeli
         The figure's title (the run id).
     fps : int
         Frames per second (the animation's interval).
+    label : str, optional
+        The estimator's label: its estimate is drawn in its colour
+        (:func:`analysis.plots.styles.estimator_style`).
+
+    A kidnap's marks (arrow, cross) appear from the frame of its step on, the step at which the
+    robot is at its new pose; the true route is drawn cut at each kidnap.
     """
     n = len(trajectory)
     if n != len(episode):
@@ -157,12 +164,17 @@ def animate_run(episode: Episode, trajectory: pd.DataFrame, belief: RecordedBeli
 
     # arena
     plot_arena(ax_arena, _arena_of(episode), landmark_labels=False)
-    ax_arena.plot(truth[:, 0], truth[:, 1], color="0.8", lw=0.8, zorder=1)
-    plot_kidnaps(ax_arena, episode)
+    plot_trajectory(ax_arena, truth, breaks=kidnaps, color="0.8", lw=0.8, zorder=1)
+    marks = kidnap_artists(ax_arena, episode)
+    for _, artists in marks:
+        for artist in artists:
+            artist.set_animated(True)
+    color = estimator_style(label).color if label else "tab:blue"
     true_line, = ax_arena.plot([], [], color="k", lw=1.2, label="truth", zorder=6, animated=True)
-    est_line, = ax_arena.plot([], [], color="tab:blue", lw=1.2, label="estimate", zorder=6, animated=True)
+    est_line, = ax_arena.plot([], [], color=color, lw=1.2, label=f"estimate ({label})" if label
+                              else "estimate", zorder=6, animated=True)
     true_dot, = ax_arena.plot([], [], "o", color="k", ms=6, zorder=7, animated=True)
-    est_dot, = ax_arena.plot([], [], "o", color="tab:blue", ms=6, zorder=7, animated=True)
+    est_dot, = ax_arena.plot([], [], "o", color=color, ms=6, zorder=7, animated=True)
     ax_arena.set_xlim(*xlim)
     ax_arena.set_ylim(*ylim)
     ax_arena.set_title("arena: truth, estimate, kidnaps")
@@ -200,14 +212,14 @@ def animate_run(episode: Episode, trajectory: pd.DataFrame, belief: RecordedBeli
 
     # error
     positive = err[err > 0]
-    ax_err.plot(t, err, color="tab:blue", lw=1.0, label="position error")
+    ax_err.plot(t, err, color=color, lw=1.0, label="position error")
     if positive.size and positive.max() / max(positive.min(), 1e-12) > 10:
         ax_err.set_yscale("log")
         ax_err.set_ylim(max(positive.min(), positive.max() * 1e-4) / 1.5, positive.max() * 1.5)
     for n_k, k in enumerate(kidnaps):
-        ax_err.axvline(k, color="crimson", ls="--", lw=1, label="kidnap" if n_k == 0 else None)
+        ax_err.axvline(k, color=KIDNAP_COLOR, ls="--", lw=1, label="kidnap" if n_k == 0 else None)
     cursor = ax_err.axvline(steps[0], color="k", lw=1, animated=True)
-    err_dot, = ax_err.plot([], [], "o", color="tab:blue", ms=5, animated=True)
+    err_dot, = ax_err.plot([], [], "o", color=color, ms=5, animated=True)
     ax_err.set_xlim(0, max(n - 1, 1))
     ax_err.set_xlabel("step")
     ax_err.set_ylabel("position error (m)")
@@ -229,6 +241,10 @@ def animate_run(episode: Episode, trajectory: pd.DataFrame, belief: RecordedBeli
         cursor.set_xdata([i, i])
         err_dot.set_data([i], [err[i]])
         changed = [true_line, est_line, true_dot, est_dot, bel_true, bel_est, cursor, err_dot, cam_title]
+        for step, artists in marks:  # a kidnap is shown from its step on, never before
+            for artist in artists:
+                artist.set_visible(i >= step)
+            changed += artists
         if cam is not None:
             cam.set_data(episode.images[i])
             changed.append(cam)
@@ -264,7 +280,7 @@ def _belief_artists(ax, belief: RecordedBelief | None, fig):
                           vmin=-_DECADES, vmax=0.0, interpolation="nearest", zorder=2, alpha=0.9,
                           animated=True)
         fig.colorbar(image, ax=ax, label="log10 p / p_max", shrink=0.8, location="left")
-        note = _note(ax, "crimson")
+        note = _note(ax, KIDNAP_COLOR)
 
         def update(i: int):
             m = mass[i]

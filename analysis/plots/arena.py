@@ -11,13 +11,14 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 from matplotlib.patches import Circle, Rectangle
 
+from analysis.plots.styles import KIDNAP_COLOR
 from ratslam2.setup import SensorSetup
 from scenarios.episode import Episode
 from scenarios.spec import ScenarioSpec
 from scenarios.spec_io import parse_spec
 from scenarios.world import WALL_THICKNESS, panel_colors
 
-__all__ = ["plot_arena", "plot_trajectory", "plot_kidnaps", "plot_episode"]
+__all__ = ["plot_arena", "plot_trajectory", "plot_kidnaps", "kidnap_artists", "plot_episode"]
 
 
 def _as_spec(arena) -> ScenarioSpec | None:
@@ -104,15 +105,25 @@ def plot_trajectory(ax, xy: np.ndarray, label: str | None = None, breaks: Sequen
 
 def plot_kidnaps(ax, episode: Episode, label: str | None = "kidnap"):
     """Mark each kidnap: a dashed arrow from the pose before the jump to the pose after it."""
+    kidnap_artists(ax, episode, label)
+    return ax
+
+
+def kidnap_artists(ax, episode: Episode, label: str | None = "kidnap") -> list[tuple[int, list]]:
+    """Draw each kidnap's marks (arrow, cross, step label) on ``ax``; return ``(step, artists)``
+    per kidnap, in the episode's order (an animation shows them from their step on)."""
+    out = []
     for n, k in enumerate(episode.kidnaps):
         before = episode.truth[k.step - 1, :2] if k.step > 0 else episode.initial_pose.as_array()[:2]
-        ax.annotate("", xy=(k.pose.x, k.pose.y), xytext=tuple(before),
-                    arrowprops=dict(arrowstyle="->", ls="--", color="crimson", lw=1.2), zorder=5)
-        ax.plot([k.pose.x], [k.pose.y], marker="X", color="crimson", ms=8, ls="none",
-                label=label if n == 0 else None, zorder=5)
-        ax.annotate(f"step {k.step}", (k.pose.x, k.pose.y), xytext=(5, -10),
-                    textcoords="offset points", fontsize=7, color="crimson")
-    return ax
+        arrow = ax.annotate("", xy=(k.pose.x, k.pose.y), xytext=tuple(before),
+                            arrowprops=dict(arrowstyle="->", ls="--", color=KIDNAP_COLOR, lw=1.2),
+                            zorder=5)
+        cross, = ax.plot([k.pose.x], [k.pose.y], marker="X", color=KIDNAP_COLOR, ms=8, ls="none",
+                         label=label if n == 0 else None, zorder=5)
+        text = ax.annotate(f"step {k.step}", (k.pose.x, k.pose.y), xytext=(5, -10),
+                           textcoords="offset points", fontsize=7, color=KIDNAP_COLOR)
+        out.append((int(k.step), [arrow, cross, text]))
+    return out
 
 
 def plot_episode(ax, episode: Episode, clutter: np.ndarray | None = None):

@@ -3,22 +3,29 @@
 :func:`error_curves` gathers the per-step errors of every run of one scenario from a results
 folder (the heading error wrapped to (-180°, 180°] first, so its absolute value lies in
 [0°, 180°]); :func:`plot_axis_error` draws them on an axes it is given: the mean over seeds, a
-band of one sample standard deviation kept inside the error's range, the kidnaps as vertical
-lines, the legend beside the axes, and a logarithmic value axis when the curves span more than a
-decade (:func:`spans_decades`). Line styles cycle with the colours, so two estimators with the
-same errors stay told apart (earlier lines are also drawn wider).
+band of one sample standard deviation kept inside the error's range, the kidnaps as wide
+translucent bands, the legend beside the axes, and a logarithmic value axis when the curves span
+more than a decade (:func:`spans_decades`), floored at the decade below the curves' 5th
+percentile (:func:`log_floor`) so an estimator whose error is zero to rounding does not stretch
+the axis. Each estimator has its colour and line style of :mod:`analysis.plots.styles` (earlier
+lines are also drawn wider, so equal curves both show). Runs longer than :data:`MAX_POINTS`
+steps are drawn as means over bins of consecutive steps (:func:`bin_steps`).
 """
 
 from __future__ import annotations
 
 import math
 import os
+import warnings
 from collections.abc import Iterable, Mapping, Sequence
 
 import numpy as np
 from matplotlib.ticker import NullFormatter
 
-__all__ = ["AXES", "LINESTYLES", "error_curves", "kidnap_steps", "plot_axis_error", "spans_decades"]
+from analysis.plots.styles import KIDNAP_COLOR, LINESTYLES, estimator_style
+
+__all__ = ["AXES", "LINESTYLES", "MAX_POINTS", "bin_steps", "error_curves", "kidnap_steps",
+           "log_floor", "plot_axis_error", "spans_decades"]
 
 #: axis name -> (trajectory.csv column, unit, factor from the stored unit to the shown one)
 AXES: dict[str, tuple[str, str, float]] = {
@@ -28,8 +35,8 @@ AXES: dict[str, tuple[str, str, float]] = {
     "position": ("", "m", 1.0),  # Euclidean: hypot(err_x, err_y)
 }
 
-#: Line styles, cycled with the estimator's index, so equal curves of two estimators both show.
-LINESTYLES: tuple[str, ...] = ("-", "--", "-.", ":")
+#: Longest curve drawn step by step; longer ones are averaged over bins of consecutive steps.
+MAX_POINTS = 400
 
 #: Upper end of each absolute error's range in the unit shown (None: unbounded).
 _LIMIT = {"x": None, "y": None, "theta": 180.0, "position": None}
@@ -53,6 +60,36 @@ def spans_decades(curves: Mapping[str, tuple[np.ndarray, np.ndarray]], decades: 
         return False
     low, high = np.percentile(values, [5, 99])
     return bool(low > 0 and np.log10(high / low) > decades)
+
+
+def log_floor(curves: Mapping[str, tuple[np.ndarray, np.ndarray]]) -> float:
+    """The lower end of a logarithmic error axis: the decade at or below the 5th percentile of
+    the positive finite per-step means of ``curves`` (1e-6 when there are none)."""
+    means = [np.nanmean(np.atleast_2d(np.asarray(e, dtype=float)), axis=0) for _, e in curves.values()]
+    values = np.concatenate(means) if means else np.empty(0)
+    values = values[np.isfinite(values) & (values > 0)]
+    if not values.size:
+        return 1e-6
+    return float(10.0 ** np.floor(np.log10(np.percentile(values, 5))))
+
+
+def bin_steps(steps: np.ndarray, errors: np.ndarray, max_points: int = MAX_POINTS):
+    """Average ``errors (n_seeds, n)`` over bins of ``ceil(n / max_points)`` consecutive steps.
+
+    Returns ``(steps, errors)`` unchanged when ``n <= max_points``; else each bin's first step
+    and each seed's mean over the bin (NaN ignored), shapes ``(m,)`` and ``(n_seeds, m)``.
+    """
+    steps = np.asarray(steps)
+    errors = np.atleast_2d(np.asarray(errors, dtype=float))
+    n = len(steps)
+    if n <= max_points:
+        return steps, errors
+    width = -(-n // max_points)
+    starts = np.arange(0, n, width)
+    with np.errstate(invalid="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # a bin of NaN only stays NaN
+        binned = np.stack([np.nanmean(errors[:, i:i + width], axis=1) for i in starts], axis=1)
+    return steps[starts], binned
 
 
 def _runs_of(results_dir, scenario: str, estimators: Sequence[str] | None):
@@ -154,19 +191,21 @@ def plot_axis_error(
     axis : str
         Names the y label and its unit (see :data:`AXES`).
     kidnaps : iterable of int
-        Steps of kidnapping events, drawn as dashed vertical lines.
+        Steps of kidnapping events, drawn as wide translucent vertical bands.
     absolute : bool
         The errors are absolute: the band is kept inside [0, the error's upper limit] (180° for
         the heading).
     band : bool
         Shade mean ± sample standard deviation (ddof=1) where there are two seeds or more.
     colors : Mapping, optional
-        label -> matplotlib colour, to keep an estimator's colour the same across figures.
+        label -> matplotlib colour, overriding :func:`analysis.plots.styles.estimator_style`
+        (whose line style is kept).
     legend : bool
         Draw the legend, beside the axes (off for the lower panels of a stacked figure).
     yscale : {"auto", "linear", "log"}
         ``auto``: logarithmic when the absolute curves span more than a decade
-        (:func:`spans_decades`); on a log axis values are floored at the smallest positive mean.
+        (:func:`spans_decades`); on a log axis the axis starts at :func:`log_floor` and values
+        below it are drawn on it.
 
     Returns
     -------
@@ -178,12 +217,7 @@ def plot_axis_error(
         raise ValueError(f"yscale must be auto, linear or log, got {yscale!r}")
     nonneg = absolute or axis == "position"
     log = nonneg and (yscale == "log" or (yscale == "auto" and spans_decades(curves)))
-    floor = 0.0
-    if log:
-        means = [np.nanmean(np.atleast_2d(np.asarray(e, dtype=float)), axis=0) for _, e in curves.values()]
-        positive = np.concatenate(means) if means else np.empty(0)
-        positive = positive[np.isfinite(positive) & (positive > 0)]
-        floor = float(positive.min()) if positive.size else 1e-6
+    floor = log_floor(curves) if log else 0.0
     upper = _LIMIT[axis] if nonneg else None
     for i, (label, (steps, errors)) in enumerate(curves.items()):
         errors = np.atleast_2d(np.asarray(errors, dtype=float))
@@ -194,12 +228,13 @@ def plot_axis_error(
             )
         if errors.size == 0:
             continue
-        color = (colors or {}).get(label, f"C{i % 10}")
+        steps, errors = bin_steps(steps, errors)
+        style = estimator_style(label)
+        color = (colors or {}).get(label, style.color)
         mean = np.nanmean(errors, axis=0)
         n = errors.shape[0]
-        style = LINESTYLES[i % len(LINESTYLES)]
         # earlier lines wider, so a later line lying on one leaves its edges in view
-        ax.plot(steps, np.maximum(mean, floor) if log else mean, color=color, ls=style,
+        ax.plot(steps, np.maximum(mean, floor) if log else mean, color=color, ls=style.linestyle,
                 lw=max(1.0, 2.6 - 0.3 * i), label=f"{label} (n={n})")
         if band and n > 1:
             std = np.nanstd(errors, axis=0, ddof=1)
@@ -208,9 +243,11 @@ def plot_axis_error(
                 low = np.maximum(low, floor)  # an absolute error is never negative
             if upper is not None:
                 high = np.minimum(high, upper)
-            ax.fill_between(steps, low, high, color=color, alpha=0.15, lw=0)
+            ax.fill_between(steps, low, high, color=color, alpha=0.12, lw=0)
     for j, step in enumerate(sorted(set(int(k) for k in kidnaps))):
-        ax.axvline(step, color="crimson", ls="--", lw=1, label="kidnap" if j == 0 else None)
+        # a wide translucent band: drawn unlike any estimator's line
+        ax.axvline(step, color=KIDNAP_COLOR, lw=6, alpha=0.25, zorder=0,
+                   label="kidnap" if j == 0 else None)
     _, unit, _ = AXES[axis]
     name = {"theta": "θ", "position": "position"}.get(axis, axis)
     ax.set_xlabel("step")
@@ -221,6 +258,7 @@ def plot_axis_error(
     if log:
         ax.set_yscale("log")
         ax.yaxis.set_minor_formatter(NullFormatter())  # labels on decades only: no overlaps
+        ax.set_ylim(bottom=floor)
     elif nonneg:
         ax.set_ylim(bottom=0.0)
     if upper is not None and not log:

@@ -17,6 +17,8 @@ import numpy as np
 from matplotlib.ticker import NullFormatter
 import pandas as pd
 
+from analysis.plots.styles import estimator_style
+
 __all__ = ["METRIC_LABELS", "plot_metric_bars", "plot_metric_strip", "plot_belief"]
 
 #: metric column -> axis label with its unit
@@ -82,7 +84,7 @@ def plot_metric_bars(
             width,
             yerr=np.vstack([np.minimum(stds, np.nan_to_num(means, nan=0.0).clip(min=0)), stds]),
             capsize=3,
-            color=(colors or {}).get(est, f"C{i % 10}"),
+            color=(colors or {}).get(est, estimator_style(est).color),
             label=f"{est} (n={n})",
             error_kw={"lw": 1},
         )
@@ -154,7 +156,7 @@ def plot_metric_strip(
     for i, label in enumerate(labels):
         y = -i
         v = data[label]
-        color = (colors or {}).get(label, f"C{i % 10}")
+        color = (colors or {}).get(label, estimator_style(label).color)
         if box and v.size >= 3:
             ax.boxplot(
                 v, positions=[y], orientation="horizontal", widths=0.55, showfliers=False,

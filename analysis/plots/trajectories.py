@@ -17,6 +17,7 @@ import numpy as np
 from matplotlib.lines import Line2D
 
 from analysis.plots.arena import plot_arena, plot_trajectory
+from analysis.plots.styles import KIDNAP_COLOR, estimator_style
 
 __all__ = ["covering_limits", "plot_seed_paths", "plot_trajectory_panels"]
 
@@ -63,8 +64,8 @@ def _mark_jumps(ax, truth: np.ndarray, steps: Sequence[int]) -> None:
         if not 0 < k < len(truth):
             continue
         ax.annotate("", xy=tuple(truth[k, :2]), xytext=tuple(truth[k - 1, :2]),
-                    arrowprops=dict(arrowstyle="->", ls="--", color="crimson", lw=1.2), zorder=6)
-        ax.plot([truth[k, 0]], [truth[k, 1]], marker="X", color="crimson", ms=7, ls="none",
+                    arrowprops=dict(arrowstyle="->", ls="--", color=KIDNAP_COLOR, lw=1.2), zorder=6)
+        ax.plot([truth[k, 0]], [truth[k, 1]], marker="X", color=KIDNAP_COLOR, ms=7, ls="none",
                 zorder=6)
 
 
@@ -176,7 +177,7 @@ def plot_trajectory_panels(
             truth=truth,
             highlight=highlight,
             breaks=breaks,
-            color=(colors or {}).get(label, f"C{i % 10}"),
+            color=(colors or {}).get(label, estimator_style(label).color),
             title=(titles or {}).get(label, label),
         )
         if i % cols:
@@ -192,7 +193,7 @@ def plot_trajectory_panels(
         Line2D([], [], color="k", lw=1.2, ls="--", label=f"truth, {seed}"),
     ]
     if len(breaks):
-        handles.append(Line2D([], [], color="crimson", marker="X", ls="none", label="kidnap"))
+        handles.append(Line2D([], [], color=KIDNAP_COLOR, marker="X", ls="none", label="kidnap"))
     outside = fig.get_layout_engine() is not None  # "outside" needs a layout engine
     fig.legend(handles=handles, loc="outside lower center" if outside else "lower center",
                ncols=len(handles), fontsize="small")

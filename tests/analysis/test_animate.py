@@ -212,6 +212,27 @@ def test_animate_renders_frames_of_a_short_run_to_gif(recorded, tmp_path, capsys
         assert frame.std() > 10  # a drawn frame, not a blank one
 
 
+def test_the_kidnap_shows_from_its_own_step_and_not_before(recorded):
+    from analysis.plots.animation import animate_run
+    from analysis.results import load_trajectory
+
+    root, path, ids = recorded
+    episode = Episode.load(path)
+    (kidnap,) = episode.kidnaps
+    trajectory = load_trajectory(root / "rec", ids["ekf:map"])
+    steps = frame_steps(len(trajectory), 5, [kidnap.step])
+    run = animate_run(episode, trajectory, None, steps, label="ekf:map")
+    crosses = [a for a in run.figure.axes[0].lines if a.get_marker() == "X"]
+    assert len(crosses) == 1
+    shown = [step for step in steps if (run.draw(int(step)), crosses[0].get_visible())[1]]
+    assert shown[0] == kidnap.step == 12  # the first frame with the kidnap is the kidnap's step
+    assert shown == [s for s in steps if s >= kidnap.step]
+    estimate = next(a for a in run.figure.axes[0].lines if a.get_label().startswith("estimate"))
+    from analysis.plots.styles import estimator_style
+
+    assert estimate.get_color() == estimator_style("ekf:map").color
+
+
 def test_animate_writes_mp4_when_the_extra_is_installed(recorded, tmp_path):
     iio = pytest.importorskip("imageio.v3")
     pytest.importorskip("imageio_ffmpeg")

@@ -225,9 +225,11 @@ def test_family_tables_render_markdown_latex_and_csv(tmp_path):
     paths = tables.write_tables(pd.concat([fixed, runs], ignore_index=True), tmp_path, stem="t")
     assert {"family_markdown", "family_latex", "family_csv", "paired_markdown", "paired_latex",
             "paired_csv"} <= set(paths)
-    md = paths["family_markdown"].read_text().strip().splitlines()
+    text = paths["family_markdown"].read_text()
+    md = [line for line in text.strip().splitlines() if line.startswith("|")]
     assert "ATE (m)" in md[0] and "False jumps" in md[0]
     assert len(md) == 2 + 2 * 3 and all(line.count("|") == md[0].count("|") for line in md)
+    assert "6 worlds cannot give a verdict" in text  # three pairs need 7
     tex = paths["paired_latex"].read_text()
     assert r"\toprule" in tex and r"\emph{rooms (test)}" in tex
     back = pd.read_csv(paths["family_csv"])
@@ -263,3 +265,34 @@ def test_world_columns_are_derived_from_the_scenario_when_missing(monkeypatch):
     assert list(out.family) == ["rooms", ""] and list(out.split) == ["test", ""]
     assert out.world[0] == 3 and math.isnan(out.world[1])
     assert len(family_tables.family_runs(runs)) == 1
+
+
+def test_a_family_table_of_two_worlds_carries_the_power_note(tmp_path):
+    from analysis import stats
+
+    runs = _family_runs(n_worlds=2)  # 'good' beats 'bad' by 0.5 m on both worlds
+    paths = family_tables.write_family_tables(runs, tmp_path, estimators=["good", "bad", "twin"])
+    paired = family_tables.paired_table(runs, np.random.default_rng(0), ["good", "bad", "twin"])
+    assert not paired["decidable"].any() and (paired["winner"] == "").all()
+    # three pairs per metric: 3 * 2 / 2**n < 0.05 first holds at n = 7
+    assert stats.worlds_for_verdict(3) == 7
+    assert stats.smallest_wilcoxon_p(2) == 0.5
+    for key in ("family_markdown", "paired_markdown"):
+        text = paths[key].read_text()
+        assert "rooms (test): 2 worlds cannot give a verdict" in text
+        assert "needs at least 7 worlds" in text
+    cells, _ = family_tables.paired_display_table(paired)
+    assert set(cells.Verdict) == {"too few worlds"}
+    from analysis.commands.compare import format_family_tables
+
+    printed = format_family_tables(runs, ["good", "bad", "twin"])
+    assert printed.count("cannot give a verdict") == 2  # one line per family: rooms and kidnap
+
+
+def test_enough_worlds_carry_no_power_note(tmp_path):
+    runs = _family_runs(n_worlds=7)
+    paired = family_tables.paired_table(runs, np.random.default_rng(0), ["good", "bad", "twin"])
+    assert paired["decidable"].all()
+    assert family_tables.power_notes(paired) == []
+    ate = paired[(paired.family == "rooms") & (paired.metric == "ate_m")].set_index(["a", "b"])
+    assert ate.loc[("good", "bad"), "winner"] == "good"
