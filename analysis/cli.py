@@ -57,11 +57,22 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--debug", action="store_true", help="show the traceback of an error (before COMMAND)"
     )
+    parser.add_argument("--version", action="version", version=f"ratslam2 {_version()}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for info in sorted(pkgutil.iter_modules(analysis.commands.__path__), key=lambda m: m.name):
         module = importlib.import_module(f"analysis.commands.{info.name}")
         module.register(sub)
     return parser
+
+
+def _version() -> str:
+    """The installed package's version (``importlib.metadata``), or "unknown" without one."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("ratslam2")
+    except PackageNotFoundError:
+        return "unknown (not installed)"
 
 
 def _one_line_warning(message, category, filename, lineno, line=None) -> str:

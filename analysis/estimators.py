@@ -42,6 +42,7 @@ __all__ = [
     "BUILTIN",
     "DEFAULT_ESTIMATORS",
     "RANGE_ESTIMATORS",
+    "SEED_FREE",
     "setup_sensors",
     "runs_on",
     "EstimatorSpec",
@@ -78,6 +79,15 @@ RANGE_ESTIMATORS: tuple[str, ...] = (
     "ekf-ranges", "mcl-ranges", "range-graph", "ekf-ranges:slam", "range-graph:reference",
     "ratslam2-ranges",
 )
+
+
+#: Built-in labels that make no random choice: on a recorded log (the same data for every seed)
+#: every seed gives the same numbers, so ``compare`` runs them on seed 0 only there.
+SEED_FREE: frozenset[str] = frozenset({
+    "odometry", "odometry:no-covariance", "ekf", "ekf:map", "ekf:nominal", "ekf:nn", "ekf:jcbc",
+    "ekf:map-nn", "ekf:map-jcbc", "factor-graph", "factor-graph:robust", "factor-graph:nn",
+    "ekf-ranges", "ekf-ranges:slam", "range-graph",
+})
 
 
 def setup_sensors(setup) -> frozenset[Sensor]:

@@ -60,7 +60,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--split", default="test", help="the families' split: tune or test (default test)")
     p.add_argument("--worlds", type=int, default=20, help="worlds 0..N-1 of each family (default 20)")
     p.add_argument("--seeds", type=int, default=3, help="number of seeds, 0..N-1 (default 3)")
-    p.add_argument("--out", type=Path, default=Path("results") / "compare", help="results folder (default results/compare)")
+    p.add_argument("--out", type=Path, default=None,
+                   help="results folder (default results/compare; results/logs when every "
+                   "scenario is a recorded log: plaza1, plaza2 or an episode .npz)")
     p.add_argument("--workers", type=int, default=None, help="worker processes (default: one per core, at most one per run)")
     p.add_argument("--cache", type=Path, default=None, help="episode cache folder (default: the scenarios' own)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -70,6 +72,14 @@ def register(sub: argparse._SubParsersAction) -> None:
         "or covariance, for `ratslam2 animate`); finished runs without one are run again",
     )
     p.set_defaults(func=run)
+
+
+def is_recorded(scenario: str) -> bool:
+    """Whether ``scenario`` is recorded data (a robot log or an episode file): the same for
+    every seed."""
+    from scenarios.plaza import is_log
+
+    return scenario.endswith(".npz") or is_log(scenario)
 
 
 def check_scenario(scenario: str) -> None:
@@ -290,13 +300,28 @@ def run(args: argparse.Namespace) -> int:
         estimators, runs = default_runs(scenarios)
         for line in _left_out(scenarios, runs):
             print(line)
+    from analysis.estimators import BUILTIN, SEED_FREE
+
+    def seeds(est, scenario: str) -> range:
+        """Seed 0 only for an estimator without randomness on recorded data."""
+        one = (est.label in SEED_FREE and est.estimator in BUILTIN and not est.params
+               and is_recorded(scenario))
+        return range(1 if one else args.seeds)
+
+    if args.out is None:
+        args.out = Path("results") / ("logs" if all(map(is_recorded, scenarios)) else "compare")
     specs = [
         RunSpec(est, scenario, seed)
         for scenario in scenarios
         for est in estimators
         if est.label in runs[scenario]
-        for seed in range(args.seeds)
+        for seed in seeds(est, scenario)
     ]
+    once = sorted({s.estimator.label for s in specs if is_recorded(s.scenario)
+                   and len(seeds(s.estimator, s.scenario)) < args.seeds})
+    if once:
+        print(f"on recorded data every seed gives the same numbers for {', '.join(once)}: "
+              "seed 0 only")
     table = run_many(
         specs, args.out, workers=args.workers, progress=not args.no_progress, cache_dir=args.cache,
         record_belief=args.record_belief,

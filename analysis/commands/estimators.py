@@ -126,11 +126,17 @@ def run(args: argparse.Namespace) -> int:
         return 0
     if args.name:
         raise ValueError("estimators list takes no name")
+    from analysis.estimators import DEFAULT_ESTIMATORS, RANGE_ESTIMATORS
+
     rows = catalogue()
     width = max(len(r["label"]) for r in rows) + 2
     uses_width = max(len(r["uses"]) for r in rows) + 2
-    print(f"{'estimator':{width}s}{'uses':{uses_width}s}description")
+    print(f"{'estimator':{width}s}{'default':9s}{'uses':{uses_width}s}description")
     for r in rows:
         text = f"unavailable: {r['error']}" if r["error"] else r["summary"]
-        print(f"{r['label']:{width}s}{r['uses']:{uses_width}s}{text}")
+        default = ("yes" if r["label"] in DEFAULT_ESTIMATORS
+                   else "logs" if r["label"] in RANGE_ESTIMATORS else "-")
+        print(f"{r['label']:{width}s}{default:9s}{r['uses']:{uses_width}s}{text}")
+    print("default: yes = `ratslam2 compare` runs it when --estimators is not given (on the "
+          "scenarios with the sensors it uses); logs = on range logs (plaza1, plaza2) only")
     return 0

@@ -45,7 +45,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                       help="tune (for choosing constants) or test (for tables and claims)")
     draw.add_argument("--world", type=int, required=True, help="world index (>= 0)")
     draw.add_argument("--out", type=Path, default=None,
-                      help="spec .toml to write (default FAMILY-SPLIT-WORLD.toml)")
+                      help="spec .toml to write, or a folder (default "
+                           "results/scenarios/FAMILY-SPLIT-WORLD.toml, under the current directory)")
     draw.set_defaults(func=run_draw)
 
 
@@ -152,7 +153,7 @@ def run_draw(args: argparse.Namespace) -> int:
 
     fam = load_family(args.family)
     spec = fam.draw(args.split, args.world)
-    out = args.out or Path(f"{spec.name}.toml")
+    out = args.out or Path("results") / "scenarios" / f"{spec.name}.toml"
     if out.is_dir():
         out = out / f"{spec.name}.toml"
     ref = world_ref(fam.name, args.split, args.world)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import sys
 
+import numpy as np
 import pytest
 
 from analysis import estimators as reg
@@ -207,3 +208,26 @@ def test_defaults_run_where_the_robot_has_the_sensors_they_use():
     assert running(ranges) == {"odometry", *reg.RANGE_ESTIMATORS}
     # a shipped scenario carries landmarks and a camera: every default runs there, no range one
     assert running(setup_for(load_spec("square-loop"))) == set(reg.DEFAULT_ESTIMATORS)
+
+
+@pytest.mark.parametrize("label", sorted(reg.SEED_FREE))
+def test_a_seed_free_estimator_gives_the_same_numbers_for_every_seed(label):
+    """What lets ``compare`` run these on seed 0 only on recorded data: the seed changes nothing."""
+    from analysis.estimators import parse_estimator
+    from ratslam2.contract import synthetic_episode
+    from tests.baselines.test_range_estimators import _setup, _stream
+
+    spec = parse_estimator(label)
+    if "ranges" in label or label.startswith("range-graph"):
+        start, steps, _ = _stream(n=40)
+        setup = _setup()
+    else:
+        episode = synthetic_episode(40, 0)
+        start, steps, setup = episode.initial_pose, episode.steps, episode.setup
+    traces = []
+    for seed in (0, 7):
+        est = spec.build()
+        est.reset(start, seed, setup)
+        traces.append(np.array([est.step(s).pose.as_array() for s in steps]))
+    assert np.array_equal(traces[0], traces[1])
+    assert np.ptp(traces[0][:, 0]) > 0.5  # it moved: the comparison is not of two empty runs
