@@ -81,7 +81,7 @@ RANGE_ESTIMATORS: tuple[str, ...] = (
 )
 
 
-#: Built-in labels that make no random choice: on a recorded log (the same data for every seed)
+#: Built-in labels that make no random choice: on a robot log (the same data for every seed)
 #: every seed gives the same numbers, so ``compare`` runs them on seed 0 only there.
 SEED_FREE: frozenset[str] = frozenset({
     "odometry", "odometry:no-covariance", "ekf", "ekf:map", "ekf:nominal", "ekf:nn", "ekf:jcbc",

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -26,7 +27,7 @@ if TYPE_CHECKING:
     import pandas as pd
 
 __all__ = ["register", "run", "format_tables", "format_family_tables", "check_scenario",
-           "expand_families", "table_width", "SPLITS"]
+           "expand_families", "table_width", "plan", "Plan", "SPLITS"]
 
 #: The splits of a scenario family (``--split``).
 SPLITS = ("tune", "test")
@@ -269,64 +270,99 @@ def format_tables(table: pd.DataFrame, scenarios: list[str] | None = None, estim
         for scenario in scenarios:
             block = cells[in_group & (cells["Scenario"] == scenario)].drop(columns=["Group", "Scenario"])
             if not block.empty:
-                texts.append(f"{scenario}\n{block.to_string(index=False, line_width=table_width())}")
+                texts.append(f"{scenario}\n{block.to_string(index=False)}")
         if texts:
             blocks.append(_group_heading(group, floor) + "\n" + "\n\n".join(texts))
     return "\n\n".join(blocks)
 
 
-def run(args: argparse.Namespace) -> int:
-    from analysis.estimators import parse_estimator
-    from analysis.runner import RunSpec, run_many
+@dataclass(frozen=True)
+class Plan:
+    """What a comparison runs: the run specs, the estimator labels and scenarios in the order
+    given, the default results folder, and lines to tell the user (defaults left out, seeds
+    saved)."""
 
-    if not 1 <= args.seeds <= MAX_SEEDS:
-        raise ValueError(f"--seeds must be in 1..{MAX_SEEDS}, got {args.seeds}")
-    if args.workers is not None and args.workers < 1:
-        raise ValueError(f"--workers must be >= 1, got {args.workers}")
-    refs = expand_families(args.family or [], args.split, args.worlds)
-    if args.scenarios is None and not refs:
+    specs: tuple
+    labels: tuple[str, ...]
+    scenarios: tuple[str, ...]
+    out: Path
+    notes: tuple[str, ...]
+
+
+def plan(scenarios=None, estimators=None, *, families=None, split: str = "test", worlds: int = 20,
+         seeds: int = 3) -> Plan:
+    """The runs of ``ratslam2 compare`` with these arguments; every input checked (one-line
+    ``ValueError``) before anything runs or is written.
+
+    ``scenarios`` None (and no ``families``): the default scenarios; ``estimators`` None: the
+    default estimators, each on the scenarios with the sensors it uses
+    (:func:`default_runs`). An estimator of :data:`analysis.estimators.SEED_FREE` runs seed 0
+    only on a robot log (plaza1, plaza2: the same data for every seed). The default results
+    folder is ``results/logs`` when every scenario is recorded data (a log or an episode
+    file), else ``results/compare``.
+    """
+    from scenarios.plaza import is_log
+
+    from analysis.estimators import BUILTIN, SEED_FREE, parse_estimator
+    from analysis.runner import RunSpec
+
+    if isinstance(seeds, bool) or not isinstance(seeds, int) or not 1 <= seeds <= MAX_SEEDS:
+        raise ValueError(f"--seeds must be in 1..{MAX_SEEDS}, got {seeds}")
+    refs = expand_families(list(families or []), split, worlds)
+    if scenarios is None and not refs:
         from scenarios.spec import DEFAULT_SCENARIOS
 
         fixed = list(DEFAULT_SCENARIOS)
     else:
-        fixed = list(dict.fromkeys(args.scenarios or []))
+        fixed = list(dict.fromkeys(scenarios or []))
     scenarios = list(dict.fromkeys(fixed + refs))
-    named = [parse_estimator(text) for text in args.estimators or ()]
+    named = [parse_estimator(text) for text in estimators or ()]
     for scenario in scenarios:  # every input checked before anything runs or is written
         check_scenario(scenario)
+    notes: list[str] = []
     if named:
-        estimators, runs = named, {scenario: {est.label for est in named} for scenario in scenarios}
+        chosen, runs = named, {scenario: {est.label for est in named} for scenario in scenarios}
     else:  # the defaults, each where the scenario has the sensors it uses
-        estimators, runs = default_runs(scenarios)
-        for line in _left_out(scenarios, runs):
-            print(line)
-    from analysis.estimators import BUILTIN, SEED_FREE
+        chosen, runs = default_runs(scenarios)
+        notes += _left_out(scenarios, runs)
 
-    def seeds(est, scenario: str) -> range:
-        """Seed 0 only for an estimator without randomness on recorded data."""
+    def seeds_of(est, scenario: str) -> range:
+        """Seed 0 only for an estimator without randomness on a robot log."""
         one = (est.label in SEED_FREE and est.estimator in BUILTIN and not est.params
-               and is_recorded(scenario))
-        return range(1 if one else args.seeds)
+               and is_log(scenario))
+        return range(1 if one else seeds)
 
-    if args.out is None:
-        args.out = Path("results") / ("logs" if all(map(is_recorded, scenarios)) else "compare")
     specs = [
         RunSpec(est, scenario, seed)
         for scenario in scenarios
-        for est in estimators
+        for est in chosen
         if est.label in runs[scenario]
-        for seed in seeds(est, scenario)
+        for seed in seeds_of(est, scenario)
     ]
-    once = sorted({s.estimator.label for s in specs if is_recorded(s.scenario)
-                   and len(seeds(s.estimator, s.scenario)) < args.seeds})
+    once = sorted({s.estimator.label for s in specs if len(seeds_of(s.estimator, s.scenario)) < seeds})
     if once:
-        print(f"on recorded data every seed gives the same numbers for {', '.join(once)}: "
-              "seed 0 only")
+        notes.append(f"on a robot log every seed gives the same numbers for {', '.join(once)}: "
+                     "seed 0 only there")
+    out = Path("results") / ("logs" if all(map(is_recorded, scenarios)) else "compare")
+    return Plan(tuple(specs), tuple(e.label for e in chosen), tuple(scenarios), out, tuple(notes))
+
+
+def run(args: argparse.Namespace) -> int:
+    from analysis.runner import run_many
+
+    if args.workers is not None and args.workers < 1:
+        raise ValueError(f"--workers must be >= 1, got {args.workers}")
+    todo = plan(args.scenarios, args.estimators, families=args.family, split=args.split,
+                worlds=args.worlds, seeds=args.seeds)
+    for line in todo.notes:
+        print(line)
+    if args.out is None:
+        args.out = todo.out
+    specs, labels, scenarios = list(todo.specs), list(todo.labels), list(todo.scenarios)
     table = run_many(
         specs, args.out, workers=args.workers, progress=not args.no_progress, cache_dir=args.cache,
         record_belief=args.record_belief,
     )
-    labels = [e.label for e in estimators]
     from analysis.report import record_order
 
     record_order(args.out, labels, scenarios)  # the report keeps the order given here

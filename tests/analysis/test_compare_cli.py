@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 from synthetic_episode import make_episode
@@ -194,15 +196,15 @@ def test_compare_expands_families_into_worlds_and_prints_family_tables(tmp_path,
         "rooms:test:0", "rooms:test:1", "kidnap:test:0", "kidnap:test:1"]
     out = tmp_path / "out"
     args = ["compare", "--scenarios", episodes[0], "--family", "rooms", "kidnap", "--split", "test",
-            "--worlds", "3", "--estimators", "odometry", "odometry:no-covariance", "--seeds", "2",
-            "--out", str(out), "--workers", "1", "--no-progress"]
+            "--worlds", "6", "--estimators", "odometry", "odometry:no-covariance", "--seeds", "2",
+            "--out", str(out), "--workers", "1", "--no-progress"]  # 6 worlds: one pair decidable
     assert main(args) == 0
     text = capsys.readouterr().out
     runs = load_runs(out)
-    assert len(runs) == (1 + 2 * 3) * 2 * 2
+    assert len(runs) == (1 + 2 * 6) * 2 * 2
     on_worlds = runs[runs.family != ""]
-    assert set(on_worlds.scenario) == {f"{f}:test:{i}" for f in ("rooms", "kidnap") for i in range(3)}
-    assert set(on_worlds.split) == {"test"} and set(on_worlds.world) == {0, 1, 2}
+    assert set(on_worlds.scenario) == {f"{f}:test:{i}" for f in ("rooms", "kidnap") for i in range(6)}
+    assert set(on_worlds.split) == {"test"} and set(on_worlds.world) == set(range(6))
     fixed = runs[runs.family == ""]
     assert set(fixed.scenario) == {episodes[0]} and fixed.world.isna().all()
     # Dead reckoning follows its odometry: no false jump; it reports no relocalisation flag.
@@ -211,9 +213,12 @@ def test_compare_expands_families_into_worlds_and_prints_family_tables(tmp_path,
     assert text.index(episodes[0]) < text.index("kidnap (test)") < text.index("rooms (test)")
     assert "paired comparisons on ATE" in text and "False jumps" in text
     rooms_block = text[text.index("rooms (test)"):]
-    assert "0/12" not in rooms_block.split("paired")[0]  # no kidnaps in rooms: a dash, not 0/n
+    rooms_lines = [line for line in rooms_block.split("paired")[0].splitlines() if "odometry" in line]
+    # no kidnaps in rooms: a dash, not "0/n, rate [interval]"
+    assert rooms_lines and not any(re.search(r"\b0/\d+,", line) for line in rooms_lines)
+    assert "cannot give a verdict" not in text
     kidnap_block = text[text.index("kidnap (test)"):text.index("rooms (test)")]
-    assert "0/6" in kidnap_block  # dead reckoning recovers none of 3 worlds x 2 seeds
+    assert "0/12" in kidnap_block  # dead reckoning recovers none of 6 worlds x 2 seeds
     # recovery is compared beside ATE where the family has kidnaps, and only there
     assert "paired comparisons on ATE and recovery rate within odometry" in kidnap_block
     assert "Recovery rate" in kidnap_block and "ecovery rate" not in rooms_block
