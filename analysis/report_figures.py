@@ -131,7 +131,9 @@ def error_columns(groups: Mapping[str, str], present: Sequence[str]) -> list[tup
     return [(g, [*m, *f]) for g, m, f in layout]
 
 
-def _error_figure(results: Path, scenario: str, title: str, path: Path, colors, groups) -> Path:
+def _error_figure(results: Path, scenario: str, title: str, path: Path | None, colors, groups):
+    """The error figure of ``scenario``, saved to ``path`` (returned), or returned as a Figure
+    when ``path`` is None; so are the trajectory and summary figures."""
     from analysis.plots.errors import error_curves, kidnap_steps, plot_axis_error, spans_decades
 
     kid = kidnap_steps(results, scenario)
@@ -155,7 +157,7 @@ def _error_figure(results: Path, scenario: str, title: str, path: Path, colors, 
         axes[2, j].legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, -0.3),
                           ncols=1, fontsize="medium", frameon=False)
     fig.suptitle(f"{title}: absolute error per axis and sensing group, mean ± 1 std over seeds")
-    return save_figure(fig, path)
+    return fig if path is None else save_figure(fig, path)
 
 
 def _trajectory_figure(
@@ -197,7 +199,7 @@ def _trajectory_figure(
         colors=colors, titles=titles, ncols=cols,
     )
     fig.suptitle(f"{title}: trajectories of every seed (seed {seed} highlighted)")
-    return save_figure(fig, path), ""
+    return (fig if path is None else save_figure(fig, path)), ""
 
 
 def _summary_figure(runs: pd.DataFrame, labels: Mapping[str, str], order, colors, path: Path):
@@ -224,7 +226,7 @@ def _summary_figure(runs: pd.DataFrame, labels: Mapping[str, str], order, colors
                 title=labels.get(scenario, scenario) if i == 0 else None,
             )
     fig.suptitle("Fixed scenarios: every seed (dots) and the mean over seeds (diamond)")
-    return save_figure(fig, path)
+    return fig if path is None else save_figure(fig, path)
 
 
 def summary_sets(runs: pd.DataFrame) -> list[list[str]]:
