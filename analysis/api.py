@@ -28,7 +28,7 @@ def compare(
     scenarios: Sequence[str] | None = None,
     estimators: Sequence[str] | None = None,
     *,
-    seeds: int = 3,
+    seeds: int = 2,
     out: str | os.PathLike | None = None,
     families: Sequence[str] | None = None,
     split: str = "test",

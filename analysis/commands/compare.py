@@ -60,7 +60,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--split", default="test", help="the families' split: tune or test (default test)")
     p.add_argument("--worlds", type=int, default=20, help="worlds 0..N-1 of each family (default 20)")
-    p.add_argument("--seeds", type=int, default=3, help="number of seeds, 0..N-1 (default 3)")
+    p.add_argument("--seeds", type=int, default=2, help="number of seeds, 0..N-1 (default 2)")
     p.add_argument("--out", type=Path, default=None,
                    help="results folder (default results/compare; results/logs when every "
                    "scenario is a recorded log: plaza1, plaza2 or an episode .npz)")
@@ -290,7 +290,7 @@ class Plan:
 
 
 def plan(scenarios=None, estimators=None, *, families=None, split: str = "test", worlds: int = 20,
-         seeds: int = 3) -> Plan:
+         seeds: int = 2) -> Plan:
     """The runs of ``ratslam2 compare`` with these arguments; every input checked (one-line
     ``ValueError``) before anything runs or is written.
 
