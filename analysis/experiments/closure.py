@@ -22,6 +22,7 @@ What it has shown is in ``docs/findings.md``.
 
 from __future__ import annotations
 
+import textwrap
 import time
 from pathlib import Path
 
@@ -200,7 +201,8 @@ def run_closure_ceiling(args: ExperimentArgs) -> list[Path]:
     by_group = table.groupby(["group", "estimate"], sort=False)
     group_summary = by_group[["ate_m", "ate_second_half_m"]].mean().join(by_group[list(KIDNAP_COLUMNS)].sum())
     paths.append(atomic_write_text(out / "summary_by_group.csv", group_summary.to_csv()))
-    fig, axes = plt.subplots(1, len(groups), figsize=(4.2 * len(groups), 3.8), squeeze=False)
+    fig, axes = plt.subplots(1, len(groups), figsize=(4.4 * len(groups), 4.2), squeeze=False,
+                             layout="constrained")
     jitter = np.random.default_rng(0)  # only spreads the dots sideways
     for ax, group in zip(axes[0], groups):
         d = table[table["group"] == group]
@@ -211,13 +213,15 @@ def run_closure_ceiling(args: ExperimentArgs) -> list[Path]:
             ax.plot([k - 0.3, k + 0.3], [ate.mean()] * 2, "-", color="black", lw=2)
             ax.annotate(f"{ate.mean():.2f}", (k + 0.32, ate.mean()), va="center", fontsize="small")
         ax.set_xticks(np.arange(len(labels)))
-        ax.set_xticklabels(labels, rotation=10)
-        ax.set_xlim(-0.5, len(labels) - 0.2)
-        ax.set_ylim(0.0, None)
+        ax.set_xticklabels([textwrap.fill(str(label), 14) for label in labels])  # no clipping
+        ax.set_xlim(-0.5, len(labels) - 0.05)  # room for the last mean's label
+        top = float(np.nanmax(d["ate_m"].to_numpy(float))) if len(d) else 1.0
+        ax.set_ylim(0.0, 1.15 * top if top > 0 else 1.0)  # the means stay off the top edge
         ax.set_ylabel("ATE (m): every run, mean as a bar")
         ax.set_title(f"{group}: {d['scenario'].nunique()} scenario(s), {d['seed'].nunique()} seed(s)")
         ax.grid(True, axis="y", alpha=0.3)
-    fig.suptitle("What loop closures can correct: perfect recognition vs RatSLAM 2.0's")
+    fig.suptitle(textwrap.fill("What loop closures can correct: perfect recognition vs RatSLAM 2.0's",
+                               int(9 * 4.4 * len(groups))))  # wrapped to the figure's width
     paths.append(save_figure(fig, out / "closure_ceiling.png"))
     plt.close(fig)
     atomic_write_text(out / "timing.txt", f"{len(scenarios)} scenarios x {runs} seeds in "
