@@ -52,11 +52,13 @@ _HOW_FAMILY = (
 )
 _HOW_ERRORS = (
     "How to read this: one column per sensing group, dead reckoning repeated in each as the "
-    "floor (drawn last, with a thinner line); rows share their scale. The line is the mean "
-    "absolute error over seeds at each step, the band "
-    "one standard deviation (kept inside the error's range, 0-180° for the heading, whose error "
-    "is wrapped); dashed crimson lines mark kidnaps. A logarithmic axis (marked 'log') is used "
-    "when the curves span more than a decade, so accurate estimators do not collapse onto zero."
+    "floor (drawn last, with a thinner line); rows share their scale. Each estimator keeps its "
+    "colour and line style in every figure. The line is the mean absolute error over seeds at "
+    "each step (runs over 400 steps: over bins of steps), the band one standard deviation (kept "
+    "inside the error's range, 0-180° for the heading, whose error is wrapped); wide "
+    "translucent crimson bands mark kidnaps. A logarithmic axis (marked 'log') is used when the "
+    "curves span more than a decade, so accurate estimators do not collapse onto zero; it starts "
+    "at the decade below the curves' 5th percentile, and values below it are drawn on it."
 )
 _HOW_TRAJECTORIES = (
     "How to read this: one panel per estimator over the arena (walls, landmark pillars). The "
