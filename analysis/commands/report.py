@@ -25,12 +25,19 @@ def run(args: argparse.Namespace) -> int:
 
     from analysis.pool import progress_bar
 
-    with progress_bar(None, not args.no_progress, "report", unit="part") as bar:
-        def step(what: str) -> None:
-            bar.set_postfix_str(what[:40], refresh=False)
-            bar.update(1)
+    bars = []  # made at the first part done: bad input fails before any bar is drawn
 
+    def step(what: str) -> None:
+        if not bars:
+            bars.append(progress_bar(None, not args.no_progress, "report", unit="part"))
+        bars[0].set_postfix_str(what[:40], refresh=False)
+        bars[0].update(1)
+
+    try:
         paths = build_report(args.results, args.out, title=args.title, progress=step)
+    finally:
+        for bar in bars:
+            bar.close()
     print(paths["html"])
     print(paths["markdown"])
     return 0
