@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 
@@ -13,7 +14,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("results", type=Path, help="results folder (with runs.csv)")
     p.add_argument("--out", type=Path, default=None, help="output folder (default RESULTS/report)")
     p.add_argument("--title", default=None, help="page title")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--no-progress", action="store_true",
+                   help="no progress bar (there is none when stderr is not a terminal)")
     p.set_defaults(func=run)
 
 
@@ -29,7 +31,8 @@ def run(args: argparse.Namespace) -> int:
 
     def step(what: str) -> None:
         if not bars:
-            bars.append(progress_bar(None, not args.no_progress, "report", unit="part"))
+            shown = not args.no_progress and sys.stderr.isatty()  # a bar in a log is noise
+            bars.append(progress_bar(None, shown, "report", unit="part"))
         bars[0].set_postfix_str(what[:40], refresh=False)
         bars[0].update(1)
 
