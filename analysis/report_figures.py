@@ -58,7 +58,8 @@ _HOW_ERRORS = (
     "inside the error's range, 0-180° for the heading, whose error is wrapped); wide "
     "translucent crimson bands mark kidnaps. A logarithmic axis (marked 'log') is used when the "
     "curves span more than a decade, so accurate estimators do not collapse onto zero; it starts "
-    "at the decade below the curves' 5th percentile, and values below it are drawn on it."
+    "at the decade below the curves' 5th percentile (at most four decades below their top), "
+    "and values below it are drawn on it."
 )
 _HOW_TRAJECTORIES = (
     "How to read this: one panel per estimator over the arena (walls, landmark pillars). The "
@@ -142,7 +143,7 @@ def _error_figure(results: Path, scenario: str, title: str, path: Path | None, c
     curves = {axis: error_curves(results, scenario, axis) for axis in ("x", "y", "theta")}
     columns = error_columns(groups, list(curves["x"]))
     n = max(1, len(columns))
-    fig = _figure(min(14.0, 3.6 * n + 0.8), 9.0)
+    fig = _figure(min(14.0, max(7.0, 3.6 * n + 0.8)), 9.0)  # wide enough for the title
     axes = fig.subplots(3, n, sharex=True, sharey="row", squeeze=False)
     for j, (group, members) in enumerate(columns):
         for i, axis in enumerate(("x", "y", "theta")):

@@ -6,8 +6,8 @@ folder (the heading error wrapped to (-180°, 180°] first, so its absolute valu
 band of one sample standard deviation kept inside the error's range, the kidnaps as wide
 translucent bands, the legend beside the axes, and a logarithmic value axis when the curves span
 more than a decade (:func:`spans_decades`), floored at the decade below the curves' 5th
-percentile (:func:`log_floor`) so an estimator whose error is zero to rounding does not stretch
-the axis. Each estimator has its colour and line style of :mod:`analysis.plots.styles` (earlier
+percentile and at most four decades below their top (:func:`log_floor`), so an estimator whose
+error is zero to rounding does not stretch the axis. Each estimator has its colour and line style of :mod:`analysis.plots.styles` (earlier
 lines are also drawn wider, so equal curves both show). Runs longer than :data:`MAX_POINTS`
 steps are drawn as means over bins of consecutive steps (:func:`bin_steps`).
 """
@@ -24,7 +24,7 @@ from matplotlib.ticker import NullFormatter
 
 from analysis.plots.styles import KIDNAP_COLOR, LINESTYLES, estimator_style
 
-__all__ = ["AXES", "LINESTYLES", "MAX_POINTS", "bin_steps", "error_curves", "kidnap_steps",
+__all__ = ["AXES", "LINESTYLES", "MAX_DECADES", "MAX_POINTS", "bin_steps", "error_curves", "kidnap_steps",
            "log_floor", "plot_axis_error", "spans_decades"]
 
 #: axis name -> (trajectory.csv column, unit, factor from the stored unit to the shown one)
@@ -62,15 +62,22 @@ def spans_decades(curves: Mapping[str, tuple[np.ndarray, np.ndarray]], decades: 
     return bool(low > 0 and np.log10(high / low) > decades)
 
 
+#: Most decades a logarithmic error axis spans below the curves' 99th percentile.
+MAX_DECADES = 4
+
+
 def log_floor(curves: Mapping[str, tuple[np.ndarray, np.ndarray]]) -> float:
     """The lower end of a logarithmic error axis: the decade at or below the 5th percentile of
-    the positive finite per-step means of ``curves`` (1e-6 when there are none)."""
+    the positive finite per-step means of ``curves``, but at most :data:`MAX_DECADES` decades
+    below their 99th percentile (an estimator whose error is zero to rounding, 1e-12, does not
+    squash the others); 1e-6 when there are none."""
     means = [np.nanmean(np.atleast_2d(np.asarray(e, dtype=float)), axis=0) for _, e in curves.values()]
     values = np.concatenate(means) if means else np.empty(0)
     values = values[np.isfinite(values) & (values > 0)]
     if not values.size:
         return 1e-6
-    return float(10.0 ** np.floor(np.log10(np.percentile(values, 5))))
+    low, high = np.log10(np.percentile(values, [5, 99]))
+    return float(10.0 ** max(np.floor(low), np.floor(high) - MAX_DECADES))
 
 
 def bin_steps(steps: np.ndarray, errors: np.ndarray, max_points: int = MAX_POINTS):

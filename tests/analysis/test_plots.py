@@ -97,3 +97,20 @@ def test_belief_heat_map_places_mass_in_world_coordinates():
         plot_belief(_ax(), -p, (0, 0, 10, 5))
     with pytest.raises(ValueError, match="2-D"):
         plot_belief(_ax(), np.ones(4), (0, 0, 1, 1))
+
+
+def test_a_log_error_axis_is_not_stretched_by_an_error_zero_to_rounding():
+    from analysis.plots.errors import bin_steps, log_floor
+
+    steps = np.arange(100)
+    curves = {"good": (steps, np.full((1, 100), 0.02)), "bad": (steps, np.full((1, 100), 3.0)),
+              "exact": (steps, np.full((1, 100), 1e-13))}  # equals the truth to rounding
+    assert log_floor(curves) == pytest.approx(1e-4)  # four decades below the top (3.0 -> 1e0)
+    assert log_floor({k: curves[k] for k in ("good", "bad")}) == pytest.approx(1e-2)
+    # a long run is averaged over bins of consecutive steps, per seed
+    long_steps = np.arange(1000)
+    errors = np.vstack([long_steps % 2, np.ones(1000)]).astype(float)
+    s, e = bin_steps(long_steps, errors, max_points=400)
+    assert len(s) == 334 and s[1] == 3 and e.shape == (2, 334)
+    np.testing.assert_allclose(e[1], 1.0)
+    assert e[0, 0] == pytest.approx(1 / 3)  # steps 0, 1, 2 of seed 0: 0, 1, 0
