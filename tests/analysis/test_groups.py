@@ -151,11 +151,22 @@ def test_family_summary_repeats_the_floor_in_each_group():
     assert floor_rows.ate_m_mean.nunique() == 1  # the same numbers in every group
 
 
-def _report_rows():
+def _report_rows(worlds: int = 8):
+    """8 worlds: enough for a verdict among the camera group's pairs (2 worlds are not)."""
     fixed = _fixed_runs()
     fixed = fixed[fixed.scenario == "loop"].to_dict("records")
     # families that do not exist: their worlds' episodes cannot load, so no trajectory figures
-    return fixed + _family_runs(("fam-open", "fam-kid"), worlds=2).to_dict("records")
+    return fixed + _family_runs(("fam-open", "fam-kid"), worlds=worlds).to_dict("records")
+
+
+def test_a_report_of_too_few_worlds_says_so_in_one_line_per_family(results_factory, tmp_path):
+    root = results_factory(_report_rows(worlds=2))
+    out = tmp_path / "rep"
+    assert main(["report", str(root), "--out", str(out)]) == 0
+    md = (out / "report.md").read_text()
+    assert md.count("2 worlds cannot give a verdict") == 2  # fam-open and fam-kid
+    assert ": paired comparisons\n" not in md  # no table of verdicts that cannot be verdicts
+    assert "too few worlds" in (out / "table-families-paired.md").read_text()
 
 
 def test_report_has_a_section_per_group_unique_headings_and_the_family_tables(
