@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -29,7 +30,7 @@ if TYPE_CHECKING:
     import pandas as pd
 
 __all__ = ["register", "run", "format_tables", "format_family_tables", "check_scenario",
-           "expand_families", "SPLITS"]
+           "expand_families", "table_width", "plan", "Plan", "SPLITS"]
 
 #: The splits of a scenario family (``--split``).
 SPLITS = ("tune", "test")
@@ -72,8 +73,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--split", default="test", help="the families' split: tune or test (default test)")
     p.add_argument("--worlds", type=int, default=20, help="worlds 0..N-1 of each family (default 20)")
-    p.add_argument("--seeds", type=int, default=3, help="number of seeds, 0..N-1 (default 3)")
-    p.add_argument("--out", type=Path, default=Path("results") / "compare", help="results folder (default results/compare)")
+    p.add_argument("--seeds", type=int, default=2, help="number of seeds, 0..N-1 (default 2)")
+    p.add_argument("--out", type=Path, default=None,
+                   help="results folder (default results/compare; results/logs when every "
+                   "scenario is a recorded log: plaza1, plaza2 or an episode .npz)")
     p.add_argument("--workers", type=int, default=None, help="worker processes (default: one per core, at most one per run)")
     p.add_argument("--cache", type=Path, default=None, help="episode cache folder (default: the scenarios' own)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -87,6 +90,14 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="run every run again, even those finished with the same configuration and code",
     )
     p.set_defaults(func=run)
+
+
+def is_recorded(scenario: str) -> bool:
+    """Whether ``scenario`` is recorded data (a robot log or an episode file): the same for
+    every seed."""
+    from scenarios.plaza import is_log
+
+    return scenario.endswith(".npz") or is_log(scenario)
 
 
 def check_scenario(scenario: str) -> None:
@@ -171,6 +182,20 @@ def _left_out(scenarios: list[str], runs: dict[str, set[str]]) -> list[str]:
             for missing, names in groups.items()]
 
 
+#: Columns of the family table left out of the printed one (all are in OUT/families.md).
+TERMINAL_LEFT_OUT = ("Runs", "Visited recovered", "Visited: steps after familiar (median)",
+                     "Unvisited recovered", "Wrong relocalisations (unvisited)",
+                     "False relocalisations")
+
+
+def table_width() -> int:
+    """Characters a printed table may take before its columns wrap: the terminal's width
+    (``$COLUMNS``; 120 when it is not known), at least 80."""
+    import shutil
+
+    return max(80, shutil.get_terminal_size((120, 24)).columns)
+
+
 #: Bounds on the request sizes (a typo such as --seeds 100000000000 fails at once).
 MAX_SEEDS = 1000
 MAX_WORLDS = 10_000
@@ -243,6 +268,7 @@ def format_family_tables(table: pd.DataFrame, estimators: list[str] | None = Non
         family_display_table,
         paired_display_table,
         paired_table,
+        power_notes,
         summarise_families,
     )
 
@@ -250,7 +276,8 @@ def format_family_tables(table: pd.DataFrame, estimators: list[str] | None = Non
     summary = summarise_families(table, rng, estimators)
     if summary.empty:
         return ""
-    paired = paired_table(table, rng, estimators, metrics=("ate_m",))
+    every_pair = paired_table(table, rng, estimators, metrics=("ate_m",))
+    paired = every_pair[every_pair["decidable"].astype(bool)].reset_index(drop=True)
     cells, _ = family_display_table(summary)
     pairs, _ = paired_display_table(paired)
     blocks = []
@@ -260,7 +287,8 @@ def format_family_tables(table: pd.DataFrame, estimators: list[str] | None = Non
         texts = []
         for family in dict.fromkeys(cells.loc[in_group, "Family"]):
             block = cells[in_group & (cells["Family"] == family)].drop(columns=["Group", "Family"])
-            text = f"{family}\n{block.to_string(index=False)}"
+            block = block.drop(columns=[c for c in TERMINAL_LEFT_OUT if c in block.columns])
+            text = f"{family}\n{block.to_string(index=False, line_width=table_width())}"
             mine = (pairs["Group"] == group) & (pairs["Family"] == family)
             comparisons = pairs[mine].drop(columns=["Group", "Family"])
             if not comparisons.empty:
@@ -268,9 +296,10 @@ def format_family_tables(table: pd.DataFrame, estimators: list[str] | None = Non
                 text += (f"\n\n{family}: paired comparisons on ATE"
                          f"{' and recovery rate' if recovery else ''} within {group} "
                          "(A − B per world; Holm over the pairs)\n")
-                text += comparisons.to_string(index=False)
+                text += comparisons.to_string(index=False, line_width=table_width())
             texts.append(text)
         blocks.append(_group_heading(group, floor) + "\n" + "\n\n".join(texts))
+    blocks += power_notes(every_pair)  # one line for the comparisons too few worlds cannot decide
     return "\n\n".join(blocks)
 
 
@@ -300,44 +329,97 @@ def format_tables(table: pd.DataFrame, scenarios: list[str] | None = None, estim
     return "\n\n".join(blocks)
 
 
-def run(args: argparse.Namespace) -> int:
-    from analysis.estimators import parse_estimator
-    from analysis.runner import RunSpec, run_many
+@dataclass(frozen=True)
+class Plan:
+    """What a comparison runs: the run specs, the estimator labels and scenarios in the order
+    given, the default results folder, and lines to tell the user (defaults left out, seeds
+    saved)."""
 
-    if not 1 <= args.seeds <= MAX_SEEDS:
-        raise ValueError(f"--seeds must be in 1..{MAX_SEEDS}, got {args.seeds}")
-    if args.workers is not None and args.workers < 1:
-        raise ValueError(f"--workers must be >= 1, got {args.workers}")
-    refs = expand_families(args.family or [], args.split, args.worlds, args.appearance, args.camera)
-    if args.scenarios is None and not refs:
+    specs: tuple
+    labels: tuple[str, ...]
+    scenarios: tuple[str, ...]
+    out: Path
+    notes: tuple[str, ...]
+
+
+def plan(scenarios=None, estimators=None, *, families=None, split: str = "test", worlds: int = 20,
+         seeds: int = 2, appearances=None, cameras=None) -> Plan:
+    """The runs of ``ratslam2 compare`` with these arguments; every input checked (one-line
+    ``ValueError``) before anything runs or is written.
+
+    ``scenarios`` None (and no ``families``): the default scenarios; ``estimators`` None: the
+    default estimators, each on the scenarios with the sensors it uses
+    (:func:`default_runs`); named estimators are built and checked against every scenario's
+    sensors first (:func:`check_sensors`). ``appearances`` and ``cameras`` (None: plain,
+    forward) expand each family world over those axes (:func:`expand_families`). An estimator
+    of :data:`analysis.estimators.SEED_FREE` runs seed 0 only on a robot log (plaza1, plaza2:
+    the same data for every seed). The default results folder is ``results/logs`` when every
+    scenario is recorded data (a log or an episode file), else ``results/compare``.
+    """
+    from scenarios.plaza import is_log
+
+    from analysis.estimators import BUILTIN, SEED_FREE, parse_estimator
+    from analysis.runner import RunSpec
+
+    if isinstance(seeds, bool) or not isinstance(seeds, int) or not 1 <= seeds <= MAX_SEEDS:
+        raise ValueError(f"--seeds must be in 1..{MAX_SEEDS}, got {seeds}")
+    refs = expand_families(list(families or []), split, worlds, appearances, cameras)
+    if scenarios is None and not refs:
         from scenarios.spec import DEFAULT_SCENARIOS
 
         fixed = list(DEFAULT_SCENARIOS)
     else:
-        fixed = list(dict.fromkeys(args.scenarios or []))
+        fixed = list(dict.fromkeys(scenarios or []))
     scenarios = list(dict.fromkeys(fixed + refs))
-    named = [parse_estimator(text) for text in args.estimators or ()]
+    named = [parse_estimator(text) for text in estimators or ()]
     for scenario in scenarios:  # every input checked before anything runs or is written
         check_scenario(scenario)
+    notes: list[str] = []
     if named:
         check_sensors(named, scenarios)
-        estimators, runs = named, {scenario: {est.label for est in named} for scenario in scenarios}
+        chosen, runs = named, {scenario: {est.label for est in named} for scenario in scenarios}
     else:  # the defaults, each where the scenario has the sensors it uses
-        estimators, runs = default_runs(scenarios)
-        for line in _left_out(scenarios, runs):
-            print(line)
+        chosen, runs = default_runs(scenarios)
+        notes += _left_out(scenarios, runs)
+
+    def seeds_of(est, scenario: str) -> range:
+        """Seed 0 only for an estimator without randomness on a robot log."""
+        one = (est.label in SEED_FREE and est.estimator in BUILTIN and not est.params
+               and is_log(scenario))
+        return range(1 if one else seeds)
+
     specs = [
         RunSpec(est, scenario, seed)
         for scenario in scenarios
-        for est in estimators
+        for est in chosen
         if est.label in runs[scenario]
-        for seed in range(args.seeds)
+        for seed in seeds_of(est, scenario)
     ]
+    once = sorted({s.estimator.label for s in specs if len(seeds_of(s.estimator, s.scenario)) < seeds})
+    if once:
+        notes.append(f"on a robot log every seed gives the same numbers for {', '.join(once)}: "
+                     "seed 0 only there")
+    out = Path("results") / ("logs" if all(map(is_recorded, scenarios)) else "compare")
+    return Plan(tuple(specs), tuple(e.label for e in chosen), tuple(scenarios), out, tuple(notes))
+
+
+def run(args: argparse.Namespace) -> int:
+    from analysis.runner import run_many
+
+    if args.workers is not None and args.workers < 1:
+        raise ValueError(f"--workers must be >= 1, got {args.workers}")
+    todo = plan(args.scenarios, args.estimators, families=args.family, split=args.split,
+                worlds=args.worlds, seeds=args.seeds, appearances=args.appearance,
+                cameras=args.camera)
+    for line in todo.notes:
+        print(line)
+    if args.out is None:
+        args.out = todo.out
+    specs, labels, scenarios = list(todo.specs), list(todo.labels), list(todo.scenarios)
     table = run_many(
         specs, args.out, workers=args.workers, progress=not args.no_progress, cache_dir=args.cache,
         record_belief=args.record_belief, rerun=args.rerun, report=print,
     )
-    labels = [e.label for e in estimators]
     from analysis.report import record_order
 
     record_order(args.out, labels, scenarios)  # the report keeps the order given here

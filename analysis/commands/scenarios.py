@@ -64,7 +64,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     draw.add_argument("--camera", default="forward",
                       help="forward (default) or panoramic: the same world, seen all round")
     draw.add_argument("--out", type=Path, default=None,
-                      help="spec .toml to write (default FAMILY-SPLIT-WORLD.toml)")
+                      help="spec .toml to write, or a folder (default "
+                           "results/scenarios/FAMILY-SPLIT-WORLD.toml, under the current directory)")
     draw.set_defaults(func=run_draw)
 
 
@@ -178,7 +179,7 @@ def run_draw(args: argparse.Namespace) -> int:
 
     fam = load_family(args.family)
     spec = fam.draw(args.split, args.world, args.appearance, args.camera)
-    out = args.out or Path(f"{spec.name}.toml")
+    out = args.out or Path("results") / "scenarios" / f"{spec.name}.toml"
     if out.is_dir():
         out = out / f"{spec.name}.toml"
     ref = world_ref(fam.name, args.split, args.world, args.appearance, args.camera)
