@@ -10,7 +10,10 @@ place), and the whole scaled to unit norm.
 Two descriptors are compared by their cosine similarity over the columns they share when one is
 shifted sideways by up to ``max_shift`` columns (a small turn moves the scene sideways in the
 image); the best shift gives the heading difference between the two views,
-``shift * field_of_view / cols``.
+``shift * field_of_view / cols``. For a panoramic camera (a 360-degree field of view,
+:func:`ratslam2.panorama.full_circle`) the columns wrap around: two descriptors are compared at
+every circular shift (:func:`ratslam2.panorama.best_roll`), so a view is recognised at any
+heading, and ``max_shift`` is not used.
 
 A revisit is recognised SeqSLAM-style: the current view ``i`` matches a stored view ``j`` only if
 the last ``sequence_length`` views ``i - l`` all match the views ``j - l`` (one consistent
@@ -36,6 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ratslam2.config import check_bool, check_integer, check_range
+from ratslam2.panorama import best_roll, full_circle
 from ratslam2.senses import area_matrix, grey
 
 __all__ = ["PlaceRecognitionConfig", "PlaceMatch", "PlaceRecognizer", "shifted_similarities"]
@@ -58,7 +62,8 @@ class PlaceRecognitionConfig:
         from the top, ``0 <= top < bottom <= 1`` (ours, chosen on the ``tune`` split).
     max_shift : int
         Largest sideways shift tried, in descriptor columns (``0 <= max_shift < cols``; ours:
-        2 columns = 11 degrees at 16 columns over a 90 degree field of view).
+        2 columns = 11 degrees at 16 columns over a 90 degree field of view). A panorama is
+        compared at every circular shift instead.
     sequence_length : int
         Consecutive views that must match with one offset (>= 1; ours, chosen on the ``tune``
         split).
@@ -154,7 +159,8 @@ class PlaceRecognizer:
     image_shape : (height, width)
         The camera's image size in pixels.
     field_of_view : float
-        The camera's horizontal field of view (rad, > 0): turns a shift into a heading offset.
+        The camera's horizontal field of view (rad, > 0): turns a shift into a heading offset;
+        a whole turn makes the descriptors' columns wrap around.
     """
 
     def __init__(self, config: PlaceRecognitionConfig, image_shape: tuple[int, int], field_of_view: float) -> None:
@@ -166,6 +172,7 @@ class PlaceRecognizer:
         self._A_r = area_matrix(self._r1 - self._r0, config.rows)
         self._A_c = area_matrix(w, config.cols)
         self._rad_per_column = float(field_of_view) / config.cols
+        self.panoramic = full_circle(field_of_view)
         self._feat = config.rows * (3 if config.colour else 1)
         self._stored = np.empty((64, config.cols, self._feat))
         self._stored_sq = np.empty((64, config.cols))
@@ -194,7 +201,10 @@ class PlaceRecognizer:
         """Describe ``image``, match it against the stored views, store it; the match or None."""
         q = self.describe(image)
         n = self._n
-        sim, shift = shifted_similarities(self._stored[:n], self._stored_sq[:n], q, self.config.max_shift)
+        if self.panoramic:
+            sim, shift = best_roll(self._stored[:n].transpose(0, 2, 1), q.T)
+        else:
+            sim, shift = shifted_similarities(self._stored[:n], self._stored_sq[:n], q, self.config.max_shift)
         self._recent.appendleft((sim, shift))
         match = self._match(n)
         if n == len(self._stored):

@@ -21,6 +21,7 @@ import numpy as np
 
 from ratslam2.angles import wrap_angle
 from ratslam2.config import check_integer, check_positive
+from ratslam2.panorama import best_roll
 from ratslam2.pose_graph import solve_pose_graph
 
 __all__ = ["ExperienceMapConfig", "ExperienceMap"]
@@ -126,11 +127,18 @@ _LAGO_ABOVE = 0.2  # rad: a closure that turns the map less than this starts fro
 class ExperienceMap:
     """Nodes (stored views with a pose, a grid label and the step they were made at) and links.
 
-    The map is mutable state of one estimator run; arrays grow by doubling.
+    The map is mutable state of one estimator run; arrays grow by doubling. ``columns`` is
+    given for a panoramic camera's views: each view is then ``(n_s / columns, columns)``
+    (features by image column) and views are compared at their best circular column shift
+    (:func:`ratslam2.panorama.best_roll`), a change of heading being a roll of the columns.
     """
 
-    def __init__(self, config: ExperienceMapConfig, n_s: int, keep_views: bool) -> None:
+    def __init__(self, config: ExperienceMapConfig, n_s: int, keep_views: bool,
+                 columns: int | None = None) -> None:
+        if columns is not None and (columns < 1 or n_s % columns):
+            raise ValueError(f"ExperienceMap: columns must divide the view length {n_s}, got {columns!r}")
         self.config = config
+        self.columns = columns
         self.n = 0
         self._cap = 64
         self.poses = np.empty((self._cap, 3))
@@ -278,9 +286,20 @@ class ExperienceMap:
     def best_view(self, cand: np.ndarray, view: np.ndarray, mean: np.ndarray | float = 0.0
                   ) -> tuple[int | None, float]:
         """Of the nodes ``cand``, the one whose stored view is most like ``view`` and that cosine
-        similarity (of the views less ``mean``); (None, 0) for no candidates."""
+        similarity (of the views less ``mean``; for a panorama, at the best column shift, less
+        ``mean`` averaged over the columns, the same at every heading); (None, 0) for no
+        candidates."""
         if len(cand) == 0 or self.views is None:
             return None, 0.0
+        if self.columns is not None:  # the mean over every heading: each feature's mean over the columns
+            c = self.columns
+            mean = np.broadcast_to(np.asarray(mean, dtype=float), (self.views.shape[1],))
+            mean = np.repeat(mean.reshape(-1, c).mean(axis=1), c)
+            v = self.views[cand] - mean
+            q = np.asarray(view, dtype=float) - mean
+            score, _ = best_roll(v.reshape(len(v), -1, c), q.reshape(-1, c))
+            best = int(np.argmax(score))
+            return int(cand[best]), float(score[best])
         v = self.views[cand] - mean
         q = np.asarray(view, dtype=float) - mean
         norms = np.sqrt(np.einsum("ij,ij->i", v, v) * float(q @ q))

@@ -20,7 +20,9 @@ moves by the odometry and the grid's position with it; a view is compared with t
 drift model allows near the belief (a loop closure when one matches); only when none does, the
 memory recalls where the view was stored and proposes a far place as a candidate, and the robot
 relocalises when one candidate explains a sequence of views and the belief does not
-(:mod:`ratslam2.hypotheses`). The estimate is the map pose (:mod:`ratslam2.tracking`), its
+(:mod:`ratslam2.hypotheses`). With a panoramic camera (:func:`ratslam2.panorama.is_panoramic`)
+the map compares views at their best circular column shift (a change of heading rolls the
+columns); the memory's recall is unchanged. The estimate is the map pose (:mod:`ratslam2.tracking`), its
 covariance the drift accumulated since the last closure.
 
 ``Estimate.info`` holds ``contradiction``, ``relocalised`` (0/1), ``reset`` (0/1),
@@ -48,6 +50,7 @@ from ratslam2.interface import (
     validate_step,
 )
 from ratslam2.map_loop import map_update
+from ratslam2.panorama import is_panoramic
 from ratslam2.policy import grid_update
 from ratslam2.presets import PRESETS
 from ratslam2.readouts import GaussianBelief, GridBelief2D
@@ -87,7 +90,8 @@ class RatSLAM2:
         mc = cfg.experience_map
         tracker = None
         if mc.enabled or cfg.recall.wake_steps:  # the wake test needs the nodes
-            map_ = ExperienceMap(mc, cfg.senses.size, keep_views=mc.enabled)
+            columns = cfg.senses.cols if is_panoramic(setup.camera) else None  # views roll with heading
+            map_ = ExperienceMap(mc, cfg.senses.size, keep_views=mc.enabled, columns=columns)
             noise = setup.odometry_noise if mc.drift_from_setup else None
             tracker = MapTracker(map_, initial_pose.as_array(), noise=noise)
         start = belief.cells(initial_pose.as_array())

@@ -14,7 +14,8 @@ order its messages arrive in when a view and an odometry reading come together):
 2. experience map: the odometry is composed onto the odometry since the current experience;
 3. if the step has an image: the local view cells match its template or learn a new one at the
    peak; a matched template injects energy into the pose cell it was learned at (not for the
-   ``vt_recent`` newest; :meth:`LocalView.energy`), then every template's decay recovers;
+   ``vt_recent`` newest; :meth:`LocalView.energy`), then every template's decay recovers (a
+   panoramic camera's templates are matched at every circular column shift);
 4. if the step has an image: the experience map's action for the peak and the template (a new
    experience, a loop closure and relaxation, a switch to a known experience, or nothing);
 5. the estimate: the current experience's pose composed with the odometry since.
@@ -33,6 +34,7 @@ import numpy as np
 
 from ratslam2.config import estimator_config
 from ratslam2.interface import Estimate, NotResetError, Pose2, Sensor, Step
+from ratslam2.panorama import is_panoramic
 from ratslam2.setup import SensorSetup
 
 from .experiences import ExperienceConfig, Experiences
@@ -100,7 +102,7 @@ class RatSLAM:
             cfg.local_view.crop(camera.height, camera.width)
         pc = cfg.pose_cells
         self._cells = PoseCells(pc, initial_pose.theta)
-        self._view = LocalView(cfg.local_view, pc.vt_active_decay)
+        self._view = LocalView(cfg.local_view, pc.vt_active_decay, wrap=is_panoramic(camera))
         self._exp = Experiences(cfg.experience, initial_pose.as_array(), (pc.pc_dim_xy, pc.pc_dim_th))
         self._vt: int | None = None
         self._k = 0

@@ -16,7 +16,10 @@ columns ``[s, x_size - s)`` (``s = vt_shift_match``) against each template's col
 ``-s .. s`` in steps of ``vt_step_match``, scored by the mean absolute difference; a template
 whose mean differs from the view's by more than ``vt_match_threshold + 0.005`` cannot match and
 is skipped, as in OpenRatSLAM. The best template is the view's match if its error is at most
-``vt_match_threshold``; otherwise the view is stored as a new template.
+``vt_match_threshold``; otherwise the view is stored as a new template. For a panoramic camera
+(a 360-degree field of view) the columns wrap around, as in OpenRatSLAM's panoramic mode: the
+whole view is compared with each template rolled by every ``vt_step_match``-th column shift,
+so a place is recognised at any heading (``vt_shift_match`` is not used).
 
 Each template also remembers the pose cell it was learned at and a decay that limits how much
 energy it injects when seen again (:meth:`LocalView.energy`).
@@ -111,7 +114,8 @@ class LocalViewConfig:
         return self.image_crop_y_min, y1, self.image_crop_x_min, x1
 
 
-def template_errors(templates: np.ndarray, view: np.ndarray, shift: int, step: int) -> np.ndarray:
+def template_errors(templates: np.ndarray, view: np.ndarray, shift: int, step: int,
+                    wrap: bool = False) -> np.ndarray:
     """Mean absolute difference of ``view`` to each of ``templates`` at its best shift.
 
     Parameters
@@ -121,6 +125,10 @@ def template_errors(templates: np.ndarray, view: np.ndarray, shift: int, step: i
     shift, step : int
         The view's columns ``[shift, cols - shift)`` are compared with each template's columns
         ``[o, o + cols - 2 shift)`` for ``o = 0, step, ..., <= 2 shift``.
+    wrap : bool
+        A panorama's template: the whole view is compared with each template rolled by
+        ``o = 0, step, ...`` columns (column ``b`` against template column ``b + o`` mod
+        ``cols``); ``shift`` is not used.
 
     Returns
     -------
@@ -128,6 +136,12 @@ def template_errors(templates: np.ndarray, view: np.ndarray, shift: int, step: i
         The smallest mean absolute difference over the shifts.
     """
     cols = view.shape[1]
+    if wrap:
+        best = np.full(len(templates), np.inf)
+        for o in range(0, cols, step):
+            err = np.abs(np.roll(templates, -o, axis=2) - view[None]).mean(axis=(1, 2))
+            np.minimum(best, err, out=best)
+        return best
     width = cols - 2 * shift
     centre = view[None, :, shift:shift + width]
     best = np.full(len(templates), np.inf)
@@ -138,10 +152,14 @@ def template_errors(templates: np.ndarray, view: np.ndarray, shift: int, step: i
 
 
 class LocalView:
-    """The templates of one run, with each template's pose cell and injection decay."""
+    """The templates of one run, with each template's pose cell and injection decay.
 
-    def __init__(self, config: LocalViewConfig, decay_floor: float) -> None:
+    ``wrap``: the camera is a panorama, templates are compared at every circular column shift.
+    """
+
+    def __init__(self, config: LocalViewConfig, decay_floor: float, wrap: bool = False) -> None:
         self.config = config
+        self.wrap = bool(wrap)
         self.n = 0
         rows, cols = config.rows, config.template_x_size
         self._cap = 256
@@ -186,7 +204,7 @@ class LocalView:
                               <= cfg.vt_match_threshold + _MEAN_SLACK)
         if near.size == 0:
             return None, math.inf
-        err = template_errors(self.templates[near], view, cfg.vt_shift_match, cfg.vt_step_match)
+        err = template_errors(self.templates[near], view, cfg.vt_shift_match, cfg.vt_step_match, self.wrap)
         best = int(np.argmin(err))
         return int(near[best]), float(err[best])
 
