@@ -15,7 +15,7 @@ from pathlib import Path
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    from analysis.placerec.benchmark import APPEARANCES, CAMERAS, BenchmarkPlan
+    from analysis.placerec.benchmark import APPEARANCES, CAMERAS, STITCHED, BenchmarkPlan
 
     d = BenchmarkPlan(families=("rooms",))
     p = sub.add_parser("place-recognition",
@@ -27,7 +27,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--appearance", nargs="+", default=list(d.appearances), metavar="APPEARANCE",
                    help=f"of {', '.join(APPEARANCES)} (default plain)")
     p.add_argument("--camera", nargs="+", default=list(d.cameras), metavar="CAMERA",
-                   help=f"of {', '.join(CAMERAS)} (default forward)")
+                   help=f"of {', '.join(CAMERAS)}, or {STITCHED} (panoramas stitched from four forward "
+                        "views at each view's true pose; default forward)")
     p.add_argument("--descriptors", nargs="+", default=list(d.descriptors), metavar="DESCRIPTOR",
                    help="built-in names or package.module:Class (default: every built-in)")
     p.add_argument("--stride", type=int, default=d.stride, help="score every N-th view (default 2)")

@@ -12,7 +12,9 @@ precision-recall curve.
 
 World references name the axes (:func:`world_ref`): ``FAMILY:SPLIT:N`` is the plain appearance
 seen by the forward camera; ``FAMILY+textured:SPLIT:N``, ``FAMILY+panoramic:SPLIT:N`` and
-``FAMILY+textured+panoramic:SPLIT:N`` the others.
+``FAMILY+textured+panoramic:SPLIT:N`` the others. The ``stitched`` camera is the benchmark's own:
+panoramas stitched from four forward views rendered at each scored view's true pose in the
+forward camera's world (:mod:`analysis.placerec.stitched`), for worlds that record no panorama.
 """
 
 from __future__ import annotations
@@ -31,12 +33,15 @@ from analysis.placerec.descriptors import load_descriptor
 from analysis.placerec.scoring import MEASURES, RECALL_GRID, PairRule, label_pairs, world_measures
 from ratslam2.panorama import is_panoramic
 
-__all__ = ["APPEARANCES", "CAMERAS", "BenchmarkPlan", "world_ref", "plan_refs", "score_world",
+__all__ = ["APPEARANCES", "CAMERAS", "STITCHED", "BenchmarkPlan", "world_ref", "plan_refs", "score_world",
            "run_benchmark", "summarise", "FORMAT"]
 
 #: The appearances and cameras a world reference can name (the first of each is unnamed).
 APPEARANCES = ("plain", "textured")
 CAMERAS = ("forward", "panoramic")
+#: A camera of the benchmark only: panoramas stitched from the forward camera's world
+#: (:mod:`analysis.placerec.stitched`), scored on the forward camera's worlds.
+STITCHED = "stitched"
 #: Version of the per-world result files; a change makes reruns score again.
 FORMAT = 1
 #: Most views of one episode scored (a similarity matrix of this size is 80 MB).
@@ -44,11 +49,14 @@ MAX_VIEWS = 3200
 
 
 def world_ref(family: str, appearance: str, camera: str, split: str, world: int) -> str:
-    """The world reference of one (family, appearance, camera) world, e.g. ``rooms+textured:test:7``."""
+    """The world reference of one (family, appearance, camera) world, e.g. ``rooms+textured:test:7``
+    (the ``stitched`` camera's is the forward camera's)."""
     if appearance not in APPEARANCES:
         raise ValueError(f"--appearance must be one of {', '.join(APPEARANCES)}, got {appearance!r}")
+    if camera == STITCHED:
+        camera = CAMERAS[0]
     if camera not in CAMERAS:
-        raise ValueError(f"--camera must be one of {', '.join(CAMERAS)}, got {camera!r}")
+        raise ValueError(f"--camera must be one of {', '.join(CAMERAS + (STITCHED,))}, got {camera!r}")
     axes = [a for a, default in ((appearance, APPEARANCES[0]), (camera, CAMERAS[0])) if a != default]
     return f"{'+'.join([family] + axes)}:{split}:{int(world)}"
 
@@ -145,7 +153,11 @@ def _views(episode, stride: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 def score_world(episode, descriptor_cls, plan: BenchmarkPlan) -> dict:
     """One descriptor's measures on one episode (the measures of ``world_measures`` and timings)."""
     images, steps, poses = _views(episode, plan.stride)
-    camera = episode.setup.camera
+    return score_views(images, steps, poses, episode.setup.camera, descriptor_cls, plan)
+
+
+def score_views(images, steps, poses, camera, descriptor_cls, plan: BenchmarkPlan) -> dict:
+    """One descriptor's measures on views ``images`` at ``steps`` with true ``poses``, seen by ``camera``."""
     t0 = time.perf_counter()
     descriptor = descriptor_cls(camera)
     described = descriptor.describe(images)
@@ -160,6 +172,18 @@ def score_world(episode, descriptor_cls, plan: BenchmarkPlan) -> dict:
     out = world_measures(scores[same], scores[~same], plan.rule.false_match_rate)
     out.update(n_views=int(len(images)), describe_s=t1 - t0, similarity_s=t2 - t1)
     return out
+
+
+def _views_of(episode, ref: str, camera: str, plan: BenchmarkPlan):
+    """``(images, steps, poses, camera setup)`` of the scored views of one world."""
+    images, steps, poses = _views(episode, plan.stride)
+    if camera != STITCHED:
+        return images, steps, poses, episode.setup.camera
+    from analysis.placerec.stitched import stitched_panoramas
+    from scenarios.spec_io import load_spec
+
+    images, setup = stitched_panoramas(load_spec(ref), plan.seed, poses)
+    return images, steps, poses, setup
 
 
 def _key(ref: str, episode, name: str, cls: type, plan: BenchmarkPlan) -> dict:
@@ -184,9 +208,11 @@ def run_benchmark(plan: BenchmarkPlan, out: Path, cache_dir: Path | None = None,
     rows = []
     for family, appearance, camera, w, ref in refs:
         episode = episode_for(ref, plan.seed, cache_dir)
+        label = ref if camera != STITCHED else f"{ref}+{STITCHED}"
+        views = None
         for name, cls in classes.items():
-            key = _key(ref, episode, name, cls, plan)
-            path = folder / _file_name(ref, name, plan.seed)
+            key = _key(label, episode, name, cls, plan)
+            path = folder / _file_name(label, name, plan.seed)
             result = None
             if path.is_file():
                 try:
@@ -195,13 +221,15 @@ def run_benchmark(plan: BenchmarkPlan, out: Path, cache_dir: Path | None = None,
                 except (ValueError, KeyError, TypeError):
                     result = None  # damaged: score it again
             if result is None:
-                measured = score_world(episode, cls, plan)
+                if views is None:
+                    views = _views_of(episode, ref, camera, plan)
+                measured = score_views(*views, cls, plan)
                 result = {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in measured.items()}
                 atomic_write_text(path, json.dumps({"key": key, "result": result}, allow_nan=True))
             rows.append({"descriptor": name, "family": family, "appearance": appearance,
                          "camera": camera, "world": w, "ref": ref, **result})
             if progress is not None:
-                progress(ref, name, result)
+                progress(label, name, result)
     return pd.DataFrame(rows)
 
 
