@@ -27,6 +27,9 @@ spec's ``name``. Every heading is unique. The page is laid out and rendered by
 Belief figures: a run folder may hold ``belief.npz`` with ``steps (k,)``, ``marginals (k, ny, nx)``
 and ``bounds (4,)`` (what RatSLAM 2.0 decodes as its x-y marginal); the report draws them.
 
+A results folder with a ``place-recognition/`` folder written by ``ratslam2 place-recognition``
+gets that benchmark's table and figure as a last section (:func:`analysis.placerec.report.report_blocks`).
+
 The report is built in a temporary folder beside ``OUT`` and renamed over it when complete, so a
 failure leaves the previous report (or nothing) and never a partial one. Text that comes from
 labels and names is escaped in the Markdown as in the HTML.
@@ -49,6 +52,7 @@ from analysis import family_tables, tables
 from analysis import groups as sensing
 from analysis.io import atomic_write_text
 from analysis.report_figures import report_figures, scenario_labels
+from analysis.placerec.report import report_blocks as place_recognition_blocks
 from analysis.report_markdown import page_blocks, render_html, render_markdown, unique_headings
 from ratslam2.paths import slug
 
@@ -264,6 +268,7 @@ def _build(results: Path, out: Path, runs: pd.DataFrame, title: str | None) -> d
         prov=_provenance(records),
         names=names,
     )
+    page += place_recognition_blocks(results / "place-recognition", out)  # when the benchmark wrote there
     paths = {
         "html": atomic_write_text(out / "report.html", render_html(page, out)),
         "markdown": atomic_write_text(out / "report.md", render_markdown(page, out)),

@@ -234,3 +234,26 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys, argv, needle):
     assert code == 2
     assert len(err.strip().splitlines()) == 1 and needle in err
     assert not out.exists()
+
+
+def test_the_report_includes_the_benchmark_section(results_factory, tmp_path):
+    import pandas as pd
+
+    from analysis.placerec.report import write_outputs
+
+    root = results_factory([{"estimator": "odometry", "scenario": "open", "seed": 0, "ate_m": 1.0,
+                             "heading_rmse_deg": 2.0, "final_error_m": 1.0, "kidnaps": 0,
+                             "kidnaps_recovered": 0, "steps_to_recover": np.nan}])
+    rows = [{"descriptor": "hog", "camera": "stitched", "family": "rooms", "appearance": "plain", "world": w,
+             "ref": f"rooms:test:{w}", "n_same": 10, "n_different": 100, "ap": 0.5, "recall_p100": 0.25,
+             "recall_fm": 0.375, "false_at_half": 0.01, "precision": [0.5] * 51} for w in range(2)]
+    worlds = pd.DataFrame(rows)
+    summary, curves = summarise(worlds)
+    write_outputs(root / "place-recognition", worlds, summary, curves)
+    out = tmp_path / "rep"
+    assert main(["report", str(root), "--out", str(out)]) == 0
+    md = (out / "report.md").read_text()
+    assert "## Place recognition" in md
+    assert "| hog | stitched | rooms | plain | 2 | 50.0 [50.0, 50.0] | 25.0 [25.0, 25.0] | 37.5 [37.5, 37.5] |" in md
+    assert (out / "figures" / "place_recognition.png").is_file()
+    assert "Place recognition" in (out / "report.html").read_text()
