@@ -26,7 +26,6 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 
 from analysis.io import atomic_write_text
 from analysis.placerec.descriptors import load_descriptor
@@ -198,8 +197,11 @@ def _file_name(ref: str, name: str, seed: int) -> str:
     return f"{safe}__s{seed}.json"
 
 
-def run_benchmark(plan: BenchmarkPlan, out: Path, cache_dir: Path | None = None, progress=None) -> pd.DataFrame:
-    """Score every world of ``plan`` (reusing finished ones in ``out/worlds``); one row per world and descriptor."""
+def run_benchmark(plan: BenchmarkPlan, out: Path, cache_dir: Path | None = None, progress=None):
+    """Score every world of ``plan`` (reusing finished ones in ``out/worlds``): a DataFrame, one row
+    per world and descriptor."""
+    import pandas as pd
+
     from scenarios.record import episode_for
 
     classes = {name: load_descriptor(name) for name in plan.descriptors}  # bad classes fail first
@@ -233,9 +235,12 @@ def run_benchmark(plan: BenchmarkPlan, out: Path, cache_dir: Path | None = None,
     return pd.DataFrame(rows)
 
 
-def summarise(worlds: pd.DataFrame, seed: int = 0) -> tuple[pd.DataFrame, pd.DataFrame]:
+def summarise(worlds, seed: int = 0):
     """Per (descriptor, camera, family, appearance): each measure's mean over worlds with its 95 %
-    bootstrap interval, and the mean interpolated precision at each recall of the grid."""
+    bootstrap interval, and the mean interpolated precision at each recall of the grid (two
+    DataFrames)."""
+    import pandas as pd
+
     from analysis.stats import nested_bootstrap_mean
 
     rng = np.random.default_rng(seed)

@@ -257,3 +257,22 @@ def test_the_report_includes_the_benchmark_section(results_factory, tmp_path):
     assert "| hog | stitched | rooms | plain | 2 | 50.0 [50.0, 50.0] | 25.0 [25.0, 25.0] | 37.5 [37.5, 37.5] |" in md
     assert (out / "figures" / "place_recognition.png").is_file()
     assert "Place recognition" in (out / "report.html").read_text()
+
+
+def test_stitched_panoramas_turn_with_the_robot():
+    from analysis.placerec.stitched import stitched_panoramas
+    from scenarios.record import episode_for
+    from scenarios.spec_io import load_spec
+
+    spec = load_spec("tiny")
+    episode = episode_for("tiny", 0)
+    x, y, theta = episode.truth[0]
+    cam = spec.sensors.camera
+    k = 12  # columns of a left turn
+    poses = np.array([[x, y, theta], [x, y, theta + 2 * np.pi * k / (4 * cam.width)]])
+    images, setup = stitched_panoramas(spec, 0, poses)
+    assert images.shape == (2, cam.height, 4 * cam.width, 3) and setup.field_of_view == 2 * np.pi
+    a, b = images.astype(float)
+    errors = [np.abs(np.roll(a, s, axis=1) - b).mean() for s in range(4 * cam.width)]
+    assert int(np.argmin(errors)) == k  # turned left: the scene moved right by k columns
+    assert errors[k] < 0.5 * np.median(errors)  # not 0: the quarters' rows are not resampled
