@@ -66,3 +66,19 @@ def test_experience_map_compares_panoramic_views_at_any_heading():
             assert node == 1 and math.isclose(sim, 1.0)
         else:
             assert sim < 0.9  # a forward camera's comparison does not turn
+
+
+def test_ratslam2_compares_views_over_rolls_only_with_a_panorama():
+    from dataclasses import replace
+
+    from ratslam2.interface import Pose2
+    from ratslam2.setup import SensorSetup
+    from ratslam2.slam import RatSLAM2
+
+    base = RatSLAM2.presets["default"]
+    cfg = replace(base, scaffold=replace(base.scaffold, modules=((4, 4, 4), (5, 5, 5)), n_h=200))
+    for fov, columns in ((2 * math.pi, cfg.senses.cols), (math.radians(90), None)):
+        est = RatSLAM2(cfg)
+        est.reset(Pose2(1.0, 1.0, 0.0), 0, SensorSetup(dt=0.1, bounds=(0, 0, 5, 5),
+                                                       camera=CameraSetup(48, 8, fov)))
+        assert est._run.tracker.map.columns == columns
