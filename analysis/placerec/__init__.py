@@ -1,0 +1,1 @@
+"""The place-recognition benchmark: camera front ends scored on pairs of views with known answers."""
