@@ -1,5 +1,11 @@
 """Kidnap recovery: how an estimator fared after each kidnapping, and where each kidnap landed.
 
+A kidnap is recovered when the estimate is back under 0.5 m and 15 degrees of the truth for 5
+steps, or back where the estimator's own map put the place (the *map form*,
+:func:`map_agreement`: the estimate relative to the estimator's estimate at its first visit of
+the place agrees with the truth's relative pose within the same thresholds), which dead
+reckoning, blind to the kidnap's jump, does not meet.
+
 Pure functions on per-step arrays (re-exported by :mod:`analysis.metrics`). The estimator's
 error series decide whether it recovered; the *truth* alone decides where a kidnap landed, so the
 landing kind is the same for every estimator of one episode:
@@ -30,8 +36,10 @@ import numpy as np
 
 from ratslam2.angles import angle_diff
 from ratslam2.config import check_positive
+from ratslam2.se2 import between
 
-__all__ = ["LANDINGS", "KidnapRecovery", "kidnap_recovery", "familiar_steps"]
+__all__ = ["LANDINGS", "KidnapRecovery", "kidnap_recovery", "familiar_steps", "map_agreement",
+           "map_disagreement"]
 
 _OWNER = "kidnap_recovery"
 
@@ -57,9 +65,9 @@ class KidnapRecovery:
     error_after_m : float
         Position error at step ``k``, the first estimate after the jump.
     map_form : bool
-        Whether the recovery counted only by the map form of the position threshold (the
-        estimator's own error when it first visited the place, plus a margin; see
-        :func:`kidnap_recovery`): recovered, but not under the plain threshold.
+        Whether the recovery counted only by the map form (the estimate relative to the
+        estimator's own estimate at its first visit of the place agrees with the truth's relative
+        pose; see :func:`kidnap_recovery`): recovered, but not under the plain thresholds.
     landing : str or None
         ``"visited"`` or ``"unvisited"`` (see the module docstring); None when scored without
         the truth.
@@ -157,6 +165,48 @@ def _series(name: str, values, n: int) -> np.ndarray | None:
     return np.nan_to_num(arr, nan=0.0) != 0
 
 
+def map_disagreement(estimate, truth, k: int, end: int,
+                     visit_radius: float) -> tuple[np.ndarray, np.ndarray]:
+    """How far each step ``j`` of ``[k, end)`` is from where the estimator's map put it.
+
+    With ``i`` the first step before ``k`` whose true position is within ``visit_radius`` m of
+    the truth at ``j``: the distance (m) and the absolute heading difference (rad) between the
+    estimate's pose at ``j`` relative to its pose at ``i`` and the truth's pose at ``j``
+    relative to its pose at ``i``; NaN where the robot is at no place passed before ``k``.
+    Two arrays of shape ``(end - k,)``."""
+    est = np.asarray(estimate, dtype=float)
+    tru = np.asarray(truth, dtype=float)
+    if k == 0:
+        return np.full(end - k, np.nan), np.full(end - k, np.nan)
+    return _map_disagreement(est, tru, k, end, _squared_distances(tru, k, end) < visit_radius ** 2)
+
+
+def _map_disagreement(est, tru, k, end, near) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`map_disagreement` from ``near``, the steps ``[k, end)`` (rows) within the visit
+    radius of those before ``k`` (columns)."""
+    visited = near.any(axis=1)
+    first = np.argmax(near, axis=1)  # the first visit's step (valid where visited)
+    rel_est = between(est[first], est[k:end])
+    rel_tru = between(tru[first], tru[k:end])
+    off = np.hypot(rel_est[:, 0] - rel_tru[:, 0], rel_est[:, 1] - rel_tru[:, 1])
+    turn = np.abs(angle_diff(rel_est[:, 2], rel_tru[:, 2]))
+    return np.where(visited, off, np.nan), np.where(visited, turn, np.nan)
+
+
+def map_agreement(estimate, truth, k: int, end: int, visit_radius: float,
+                  position_threshold: float, heading_threshold: float) -> np.ndarray:
+    """Which steps of ``[k, end)`` meet the map form: at a place passed before ``k``, with the
+    :func:`map_disagreement` under ``position_threshold`` m and ``heading_threshold`` rad;
+    shape ``(end - k,)``.
+
+    Dead reckoning carries its estimate through a kidnap unmoved, so its relative pose is off by
+    the kidnap's jump (up to its drift) and it meets the map form only where the jump itself is
+    within the thresholds."""
+    off, turn = map_disagreement(estimate, truth, k, end, visit_radius)
+    with np.errstate(invalid="ignore"):
+        return (off < position_threshold) & (turn < heading_threshold)
+
+
 def kidnap_recovery(
     position_error,
     heading_error,
@@ -166,8 +216,8 @@ def kidnap_recovery(
     heading_threshold: float = math.radians(15.0),
     hold: int = 5,
     truth=None,
+    estimate=None,
     visit_radius: float = 0.5,
-    map_margin: float = 0.25,
     visit_heading: float = math.radians(30.0),
     relocalised=None,
     jumps=None,
@@ -175,16 +225,18 @@ def kidnap_recovery(
     """Recovery from each kidnapping, judged on per-step error series.
 
     After a kidnap at step ``k`` the estimator has recovered at the first step ``j >= k`` from which
-    the position error is below the position threshold *and* the absolute heading error below
-    ``heading_threshold`` for ``hold`` consecutive steps — or, where fewer than ``hold`` steps
+    step ``j`` is *good* for ``hold`` consecutive steps — or, where fewer than ``hold`` steps
     remain before the next kidnapping (or the end of the episode), for all the remaining ones.
     The search stops at the next kidnapping: recovery must happen before the robot is moved again.
 
-    The position threshold is ``position_threshold``; with ``truth`` it is, at each step ``j``,
-    the larger of that and the *map form*: the estimator's own position error at the first step
-    ``i < k`` at which the robot was within ``visit_radius`` of where it is at ``j``, plus
-    ``map_margin``. An estimator that relocalises from a map it built can come back only as
-    close as its map of the place is; the map form counts that as recovered (issue 13).
+    A step is good when the position error is below ``position_threshold`` and the absolute
+    heading error below ``heading_threshold`` (the plain form), or, with ``truth`` and
+    ``estimate``, when it meets the *map form* (:func:`map_agreement`): the robot is back within
+    ``visit_radius`` of a place it passed before ``k``, and the estimate relative to the
+    estimator's own estimate at its first visit of the place agrees with the truth's relative
+    pose within the same thresholds. An estimator that relocalises from a map it built can come
+    back only to where its map put the place; the map form counts that, and not dead reckoning,
+    whose relative pose keeps the kidnap's jump (up to its drift since the first visit).
 
     With ``truth`` each kidnap also gets its landing kind, first familiar step and the counts
     in unvisited ground (see the module docstring and :class:`KidnapRecovery`). ``recovered``
@@ -201,20 +253,21 @@ def kidnap_recovery(
     kidnap_steps : sequence of int
         Steps ``k`` of the kidnappings, each in ``[0, n)``.
     position_threshold : float
-        Position threshold (m, > 0).
+        Position threshold (m, > 0), of the plain and the map form.
     heading_threshold : float
-        Heading threshold (rad, > 0).
+        Heading threshold (rad, > 0), of the plain and the map form.
     hold : int
         Steps the error must stay under the thresholds (>= 1).
     truth : array_like, shape (n, 3), optional
-        The true pose after each step (m, m, rad): enables the map form and the landing fields.
+        The true pose after each step (m, m, rad): enables the landing fields, and with
+        ``estimate`` the map form.
+    estimate : array_like, shape (n, 3), optional
+        The estimated pose after each step (m, m, rad); needs ``truth``.
     visit_radius : float
         Distance within which the robot is at a place it passed before (m, > 0).
-    map_margin : float
-        Margin of the map form over the first visit's error (m, >= 0).
     visit_heading : float
         Heading difference within which a place passed before is familiar (rad, > 0); the
-        map form compares positions only.
+        map form finds the first visit by position only.
     relocalised : array_like, shape (n,), optional
         The estimator's ``relocalised`` flag per step (nonzero = flagged, NaN = not reported).
     jumps : array_like of bool, shape (n,), optional
@@ -240,13 +293,19 @@ def kidnap_recovery(
         if not 0 <= k < n:
             raise ValueError(f"kidnap step must be in [0, {n}), got {k}")
     check_positive(_OWNER, "visit_radius", visit_radius)
-    check_positive(_OWNER, "map_margin", map_margin, allow_zero=True)
     check_positive(_OWNER, "visit_heading", visit_heading)
     tru = None
     if truth is not None:
         tru = np.asarray(truth, dtype=float)
         if tru.shape != (n, 3):
             raise ValueError(f"truth must have shape ({n}, 3) (x, y, theta), got {tru.shape}")
+    est = None
+    if estimate is not None:
+        if tru is None:
+            raise ValueError("estimate needs truth (the map form compares relative poses)")
+        est = np.asarray(estimate, dtype=float)
+        if est.shape != (n, 3):
+            raise ValueError(f"estimate must have shape ({n}, 3) (x, y, theta), got {est.shape}")
     flags = _series("relocalised", relocalised, n)
     jumped = _series("jumps", jumps, n)
     plain = (pos < position_threshold) & (head < heading_threshold)
@@ -256,14 +315,12 @@ def kidnap_recovery(
         good = plain
         d2 = None
         if tru is not None and k > 0:
-            limit = np.full(n, float(position_threshold))
             d2 = _squared_distances(tru, k, end)
-            near = d2 < visit_radius ** 2
-            visited = near.any(axis=1)
-            first = np.argmax(near, axis=1)  # the first visit's step (valid where visited)
-            limit[k:end] = np.where(visited, np.maximum(position_threshold, pos[first] + map_margin),
-                                    position_threshold)
-            good = (pos < limit) & (head < heading_threshold)
+            if est is not None:
+                good = plain.copy()
+                off, turn = _map_disagreement(est, tru, k, end, d2 < visit_radius ** 2)
+                with np.errstate(invalid="ignore"):
+                    good[k:end] |= (off < position_threshold) & (turn < heading_threshold)
         hit = _first_held(good[k:end], hold)
         before = float(pos[k - 1]) if k > 0 else float("nan")
         if hit is None:

@@ -28,7 +28,6 @@ METRIC_SETTINGS: dict[str, Any] = {
     "recovery_heading_deg": 15.0,
     "recovery_hold": 5,
     "recovery_visit_m": 0.5,
-    "recovery_map_margin_m": 0.25,
     # a place passed within this heading is familiar: the cameras' 90 degree field of view
     # (scenarios.spec.CameraSpec.fov_deg) overlaps itself by two thirds or more (analysis.kidnaps)
     "recovery_visit_heading_deg": 30.0,
@@ -36,7 +35,7 @@ METRIC_SETTINGS: dict[str, Any] = {
     "kidnap_window_steps": metrics.KIDNAP_WINDOW_STEPS,
     "divergence_m": metrics.DIVERGENCE_M,
     "divergence_steps": metrics.DIVERGENCE_STEPS,
-    "version": 4,
+    "version": 5,
 }
 
 
@@ -55,8 +54,8 @@ def score_kidnaps(episode, poses, relocalised=None) -> list:
         heading_threshold=math.radians(s["recovery_heading_deg"]),
         hold=s["recovery_hold"],
         truth=truth,
+        estimate=poses,
         visit_radius=s["recovery_visit_m"],
-        map_margin=s["recovery_map_margin_m"],
         visit_heading=math.radians(s["recovery_visit_heading_deg"]),
         relocalised=relocalised,
         jumps=metrics.worsening_jumps(poses, truth, episode.odometry, episode.initial_pose.as_array(),

@@ -59,8 +59,8 @@ def test_landing_fields_match_a_direct_loop_on_random_walks():
         hold = int(rng.integers(1, 5))
         flags = rng.random(n) < 0.2
         jumps = rng.random(n) < 0.2
-        # a map margin of 0 and errors 0.1 or 1.0 keep the map form out of the way (0.1 + 0 < 0.5)
-        got = metrics.kidnap_recovery(pos, head, ks, hold=hold, truth=truth, map_margin=0.0,
+        # without the estimate the map form is off: the plain thresholds alone
+        got = metrics.kidnap_recovery(pos, head, ks, hold=hold, truth=truth,
                                       relocalised=flags, jumps=jumps)
         for ev, expect in zip(got, _direct(pos, head, truth, ks, hold, flags, jumps)):
             assert {key: getattr(ev, key) for key in expect} == expect

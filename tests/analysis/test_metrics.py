@@ -7,6 +7,7 @@ import pytest
 
 from analysis import metrics
 from analysis.results import read_tum, tum_text
+from ratslam2.se2 import between, compose
 
 
 def _random_walk(rng, n=200):
@@ -396,16 +397,28 @@ def test_association_scores_by_map_id_and_by_majority_purity():
         association_scores([1], [1, 2])
 
 
-def _map_form_direct(pos, head, truth, k, end, hold, thr, radius, margin):
-    """A slow direct loop for the map form of the recovery threshold."""
+def _rel(a, b):
+    """Pose ``b`` in the frame of pose ``a``, written out."""
+    c, s = math.cos(a[2]), math.sin(a[2])
+    dx, dy = b[0] - a[0], b[1] - a[1]
+    return c * dx + s * dy, -s * dx + c * dy, b[2] - a[2]
+
+
+def _map_form_direct(est, truth, k, end, hold, thr=0.5, head_thr=math.radians(15), radius=0.5):
+    """A slow direct loop for recovery with the map form: at each step, plain (error under the
+    thresholds) or back where the estimator's own first-visit estimate puts the place."""
     ok = []
     for j in range(k, end):
-        limit = thr
+        e = (est[j, 0] - truth[j, 0], est[j, 1] - truth[j, 1])
+        de = abs((est[j, 2] - truth[j, 2] + math.pi) % (2 * math.pi) - math.pi)
+        good = math.hypot(*e) < thr and de < head_thr
         for i in range(k):
-            if np.hypot(*(truth[j, :2] - truth[i, :2])) < radius:
-                limit = max(thr, pos[i] + margin)
+            if math.hypot(truth[j, 0] - truth[i, 0], truth[j, 1] - truth[i, 1]) < radius:
+                re, rt = _rel(est[i], est[j]), _rel(truth[i], truth[j])
+                dt = abs((re[2] - rt[2] + math.pi) % (2 * math.pi) - math.pi)
+                good = good or (math.hypot(re[0] - rt[0], re[1] - rt[1]) < thr and dt < head_thr)
                 break
-        ok.append(pos[j] < limit and abs(head[j]) < np.radians(15))
+        ok.append(good)
     for j in range(len(ok)):
         need = min(hold, len(ok) - j)
         if all(ok[j:j + need]):
@@ -413,33 +426,76 @@ def _map_form_direct(pos, head, truth, k, end, hold, thr, radius, margin):
     return None
 
 
-def test_map_form_lets_a_kidnap_recover_to_the_first_visits_error():
-    # the robot passes x = 0..9, is kidnapped back to x = 2 at step 10 and drives on; its error
-    # when it first passed x = 2..4 was 0.8 m, and after the kidnap it settles at 0.9 m
+def _scored(est, truth, ks, **kw):
+    err = metrics.error_series(est, truth)
+    return metrics.kidnap_recovery(np.hypot(err[:, 0], err[:, 1]), err[:, 2], ks, truth=truth,
+                                   estimate=est, **kw)
+
+
+def test_map_form_credits_a_return_to_where_the_estimator_put_the_place():
+    # the robot drives x = 0..9 (0.5 m a step) while its estimate drifts 0.1 m north a step; at
+    # step 10 it is carried back to x = 1 and drives on east
     truth = np.zeros((20, 3))
-    truth[:10, 0] = np.arange(10)
-    truth[10:, 0] = 2 + 0.2 * np.arange(10)
-    pos = np.r_[np.full(10, 0.8), np.full(3, 5.0), np.full(7, 0.9)]
-    plain, = metrics.kidnap_recovery(pos, np.zeros(20), [10])
-    assert not plain.recovered
-    ev, = metrics.kidnap_recovery(pos, np.zeros(20), [10], truth=truth)
+    truth[:10, 0] = 0.5 * np.arange(10)
+    truth[10:, 0] = 1.0 + 0.5 * np.arange(10)
+    drift = np.c_[np.zeros(20), 0.1 * np.arange(20), np.zeros(20)]
+    # an estimator that snaps back, after three lost steps, to its own first-visit estimate
+    mapper = truth + np.r_[drift[:10], np.tile([6.0, 0.0, 0.0], (3, 1)),
+                           drift[2:9] + [0.0, 0.05, 0.0]]
+    ev, = _scored(mapper, truth, [10])
+    # its first-visit error at x = 2.5.. is 0.5 m or more: not under the plain threshold
     assert ev.recovered and ev.map_form and ev.steps_to_recover == 4
-    # an error above the first visit's plus the margin is not recovered
-    worse, = metrics.kidnap_recovery(np.r_[pos[:13], np.full(7, 1.2)], np.zeros(20), [10], truth=truth)
-    assert not worse.recovered
+    # dead reckoning: the estimate carries on from x = 4.5 as if never moved
+    odo = truth.copy()
+    odo[10:, 0] = 4.5 + 0.5 * np.arange(1, 11)
+    ev, = _scored(odo, truth, [10])
+    assert not ev.recovered and not ev.map_form
+    # a relative heading off by 20 degrees is not where the map put the place
+    turned = mapper.copy()
+    turned[13:, 2] += math.radians(20)
+    ev, = _scored(turned, truth, [10])
+    assert not ev.recovered
 
 
 def test_map_form_matches_a_direct_loop_on_random_walks():
     rng = np.random.default_rng(13)
-    for _ in range(100):
+    credited = 0
+    for _ in range(200):
         n = int(rng.integers(6, 40))
-        truth = np.c_[np.cumsum(rng.normal(0, 0.4, (n, 2)), axis=0), np.zeros(n)]
-        pos = rng.uniform(0.0, 1.2, n)
-        head = rng.choice([0.0, 1.0], size=n, p=[0.9, 0.1])
+        truth = np.c_[np.cumsum(rng.normal(0, 0.4, (n, 2)), axis=0), rng.uniform(-3, 3, n)]
         k = int(rng.integers(1, n))
+        # the map: the truth moved by one rigid transform (drift), plus noise; some steps lost
+        frame = np.r_[rng.normal(0, 1.0, 2), rng.normal(0, 0.3)]
+        est = compose(frame, truth) + rng.normal(0, 0.1, (n, 3))
+        est[rng.random(n) < 0.3] += [3.0, 0.0, 0.0]
         hold = int(rng.integers(1, 5))
-        ev, = metrics.kidnap_recovery(pos, head, [k], hold=hold, truth=truth)
-        expect = _map_form_direct(pos, head, truth, k, n, hold, 0.5, 0.5, 0.25)
-        assert ev.steps_to_recover == expect
-        plain, = metrics.kidnap_recovery(pos, head, [k], hold=hold)
+        ev, = _scored(est, truth, [k], hold=hold)
+        assert ev.steps_to_recover == _map_form_direct(est, truth, k, n, hold)
+        err = metrics.error_series(est, truth)
+        plain, = metrics.kidnap_recovery(np.hypot(err[:, 0], err[:, 1]), err[:, 2], [k], hold=hold)
         assert ev.map_form == (ev.recovered and not plain.recovered)
+        credited += ev.map_form
+    assert credited > 20  # the loop exercised the map form, not only the plain one
+
+
+def test_dead_reckoning_through_a_kidnap_is_never_credited_by_the_map_form():
+    rng = np.random.default_rng(5)
+    for _ in range(100):
+        n, k = 60, int(rng.integers(20, 40))
+        inc = np.c_[rng.uniform(0.1, 0.3, n), np.zeros(n), rng.normal(0, 0.2, n)]
+        truth = np.zeros((n, 3))
+        for t in range(1, n):
+            truth[t] = compose(truth[t - 1], inc[t])
+        # carried back to an earlier pose (a jump of 1 m or more), then driving on as before it
+        back = int(rng.integers(1, k - 8))
+        landing = truth[back]
+        if np.hypot(*(landing[:2] - truth[k - 1, :2])) < 1.0:
+            continue
+        for t in range(k, n):
+            truth[t] = compose(landing if t == k else truth[t - 1], inc[t])
+        odo = np.zeros((n, 3))  # the odometry (1 % noise) composed, blind to the jump
+        for t in range(1, n):
+            true_inc = between(truth[t - 1], truth[t]) if t != k else inc[t]
+            odo[t] = compose(odo[t - 1], true_inc * (1 + rng.normal(0, 0.01, 3)))
+        ev, = _scored(odo, truth, [k])
+        assert not ev.map_form

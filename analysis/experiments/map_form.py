@@ -1,0 +1,122 @@
+"""Does the map form of kidnap recovery credit dead reckoning? A check over drawn worlds.
+
+``map-form-check`` replays ``odometry`` (dead reckoning) on the worlds of a family's split and
+scores every kidnap with :func:`analysis.scoring.score_kidnaps`, the runner's own settings. For
+each kidnap it keeps whether it was credited (plainly or by the map form), the kidnap's jump (the
+true pose's move the odometry does not see) and the smallest :func:`analysis.kidnaps.map_disagreement`
+dead reckoning reached after it: how near it came to the map form's thresholds. Dead reckoning
+cannot know it was moved, so every credit is a fault of the metric; the experiment writes the
+count and exits with an error when it is not zero.
+
+Options (``--set``): ``families`` (comma-separated, default ``kidnap``), ``split`` (default
+``test``), ``worlds`` (default 20); ``--runs`` seeds per world (default 2).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from analysis.experiments import Experiment, ExperimentArgs
+
+
+def dead_reckoning_credits(episode, poses) -> list[dict]:
+    """One row per kidnap of ``episode`` for the dead-reckoning ``poses`` (``(n, 3)``): whether
+    it was credited, by which form, the kidnap's jump and dead reckoning's closest approach to
+    the map form."""
+    from analysis import kidnaps
+    from analysis.scoring import METRIC_SETTINGS, score_kidnaps
+    from ratslam2.se2 import between
+
+    truth = np.asarray(episode.truth, dtype=float)
+    steps = sorted(k.step for k in episode.kidnaps if 0 < k.step < len(truth))
+    rows = []
+    for idx, (k, ev) in enumerate(zip(steps, score_kidnaps(episode, poses))):
+        end = steps[idx + 1] if idx + 1 < len(steps) else len(truth)
+        off, turn = kidnaps.map_disagreement(poses, truth, k, end, METRIC_SETTINGS["recovery_visit_m"])
+        # the jump: the true move of step k less the odometry's
+        jump = between(between(truth[k - 1], truth[k]), episode.step(k).odometry.as_array())
+        rows.append({
+            "step": k, "landing": ev.landing, "recovered": ev.recovered, "map_form": ev.map_form,
+            "jump_m": float(np.hypot(jump[0], jump[1])),
+            "jump_deg": math.degrees(abs(math.remainder(jump[2], 2 * math.pi))),
+            "steps_at_visited_places": int(np.isfinite(off).sum()),
+            "closest_map_m": float(np.nanmin(off)) if np.isfinite(off).any() else np.nan,
+            "closest_map_deg": (math.degrees(float(np.nanmin(turn))) if np.isfinite(turn).any()
+                                else np.nan),
+        })
+    return rows
+
+
+def run_map_form_check(args: ExperimentArgs) -> list[Path]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import pandas as pd
+
+    from analysis.estimators import EstimatorSpec
+    from analysis.io import atomic_write_text, save_figure
+    from analysis.runner import load_episode, replay
+    from analysis.scoring import METRIC_SETTINGS
+    from scenarios.family import load_family, world_ref
+
+    families = [f for f in str(args.options.get("families", "kidnap")).split(",") if f]
+    split = str(args.options.get("split", "test"))
+    try:
+        worlds = int(args.options.get("worlds", 2 if args.quick else 20))
+    except ValueError:
+        raise ValueError(f"map-form-check: --set worlds must be an integer, got "
+                         f"{args.options['worlds']!r}") from None
+    if worlds < 1:
+        raise ValueError(f"map-form-check: --set worlds must be >= 1, got {worlds}")
+    for fam in families:
+        load_family(fam).draw(split, 0)  # an unknown family or split fails here, before any run
+    seeds = args.runs or (1 if args.quick else 2)
+    rows = []
+    for fam in families:
+        for w in range(worlds):
+            ref = world_ref(fam, split, w)
+            for seed in range(args.seed, args.seed + seeds):
+                episode = load_episode(ref, seed)
+                poses, _, _ = replay(EstimatorSpec("odometry"), episode, seed)
+                rows += [{"world": ref, "seed": seed, **r} for r in dead_reckoning_credits(episode, poses)]
+    table = pd.DataFrame(rows, columns=["world", "seed", "step", "landing", "recovered", "map_form",
+                                        "jump_m", "jump_deg", "steps_at_visited_places",
+                                        "closest_map_m", "closest_map_deg"])
+    out = Path(args.out)
+    paths = [atomic_write_text(out / "map_form_check.csv", table.to_csv(index=False))]
+    credited = int(table["recovered"].sum())
+    summary = (f"{len(table)} kidnaps on {worlds} world(s) x {seeds} seed(s) of "
+               f"{', '.join(families)} ({split}); dead reckoning credited: {credited} "
+               f"({int(table['map_form'].sum())} by the map form)\n")
+    paths.append(atomic_write_text(out / "summary.txt", summary))
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    thr = METRIC_SETTINGS["recovery_position_m"]
+    for landing, colour in (("visited", "C0"), ("unvisited", "C1")):
+        d = table[table["landing"] == landing]
+        ax.plot(d["jump_m"], d["closest_map_m"], "o", color=colour, alpha=0.7,
+                label=f"{landing} landing ({len(d)})")
+    top = max(1.0, float(np.nanmax(table[["jump_m", "closest_map_m"]].to_numpy(), initial=1.0)))
+    ax.plot([0, top], [0, top], ":", color="grey", label="closest approach = jump")
+    ax.axhline(thr, color="black", lw=1, label=f"map form's threshold ({thr} m)")
+    ax.set_xlabel("kidnap's jump, unseen by the odometry (m)")
+    ax.set_ylabel("dead reckoning's closest approach to the map form (m)")
+    ax.set_title(f"Dead reckoning vs the map form: credited {credited} of {len(table)}")
+    ax.legend(fontsize="small")
+    ax.grid(True, alpha=0.3)
+    paths.append(save_figure(fig, out / "map_form_check.png"))
+    plt.close(fig)
+    print(summary.strip())
+    if credited:
+        raise ValueError(f"map-form-check: dead reckoning credited with {credited} recoveries "
+                         f"(see {out / 'map_form_check.csv'})")
+    return paths
+
+
+EXPERIMENTS = (
+    Experiment("map-form-check", "dead reckoning on a family's worlds: is any kidnap credited as "
+                                 "recovered (it must not be)", run_map_form_check),
+)
