@@ -26,6 +26,12 @@ Kidnap kinds (``kidnap.kinds``; each world picks one uniformly)
   anywhere along the route so far (``to = "visited"``); ``unvisited``: to a pose far from the route
   so far, a drive there, then the rest of the route, which returns to visited places; ``double``:
   one of each, in random order, in one run. Kidnaps need ``route.kind = "loops"``.
+- ``kidnap.report``, the share of worlds (0-1) whose kidnap is instead the RatSLAM 2.0 report's
+  (its section 3.5, the shipped ``seed-kidnap``): a short straight leg from the start
+  (``REPORT_LEG_M`` m), a turn on the spot of 90 degrees either way (``REPORT_TURN_STEPS``
+  steps), a kidnap back to the start pose, then the leg again and a looping tour of the rest of
+  the route. Whether a world is one is drawn from a stream of its own, so the other worlds keep
+  their kind and draw.
 """
 
 from __future__ import annotations
@@ -52,6 +58,8 @@ __all__ = ["Family", "WorldRef", "list_families", "load_family", "world_ref", "p
 #: Split name -> the code mixed into the draw's seed.
 SPLITS: dict[str, int] = {"tune": 0, "test": 1}
 KIDNAP_KINDS = ("none", "visited", "unvisited", "double")
+REPORT_LEG_M = (2.0, 3.0)  # the report kidnap's first leg (m); the report drives 2.5 m
+REPORT_TURN_STEPS = 15  # the report turns 90 degrees in 15 steps of 6 degrees
 STEPS_PER_LENGTH = 0.7  # share of a loops route's steps spent driving (the rest turning)
 DRAW_ATTEMPTS = 20  # draws of one world before giving up (each from its own child stream)
 
@@ -194,11 +202,13 @@ class RouteDist:
 
 @dataclass(frozen=True)
 class KidnapDist:
-    """Kidnaps: ``kinds`` to choose from (``none``, ``visited``, ``unvisited``, ``double``) and
-    ``at``, the range of the route's length (fraction 0-1) after which a kidnap happens."""
+    """Kidnaps: ``kinds`` to choose from (``none``, ``visited``, ``unvisited``, ``double``),
+    ``at``, the range of the route's length (fraction 0-1) after which a kidnap happens, and
+    ``report``, the share of worlds (0-1) given the report's kidnap instead (module docstring)."""
 
     kinds: tuple[str, ...] = ("none",)
     at: tuple[float, float] = (0.35, 0.65)
+    report: float = 0.0
 
     def __post_init__(self) -> None:
         if not isinstance(self.kinds, (tuple, list)) or not self.kinds:
@@ -211,6 +221,7 @@ class KidnapDist:
         _range(self, "at", lo=0.05)
         if self.at[1] > 0.95:
             raise SpecError("at", f"must be <= 0.95, got {list(self.at)!r}")
+        _probability(self, "report")
 
 
 @dataclass(frozen=True)
@@ -267,7 +278,7 @@ class Family:
         if self.clutter.count[1] > 0 and r.kind != "random_tour":
             raise SpecError("clutter.count", 'above 0 needs route.kind = "random_tour" (only random '
                             "tours steer around clutter)")
-        if r.kind != "loops" and set(self.kidnap.kinds) != {"none"}:
+        if r.kind != "loops" and (set(self.kidnap.kinds) != {"none"} or self.kidnap.report > 0):
             raise SpecError("kidnap.kinds", 'other than "none" need route.kind = "loops"')
         if r.speed > RobotSpec.max_speed:
             raise SpecError("route.speed", f"must be <= the robot's max_speed {RobotSpec.max_speed}")
@@ -284,11 +295,14 @@ class Family:
         name = f"{self.name}-{split}-{int(world)}"
         about = f"{self.description} [{world_ref(self.name, split, int(world))}]"
         # The kidnap kind comes from a stream of its own, so a draw that boxes its route in (rare)
-        # and starts again from the next child stream keeps the world's kind.
-        kind_ss, *attempts = np.random.SeedSequence(
-            [fid, SPLITS[split], int(world)]).spawn(DRAW_ATTEMPTS + 1)
+        # and starts again from the next child stream keeps the world's kind; whether it is the
+        # report's kidnap comes from the last child, so the others are those of a family without.
+        kind_ss, *attempts, report_ss = np.random.SeedSequence(
+            [fid, SPLITS[split], int(world)]).spawn(DRAW_ATTEMPTS + 2)
         kinds = self.kidnap.kinds
         kind = kinds[int(np.random.default_rng(kind_ss).integers(len(kinds)))]
+        if self.kidnap.report > 0 and np.random.default_rng(report_ss).random() < self.kidnap.report:
+            kind = "report"
         for ss in attempts:
             try:
                 return draw_spec(self, np.random.default_rng(ss), name, about, kind)

@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from scenarios.route import KidnapEvent, RandomTour, Waypoints, route_step_bounds
+from scenarios.route import Forward, KidnapEvent, RandomTour, Turn, Waypoints, route_step_bounds
 from scenarios.spec import Clutter, Landmark, RobotSpec, ScenarioSpec, StartPose, WorldSpec
 from scenarios.world import segment_clearance
 
@@ -210,10 +210,39 @@ def _loops(fam, rng, plan: _Planner, start, steps: int, kind: str):
     return segments, events
 
 
+def _report(fam, rng, plan: _Planner, start, steps: int):
+    """The report's kidnap (see :mod:`scenarios.family`): a short leg from ``start``, a turn of
+    90 degrees on the spot, a kidnap back to the start pose, then the leg again and a looping
+    tour of the rest of the route. Returns the segments, the events and the start heading (deg)."""
+    from scenarios.family import REPORT_LEG_M, REPORT_TURN_STEPS, STEPS_PER_LENGTH
+
+    r, dt = fam.route, fam.robot.dt
+    for _ in range(_TRIES):
+        length = float(rng.uniform(*REPORT_LEG_M))
+        heading = _r(rng.uniform(-180, 180), 1)
+        end = (_r(start[0] + length * math.cos(math.radians(heading))),
+               _r(start[1] + length * math.sin(math.radians(heading))))
+        inside = bool(np.all(np.asarray(end) >= plan.lo) and np.all(np.asarray(end) <= plan.hi))
+        if inside and plan.clear(start, end):
+            break
+    else:
+        raise RouteError("route: found no clear first leg for the report's kidnap")
+    leg_steps = max(1, round(length / (r.speed * dt)))
+    turn = float(rng.choice([-90.0, 90.0]))
+    rest = steps * r.speed * dt * STEPS_PER_LENGTH - length
+    known = [start, end]
+    pts = [end] + plan.tour(end, rest, known)
+    segments = [Forward(steps=leg_steps, distance=_r(leg_steps * r.speed * dt)),
+                Turn(steps=REPORT_TURN_STEPS, angle_deg=turn),
+                Waypoints(points=tuple(pts), speed=r.speed, tolerance=r.tolerance,
+                          via_clearance=r.clearance)]
+    return segments, [KidnapEvent(after_segment=1, to="start")], heading
+
+
 def draw_spec(fam, rng: np.random.Generator, name: str, description: str,
               kind: str) -> ScenarioSpec:
-    """One scenario of ``fam`` (see :mod:`scenarios.family`) with kidnaps of ``kind``, every
-    choice from ``rng``."""
+    """One scenario of ``fam`` (see :mod:`scenarios.family`) with kidnaps of ``kind`` (one of
+    ``scenarios.family.KIDNAP_KINDS``, or ``"report"``), every choice from ``rng``."""
     a, wd = fam.arena, fam.walls
     w, h = _r(rng.uniform(*a.width)), _r(rng.uniform(*a.height))
     if wd.mirror:
@@ -239,6 +268,8 @@ def draw_spec(fam, rng: np.random.Generator, name: str, description: str,
         segments.append(RandomTour(steps=steps, speed=r.speed, margin=r.margin,
                                    clearance=r.clearance, tolerance=r.tolerance))
         heading = _r(rng.uniform(-180, 180), 1)
+    elif kind == "report":
+        segments, events, heading = _report(fam, rng, plan, start, steps)
     else:
         segments, events = _loops(fam, rng, plan, start, steps, kind)
         first = segments[0].points[0]

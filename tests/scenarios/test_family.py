@@ -7,7 +7,7 @@ import pytest
 
 from scenarios.family import list_families, load_family, parse_world_ref, world_ref
 from scenarios.record import record
-from scenarios.route import Waypoints, route_step_bounds
+from scenarios.route import Forward, Turn, Waypoints, route_step_bounds
 from scenarios.spec import ScenarioSpec
 from scenarios.spec import spec_to_dict
 from scenarios.spec_io import load_spec, spec_to_toml
@@ -91,6 +91,45 @@ def test_kidnap_family_draws_every_kind_with_valid_visited_steps():
                 lo, _ = route_step_bounds(spec.trajectory[:e.after_segment + 1], start, spec.robot.dt)
                 assert 0 <= e.visited_step < lo
     assert {("visited",), ("pose",), ("pose", "visited")} <= counts
+    assert ("start",) in counts  # the report's kidnap, a quarter of the worlds
+
+
+def test_the_report_kidnap_is_a_short_leg_a_turn_and_back_to_the_start(small, tmp_path):
+    path = tmp_path / "report.toml"
+    path.write_text(SMALL.replace('kinds = ["visited", "unvisited", "double"]',
+                                  'kinds = ["visited", "unvisited", "double"]\nreport = 1.0'))
+    fam = load_family(path)
+    for w in range(5):
+        spec = fam.draw("tune", w)
+        leg, turn, tour = spec.trajectory
+        assert isinstance(leg, Forward) and 2.0 <= leg.distance <= 3.0 + 0.15
+        assert isinstance(turn, Turn) and abs(turn.angle_deg) == 90.0
+        assert isinstance(tour, Waypoints)
+        (event,) = spec.events
+        assert event.to == "start" and event.after_segment == 1
+    spec = fam.draw("tune", 0)
+    episode = record(spec, seed=0)
+    (kidnap,) = episode.kidnaps
+    assert kidnap.step == spec.trajectory[0].steps + spec.trajectory[1].steps
+    truth = np.asarray(episode.truth)
+    # carried back to where it started, facing the way it first drove
+    assert np.hypot(*(truth[kidnap.step, :2] - truth[0, :2])) < 0.3
+    assert abs(math.remainder(truth[kidnap.step, 2] - truth[0, 2], 2 * math.pi)) < math.radians(10)
+
+
+def test_the_report_share_leaves_the_other_worlds_as_drawn_without_it(small, tmp_path):
+    path = tmp_path / "half.toml"
+    path.write_text(SMALL.replace('kinds = ["visited", "unvisited", "double"]',
+                                  'kinds = ["visited", "unvisited", "double"]\nreport = 0.5'))
+    half = load_family(path)
+    report = 0
+    for w in range(20):
+        spec = half.draw("test", w)
+        if [e.to for e in spec.events] == ["start"]:
+            report += 1
+        else:
+            assert _world(spec) == _world(small.draw("test", w))
+    assert 4 <= report <= 16
 
 
 def test_aliased_worlds_mirror_walls_and_pillar_pairs():
