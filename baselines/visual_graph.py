@@ -68,7 +68,8 @@ from baselines.factor_graph import KERNELS, body_to_world_covariance, robust_noi
 from baselines.models import NoiseConfig
 from baselines.place_recognition import PlaceRecognitionConfig, PlaceRecognizer
 from ratslam2 import se2
-from ratslam2.config import check_choice, check_integer, estimator_config, require_positive
+from ratslam2.config import (RelocalisationKnob, check_choice, check_integer, estimator_config,
+                             require_positive)
 from ratslam2.interface import Estimate, NotResetError, Pose2, Sensor, Step
 from ratslam2.setup import SensorSetup
 
@@ -176,6 +177,12 @@ class VisualGraphConfig:
                 raise ValueError(f"{owner}.{name} must be a {cls.__name__}, got {type(value).__name__}")
         require_positive(owner, self, ("prior_position_sigma", "prior_heading_sigma", "relinearize_threshold"))
         check_integer(owner, "relinearize_skip", self.relinearize_skip, minimum=1)
+
+    def relocalisation_knob(self) -> RelocalisationKnob:
+        """The setting that sets how readily it relocalises: ``closure.relocalise_after``, the
+        rejected closures in a row that must agree before a new segment starts (lower: sooner)."""
+        return RelocalisationKnob("closure.relocalise_after", (16, 12, 8, 6, 4, 3, 2),
+                                  readier="lower", unit="closures")
 
 
 class VisualGraph:

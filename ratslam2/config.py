@@ -21,6 +21,10 @@ numpy scalars are accepted where Python numbers are):
 - :func:`check_choice` — one of a fixed set of values;
 - :func:`check_bool` — ``True`` or ``False``;
 - :func:`require_positive` — :func:`check_positive` over several fields of one config.
+
+:class:`RelocalisationKnob` is what a camera-only estimator's configuration declares (its
+``relocalisation_knob()`` method) as the one setting that makes it relocalise more or less
+readily: the kidnap-recovery operating curve (``ratslam2 experiment kidnap-curve``) sweeps it.
 """
 
 from __future__ import annotations
@@ -34,6 +38,7 @@ from pathlib import Path
 from typing import Any, TypeVar
 
 __all__ = [
+    "RelocalisationKnob",
     "from_mapping",
     "to_mapping",
     "load_toml",
@@ -298,3 +303,47 @@ def estimator_config(owner: str, config_class: type[T], config: Any, default: T 
         article = "an" if name[:1] in "AEIOU" else "a"
         raise ValueError(f"{owner} config must be {article} {name}, got {type(config).__name__}")
     return config
+
+
+@dataclasses.dataclass(frozen=True)
+class RelocalisationKnob:
+    """The one setting of an estimator's configuration that sets how readily it relocalises.
+
+    Parameters
+    ----------
+    path : str
+        The field, as a dotted override (``"hypotheses.long_path"``).
+    values : tuple of float
+        The values an operating curve sweeps, from the most reluctant to the readiest.
+    readier : str
+        ``"lower"`` or ``"higher"``: which way relocalises more readily.
+    unit : str
+        The field's unit (``"m"``, ``"views"``, ...), for tables.
+    fixed : tuple of (str, Any)
+        Other overrides every swept point needs (e.g. the detector switched on), as
+        ``(path, value)`` pairs; empty for most.
+    """
+
+    path: str
+    values: tuple
+    readier: str
+    unit: str = ""
+    fixed: tuple = ()
+
+    def __post_init__(self) -> None:
+        o = "RelocalisationKnob"
+        if not isinstance(self.path, str) or not self.path or " " in self.path:
+            raise ValueError(f"{o}.path must be a dotted field name, got {self.path!r}")
+        check_choice(o, "readier", self.readier, ("lower", "higher"))
+        values = tuple(self.values)
+        if not values:
+            raise ValueError(f"{o}.values must list one or more values")
+        for i, v in enumerate(values):
+            check_finite(o, f"values[{i}]", v)
+        object.__setattr__(self, "values", values)
+        object.__setattr__(self, "fixed", tuple((str(k), v) for k, v in self.fixed))
+
+    def params(self, value) -> dict:
+        """The overrides (``EstimatorSpec.params``) of the point ``value``: the knob and ``fixed``."""
+        return {**dict(self.fixed), self.path: value}
+

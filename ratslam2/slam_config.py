@@ -28,7 +28,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from ratslam2.config import check_integer, check_positive
+from ratslam2.config import RelocalisationKnob, check_integer, check_positive
 from ratslam2.dynamics import SMOOTHINGS
 from ratslam2.experience import ExperienceMapConfig
 from ratslam2.hypotheses import HypothesesConfig
@@ -230,3 +230,17 @@ class RatSLAM2Config:
         if any(len(m) != 3 for m in self.scaffold.modules):
             raise ValueError(f"{o}.scaffold.modules must be 3-D (x, y, theta) modules, "
                              f"got {self.scaffold.modules}")
+
+    def relocalisation_knob(self) -> RelocalisationKnob:
+        """The setting that sets how readily this configuration relocalises.
+
+        The map loop: ``hypotheses.long_path``, the metres of consistent support that relocalise
+        a belief no view contradicts (in unmapped ground, as after the report's kidnap back to
+        the start); lower relocalises sooner. The grid loop: ``relocalisation.steps``, the
+        consistent contradicting views of the kidnap detector, switched on at every swept point
+        (the ``report`` preset has it off, so the preset itself is a point apart)."""
+        if self.experience_map.enabled:
+            return RelocalisationKnob("hypotheses.long_path", (8.0, 6.0, 4.0, 3.0, 2.5, 2.0, 1.5, 1.0),
+                                      readier="lower", unit="m")
+        return RelocalisationKnob("relocalisation.steps", (12, 8, 6, 4, 3, 2), readier="lower",
+                                  unit="views", fixed=(("relocalisation.enabled", True),))

@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ratslam2.config import estimator_config
+from ratslam2.config import RelocalisationKnob, estimator_config
 from ratslam2.interface import Estimate, NotResetError, Pose2, Sensor, Step
 from ratslam2.setup import SensorSetup
 
@@ -71,6 +71,14 @@ class RatSLAMConfig:
             value = getattr(self, name)
             if not isinstance(value, cls):
                 raise ValueError(f"RatSLAMConfig.{name} must be a {cls.__name__}, got {type(value).__name__}")
+
+    def relocalisation_knob(self) -> RelocalisationKnob:
+        """The setting that sets how readily it relocalises: ``pose_cells.pc_vt_inject_energy``,
+        the energy a familiar view injects at the pose cell it was learned at (higher: the
+        activity packet moves there sooner; OpenRatSLAM relocalises only by this injection)."""
+        return RelocalisationKnob("pose_cells.pc_vt_inject_energy",
+                                  (0.02, 0.05, 0.1, 0.15, 0.3, 0.6, 1.2), readier="higher",
+                                  unit="activity")
 
 
 class RatSLAM:

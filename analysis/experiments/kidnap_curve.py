@@ -1,0 +1,105 @@
+"""``kidnap-curve``: each camera-only estimator's relocalisation knob swept on ``tune``, chosen
+there, and every swept value scored on ``test`` (:mod:`analysis.kidnap_curve`).
+
+Options (``--set KEY=VALUE``, lists comma-separated):
+
+- ``estimators``: default ``ratslam,visual-graph,ratslam2,ratslam2:report`` (any spelling
+  ``compare --estimators`` takes whose configuration declares a knob);
+- ``kidnap_families``: the families (or world-ref prefixes, ``FAMILY`` of ``FAMILY:SPLIT:N``)
+  whose worlds hold kidnaps, default ``kidnap``; ``clean_families``: those without, for the
+  false relocalisations, default ``rooms,aliased``;
+- ``worlds`` (default 20) worlds of each, from 0; ``tune_worlds`` / ``test_worlds`` set the
+  splits apart; ``--runs`` seeds per world (default 2);
+- ``splits``: default ``tune,test`` (``tune`` alone chooses without scoring);
+- ``budget``: false relocalisations per 100 no-kidnap runs the choice may spend (default: as
+  many as the preset's own value on ``tune``);
+- ``workers``: processes for the runs (default 1).
+
+Writes ``runs/`` (an ordinary results folder; a rerun resumes it), ``curve.csv`` (every point),
+``chosen.csv``, ``table.md`` and ``kidnap_curve.png``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from analysis.experiments import Experiment, ExperimentArgs
+
+DEFAULT_ESTIMATORS = "ratslam,visual-graph,ratslam2,ratslam2:report"
+
+
+def _ints(options: dict, key: str, default: int) -> int:
+    raw = options.get(key, default)
+    try:
+        value = int(raw)
+    except (TypeError, ValueError):
+        raise ValueError(f"kidnap-curve: --set {key} must be an integer, got {raw!r}") from None
+    if value < 0:
+        raise ValueError(f"kidnap-curve: --set {key} must be >= 0, got {value}")
+    return value
+
+
+def _list(options: dict, key: str, default: str) -> list[str]:
+    return [v.strip() for v in str(options.get(key, default)).split(",") if v.strip()]
+
+
+def run_kidnap_curve(args: ExperimentArgs) -> list[Path]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import pandas as pd
+
+    from analysis import kidnap_curve as kc
+    from analysis.estimators import parse_estimator
+    from analysis.io import atomic_write_text, save_figure
+    from analysis.report_kidnap_curve import curve_table_markdown, draw_curves
+    from analysis.runner import load_episode, run_many
+    from scenarios.family import world_ref
+
+    o = args.options
+    estimators = kc.curve_estimators([parse_estimator(e) for e in _list(o, "estimators", DEFAULT_ESTIMATORS)])
+    kidnap_fams = _list(o, "kidnap_families", "kidnap")
+    clean_fams = _list(o, "clean_families", "rooms,aliased")
+    splits = _list(o, "splits", "tune,test")
+    for s in splits:
+        if s not in ("tune", "test"):
+            raise ValueError(f"kidnap-curve: --set splits must list tune and/or test, got {s!r}")
+    worlds = _ints(o, "worlds", 2 if args.quick else 20)
+    n_worlds = {s: _ints(o, f"{s}_worlds", worlds) for s in ("tune", "test")}
+    budget = o.get("budget")
+    budget = None if budget is None else float(budget)
+    workers = _ints(o, "workers", 1) or 1
+    seeds = list(range(args.seed, args.seed + (args.runs or (1 if args.quick else 2))))
+    out = Path(args.out)
+    points = []
+    for split in splits:
+        scenarios = [world_ref(f, split, w) for f in kidnap_fams + clean_fams for w in range(n_worlds[split])]
+        runs = run_many(kc.curve_runs(estimators, scenarios, seeds), out / "runs", workers=workers,
+                        progress=False)
+        km = {(sc, s): kc.path_length_km(load_episode(sc, s).truth) for sc in scenarios for s in seeds}
+        points.append(kc.curve_points(runs, estimators, split, km))
+    table = pd.concat(points, ignore_index=True)
+    tune = table[table["split"] == "tune"]
+    chosen = kc.choose(tune, budget) if len(tune) else {e.label: e.preset_value for e in estimators}
+    paths = [atomic_write_text(out / "curve.csv", table.to_csv(index=False)),
+             atomic_write_text(out / "chosen.csv", pd.DataFrame(
+                 [{"estimator": k, "knob": e.knob.path, "value": v, "preset_value": e.preset_value}
+                  for e in estimators for k, v in chosen.items() if k == e.label]).to_csv(index=False))]
+    about = (f"Worlds: {', '.join(kidnap_fams)} (kidnaps) and {', '.join(clean_fams)} (none), "
+             + ", ".join(f"{s} 0-{n_worlds[s] - 1}" for s in splits)
+             + f", seeds {seeds[0]}-{seeds[-1]}; chosen on tune with a budget of "
+             + ("the preset's own false relocalisations" if budget is None else f"{budget:g} per 100")
+             + ".\n\n")
+    paths.append(atomic_write_text(out / "table.md", about + curve_table_markdown(table, chosen)))
+    fig = draw_curves(table, chosen)
+    paths.append(save_figure(fig, out / "kidnap_curve.png"))
+    plt.close(fig)
+    return paths
+
+
+EXPERIMENTS = (
+    Experiment("kidnap-curve", "each camera-only estimator's relocalisation knob swept: recovery of "
+                               "kidnaps vs false relocalisations (chosen on tune, scored on test)",
+               run_kidnap_curve),
+)
