@@ -35,7 +35,7 @@ __all__ = ["CurveEstimator", "POINT_COLUMNS", "curve_estimators", "curve_runs", 
 
 #: The columns of :func:`curve_points`' table, in order.
 POINT_COLUMNS = (
-    "estimator", "knob", "value", "preset_value", "split", "kidnap_runs", "visited", "recovered",
+    "estimator", "knob", "readier", "value", "preset_value", "split", "kidnap_runs", "visited", "recovered",
     "recovery", "recovery_lo", "recovery_hi", "median_steps_after_familiar", "clean_runs",
     "false_runs", "false_per_100", "false_per_100_lo", "false_per_100_hi",
     "flags_per_100", "false_jumps_per_km",
@@ -126,7 +126,7 @@ def curve_points(runs: pd.DataFrame, estimators: Sequence[CurveEstimator], split
             fr = _rate_row(int(false_run.sum()), len(clean), 100.0)
             steps = kid["steps_after_familiar_visited"].dropna()
             rows.append({
-                "estimator": est.label, "knob": est.knob.path, "value": v,
+                "estimator": est.label, "knob": est.knob.path, "readier": est.knob.readier, "value": v,
                 "preset_value": est.preset_value, "split": split,
                 "kidnap_runs": len(kid), "visited": visited, "recovered": recovered,
                 "recovery": rec[0], "recovery_lo": rec[1], "recovery_hi": rec[2],
@@ -143,8 +143,8 @@ def curve_points(runs: pd.DataFrame, estimators: Sequence[CurveEstimator], split
 def choose(points: pd.DataFrame, budget_per_100: float | None = None) -> dict:
     """The chosen value of each estimator from its (``tune``) points: the most recovery among
     the values whose false relocalisations per 100 clean runs are at most ``budget_per_100``
-    (default: the preset's own value's), ties to the preset's value, then to the more reluctant
-    value (listed first). Returns ``{label: value}``."""
+    (default: the preset's own value's), ties to the preset's value, then to the most reluctant
+    value (by the knob's ``readier`` column). Returns ``{label: value}``."""
     out = {}
     for label, d in points.groupby("estimator", sort=False):
         d = d.reset_index(drop=True)
@@ -160,7 +160,11 @@ def choose(points: pd.DataFrame, budget_per_100: float | None = None) -> dict:
         best = ok["recovery"].max()
         top = ok[np.isclose(ok["recovery"], best)]
         is_preset = np.isclose(top["value"].astype(float), float(preset))
-        pick = top[is_preset].iloc[0] if is_preset.any() else top.iloc[0]
+        if is_preset.any():
+            pick = top[is_preset].iloc[0]
+        else:  # the most reluctant of the ties
+            order = top["value"].astype(float)
+            pick = top.loc[order.idxmax() if d["readier"].iloc[0] == "lower" else order.idxmin()]
         out[label] = pick["value"].item() if hasattr(pick["value"], "item") else pick["value"]
     return out
 

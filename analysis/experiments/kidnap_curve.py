@@ -9,11 +9,14 @@ Options (``--set KEY=VALUE``, lists comma-separated):
   whose worlds hold kidnaps, default ``kidnap``; ``clean_families``: those without, for the
   false relocalisations, default ``rooms,aliased``;
 - ``worlds`` (default 20) worlds of each, from 0; ``tune_worlds`` / ``test_worlds`` set the
-  splits apart; ``--runs`` seeds per world (default 2);
+  splits apart, ``clean_worlds`` the families without kidnaps apart (in both splits);
+  ``--runs`` seeds per world (default 2); ``skip``: world refs to leave out (a world whose
+  route the robot cannot drive is reported when it is recorded);
 - ``splits``: default ``tune,test`` (``tune`` alone chooses without scoring);
 - ``budget``: false relocalisations per 100 no-kidnap runs the choice may spend (default: as
   many as the preset's own value on ``tune``);
-- ``workers``: processes for the runs (default 1).
+- ``workers``: processes for the runs (default 1);
+- ``values``: the values to sweep, for every estimator (default each knob's own).
 
 Writes ``runs/`` (an ordinary results folder; a rerun resumes it), ``curve.csv`` (every point),
 ``chosen.csv``, ``table.md`` and ``kidnap_curve.png``.
@@ -67,18 +70,29 @@ def run_kidnap_curve(args: ExperimentArgs) -> list[Path]:
             raise ValueError(f"kidnap-curve: --set splits must list tune and/or test, got {s!r}")
     worlds = _ints(o, "worlds", 2 if args.quick else 20)
     n_worlds = {s: _ints(o, f"{s}_worlds", worlds) for s in ("tune", "test")}
+    skip = set(_list(o, "skip", ""))
     budget = o.get("budget")
     budget = None if budget is None else float(budget)
     workers = _ints(o, "workers", 1) or 1
+    values = None
+    if "values" in o:
+        try:
+            vals = [float(v) if "." in v else int(v) for v in _list(o, "values", "")]
+        except ValueError:
+            raise ValueError(f"kidnap-curve: --set values must be numbers, got {o['values']!r}") from None
+        values = {e.label: vals for e in estimators}
     seeds = list(range(args.seed, args.seed + (args.runs or (1 if args.quick else 2))))
     out = Path(args.out)
     points = []
     for split in splits:
-        scenarios = [world_ref(f, split, w) for f in kidnap_fams + clean_fams for w in range(n_worlds[split])]
-        runs = run_many(kc.curve_runs(estimators, scenarios, seeds), out / "runs", workers=workers,
-                        progress=False)
+        n_clean = _ints(o, "clean_worlds", n_worlds[split])
+        scenarios = [world_ref(f, split, w) for f in kidnap_fams for w in range(n_worlds[split])]
+        scenarios += [world_ref(f, split, w) for f in clean_fams for w in range(n_clean)]
+        scenarios = [sc for sc in scenarios if sc not in skip]
+        runs = run_many(kc.curve_runs(estimators, scenarios, seeds, values), out / "runs",
+                        workers=workers, progress=False)
         km = {(sc, s): kc.path_length_km(load_episode(sc, s).truth) for sc in scenarios for s in seeds}
-        points.append(kc.curve_points(runs, estimators, split, km))
+        points.append(kc.curve_points(runs, estimators, split, km, values))
     table = pd.concat(points, ignore_index=True)
     tune = table[table["split"] == "tune"]
     chosen = kc.choose(tune, budget) if len(tune) else {e.label: e.preset_value for e in estimators}
@@ -88,6 +102,8 @@ def run_kidnap_curve(args: ExperimentArgs) -> list[Path]:
                   for e in estimators for k, v in chosen.items() if k == e.label]).to_csv(index=False))]
     about = (f"Worlds: {', '.join(kidnap_fams)} (kidnaps) and {', '.join(clean_fams)} (none), "
              + ", ".join(f"{s} 0-{n_worlds[s] - 1}" for s in splits)
+             + (f" (clean 0-{_ints(o, 'clean_worlds', 0) - 1})" if "clean_worlds" in o else "")
+             + (f", without {', '.join(sorted(skip))}" if skip else "")
              + f", seeds {seeds[0]}-{seeds[-1]}; chosen on tune with a budget of "
              + ("the preset's own false relocalisations" if budget is None else f"{budget:g} per 100")
              + ".\n\n")

@@ -112,6 +112,9 @@ def test_points_of_a_synthetic_trade_off_and_the_choice_on_tune():
     assert kc.choose(pts) == {"synth": 3}
     assert kc.choose(pts, budget_per_100=10.0) == {"synth": 2}
     assert kc.choose(pts, budget_per_100=0.0) == {"synth": 4}
+    # ties go to the most reluctant value whatever the listing order
+    flat = pts.assign(recovery=1.0, false_per_100=0.0, preset_value=9)
+    assert kc.choose(flat.iloc[::-1]) == {"synth": 4}
     table = curve_table_markdown(pts, {"synth": 2})
     assert "| synth | detector.threshold | 2 | 3 | tune | 6 of 10: 60 %" in table
 
