@@ -3,8 +3,10 @@
 ``map-form-check`` replays ``odometry`` (dead reckoning) on the worlds of a family's split and
 scores every kidnap with :func:`analysis.scoring.score_kidnaps`, the runner's own settings. For
 each kidnap it keeps whether it was credited (plainly or by the map form), the kidnap's jump (the
-true pose's move the odometry does not see) and the smallest :func:`analysis.kidnaps.map_disagreement`
-dead reckoning reached after it: how near it came to the map form's thresholds. Dead reckoning
+true pose's move the odometry does not see) and how near dead reckoning came to the map form's
+thresholds after it: the smallest over the steps of :func:`analysis.kidnaps.map_disagreement` in
+units of the thresholds (``max(distance / 0.5 m, heading / 15 degrees)``; below 1 meets the map
+form at that step), with the distance and heading of that step. Dead reckoning
 cannot know it was moved, so every credit is a fault of the metric; the experiment writes the
 count and exits with an error when it is not zero.
 
@@ -35,7 +37,10 @@ def dead_reckoning_credits(episode, poses) -> list[dict]:
     rows = []
     for idx, (k, ev) in enumerate(zip(steps, score_kidnaps(episode, poses))):
         end = steps[idx + 1] if idx + 1 < len(steps) else len(truth)
-        off, turn = kidnaps.map_disagreement(poses, truth, k, end, METRIC_SETTINGS["recovery_visit_m"])
+        s = METRIC_SETTINGS
+        off, turn = kidnaps.map_disagreement(poses, truth, k, end, s["recovery_visit_m"])
+        units = np.maximum(off / s["recovery_position_m"], turn / math.radians(s["recovery_heading_deg"]))
+        at = int(np.nanargmin(units)) if np.isfinite(units).any() else None
         # the jump: the true move of step k less the odometry's
         jump = between(between(truth[k - 1], truth[k]), episode.step(k).odometry.as_array())
         rows.append({
@@ -43,9 +48,9 @@ def dead_reckoning_credits(episode, poses) -> list[dict]:
             "jump_m": float(np.hypot(jump[0], jump[1])),
             "jump_deg": math.degrees(abs(math.remainder(jump[2], 2 * math.pi))),
             "steps_at_visited_places": int(np.isfinite(off).sum()),
-            "closest_map_m": float(np.nanmin(off)) if np.isfinite(off).any() else np.nan,
-            "closest_map_deg": (math.degrees(float(np.nanmin(turn))) if np.isfinite(turn).any()
-                                else np.nan),
+            "closest_map": np.nan if at is None else float(units[at]),
+            "closest_map_m": np.nan if at is None else float(off[at]),
+            "closest_map_deg": np.nan if at is None else math.degrees(float(turn[at])),
         })
     return rows
 
@@ -85,7 +90,7 @@ def run_map_form_check(args: ExperimentArgs) -> list[Path]:
                 rows += [{"world": ref, "seed": seed, **r} for r in dead_reckoning_credits(episode, poses)]
     table = pd.DataFrame(rows, columns=["world", "seed", "step", "landing", "recovered", "map_form",
                                         "jump_m", "jump_deg", "steps_at_visited_places",
-                                        "closest_map_m", "closest_map_deg"])
+                                        "closest_map", "closest_map_m", "closest_map_deg"])
     out = Path(args.out)
     paths = [atomic_write_text(out / "map_form_check.csv", table.to_csv(index=False))]
     credited = int(table["recovered"].sum())
@@ -94,16 +99,16 @@ def run_map_form_check(args: ExperimentArgs) -> list[Path]:
                f"({int(table['map_form'].sum())} by the map form)\n")
     paths.append(atomic_write_text(out / "summary.txt", summary))
     fig, ax = plt.subplots(figsize=(6.4, 4.2))
-    thr = METRIC_SETTINGS["recovery_position_m"]
+    s = METRIC_SETTINGS
     for landing, colour in (("visited", "C0"), ("unvisited", "C1")):
         d = table[table["landing"] == landing]
-        ax.plot(d["jump_m"], d["closest_map_m"], "o", color=colour, alpha=0.7,
+        ax.plot(d["jump_m"], d["closest_map"], "o", color=colour, alpha=0.7,
                 label=f"{landing} landing ({len(d)})")
-    top = max(1.0, float(np.nanmax(table[["jump_m", "closest_map_m"]].to_numpy(), initial=1.0)))
-    ax.plot([0, top], [0, top], ":", color="grey", label="closest approach = jump")
-    ax.axhline(thr, color="black", lw=1, label=f"map form's threshold ({thr} m)")
+    ax.axhline(1.0, color="black", lw=1, label=f"the map form's thresholds "
+               f"({s['recovery_position_m']} m, {s['recovery_heading_deg']:g} deg)")
+    ax.set_yscale("log")
     ax.set_xlabel("kidnap's jump, unseen by the odometry (m)")
-    ax.set_ylabel("dead reckoning's closest approach to the map form (m)")
+    ax.set_ylabel("closest approach to the map form\n(max of distance, heading in thresholds)")
     ax.set_title(f"Dead reckoning vs the map form: credited {credited} of {len(table)}")
     ax.legend(fontsize="small")
     ax.grid(True, alpha=0.3)
