@@ -68,7 +68,8 @@ class HypothesesConfig:
         Metres driven (>= 0) over which the support of a candidate the drift model allows (a
         correction) must extend.
     long_path : float
-        Metres (> 0) of support that relocalise without the belief being contradicted.
+        Metres (> 0) of support that relocalise without the belief being contradicted (the
+        relocalisation knob of the map loop: ``RatSLAM2Config.relocalisation_knob``).
     min_misses : int
         Contradictions of the belief that, with a candidate's support, mean a kidnap, and of a
         candidate (without support in between) that drop it (>= 1).
@@ -89,7 +90,7 @@ class HypothesesConfig:
     min_nodes: int = 3
     min_path: float = 0.8
     correction_path: float = 1.5
-    long_path: float = 4.0
+    long_path: float = 2.0
     min_misses: int = 3
     rival: float = 0.5
     patience: int = 30
