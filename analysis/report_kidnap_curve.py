@@ -107,10 +107,11 @@ def section_markdown(folder: str | Path) -> str | None:
         return None
     points = pd.read_csv(folder / "curve.csv")
     chosen = dict(pd.read_csv(folder / "chosen.csv")[["estimator", "value"]].itertuples(index=False))
-    out = ["## Kidnap recovery as an operating curve", "",
-           "Each camera-only estimator's relocalisation knob swept; the value chosen on `tune` "
-           "(the most recovery at no more false relocalisations than the preset's) and scored "
-           "on `test`.", "", curve_table_markdown(points, chosen)]
+    about = ("Each camera-only estimator's relocalisation knob swept; the value chosen on `tune` "
+             "(the most recovery at no more false relocalisations than the preset's) and scored "
+             "on `test`.")
+    out = ["## Kidnap recovery as an operating curve", "", about, "",
+           curve_table_markdown(points, chosen)]
     if (folder / "kidnap_curve.png").is_file():
         out += ["", "![kidnap curve](kidnap_curve.png)"]
     return "\n".join(out) + "\n"

@@ -131,3 +131,13 @@ def test_an_estimator_without_flags_counts_its_false_jumps(tmp_path):
 
 def test_path_length():
     assert kc.path_length_km(np.array([[0, 0, 0], [3, 4, 0], [3, 4, 1.0]])) == pytest.approx(0.005)
+
+
+def test_the_report_section_reads_the_experiments_files(tmp_path):
+    est = kc.CurveEstimator(EstimatorSpec("ratslam2", label="synth"), _Knob(), preset_value=3)
+    kc.curve_points(_synthetic_runs("tune"), [est], "tune").to_csv(tmp_path / "curve.csv", index=False)
+    pd.DataFrame([{"estimator": "synth", "value": 2}]).to_csv(tmp_path / "chosen.csv", index=False)
+    text = section_markdown(tmp_path)
+    assert text.startswith("## Kidnap recovery as an operating curve")
+    assert "| synth | detector.threshold | 2 | 3 | tune | 6 of 10: 60 %" in text
+    assert "kidnap_curve.png" not in text  # no figure there
