@@ -32,7 +32,9 @@ The page reads top to bottom: verdicts and tables first, then the extra sections
 provenance, the run list). A new section is a function added to :data:`REPORT_SECTIONS`.
 A results folder with a ``place-recognition/`` folder written by ``ratslam2 place-recognition``
 gets that benchmark's table and figure as one of them
-(:func:`analysis.placerec.report.report_blocks`).
+(:func:`analysis.placerec.report.report_blocks`), and one with a ``kidnap-curve/`` folder written
+by ``ratslam2 experiment kidnap-curve --out RESULTS/kidnap-curve`` the operating curve
+(:func:`analysis.report_kidnap_curve.report_blocks`).
 
 The report is built in a temporary folder beside ``OUT`` and renamed over it when complete, so a
 failure leaves the previous report (or nothing) and never a partial one. Text that comes from
@@ -58,6 +60,7 @@ from analysis import groups as sensing
 from analysis.io import atomic_write_text
 from analysis.report_figures import report_figures, scenario_labels
 from analysis.placerec.report import report_blocks as place_recognition_blocks
+from analysis.report_kidnap_curve import report_blocks as kidnap_curve_blocks
 from analysis.report_markdown import page_blocks, render_html, render_markdown, unique_headings
 from ratslam2.paths import slug
 
@@ -88,11 +91,17 @@ def _place_recognition_section(given: SectionInput) -> list[tuple[str, Any]]:
     return place_recognition_blocks(given.results / "place-recognition", given.out)
 
 
+def _kidnap_curve_section(given: SectionInput) -> list[tuple[str, Any]]:
+    """The operating curve of ``RESULTS/kidnap-curve/`` (``ratslam2 experiment kidnap-curve``)."""
+    return kidnap_curve_blocks(given.results / "kidnap-curve", given.out)
+
+
 #: Extra sections of the report, in page order, after the comparison and before the figures.
 #: Each is a function ``section(SectionInput) -> blocks``: a list of
 #: :mod:`analysis.report_markdown` blocks starting with its ``("h2", title)``, verdicts and
 #: tables first, or ``[]`` when the results hold nothing for it (the section is then left out).
-REPORT_SECTIONS: list[Callable[[SectionInput], list[tuple[str, Any]]]] = [_place_recognition_section]
+REPORT_SECTIONS: list[Callable[[SectionInput], list[tuple[str, Any]]]] = [
+    _place_recognition_section, _kidnap_curve_section]
 
 
 def record_order(

@@ -5,8 +5,9 @@ experiment kidnap-curve``) and the chosen values (``chosen.csv``). :func:`draw_c
 panel per split, recovery of kidnaps to visited places against the share of no-kidnap runs with a
 false relocalisation, each swept value a point with its Wilson intervals, the chosen value ringed
 and the preset's marked; :func:`curve_table_markdown` is the table of the chosen points.
-:func:`section_markdown` is the report's hook: the section's Markdown (table and figure link)
-for a folder that holds the experiment's output, or None.
+:func:`report_blocks` is the report's section (``RESULTS/kidnap-curve/``, see
+:data:`analysis.report.REPORT_SECTIONS`) and :func:`section_markdown` the same as Markdown, for a
+folder that holds the experiment's output.
 """
 
 from __future__ import annotations
@@ -16,7 +17,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-__all__ = ["draw_curves", "curve_table_markdown", "section_markdown", "TABLE_HEADERS"]
+__all__ = ["draw_curves", "curve_table_markdown", "curve_table_rows", "report_blocks",
+           "section_markdown", "TABLE_HEADERS"]
 
 #: The headers of :func:`curve_table_markdown`.
 TABLE_HEADERS = ("estimator", "knob", "chosen on tune", "preset", "split", "visited kidnaps recovered",
@@ -34,15 +36,16 @@ def _num(v, fmt: str = ".2f") -> str:
     return "-" if not np.isfinite(float(v)) else format(float(v), fmt)
 
 
-def curve_table_markdown(points: pd.DataFrame, chosen: dict) -> str:
-    """A Markdown table: for each estimator and split, the point of its chosen value."""
-    lines = ["| " + " | ".join(TABLE_HEADERS) + " |", "|" + "---|" * len(TABLE_HEADERS)]
+def curve_table_rows(points: pd.DataFrame, chosen: dict) -> list[list[str]]:
+    """The rows of :data:`TABLE_HEADERS`: for each estimator and split, the point of its chosen
+    value."""
+    rows = []
     for (label, split), d in points.groupby(["estimator", "split"], sort=False):
         pick = d[np.isclose(d["value"].astype(float), float(chosen.get(label, np.nan)))]
         if pick.empty:
             continue
         r = pick.iloc[0]
-        lines.append("| " + " | ".join([
+        rows.append([
             str(label), str(r["knob"]), f"{float(r['value']):g}", f"{float(r['preset_value']):g}",
             str(split),
             f"{int(r['recovered'])} of {int(r['visited'])}: "
@@ -52,7 +55,14 @@ def curve_table_markdown(points: pd.DataFrame, chosen: dict) -> str:
             + (_num(r["false_per_100"], ".1f") + f" / 100 [{r['false_per_100_lo']:.1f}, "
                f"{r['false_per_100_hi']:.1f}]" if r["clean_runs"] else "-"),
             _num(r["flags_per_100"], ".1f"), _num(r["false_jumps_per_km"]),
-        ]) + " |")
+        ])
+    return rows
+
+
+def curve_table_markdown(points: pd.DataFrame, chosen: dict) -> str:
+    """:func:`curve_table_rows` as a Markdown table."""
+    lines = ["| " + " | ".join(TABLE_HEADERS) + " |", "|" + "---|" * len(TABLE_HEADERS)]
+    lines += ["| " + " | ".join(row) + " |" for row in curve_table_rows(points, chosen)]
     return "\n".join(lines) + "\n"
 
 
@@ -64,15 +74,17 @@ def draw_curves(points: pd.DataFrame, chosen: dict, axes_for=None):
     own value drawn as a square."""
     import matplotlib.pyplot as plt
 
+    from analysis.plots.styles import estimator_style
+
     splits = list(dict.fromkeys(points["split"]))
     fig, axes = plt.subplots(1, len(splits), figsize=(6.0 * len(splits), 4.6), squeeze=False)
     labels = list(dict.fromkeys(points["estimator"]))
     for ax, split in zip(axes[0], splits):
-        for i, label in enumerate(labels):
+        for label in labels:
             d = points[(points["estimator"] == label) & (points["split"] == split)]
             if d.empty:
                 continue
-            c = f"C{i}"
+            c = estimator_style(str(label)).color
             x, y = d["false_per_100"].to_numpy(float), 100 * d["recovery"].to_numpy(float)
             ax.errorbar(x, y, xerr=[x - d["false_per_100_lo"], d["false_per_100_hi"] - x],
                         yerr=[y - 100 * d["recovery_lo"], 100 * d["recovery_hi"] - y],
@@ -99,19 +111,45 @@ def draw_curves(points: pd.DataFrame, chosen: dict, axes_for=None):
     return fig
 
 
-def section_markdown(folder: str | Path) -> str | None:
-    """The report's section for ``folder`` (``curve.csv``, ``chosen.csv``, ``kidnap_curve.png``
-    of the experiment), or None when it holds no curve."""
-    folder = Path(folder)
+def _read(folder: Path) -> tuple[pd.DataFrame, dict] | None:
     if not (folder / "curve.csv").is_file() or not (folder / "chosen.csv").is_file():
         return None
     points = pd.read_csv(folder / "curve.csv")
     chosen = dict(pd.read_csv(folder / "chosen.csv")[["estimator", "value"]].itertuples(index=False))
-    about = ("Each camera-only estimator's relocalisation knob swept; the value chosen on `tune` "
-             "(the most recovery at no more false relocalisations than the preset's) and scored "
-             "on `test`.")
-    out = ["## Kidnap recovery as an operating curve", "", about, "",
-           curve_table_markdown(points, chosen)]
-    if (folder / "kidnap_curve.png").is_file():
+    return points, chosen
+
+
+_ABOUT = ("Each camera-only estimator's relocalisation knob swept; the value chosen on `tune` "
+          "(the most recovery at no more false relocalisations than the preset's) and scored "
+          "on `test`.")
+
+
+def section_markdown(folder: str | Path) -> str | None:
+    """The section for ``folder`` (``curve.csv``, ``chosen.csv``, ``kidnap_curve.png`` of the
+    experiment) as Markdown, or None when it holds no curve."""
+    read = _read(Path(folder))
+    if read is None:
+        return None
+    out = ["## Kidnap recovery as an operating curve", "", _ABOUT, "", curve_table_markdown(*read)]
+    if (Path(folder) / "kidnap_curve.png").is_file():
         out += ["", "![kidnap curve](kidnap_curve.png)"]
     return "\n".join(out) + "\n"
+
+
+def report_blocks(folder: str | Path, out: str | Path) -> list[tuple[str, object]]:
+    """The report's section (:data:`analysis.report.REPORT_SECTIONS`) for ``folder``: blocks of
+    :mod:`analysis.report_markdown` (heading, paragraph, table, the figure copied to
+    ``out/figures/``), or ``[]`` when it holds no curve."""
+    from analysis.io import atomic_write_bytes
+
+    folder = Path(folder)
+    read = _read(folder)
+    if read is None:
+        return []
+    blocks: list[tuple[str, object]] = [("h2", "Kidnap recovery as an operating curve"),
+                                        ("p", _ABOUT), ("table", (list(TABLE_HEADERS), curve_table_rows(*read)))]
+    figure = folder / "kidnap_curve.png"
+    if figure.is_file():
+        target = atomic_write_bytes(Path(out) / "figures" / "kidnap_curve.png", figure.read_bytes())
+        blocks.append(("figure", (target, "Kidnap recovery against false relocalisations, each knob swept")))
+    return blocks

@@ -51,6 +51,8 @@ def draw_curves(curves: pd.DataFrame):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from analysis.plots.styles import estimator_style
+
     families = list(dict.fromkeys(curves["family"]))
     panels = list(dict.fromkeys(zip(curves["camera"], curves["appearance"])))
     fig, axes = plt.subplots(len(families), len(panels), figsize=(3.4 * len(panels), 2.9 * len(families)),
@@ -61,7 +63,9 @@ def draw_curves(curves: pd.DataFrame):
             part = curves[(curves["family"] == family) & (curves["camera"] == camera)
                           & (curves["appearance"] == appearance)]
             for name, line in part.groupby("descriptor", sort=False):
-                ax.plot(line["recall"], line["precision"], label=str(name), lw=1.4)
+                style = estimator_style(str(name))  # a front end is drawn as its estimator is
+                ax.plot(line["recall"], line["precision"], label=str(name), lw=1.4,
+                        color=style.color, linestyle=style.linestyle)
             ax.set_title(f"{family}, {appearance}, {camera}", fontsize=9)
             ax.set_xlim(0, 1)
             ax.set_ylim(0, 1.02)

@@ -10,7 +10,7 @@ import pytest
 
 from analysis import kidnap_curve as kc
 from analysis.estimators import EstimatorSpec, parse_estimator
-from analysis.report_kidnap_curve import curve_table_markdown, section_markdown
+from analysis.report_kidnap_curve import TABLE_HEADERS, curve_table_markdown, report_blocks, section_markdown
 from ratslam2.config import RelocalisationKnob
 
 CAMERA_ONLY = ["ratslam", "visual-graph", "ratslam2", "ratslam2:report"]
@@ -141,3 +141,8 @@ def test_the_report_section_reads_the_experiments_files(tmp_path):
     assert text.startswith("## Kidnap recovery as an operating curve")
     assert "| synth | detector.threshold | 2 | 3 | tune | 6 of 10: 60 %" in text
     assert "kidnap_curve.png" not in text  # no figure there
+    blocks = report_blocks(tmp_path, tmp_path / "report")
+    assert [kind for kind, _ in blocks] == ["h2", "p", "table"]  # no figure there either
+    headers, rows = blocks[2][1]
+    assert list(headers) == list(TABLE_HEADERS) and rows[0][:5] == ["synth", "detector.threshold", "2", "3", "tune"]
+    assert report_blocks(tmp_path / "nothing", tmp_path / "report") == []
