@@ -23,6 +23,7 @@ import pandas as pd
 
 from analysis import family_tables
 from analysis.io import save_figure
+from analysis.pool import map_calls
 from analysis.plots.styles import estimator_colors
 from ratslam2.paths import slug
 
@@ -327,6 +328,22 @@ def _example_scenarios(runs: pd.DataFrame) -> list[str]:
     return fixed + firsts
 
 
+def _scenario_figures(results: Path, runs: pd.DataFrame, scenario: str, title: str,
+                      figures: Path, colors, groups) -> tuple[Path, Path | None, str]:
+    """The error and trajectory figures of one scenario (a pool task of :func:`report_figures`):
+    their paths, and the note of a trajectory figure skipped."""
+    stem = slug(title)
+    errors = _error_figure(results, scenario, title, figures / f"errors_{stem}.png", colors, groups)
+    path, note = _trajectory_figure(results, runs, scenario, title,
+                                    figures / f"trajectories_{stem}.png", colors, groups)
+    return errors, path, note
+
+
+def _figure_failure(fn, args, exc: BaseException) -> Exception:
+    """A pool task's exception as raised in this process (its message names the scenario)."""
+    return ValueError(f"figures of scenario {args[2]!r}: {exc}")
+
+
 def report_figures(
     results: Path,
     runs: pd.DataFrame,
@@ -335,13 +352,16 @@ def report_figures(
     families: pd.DataFrame | None,
     figures: Path,
     progress=None,
+    workers: int | None = None,
 ) -> tuple[list[ReportFigure], list[str]]:
     """Every figure of the report, written under ``figures``, and notes on figures skipped.
 
     ``order`` is the estimators' order, ``groups`` their sensing groups, ``families`` the family
     summary (None without runs on drawn worlds); each estimator has its colour of
     :mod:`analysis.plots.styles`, the same in every figure and report. ``progress``, when
-    given, is called with each figure's section heading once it is written.
+    given, is called with each figure's section heading once it is written. ``workers``
+    processes (None: one per core, at most one per example scenario; 1: this process) draw the
+    example scenarios' figures.
     """
     labels = scenario_labels(runs["scenario"])
     colors = estimator_colors(order)  # fixed per label: the same in every report
@@ -368,17 +388,20 @@ def report_figures(
             add(ReportFigure(
                 f"Family {name}: distribution over worlds",
                 f"ATE and final error per world of the family {name}.", _HOW_FAMILY, path))
-    for scenario in _example_scenarios(runs):
+    examples = _example_scenarios(runs)
+    # Each example's two figures are drawn in a process of their own (most of a report's time is
+    # matplotlib drawing them); the figures are the same as drawn one after another.
+    drawn = map_calls(
+        _scenario_figures,
+        [(results, runs, scenario, labels.get(scenario, scenario), figures, colors, groups)
+         for scenario in examples],
+        None, workers, failure=_figure_failure)
+    for scenario, (errors_path, path, note) in zip(examples, drawn):
         title = labels.get(scenario, scenario)
         example = " (the family's first world, as an example)" if scenario in on_worlds else ""
-        stem = slug(title)
         add(ReportFigure(
             f"{title}: error per axis", f"Absolute error in x, y (m) and θ (°) per step{example}.",
-            _HOW_ERRORS,
-            _error_figure(results, scenario, title, figures / f"errors_{stem}.png", colors,
-                          groups)))
-        path, note = _trajectory_figure(results, runs, scenario, title,
-                                        figures / f"trajectories_{stem}.png", colors, groups)
+            _HOW_ERRORS, errors_path))
         if path is not None:
             add(ReportFigure(
                 f"{title}: trajectories",
