@@ -32,8 +32,9 @@ def full_circle(field_of_view: float) -> bool:
 
 
 def is_panoramic(camera) -> bool:
-    """Whether a :class:`ratslam2.setup.CameraSetup` (or None) is a 360-degree panorama."""
-    return camera is not None and full_circle(camera.field_of_view)
+    """Whether a :class:`ratslam2.setup.CameraSetup` (or None) is a 360-degree panorama
+    (:attr:`ratslam2.setup.CameraSetup.panoramic`)."""
+    return camera is not None and camera.panoramic
 
 
 def column_rolls(view: np.ndarray) -> np.ndarray:

@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ratslam2.config import check_finite, check_positive
+from ratslam2.panorama import full_circle
 
 if TYPE_CHECKING:  # annotations only: ratslam2.interface imports this module
     from ratslam2.interface import Odometry
@@ -120,8 +121,8 @@ class CameraSetup:
 
     @property
     def panoramic(self) -> bool:
-        """Whether the image is a 360-degree panorama (``field_of_view >= 2 pi - 1e-9``)."""
-        return self.field_of_view >= 2 * math.pi - 1e-9
+        """Whether the image is a 360-degree panorama (:func:`ratslam2.panorama.full_circle`)."""
+        return full_circle(self.field_of_view)
 
 
 @dataclass(frozen=True)
