@@ -52,9 +52,9 @@ def compare(
         The runs asked for, one row per run (the columns of ``OUT/runs.csv``).
     """
     from analysis.commands.compare import plan
-    from analysis.family_tables import family_runs, write_family_tables
-    from analysis.report import record_order
-    from analysis.runner import run_many
+    from analysis.report.document import record_order
+    from analysis.report.family_tables import family_runs, write_family_tables
+    from analysis.run.runner import run_many
 
     todo = plan(scenarios, estimators, families=families, split=split, worlds=worlds, seeds=seeds,
                 appearances=None if appearances is None else list(appearances),
@@ -70,7 +70,7 @@ def compare(
 
 def load_results(results: str | os.PathLike) -> pd.DataFrame:
     """``RESULTS/runs.csv`` as a DataFrame (every finished run in the folder)."""
-    from analysis.results import load_runs
+    from analysis.run.results import load_runs
 
     return load_runs(results)
 
@@ -81,19 +81,19 @@ def draw(results: str | os.PathLike, figure: str = "summary", scenario: str | No
     ``figure`` is ``summary`` (ATE and final error of every run on the fixed scenarios),
     ``errors`` (x, y, θ error over time of ``scenario``, one column per sensing group) or
     ``trajectories`` (``scenario``'s estimates over the arena, one panel per estimator).
-    Colours are the estimators' own (:mod:`analysis.plots.styles`). No pyplot state is touched:
+    Colours are the estimators' own (:mod:`analysis.report.plots.styles`). No pyplot state is touched:
     show it with ``IPython.display.display(fig)``, save it with ``fig.savefig(path)``.
     """
-    from analysis import groups as sensing
-    from analysis.family_tables import family_runs
-    from analysis.plots.styles import estimator_colors
-    from analysis.report import estimator_order
-    from analysis.report_figures import (
+    from analysis.evaluate import groups as sensing
+    from analysis.report.document import estimator_order
+    from analysis.report.family_tables import family_runs
+    from analysis.report.figures import (
         _error_figure,
         _summary_figure,
         _trajectory_figure,
         scenario_labels,
     )
+    from analysis.report.plots.styles import estimator_colors
 
     if figure not in FIGURES:
         raise ValueError(f"figure must be one of {', '.join(FIGURES)}, got {figure!r}")
@@ -124,7 +124,7 @@ def report(results: str | os.PathLike, out: str | os.PathLike | None = None, *,
            title: str | None = None) -> dict[str, Path]:
     """Write ``ratslam2 report``'s HTML and Markdown pages; return their paths (``html``,
     ``markdown``, the table files and ``figures``)."""
-    from analysis.report import build_report
+    from analysis.report.document import build_report
 
     return build_report(results, out, title=title)
 
@@ -141,9 +141,9 @@ class GateResult:
 def gate(results: str | os.PathLike, baseline: str | os.PathLike, *, tolerance: float = 0.05,
          allow_new: bool = False) -> GateResult:
     """Run ``ratslam2 regress RESULTS --baseline FILE``: compare the folder's means with the
-    baseline's; passed when no check is failing (:data:`analysis.regress.FAILING`)."""
-    from analysis.regress import FAILING, Tolerance, read_baseline
-    from analysis.regress import compare as compare_with
+    baseline's; passed when no check is failing (:data:`analysis.gate.regress.FAILING`)."""
+    from analysis.gate.regress import FAILING, Tolerance, read_baseline
+    from analysis.gate.regress import compare as compare_with
 
     checks = compare_with(load_results(results), read_baseline(baseline),
                           Tolerance(relative=tolerance), allow_new=allow_new)

@@ -1,1 +1,1 @@
-"""The classic estimators RatSLAM 2.0 is compared against, each behind ratslam2.interface."""
+"""The classic estimators RatSLAM 2.0 is compared against, each behind ratslam2.core.interface."""

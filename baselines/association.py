@@ -35,10 +35,10 @@ import numpy as np
 from scipy.linalg import block_diag
 from scipy.stats import chi2
 
-from ratslam2.angles import wrap_angle
-from ratslam2.config import check_choice, check_integer, check_range
-from ratslam2.interface import Sensor
-from ratslam2.setup import SensorSetup
+from ratslam2.core.angles import wrap_angle
+from ratslam2.core.config import check_choice, check_integer, check_range
+from ratslam2.core.interface import Sensor
+from ratslam2.core.setup import SensorSetup
 
 __all__ = [
     "AssociationConfig",

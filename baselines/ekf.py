@@ -3,7 +3,7 @@
 The state is the robot pose followed, in SLAM mode, by one ``(m_x, m_y)`` block per landmark in
 the order the landmarks were first seen (Probabilistic Robotics Table 10.2, with landmarks
 initialised from their first reading instead of at infinity). In map mode the state is the pose
-alone and the landmark positions come from :attr:`ratslam2.setup.SensorSetup.landmark_map`
+alone and the landmark positions come from :attr:`ratslam2.core.setup.SensorSetup.landmark_map`
 (Table 7.2).
 
 Data association (the ``association`` section, :mod:`baselines.association`): ``known`` uses the
@@ -60,12 +60,12 @@ from baselines.models import (
     observation_jacobians,
     observation_model,
 )
-from ratslam2 import se2
-from ratslam2.angles import wrap_angle
-from ratslam2.config import check_choice, check_range, estimator_config, require_positive
-from ratslam2.interface import Estimate, NotResetError, Pose2, Sensor, Step
-from ratslam2.readouts import GaussianBelief
-from ratslam2.setup import SensorSetup
+from ratslam2.core import se2
+from ratslam2.core.angles import wrap_angle
+from ratslam2.core.config import check_choice, check_range, estimator_config, require_positive
+from ratslam2.core.interface import Estimate, NotResetError, Pose2, Sensor, Step
+from ratslam2.core.readouts import GaussianBelief
+from ratslam2.core.setup import SensorSetup
 
 __all__ = ["EKFConfig", "EKF", "range_bearing_residual", "mahalanobis_squared"]
 

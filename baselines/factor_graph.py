@@ -50,12 +50,17 @@ from baselines.association import (
     nearest_neighbour,
     unassigned_kind,
 )
-from baselines.models import NoiseConfig, inverse_observation, observation_jacobians, observation_model
-from ratslam2 import se2
-from ratslam2.angles import angle_diff, wrap_angle
-from ratslam2.config import check_choice, check_integer, estimator_config, require_positive
-from ratslam2.interface import Estimate, NotResetError, Pose2, Sensor, Step
-from ratslam2.setup import SensorSetup
+from baselines.models import (
+    NoiseConfig,
+    inverse_observation,
+    observation_jacobians,
+    observation_model,
+)
+from ratslam2.core import se2
+from ratslam2.core.angles import angle_diff, wrap_angle
+from ratslam2.core.config import check_choice, check_integer, estimator_config, require_positive
+from ratslam2.core.interface import Estimate, NotResetError, Pose2, Sensor, Step
+from ratslam2.core.setup import SensorSetup
 
 __all__ = ["FactorGraphConfig", "FactorGraph", "KERNELS", "body_to_world_covariance", "robust_noise",
            "pose_from_landmarks"]

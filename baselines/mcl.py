@@ -43,12 +43,17 @@ import numpy as np
 
 from baselines.association import AssociationConfig, check_identities, landmark_uses
 from baselines.models import NoiseConfig, observation_model
-from ratslam2 import se2
-from ratslam2.angles import angle_diff, circular_mean, wrap_angle
-from ratslam2.config import check_integer, check_probability, estimator_config, require_positive
-from ratslam2.interface import Estimate, NotResetError, Pose2, Sensor, Step
-from ratslam2.readouts import ParticleBelief
-from ratslam2.setup import SensorSetup
+from ratslam2.core import se2
+from ratslam2.core.angles import angle_diff, circular_mean, wrap_angle
+from ratslam2.core.config import (
+    check_integer,
+    check_probability,
+    estimator_config,
+    require_positive,
+)
+from ratslam2.core.interface import Estimate, NotResetError, Pose2, Sensor, Step
+from ratslam2.core.readouts import ParticleBelief
+from ratslam2.core.setup import SensorSetup
 
 __all__ = [
     "MCLConfig",

@@ -1,15 +1,15 @@
 """Motion and observation models shared by the EKF, the particle filter and the factor graph.
 
 The robot moves by a robot-frame increment ``u = (dx, dy, dtheta)`` (the odometry), composed with
-:func:`ratslam2.se2.compose` (its Jacobians are :func:`ratslam2.se2.jacobian_compose_pose` and
-:func:`ratslam2.se2.jacobian_compose_increment`), and reads landmarks with known identity as range
+:func:`ratslam2.core.se2.compose` (its Jacobians are :func:`ratslam2.core.se2.jacobian_compose_pose` and
+:func:`ratslam2.core.se2.jacobian_compose_increment`), and reads landmarks with known identity as range
 and bearing. Every function here takes all it needs as arguments and is vectorised over leading
 axes, so the particle filter calls the same kernel for all its particles at once and the EKF calls
 it for one pose.
 
 :class:`NoiseConfig` is the one noise section of the three baselines' configurations: how each
-turns the sensors' nominal noise (:class:`~ratslam2.setup.OdometryNoise`,
-:class:`~ratslam2.setup.LandmarkSensorSetup`) into the noise its model assumes.
+turns the sensors' nominal noise (:class:`~ratslam2.core.setup.OdometryNoise`,
+:class:`~ratslam2.core.setup.LandmarkSensorSetup`) into the noise its model assumes.
 
 References
 ----------
@@ -23,9 +23,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ratslam2.angles import wrap_angle
-from ratslam2.config import require_positive
-from ratslam2.setup import LandmarkSensorSetup, OdometryNoise
+from ratslam2.core.angles import wrap_angle
+from ratslam2.core.config import require_positive
+from ratslam2.core.setup import LandmarkSensorSetup, OdometryNoise
 
 __all__ = [
     "NoiseConfig",
@@ -211,7 +211,7 @@ def odometry_sigmas(
         \sigma_{xy} = \max(s\,\sigma^{nom}_{xy} + c_{xy}|\Delta\theta|,\ f_{xy}),\qquad
         \sigma_{\theta} = \max(s\,\sigma^{nom}_{\theta} + c_{\theta}|\Delta\theta|,\ f_{\theta})
 
-    The nominal model of :class:`ratslam2.setup.OdometryNoise` times ``scale`` (s), plus
+    The nominal model of :class:`ratslam2.core.setup.OdometryNoise` times ``scale`` (s), plus
     slip terms proportional to the angle turned (wheels slip most when the robot turns on the
     spot, which the nominal model does not describe), bounded below by the floors so that a
     noise-free nominal model never yields a singular covariance.

@@ -2,7 +2,7 @@
 
 The floor every other estimator must beat. The pose is the composition of the robot-frame
 increments, :math:`x_{k} = x_{k-1} \\oplus u_k`; optionally the covariance is propagated to first
-order with the robot's nominal odometry noise (from :class:`ratslam2.setup.SensorSetup`), so
+order with the robot's nominal odometry noise (from :class:`ratslam2.core.setup.SensorSetup`), so
 a user can see how fast the belief should widen. Dead reckoning never uses observations, so it
 cannot notice or recover from a kidnapping.
 """
@@ -14,16 +14,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ratslam2 import se2
-from ratslam2.config import check_bool, estimator_config, require_positive
-from ratslam2.interface import (
+from ratslam2.core import se2
+from ratslam2.core.config import check_bool, estimator_config, require_positive
+from ratslam2.core.interface import (
     Estimate,
     NotResetError,
     Pose2,
     Sensor,
     Step,
 )
-from ratslam2.setup import OdometryNoise, SensorSetup
+from ratslam2.core.setup import OdometryNoise, SensorSetup
 
 __all__ = ["DeadReckoningConfig", "DeadReckoning", "compose_covariance"]
 
@@ -63,8 +63,8 @@ def compose_covariance(
         P' = F P F^T + G Q G^T
 
     with :math:`F` and :math:`G` the Jacobians of the composition with respect to the pose and the
-    increment (:func:`ratslam2.se2.jacobian_compose_pose`,
-    :func:`ratslam2.se2.jacobian_compose_increment`), at the pose before the increment.
+    increment (:func:`ratslam2.core.se2.jacobian_compose_pose`,
+    :func:`ratslam2.core.se2.jacobian_compose_increment`), at the pose before the increment.
 
     Parameters
     ----------
@@ -92,7 +92,7 @@ def compose_covariance(
 class DeadReckoning:
     """Dead reckoning: integrates odometry from the known start pose; cannot recover from a kidnap.
 
-    Implements :class:`ratslam2.interface.Estimator`; ``info`` reports ``distance_m`` (path
+    Implements :class:`ratslam2.core.interface.Estimator`; ``info`` reports ``distance_m`` (path
     length integrated so far) and ``turned_rad`` (total absolute rotation).
     """
 

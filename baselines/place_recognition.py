@@ -1,9 +1,9 @@
 """Appearance-based place recognition: a global descriptor per camera view and sequence matching.
 
 Each view becomes a global descriptor: the image, cropped to a band of rows (as OpenRatSLAM crops
-its views), area-downsampled to a few rows and columns (:func:`ratslam2.senses.area_matrix`;
+its views), area-downsampled to a few rows and columns (:func:`ratslam2.core.images.area_matrix`;
 colour channels kept by default, else the grey level of
-:func:`ratslam2.senses.grey`), each row of each channel made zero-mean across the columns
+:func:`ratslam2.core.images.grey`), each row of each channel made zero-mean across the columns
 (what is the same in every direction, such as the sky and the floor, says nothing about the
 place), and the whole scaled to unit norm.
 
@@ -11,8 +11,8 @@ Two descriptors are compared by their cosine similarity over the columns they sh
 shifted sideways by up to ``max_shift`` columns (a small turn moves the scene sideways in the
 image); the best shift gives the heading difference between the two views,
 ``shift * field_of_view / cols``. For a panoramic camera (a 360-degree field of view,
-:func:`ratslam2.panorama.full_circle`) the columns wrap around: two descriptors are compared at
-every circular shift (:func:`ratslam2.panorama.best_roll`), so a view is recognised at any
+:func:`ratslam2.core.panorama.full_circle`) the columns wrap around: two descriptors are compared at
+every circular shift (:func:`ratslam2.core.panorama.best_roll`), so a view is recognised at any
 heading, and ``max_shift`` is not used.
 
 A revisit is recognised SeqSLAM-style: the current view ``i`` matches a stored view ``j`` only if
@@ -38,9 +38,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ratslam2.config import check_bool, check_integer, check_range
-from ratslam2.panorama import best_roll, full_circle
-from ratslam2.senses import area_matrix, grey
+from ratslam2.core.config import check_bool, check_integer, check_range
+from ratslam2.core.images import area_matrix, grey
+from ratslam2.core.panorama import best_roll, full_circle
 
 __all__ = ["PlaceRecognitionConfig", "PlaceMatch", "PlaceRecognizer", "shifted_similarities"]
 

@@ -14,7 +14,7 @@ model of :mod:`baselines.range_models`:
 ``gate_sigmas`` is dropped (the Plaza logs have outlier ranges).
 
 In ``map`` mode the state is the pose and the beacons come from
-:attr:`ratslam2.setup.SensorSetup.beacon_map` (readings of unmapped beacons are ignored). In
+:attr:`ratslam2.core.setup.SensorSetup.beacon_map` (readings of unmapped beacons are ignored). In
 ``slam`` mode a beacon's readings are gathered, with the filter's position at each, until
 :class:`~baselines.range_models.BeaconInitialiser` can trilaterate it; the beacon is then
 appended to the state with the trilateration's covariance plus the current position
@@ -30,17 +30,22 @@ from typing import ClassVar
 import numpy as np
 
 from baselines.ekf import _SlamEKF
-from baselines.range_models import BeaconInitialiser, InitialiserConfig, range_jacobians, range_model
-from ratslam2.angles import wrap_angle
-from ratslam2.config import check_choice, estimator_config, require_positive
-from ratslam2.interface import (
+from baselines.range_models import (
+    BeaconInitialiser,
+    InitialiserConfig,
+    range_jacobians,
+    range_model,
+)
+from ratslam2.core.angles import wrap_angle
+from ratslam2.core.config import check_choice, estimator_config, require_positive
+from ratslam2.core.interface import (
     Estimate,
     NotResetError,
     Pose2,
     Sensor,
     Step,
 )
-from ratslam2.setup import RangeSensorSetup, SensorSetup
+from ratslam2.core.setup import RangeSensorSetup, SensorSetup
 
 __all__ = ["RangeEKFConfig", "RangeEKF", "range_sensor_of"]
 

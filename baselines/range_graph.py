@@ -31,10 +31,10 @@ from gtsam.symbol_shorthand import L, X
 
 from baselines.range_ekf import range_sensor_of
 from baselines.range_models import BeaconInitialiser, InitialiserConfig, range_model
-from ratslam2 import se2
-from ratslam2.config import check_choice, check_integer, estimator_config, require_positive
-from ratslam2.interface import Estimate, NotResetError, Pose2, Sensor, Step
-from ratslam2.setup import SensorSetup
+from ratslam2.core import se2
+from ratslam2.core.config import check_choice, check_integer, estimator_config, require_positive
+from ratslam2.core.interface import Estimate, NotResetError, Pose2, Sensor, Step
+from ratslam2.core.setup import SensorSetup
 
 __all__ = ["RangeGraphConfig", "RangeGraph", "range_noise_model"]
 

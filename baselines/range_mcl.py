@@ -26,11 +26,16 @@ from scipy.special import logsumexp
 from baselines.mcl import effective_sample_size, systematic_resample, weighted_pose
 from baselines.range_ekf import range_sensor_of
 from baselines.range_models import range_model
-from ratslam2 import se2
-from ratslam2.angles import wrap_angle
-from ratslam2.config import check_integer, check_probability, estimator_config, require_positive
-from ratslam2.interface import Estimate, NotResetError, Pose2, Sensor, Step
-from ratslam2.setup import SensorSetup
+from ratslam2.core import se2
+from ratslam2.core.angles import wrap_angle
+from ratslam2.core.config import (
+    check_integer,
+    check_probability,
+    estimator_config,
+    require_positive,
+)
+from ratslam2.core.interface import Estimate, NotResetError, Pose2, Sensor, Step
+from ratslam2.core.setup import SensorSetup
 
 __all__ = ["RangeMCLConfig", "RangeMCL", "range_log_likelihood"]
 

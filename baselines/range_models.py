@@ -6,7 +6,7 @@ A beacon at ``m = (m_x, m_y)`` read from a pose ``(x, y, theta)`` gives the dist
 
     h(x, m) = \\sqrt{(m_x - x)^2 + (m_y - y)^2}
 
-plus the sensor's constant ``range_bias`` (:class:`ratslam2.setup.RangeSensorSetup`), which
+plus the sensor's constant ``range_bias`` (:class:`ratslam2.core.setup.RangeSensorSetup`), which
 estimators subtract from a reading before using it. A range carries no bearing, so one reading
 constrains the robot to a circle; a beacon whose position is unknown is initialised by
 trilateration from readings at several poses (:func:`trilaterate`, robust least squares with
@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import least_squares
 
-from ratslam2.config import check_integer, require_positive
+from ratslam2.core.config import check_integer, require_positive
 
 __all__ = [
     "range_model",

@@ -67,11 +67,16 @@ from gtsam.symbol_shorthand import X
 from baselines.factor_graph import KERNELS, body_to_world_covariance, robust_noise
 from baselines.models import NoiseConfig
 from baselines.place_recognition import PlaceRecognitionConfig, PlaceRecognizer
-from ratslam2 import se2
-from ratslam2.config import (RelocalisationKnob, check_choice, check_integer, estimator_config,
-                             require_positive)
-from ratslam2.interface import Estimate, NotResetError, Pose2, Sensor, Step
-from ratslam2.setup import SensorSetup
+from ratslam2.core import se2
+from ratslam2.core.config import (
+    RelocalisationKnob,
+    check_choice,
+    check_integer,
+    estimator_config,
+    require_positive,
+)
+from ratslam2.core.interface import Estimate, NotResetError, Pose2, Sensor, Step
+from ratslam2.core.setup import SensorSetup
 
 __all__ = ["ClosureConfig", "VisualGraphConfig", "VisualGraph"]
 

@@ -12,7 +12,7 @@ import sys
 from pathlib import Path
 
 from analysis import api
-from analysis.regress import write_baseline
+from analysis.gate.regress import write_baseline
 
 out = Path(sys.argv[1] if len(sys.argv) > 1 else "results/api-example")
 

@@ -4,7 +4,7 @@ This package depends on numpy and scipy only. The simulator lives in :mod:`scena
 classic estimators in :mod:`baselines`, and the runner, metrics, tables and CLI in :mod:`analysis`.
 """
 
-from ratslam2.interface import (
+from ratslam2.core.interface import (
     Estimate,
     Estimator,
     LandmarkObservation,
@@ -13,7 +13,7 @@ from ratslam2.interface import (
     Sensor,
     Step,
 )
-from ratslam2.setup import CameraSetup, LandmarkSensorSetup, OdometryNoise, SensorSetup
+from ratslam2.core.setup import CameraSetup, LandmarkSensorSetup, OdometryNoise, SensorSetup
 
 __version__ = "0.1.0"
 

@@ -3,7 +3,7 @@ r"""Odometry calibration: the Husky's effective track width and the odometry err
 Both come from driving a calibration course (``scenarios/specs/calibration/husky-course.toml``),
 never from the worlds estimators are scored on.
 
-The error model is :class:`~ratslam2.setup.OdometryNoise`: per step, independent Gaussian
+The error model is :class:`~ratslam2.core.setup.OdometryNoise`: per step, independent Gaussian
 errors with :math:`\sigma_{x} = \sigma_{y} = a_{xy} + b_{xy} d` and
 :math:`\sigma_\theta = a_\theta + b_\theta |\Delta\theta| + c_\theta d` for the true increment's
 distance :math:`d` and turn :math:`\Delta\theta`. :func:`fit_noise` fits it by maximum likelihood to
@@ -31,13 +31,16 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import minimize
 
-from ratslam2.angles import angle_diff
-from ratslam2.se2 import (between, compose, jacobian_compose_increment,
-                          jacobian_compose_pose)
-from ratslam2.setup import OdometryNoise
+from ratslam2.core.angles import angle_diff
+from ratslam2.core.se2 import between, compose, jacobian_compose_increment, jacobian_compose_pose
+from ratslam2.core.setup import OdometryNoise
 from scenarios.episode import Episode
-from scenarios.odometry_model import (OdometryCalibration, load_calibration, save_calibration,
-                                      shipped_calibrations)
+from scenarios.odometry_model import (
+    OdometryCalibration,
+    load_calibration,
+    save_calibration,
+    shipped_calibrations,
+)
 from scenarios.record import record
 from scenarios.robot import HUSKY_TRACK
 from scenarios.route import Waypoints

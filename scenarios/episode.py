@@ -2,7 +2,7 @@
 
 An :class:`Episode` is made once per (spec, seed) by simulating the scenario and is then replayed
 to every estimator, so all of them see identical data. It is stored as arrays (compact, fast to
-save and load) and hands out :class:`ratslam2.interface.Step` objects on demand.
+save and load) and hands out :class:`ratslam2.core.interface.Step` objects on demand.
 
 This module is also the project's one reader and writer of ``.npz`` files
 (:func:`save_arrays`, :func:`load_arrays`): written atomically, read without unpickling.
@@ -25,14 +25,14 @@ from pathlib import Path
 
 import numpy as np
 
-from ratslam2.interface import (
+from ratslam2.core.interface import (
     LandmarkObservation,
     Odometry,
     Pose2,
     RangeObservation,
     Step,
 )
-from ratslam2.setup import (
+from ratslam2.core.setup import (
     CameraSetup,
     LandmarkSensorSetup,
     OdometryNoise,

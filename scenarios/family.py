@@ -57,8 +57,8 @@ from typing import Any
 
 import numpy as np
 
-from ratslam2.config import load_toml
-from ratslam2.paths import safe_name
+from ratslam2.core.config import load_toml
+from ratslam2.core.paths import safe_name
 from scenarios.appearance import Appearance
 from scenarios.spec import CameraSpec, Clutter, OdometrySpec, RobotSpec, ScenarioSpec, SensorsSpec
 from scenarios.spec_io import _build
@@ -363,7 +363,10 @@ class Family:
 
     def _draw_plain(self, split: str, world: int) -> ScenarioSpec:
         fid = int.from_bytes(hashlib.sha256(self.name.encode()).digest()[:8], "little")
-        from scenarios.family_draw import RouteError, draw_spec  # the drawing, kept apart from the schema
+        from scenarios.family_draw import (  # the drawing, kept apart from the schema
+            RouteError,
+            draw_spec,
+        )
 
         name = f"{self.name}-{split}-{int(world)}"
         about = f"{self.description} [{world_ref(self.name, split, int(world))}]"

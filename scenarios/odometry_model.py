@@ -12,8 +12,8 @@ from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
-from ratslam2.config import load_toml
-from ratslam2.setup import OdometryNoise
+from ratslam2.core.config import load_toml
+from ratslam2.core.setup import OdometryNoise
 
 __all__ = ["OdometryCalibration", "calibration_path", "save_calibration", "load_calibration",
            "shipped_calibrations"]

@@ -24,7 +24,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from ratslam2.interface import Pose2
+from ratslam2.core.interface import Pose2
 from scenarios.bullet import BulletClient, pybullet
 
 __all__ = ["PanoramaSampling", "panorama_sampling", "column_angles", "render_panorama"]

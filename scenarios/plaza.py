@@ -36,7 +36,7 @@ unchanged on Plaza2 (the test log): the range bias and spread above, and the odo
 over 25-step windows against ``GT`` (about 0.1 m forward per 5 m, 0.12 m sideways).
 
 Conversion: step ``i`` is ``DR`` row ``i``: odometry ``(distance, 0, heading change)`` composed
-translation first (as :func:`ratslam2.se2.compose` and GTSAM's ``Pose2.compose`` do), ``dt``
+translation first (as :func:`ratslam2.core.se2.compose` and GTSAM's ``Pose2.compose`` do), ``dt``
 the time since the previous row (the first row's since ``GT``'s first time); every range with a
 time in ``(t_{i-1}, t_i]`` is attached to step ``i``; the truth after step ``i`` is ``GT`` at
 ``t_i``, the initial pose ``GT``'s first row (headings offset as above). Integrated, the
@@ -57,8 +57,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ratslam2.interface import Pose2
-from ratslam2.setup import OdometryNoise, RangeSensorSetup, SensorSetup
+from ratslam2.core.interface import Pose2
+from ratslam2.core.setup import OdometryNoise, RangeSensorSetup, SensorSetup
 from scenarios.episode import Episode
 
 __all__ = [

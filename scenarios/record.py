@@ -24,18 +24,17 @@ from pathlib import Path
 
 import numpy as np
 
-from ratslam2.interface import Pose2
-from ratslam2.paths import inside, safe_name
-from ratslam2.seeds import split_run_seed
-from ratslam2.setup import CameraSetup, LandmarkSensorSetup, OdometryNoise, SensorSetup
+from ratslam2.core.interface import Pose2
+from ratslam2.core.paths import inside, safe_name
+from ratslam2.core.seeds import split_run_seed
+from ratslam2.core.setup import CameraSetup, LandmarkSensorSetup, OdometryNoise, SensorSetup
 from scenarios.bullet import connect
 from scenarios.episode import FORMAT_VERSION, Episode, Kidnap
 from scenarios.odometry_model import load_calibration
 from scenarios.plaza import data_file, is_log, load_log
 from scenarios.robot import HUSKY_EFFECTIVE_TRACK, Controller, HuskyRobot, KinematicRobot
 from scenarios.sensors import noisy_odometry, render_camera, sense_landmarks
-from scenarios.spec import ScenarioSpec
-from scenarios.spec import spec_to_dict
+from scenarios.spec import ScenarioSpec, spec_to_dict
 from scenarios.spec_io import load_spec
 from scenarios.world import build_world
 

@@ -43,9 +43,8 @@ from pathlib import Path
 
 import numpy as np
 
-
-from ratslam2.angles import angle_diff
-from ratslam2.interface import Odometry, Pose2
+from ratslam2.core.angles import angle_diff
+from ratslam2.core.interface import Odometry, Pose2
 from scenarios.bullet import BulletClient, pybullet, pybullet_data, quiet_c_output
 from scenarios.drivable import grid_via
 from scenarios.route import Forward, RandomTour, Turn, Waypoints

@@ -34,7 +34,7 @@ Every topic's stamps must increase strictly in the bag's order. The stamps are t
 (:attr:`BagImportConfig.time_base` ``"header"``, the default) or, for a log whose headers are not
 stamped, the times the bag recorded each message at (``"log"``); one time base throughout.
 
-The :class:`~ratslam2.setup.SensorSetup`: ``dt`` the median odometry period; ``bounds`` the
+The :class:`~ratslam2.core.setup.SensorSetup`: ``dt`` the median odometry period; ``bounds`` the
 true path's extent (at the steps) plus :attr:`BagImportConfig.margin`; the odometry noise
 :attr:`BagImportConfig.odometry_noise` (unknown from a bag: zero by default, so every baseline's
 own floors apply, or a calibration's); the camera's size from the images and its field of view
@@ -64,16 +64,25 @@ from pathlib import Path
 
 import numpy as np
 
-from ratslam2 import se2
-from ratslam2.angles import wrap_angle
-from ratslam2.config import check_choice, check_integer, check_positive, check_range
-from ratslam2.interface import Pose2
-from ratslam2.senses import area_matrix
-from ratslam2.setup import CameraSetup, LandmarkSensorSetup, OdometryNoise, SensorSetup
+from ratslam2.core import se2
+from ratslam2.core.angles import wrap_angle
+from ratslam2.core.config import check_choice, check_integer, check_positive, check_range
+from ratslam2.core.images import area_matrix
+from ratslam2.core.interface import Pose2
+from ratslam2.core.setup import CameraSetup, LandmarkSensorSetup, OdometryNoise, SensorSetup
 from scenarios.episode import Episode
-from scenarios.ros_messages import (COMPRESSED_IMAGE, IMAGE, IMAGE_ENCODINGS, MARKER_ARRAY,
-                                    ODOMETRY, POSE_STAMPED, image_rgb, marker_readings,
-                                    planar_pose, stamp_ns)
+from scenarios.ros_messages import (
+    COMPRESSED_IMAGE,
+    IMAGE,
+    IMAGE_ENCODINGS,
+    MARKER_ARRAY,
+    ODOMETRY,
+    POSE_STAMPED,
+    image_rgb,
+    marker_readings,
+    planar_pose,
+    stamp_ns,
+)
 
 __all__ = ["BagTopics", "BagImportConfig", "ALLOWED_TYPES", "IMAGE_ENCODINGS", "TIME_BASES",
            "read_bag", "bag_topics"]

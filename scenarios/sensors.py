@@ -10,8 +10,8 @@ import math
 
 import numpy as np
 
-from ratslam2.interface import Pose2
-from ratslam2.setup import OdometryNoise
+from ratslam2.core.interface import Pose2
+from ratslam2.core.setup import OdometryNoise
 from scenarios.bullet import BulletClient, pybullet
 from scenarios.panorama import render_panorama
 from scenarios.spec import CameraSpec, LandmarkSensorSpec
@@ -122,7 +122,7 @@ def sense_landmarks(client: BulletClient, pose: Pose2, ids: np.ndarray, position
 def noisy_odometry(increment: np.ndarray, noise: OdometryNoise, rng: np.random.Generator) -> np.ndarray:
     """Add the spec's Gaussian odometry noise to a measured increment ``[dx, dy, dtheta]``.
 
-    The standard deviations follow :meth:`ratslam2.setup.OdometryNoise.sigmas` of the
+    The standard deviations follow :meth:`ratslam2.core.setup.OdometryNoise.sigmas` of the
     increment itself. Three normals are drawn every step (even when all sigmas are 0), so changing
     the noise level never shifts the stream.
     """

@@ -27,17 +27,35 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-from ratslam2.config import to_mapping
-from ratslam2.paths import safe_name
-from ratslam2.setup import OdometryNoise
+from ratslam2.core.config import to_mapping
+from ratslam2.core.paths import safe_name
+from ratslam2.core.setup import OdometryNoise
 from scenarios.appearance import TEXTURE_VERSION, Appearance
 from scenarios.camera import CAMERA_KINDS, PANORAMA_VERSION, CameraSpec
-from scenarios.route import (Forward, KidnapEvent, RandomTour, Segment, Turn, Waypoints,
-                             route_step_bounds)
-from scenarios.validation import (MAX_ARENA_M, MAX_CLUTTER, MAX_LANDMARKS, MAX_NAME_LENGTH,
-                                  MAX_ODOMETRY_NOISE,
-                                  MAX_STEPS, MAX_WALL_PANELS, Color, SpecError, _choice, _color,
-                                  _number, _rgb)
+from scenarios.route import (
+    Forward,
+    KidnapEvent,
+    RandomTour,
+    Segment,
+    Turn,
+    Waypoints,
+    route_step_bounds,
+)
+from scenarios.validation import (
+    MAX_ARENA_M,
+    MAX_CLUTTER,
+    MAX_LANDMARKS,
+    MAX_NAME_LENGTH,
+    MAX_ODOMETRY_NOISE,
+    MAX_STEPS,
+    MAX_WALL_PANELS,
+    Color,
+    SpecError,
+    _choice,
+    _color,
+    _number,
+    _rgb,
+)
 
 __all__ = [
     "spec_to_dict",
@@ -270,7 +288,7 @@ class SensorsSpec:
 @dataclass(frozen=True)
 class OdometrySpec(OdometryNoise):
     """The odometry: the Gaussian noise added on top of the measured increment (the
-    :class:`~ratslam2.setup.OdometryNoise` fields, as before), and ``calibration``, a shipped
+    :class:`~ratslam2.core.setup.OdometryNoise` fields, as before), and ``calibration``, a shipped
     odometry calibration (``scenarios/specs/odometry/NAME.toml``) or a ``.toml`` path.
 
     Estimators are told the calibration's fitted noise model when one is named (it covers the

@@ -15,7 +15,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from ratslam2.config import load_toml
+from ratslam2.core.config import load_toml
 from scenarios.route import _SEGMENTS
 from scenarios.spec import ScenarioSpec, spec_to_dict
 from scenarios.validation import SpecError

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from scenarios.appearance import (Appearance, floor_texture, surface_texture, texture_pixels)
+from scenarios.appearance import Appearance, floor_texture, surface_texture, texture_pixels
 from scenarios.bullet import BulletClient, pybullet
 
 __all__ = ["TextureLoader", "textured_panel", "textured_pillar", "textured_floor",

@@ -15,8 +15,13 @@ import numpy as np
 
 from scenarios.bullet import BulletClient, pybullet, quiet_c_output
 from scenarios.spec import StartPose, WorldSpec
-from scenarios.textured import (TextureLoader, texture_folder, textured_floor, textured_panel,
-                                textured_pillar)
+from scenarios.textured import (
+    TextureLoader,
+    texture_folder,
+    textured_floor,
+    textured_panel,
+    textured_pillar,
+)
 
 __all__ = [
     "World", "build_world", "place_clutter", "panel_colors", "segment_clearance", "WALL_THICKNESS",

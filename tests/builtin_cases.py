@@ -6,7 +6,7 @@ from dataclasses import replace
 
 import pytest
 
-from analysis.estimators import BUILTIN, EstimatorSpec
+from analysis.run.estimators import BUILTIN, EstimatorSpec
 
 
 def builtin_cases() -> list:

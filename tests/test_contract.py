@@ -5,10 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from analysis.estimators import BUILTIN, EstimatorSpec
-from tests.builtin_cases import builtin_cases, small_builder
-from ratslam2.contract import ContractError, check_estimator, feed, synthetic_episode
-from ratslam2.interface import (
+from analysis.run.estimators import BUILTIN, EstimatorSpec
+from ratslam2.core.contract import ContractError, check_estimator, feed, synthetic_episode
+from ratslam2.core.interface import (
     Estimate,
     NotResetError,
     Odometry,
@@ -18,6 +17,7 @@ from ratslam2.interface import (
     restrict_step,
     validate_step,
 )
+from tests.builtin_cases import builtin_cases, small_builder
 
 
 @pytest.mark.parametrize("name, preset", builtin_cases())
@@ -107,8 +107,8 @@ def test_a_well_behaved_user_estimator_passes():
     [
         (_Unwrapped, "not wrapped"),
         (_GlobalRandom, "different estimates"),
-        (_IgnoresReset, "step before reset: expected ratslam2.interface.NotResetError, the step was accepted"),
-        (_FailsOtherwiseBeforeReset, "expected ratslam2.interface.NotResetError, got AttributeError"),
+        (_IgnoresReset, "step before reset: expected ratslam2.core.interface.NotResetError, the step was accepted"),
+        (_FailsOtherwiseBeforeReset, "expected ratslam2.core.interface.NotResetError, got AttributeError"),
         (_Asymmetric, "not symmetric"),
         (_Indefinite, "positive semi-definite"),
         (_NonFiniteInfo, "not finite"),

@@ -4,7 +4,7 @@ import math
 
 import pytest
 
-from ratslam2.interface import (
+from ratslam2.core.interface import (
     LandmarkObservation,
     Odometry,
     RangeObservation,
@@ -12,7 +12,7 @@ from ratslam2.interface import (
     Step,
     restrict_step,
 )
-from ratslam2.setup import RangeSensorSetup
+from ratslam2.core.setup import RangeSensorSetup
 
 
 def test_a_range_reading_must_be_finite_and_positive():

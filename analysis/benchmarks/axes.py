@@ -17,7 +17,7 @@ import time
 import numpy as np
 
 from analysis.benchmarks import Benchmark, BenchResult
-from ratslam2.interface import Pose2
+from ratslam2.core.interface import Pose2
 from scenarios.appearance import Appearance
 from scenarios.record import record
 from scenarios.spec import CameraSpec

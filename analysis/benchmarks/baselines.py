@@ -30,10 +30,10 @@ def _time_steps(estimator, initial_pose, setup, steps, seed=0) -> np.ndarray:
 
 
 def run_baselines(quick: bool) -> list[BenchResult]:
-    from analysis.estimators import EstimatorSpec
+    from analysis.run.estimators import EstimatorSpec
     from baselines.ekf import EKF
     from baselines.mcl import MCL, MCLConfig
-    from ratslam2.contract import synthetic_episode
+    from ratslam2.core.contract import synthetic_episode
 
     n = 150 if quick else 600
     ep = synthetic_episode(n, 0)
@@ -62,13 +62,13 @@ def run_baselines(quick: bool) -> list[BenchResult]:
 
 def run_isam2_growth(quick: bool) -> list[BenchResult]:
     from baselines.factor_graph import FactorGraph
-    from ratslam2.contract import synthetic_episode
+    from ratslam2.core.contract import synthetic_episode
 
     if quick:
         ep = synthetic_episode(600, 0)
         initial, setup, steps, label = ep.initial_pose, ep.setup, ep.steps, "synthetic"
     else:
-        from analysis.runner import load_episode
+        from analysis.run.runner import load_episode
 
         episode = load_episode("long-tour", 0)
         initial, setup, label = episode.initial_pose, episode.setup, "long-tour"

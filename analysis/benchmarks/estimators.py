@@ -1,7 +1,7 @@
 """Speed of every default estimator: milliseconds per ``step`` on a recorded scenario.
 
 The episode is recorded (or loaded from the cache) first, so only the estimator is timed, exactly
-as the runner times it (:func:`analysis.runner.replay`); the mean is what ``runs.csv`` reports,
+as the runner times it (:func:`analysis.run.runner.replay`); the mean is what ``runs.csv`` reports,
 the median and 95th percentile show how much of it is a few slow steps (or a busy machine). Quick mode uses ``seed-kidnap``
 (35 steps), the full run ``long-tour`` (thousands of steps).
 """
@@ -18,9 +18,9 @@ __all__ = ["BENCHMARKS", "run"]
 
 
 def run(quick: bool) -> list[BenchResult]:
-    from analysis import metrics
-    from analysis.estimators import DEFAULT_ESTIMATORS, parse_estimator
-    from analysis.runner import load_episode, replay
+    from analysis.evaluate import metrics
+    from analysis.run.estimators import DEFAULT_ESTIMATORS, parse_estimator
+    from analysis.run.runner import load_episode, replay
 
     scenario = "seed-kidnap" if quick else "long-tour"
     t0 = time.perf_counter()

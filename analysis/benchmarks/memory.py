@@ -12,8 +12,8 @@ import time
 import numpy as np
 
 from analysis.benchmarks import Benchmark, BenchResult
-from analysis.threads import single_blas_thread
-from ratslam2.memory import MemoryConfig, make_learner
+from analysis.run.threads import single_blas_thread
+from ratslam2.model.memory import MemoryConfig, make_learner
 
 __all__ = ["BENCHMARKS"]
 

@@ -15,9 +15,9 @@ import tracemalloc
 import numpy as np
 
 from analysis.benchmarks import Benchmark, BenchResult
-from analysis.threads import single_blas_thread
-from ratslam2.grid import GridModules
-from ratslam2.scaffold import (
+from analysis.run.threads import single_blas_thread
+from ratslam2.model.grid import GridModules
+from ratslam2.model.scaffold import (
     ScaffoldConfig,
     dense_pinv_w_gh,
     init_w_hg,

@@ -18,9 +18,9 @@ from pathlib import Path
 import numpy as np
 
 from analysis.benchmarks import Benchmark, BenchResult
-from ratslam2.angles import angle_diff
-from ratslam2.interface import Pose2
-from ratslam2.setup import OdometryNoise
+from ratslam2.core.angles import angle_diff
+from ratslam2.core.interface import Pose2
+from ratslam2.core.setup import OdometryNoise
 from scenarios.record import episode_for, record
 from scenarios.spec_io import load_spec
 

@@ -14,14 +14,14 @@ from __future__ import annotations
 import time
 
 from analysis.benchmarks import Benchmark, BenchResult
-from analysis.threads import single_blas_thread
+from analysis.run.threads import single_blas_thread
 
 __all__ = ["BENCHMARKS", "run"]
 
 
 def _time(preset: str, episode, repeats: int) -> tuple[float, float, float, int]:
-    from ratslam2.seeds import split_run_seed
-    from ratslam2.slam import RatSLAM2
+    from ratslam2.core.seeds import split_run_seed
+    from ratslam2.model.slam import RatSLAM2
 
     est = RatSLAM2(RatSLAM2.presets[preset])
     t0 = time.perf_counter()
@@ -41,7 +41,7 @@ def _time(preset: str, episode, repeats: int) -> tuple[float, float, float, int]
 
 
 def run(quick: bool) -> list[BenchResult]:
-    from analysis.runner import load_episode
+    from analysis.run.runner import load_episode
 
     scenario = "seed-kidnap" if quick else "square-loop"
     episode = load_episode(scenario, 0)

@@ -14,7 +14,7 @@ import cProfile
 import pstats
 
 from analysis.benchmarks import Benchmark, BenchResult
-from analysis.threads import single_blas_thread
+from analysis.run.threads import single_blas_thread
 
 __all__ = ["BENCHMARKS", "PARTS", "run"]
 
@@ -30,9 +30,9 @@ PARTS = {
 
 
 def run(quick: bool) -> list[BenchResult]:
-    from analysis.runner import load_episode
-    from ratslam2.seeds import split_run_seed
-    from ratslam2.slam import RatSLAM2
+    from analysis.run.runner import load_episode
+    from ratslam2.core.seeds import split_run_seed
+    from ratslam2.model.slam import RatSLAM2
 
     scenario = "seed-kidnap" if quick else "square-loop"
     episode = load_episode(scenario, 0)

@@ -21,9 +21,9 @@ PRESETS = ("report", "ratslam2")
 
 
 def run(out):
+    from ratslam2.core.seeds import split_run_seed
+    from ratslam2.model.slam import RatSLAM2
     from scenarios.record import episode_for
-    from ratslam2.seeds import split_run_seed
-    from ratslam2.slam import RatSLAM2
     data = {}
     for sc in SCEN:
         ep = episode_for(sc, 0, Path("/tmp/model/cache"))

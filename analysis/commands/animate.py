@@ -1,4 +1,4 @@
-"""``ratslam2 animate RUN_DIR``: an animation of one run (:mod:`analysis.plots.animation`).
+"""``ratslam2 animate RUN_DIR``: an animation of one run (:mod:`analysis.report.plots.animation`).
 
 ``RUN_DIR`` is a run folder ``OUT/runs/<run_id>/`` recorded with ``compare --record-belief``.
 The run's episode (the camera images, the kidnaps) is loaded from the episode cache the run
@@ -36,9 +36,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def _load(run_dir: Path, cache: Path | None):
     """The run's record, trajectory, recorded belief and episode; ``ValueError`` on bad input."""
-    from analysis.beliefs import BELIEF_FILE, load_belief
-    from analysis.results import load_run, load_trajectory
-    from analysis.runner import load_episode
+    from analysis.run.beliefs import BELIEF_FILE, load_belief
+    from analysis.run.results import load_run, load_trajectory
+    from analysis.run.runner import load_episode
 
     run_dir = Path(run_dir)
     if not (run_dir / "run.json").is_file():
@@ -79,7 +79,7 @@ def _holds_episode(cache: Path, scenario: str, seed: int) -> bool:
 
 
 def run(args: argparse.Namespace) -> int:
-    from analysis.plots.animation import FORMATS, animate_run, frame_steps, save_animation
+    from analysis.report.plots.animation import FORMATS, animate_run, frame_steps, save_animation
 
     out = args.out if args.out is not None else Path(args.run_dir) / "animation.gif"
     if out.suffix.lower() not in FORMATS:

@@ -1,9 +1,9 @@
 """``ratslam2 compare``: run estimators on scenarios over seeds and print the comparison table.
 
-Runs every (estimator, scenario, seed) with :func:`analysis.runner.run_many` (resuming runs
+Runs every (estimator, scenario, seed) with :func:`analysis.run.runner.run_many` (resuming runs
 finished with the same configuration and code, and saying in one line how many; ``--rerun``
 runs them all again), writes the results folder (``OUT/runs.csv`` and ``OUT/runs/<run_id>/``), and prints, per
-sensing group (:mod:`analysis.groups`: what the estimators sense; dead reckoning repeated as
+sensing group (:mod:`analysis.evaluate.groups`: what the estimators sense; dead reckoning repeated as
 each group's floor row) and scenario, the mean ± std over seeds of ATE, heading RMSE, final
 error, kidnaps recovered (k/n), steps to recover and ms per step, estimators in the order given.
 
@@ -11,7 +11,7 @@ error, kidnaps recovered (k/n), steps to recover and ms per step, estimators in 
 (:func:`scenarios.family.world_ref`, e.g. ``rooms:test:7``), run like any scenario, under each
 ``--appearance`` (plain, textured) and ``--camera`` (forward, panoramic) given (their product:
 ``rooms+textured+panoramic:test:7``, tabled as family ``rooms+textured+panoramic``); their results
-are printed per family (:mod:`analysis.family_tables`: means over worlds with 95 % bootstrap
+are printed per family (:mod:`analysis.report.family_tables`: means over worlds with 95 % bootstrap
 intervals, recovery rates, robustness counts, paired comparisons within each sensing group on
 ATE and, where the family has kidnaps, the recovery rate) and written to
 ``OUT/families.{md,tex,csv}`` and ``OUT/families-paired.{md,tex,csv}``. Fixed scenarios and
@@ -114,7 +114,7 @@ def check_scenario(scenario: str) -> None:
 
 
 def scenario_setup(scenario: str):
-    """The :class:`ratslam2.setup.SensorSetup` of a scenario (a spec, a world ref, a log or an
+    """The :class:`ratslam2.core.setup.SensorSetup` of a scenario (a spec, a world ref, a log or an
     episode file), without recording it."""
     if scenario.endswith(".npz"):
         from scenarios.episode import Episode
@@ -133,7 +133,7 @@ def scenario_setup(scenario: str):
 def check_sensors(estimators, scenarios: list[str]) -> None:
     """Build every named estimator and refuse (``ValueError``, one line) one that uses a sensor a
     scenario lacks, before anything runs or is written."""
-    from analysis.estimators import runs_on, setup_sensors
+    from analysis.run.estimators import runs_on, setup_sensors
 
     built = []
     for spec in estimators:
@@ -152,13 +152,18 @@ def check_sensors(estimators, scenarios: list[str]) -> None:
 
 
 def default_runs(scenarios: list[str]):
-    """The default estimators (:data:`~analysis.estimators.DEFAULT_ESTIMATORS`, and the range
+    """The default estimators (:data:`~analysis.run.estimators.DEFAULT_ESTIMATORS`, and the range
     ones) that run on each scenario, the sensors it has deciding (:func:`runs_on`).
 
     Returns ``(estimators, runs)``: the specs that run somewhere, in order, and per scenario the
     labels of those that run on it.
     """
-    from analysis.estimators import DEFAULT_ESTIMATORS, RANGE_ESTIMATORS, parse_estimator, runs_on
+    from analysis.run.estimators import (
+        DEFAULT_ESTIMATORS,
+        RANGE_ESTIMATORS,
+        parse_estimator,
+        runs_on,
+    )
 
     candidates = [parse_estimator(text) for text in DEFAULT_ESTIMATORS + RANGE_ESTIMATORS]
     built = [spec.build() for spec in candidates]
@@ -171,7 +176,7 @@ def default_runs(scenarios: list[str]):
 
 def _left_out(scenarios: list[str], runs: dict[str, set[str]]) -> list[str]:
     """One line per set of scenarios that leaves the same default estimators out."""
-    from analysis.estimators import DEFAULT_ESTIMATORS
+    from analysis.run.estimators import DEFAULT_ESTIMATORS
 
     groups: dict[tuple[str, ...], list[str]] = {}
     for scenario in scenarios:
@@ -244,7 +249,7 @@ def expand_families(families: list[str], split: str, worlds: int,
 
 def _group_heading(group: str, floor) -> str:
     """The line above a sensing group's tables (none for runs whose sensors are unknown)."""
-    from analysis.groups import UNKNOWN
+    from analysis.evaluate.groups import UNKNOWN
 
     if group == UNKNOWN:
         return "== sensors unknown (runs recorded without them): not grouped =="
@@ -263,7 +268,7 @@ def format_family_tables(table: pd.DataFrame, estimators: list[str] | None = Non
     """
     import numpy as np
 
-    from analysis.family_tables import (
+    from analysis.report.family_tables import (
         RECOVERY_METRIC,
         family_display_table,
         paired_display_table,
@@ -306,11 +311,11 @@ def format_family_tables(table: pd.DataFrame, estimators: list[str] | None = Non
 def format_tables(table: pd.DataFrame, scenarios: list[str] | None = None, estimators: list[str] | None = None) -> str:
     """Plain-text tables of a runs table (``runs.csv`` rows): per sensing group, per scenario.
 
-    Each sensing group (:mod:`analysis.groups`) has a heading line and one table per scenario,
+    Each sensing group (:mod:`analysis.evaluate.groups`) has a heading line and one table per scenario,
     dead reckoning repeated as its floor row. Rows and blocks follow the order of
     ``estimators`` and ``scenarios`` (first appearance in ``table`` where not given).
     """
-    from analysis.tables import display_table, group_summary
+    from analysis.report.tables import display_table, group_summary
 
     summary = group_summary(table, estimators)
     scenarios = list(dict.fromkeys(scenarios or table["scenario"]))
@@ -352,14 +357,13 @@ def plan(scenarios=None, estimators=None, *, families=None, split: str = "test",
     (:func:`default_runs`); named estimators are built and checked against every scenario's
     sensors first (:func:`check_sensors`). ``appearances`` and ``cameras`` (None: plain,
     forward) expand each family world over those axes (:func:`expand_families`). An estimator
-    of :data:`analysis.estimators.SEED_FREE` runs seed 0 only on a robot log (plaza1, plaza2:
+    of :data:`analysis.run.estimators.SEED_FREE` runs seed 0 only on a robot log (plaza1, plaza2:
     the same data for every seed). The default results folder is ``results/logs`` when every
     scenario is recorded data (a log or an episode file), else ``results/compare``.
     """
+    from analysis.run.estimators import BUILTIN, SEED_FREE, parse_estimator
+    from analysis.run.runner import RunSpec
     from scenarios.plaza import is_log
-
-    from analysis.estimators import BUILTIN, SEED_FREE, parse_estimator
-    from analysis.runner import RunSpec
 
     if isinstance(seeds, bool) or not isinstance(seeds, int) or not 1 <= seeds <= MAX_SEEDS:
         raise ValueError(f"--seeds must be in 1..{MAX_SEEDS}, got {seeds}")
@@ -404,7 +408,7 @@ def plan(scenarios=None, estimators=None, *, families=None, split: str = "test",
 
 
 def run(args: argparse.Namespace) -> int:
-    from analysis.runner import run_many
+    from analysis.run.runner import run_many
 
     if args.workers is not None and args.workers < 1:
         raise ValueError(f"--workers must be >= 1, got {args.workers}")
@@ -420,10 +424,10 @@ def run(args: argparse.Namespace) -> int:
         specs, args.out, workers=args.workers, progress=not args.no_progress, cache_dir=args.cache,
         record_belief=args.record_belief, rerun=args.rerun, report=print,
     )
-    from analysis.report import record_order
+    from analysis.report.document import record_order
 
     record_order(args.out, labels, scenarios)  # the report keeps the order given here
-    from analysis.family_tables import family_runs, write_family_tables
+    from analysis.report.family_tables import family_runs, write_family_tables
 
     on_worlds = set(family_runs(table)["scenario"])
     fixed_shown = [s for s in scenarios if s not in on_worlds]

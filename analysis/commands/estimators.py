@@ -1,7 +1,7 @@
 """``ratslam2 estimators list|show``: the built-in estimators, their presets and what they consume.
 
-Everything is read from :data:`analysis.estimators.BUILTIN` and the classes' own attributes
-(:class:`ratslam2.interface.EstimatorFamily`: ``uses``, ``presets``, ``config_class``, and the
+Everything is read from :data:`analysis.run.estimators.BUILTIN` and the classes' own attributes
+(:class:`ratslam2.core.interface.EstimatorFamily`: ``uses``, ``presets``, ``config_class``, and the
 docstring), so an estimator registered later shows up without touching this command; one whose
 class does not import, or lacks one of those attributes, is listed as unavailable.
 """
@@ -36,7 +36,7 @@ def _flatten(d: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
 
 def preset_differences(default: Any, preset: Any) -> dict[str, Any]:
     """Fields (dotted paths) whose value in ``preset`` differs from ``default``."""
-    from ratslam2.config import to_mapping
+    from ratslam2.core.config import to_mapping
 
     a, b = _flatten(to_mapping(default)), _flatten(to_mapping(preset))
     return {k: v for k, v in b.items() if a.get(k, object()) != v}
@@ -64,7 +64,7 @@ def _summary(cls: type) -> str:
 
 def catalogue() -> list[dict[str, str]]:
     """One entry per built-in name and preset: ``label``, ``uses``, ``summary`` (or ``error``)."""
-    from analysis.estimators import BUILTIN, load_family
+    from analysis.run.estimators import BUILTIN, load_family
 
     rows: list[dict[str, str]] = []
     for name, path in BUILTIN.items():
@@ -98,7 +98,7 @@ def catalogue() -> list[dict[str, str]]:
 def _show(text: str) -> str:
     import tomli_w
 
-    from analysis.estimators import parse_estimator
+    from analysis.run.estimators import parse_estimator
 
     spec = parse_estimator(text)
     d = spec.to_dict()
@@ -126,7 +126,7 @@ def run(args: argparse.Namespace) -> int:
         return 0
     if args.name:
         raise ValueError("estimators list takes no name")
-    from analysis.estimators import DEFAULT_ESTIMATORS, RANGE_ESTIMATORS
+    from analysis.run.estimators import DEFAULT_ESTIMATORS, RANGE_ESTIMATORS
 
     rows = catalogue()
     width = max(len(r["label"]) for r in rows) + 2

@@ -14,7 +14,7 @@ import argparse
 import math
 from pathlib import Path
 
-from ratslam2.paths import inside, safe_name
+from ratslam2.core.paths import inside, safe_name
 
 
 def register(sub: argparse._SubParsersAction) -> None:

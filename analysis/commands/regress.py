@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from analysis.regress import (
+from analysis.gate.regress import (
     FAILING,
     GATED_METRICS,
     Tolerance,
@@ -76,7 +76,7 @@ def parse_tolerance(relative: list[str], absolute: list[str]) -> Tolerance:
 
 
 def run(args: argparse.Namespace) -> int:
-    from analysis.results import load_runs
+    from analysis.run.results import load_runs
 
     tolerance = parse_tolerance(args.tolerance, args.abs_tolerance)
     runs = load_runs(args.results)

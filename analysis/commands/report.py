@@ -23,9 +23,8 @@ def run(args: argparse.Namespace) -> int:
     import matplotlib
 
     matplotlib.use("Agg")
-    from analysis.report import build_report
-
-    from analysis.pool import progress_bar
+    from analysis.report.document import build_report
+    from analysis.run.pool import progress_bar
 
     bars = []  # made at the first part done: bad input fails before any bar is drawn
 

@@ -8,8 +8,8 @@ import os
 
 import numpy as np
 
-from ratslam2.grid import parse_modules
-from ratslam2.scaffold import Scaffold, ScaffoldConfig
+from ratslam2.model.grid import parse_modules
+from ratslam2.model.scaffold import Scaffold, ScaffoldConfig
 
 
 def register(sub: argparse._SubParsersAction) -> None:

@@ -20,9 +20,9 @@ from pathlib import Path
 
 import numpy as np
 
-from analysis.io import atomic_write_text, save_figure
-from ratslam2.paths import safe_name
-from ratslam2.seeds import split_run_seed
+from analysis.run.io import atomic_write_text, save_figure
+from ratslam2.core.paths import safe_name
+from ratslam2.core.seeds import split_run_seed
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -145,7 +145,7 @@ def run_record(args: argparse.Namespace) -> int:
 def run_show(args: argparse.Namespace) -> int:
     from matplotlib.figure import Figure
 
-    from analysis.plots.arena import plot_episode
+    from analysis.report.plots.arena import plot_episode
     from scenarios.record import episode_for
     from scenarios.spec_io import parse_spec
     from scenarios.world import place_clutter
@@ -201,7 +201,7 @@ def _draw_range(job: tuple[str, str, int, int]) -> int:
 
 
 def run_check(args: argparse.Namespace) -> int:
-    from analysis.pool import map_calls
+    from analysis.run.pool import map_calls
     from scenarios.family import list_families, load_family, world_ref
     from scenarios.record import record_many
 

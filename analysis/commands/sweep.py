@@ -5,8 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from analysis.sweep import EXECUTORS, load_grid, run_sweep
-from ratslam2.paths import safe_name
+from analysis.run.sweep import EXECUTORS, load_grid, run_sweep
+from ratslam2.core.paths import safe_name
 
 
 def register(sub: argparse._SubParsersAction) -> None:

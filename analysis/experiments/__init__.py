@@ -2,7 +2,7 @@
 
 Each module defines ``EXPERIMENTS``, a tuple of :class:`Experiment`; ``ratslam2 experiment NAME``
 finds them here. An experiment writes at least one CSV and one PNG figure into ``args.out`` and
-returns their paths. Writes go through :func:`analysis.io.atomic_write` helpers so an interrupted
+returns their paths. Writes go through :func:`analysis.run.io.atomic_write` helpers so an interrupted
 experiment leaves no half-written file.
 """
 

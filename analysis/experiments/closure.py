@@ -1,21 +1,21 @@
 """How much can loop closures correct? An oracle bound for the experience map.
 
 ``closure-ceiling`` replays each scenario's odometry into the experience map of
-:mod:`ratslam2.experience` with *perfect* place recognition: every ``spacing`` steps the robot
+:mod:`ratslam2.core.experience_map` with *perfect* place recognition: every ``spacing`` steps the robot
 closes a loop to the oldest node made more than ``wake`` steps ago whose *true* pose is within
 ``radius`` m and ``heading`` rad of its own, and otherwise makes a node. The map, the drift model,
-the solve and the bookkeeping of the robot's place on the map (:class:`ratslam2.tracking.MapTracker`)
+the solve and the bookkeeping of the robot's place on the map (:class:`ratslam2.model.tracking.MapTracker`)
 are those of the ``ratslam2`` estimator; only recognition is replaced by the truth. Its
 ATE bounds from below what any estimator that learns places from its own odometry can reach, and
 it is set beside dead reckoning and the ``ratslam2`` preset itself.
 
 A kidnap is handled as a perfect recogniser would: where the node it recognises lies farther from
-the map pose than a closure bridges (the preset's rule: :func:`ratslam2.relocalise.contradiction`
+the map pose than a closure bridges (the preset's rule: :func:`ratslam2.model.relocalise.contradiction`
 of the node's pose less the map pose, in units of ``relocalisation.distance`` and
 ``relocalisation.heading``, above ``experience_map.closure_contradiction``), it *relocalises*:
 it arrives at the node with the node's covariance and adds no link. Each row's kidnaps are scored
-by :func:`analysis.scoring.score_kidnaps` and counted by where they landed
-(:mod:`analysis.kidnaps`).
+by :func:`analysis.evaluate.scoring.score_kidnaps` and counted by where they landed
+(:mod:`analysis.evaluate.kidnaps`).
 
 What it has shown is in ``docs/findings.md``.
 """
@@ -42,11 +42,11 @@ def oracle_closures(episode, config, *, relocalisation=None, relocalise: str = "
                     heading: float = 0.2) -> tuple[np.ndarray, int, np.ndarray]:
     """The experience map's estimate of every step with closures chosen from the truth.
 
-    ``config`` is the :class:`ratslam2.experience.ExperienceMapConfig`. When a node is
+    ``config`` is the :class:`ratslam2.core.experience_map.ExperienceMapConfig`. When a node is
     recognised, ``relocalise`` (one of :data:`RELOCALISE`) says whether the robot relocalises
     to it (arrives, no link) instead of closing a loop: ``"rule"``, where the node is farther
     from the map pose than a closure bridges by ``relocalisation`` (a
-    :class:`ratslam2.slam_config.RelocalisationConfig`; see the module docstring); ``"kidnaps"``,
+    :class:`ratslam2.model.slam_config.RelocalisationConfig`; see the module docstring); ``"kidnaps"``,
     at the first recognition after each of the episode's kidnaps (a perfect kidnap detector:
     nothing changes on a world without kidnaps); ``"off"``, never. Without ``relocalisation``
     the rule never fires.
@@ -57,10 +57,10 @@ def oracle_closures(episode, config, *, relocalisation=None, relocalise: str = "
     if relocalise not in RELOCALISE:
         raise ValueError(f"closure-ceiling: relocalise must be one of {', '.join(RELOCALISE)}, "
                          f"got {relocalise!r}")
-    from ratslam2.angles import wrap_angle
-    from ratslam2.experience import ExperienceMap
-    from ratslam2.relocalise import contradiction
-    from ratslam2.tracking import MapTracker
+    from ratslam2.core.angles import wrap_angle
+    from ratslam2.core.experience_map import ExperienceMap
+    from ratslam2.model.relocalise import contradiction
+    from ratslam2.model.tracking import MapTracker
 
     truth = np.asarray(episode.truth, dtype=float)
     n = len(episode)
@@ -114,7 +114,7 @@ KIDNAP_COLUMNS = ("kidnaps", "visited", "visited_recovered", "unvisited", "unvis
 
 
 def kidnap_columns(events) -> dict[str, int]:
-    """Counts of :func:`analysis.metrics.kidnap_recovery` events scored with the truth: kidnaps,
+    """Counts of :func:`analysis.evaluate.metrics.kidnap_recovery` events scored with the truth: kidnaps,
     visited and unvisited landings, each recovered from its first familiar step
     (``steps_after_familiar`` set), and relocalisation flags in unvisited ground."""
     kinds = [e.landing for e in events]
@@ -145,12 +145,12 @@ def run_closure_ceiling(args: ExperimentArgs) -> list[Path]:
     import matplotlib.pyplot as plt
     import pandas as pd
 
-    from analysis import metrics
-    from analysis.io import atomic_write_text, save_figure
-    from analysis.runner import load_episode, replay
-    from analysis.scoring import score_kidnaps
-    from analysis.estimators import EstimatorSpec
-    from ratslam2.slam import RatSLAM2
+    from analysis.evaluate import metrics
+    from analysis.evaluate.scoring import score_kidnaps
+    from analysis.run.estimators import EstimatorSpec
+    from analysis.run.io import atomic_write_text, save_figure
+    from analysis.run.runner import load_episode, replay
+    from ratslam2.model.slam import RatSLAM2
 
     scenarios = tuple(str(args.options.get("scenarios", ",".join(SCENARIOS))).split(","))
     if args.quick:

@@ -1,5 +1,5 @@
 """``kidnap-curve``: each camera-only estimator's relocalisation knob swept on ``tune``, chosen
-there, and every swept value scored on ``test`` (:mod:`analysis.kidnap_curve`).
+there, and every swept value scored on ``test`` (:mod:`analysis.evaluate.kidnap_curve`).
 
 Options (``--set KEY=VALUE``, lists comma-separated):
 
@@ -53,11 +53,11 @@ def run_kidnap_curve(args: ExperimentArgs) -> list[Path]:
     import matplotlib.pyplot as plt
     import pandas as pd
 
-    from analysis import kidnap_curve as kc
-    from analysis.estimators import parse_estimator
-    from analysis.io import atomic_write_text, save_figure
-    from analysis.report_kidnap_curve import curve_table_markdown, draw_curves
-    from analysis.runner import load_episode, run_many
+    from analysis.evaluate import kidnap_curve as kc
+    from analysis.report.kidnap_curve import curve_table_markdown, draw_curves
+    from analysis.run.estimators import parse_estimator
+    from analysis.run.io import atomic_write_text, save_figure
+    from analysis.run.runner import load_episode, run_many
     from scenarios.family import world_ref
 
     o = args.options

@@ -1,10 +1,10 @@
 """Does the map form of kidnap recovery credit dead reckoning? A check over drawn worlds.
 
 ``map-form-check`` replays ``odometry`` (dead reckoning) on the worlds of a family's split and
-scores every kidnap with :func:`analysis.scoring.score_kidnaps`, the runner's own settings. For
+scores every kidnap with :func:`analysis.evaluate.scoring.score_kidnaps`, the runner's own settings. For
 each kidnap it keeps whether it was credited (plainly or by the map form), the kidnap's jump (the
 true pose's move the odometry does not see) and how near dead reckoning came to the map form's
-thresholds after it: the smallest over the steps of :func:`analysis.kidnaps.map_disagreement` in
+thresholds after it: the smallest over the steps of :func:`analysis.evaluate.kidnaps.map_disagreement` in
 units of the thresholds (``max(distance / 0.5 m, heading / 15 degrees)``; below 1 meets the map
 form at that step), with the distance and heading of that step. Dead reckoning
 cannot know it was moved, so every credit is a fault of the metric; the experiment writes the
@@ -28,9 +28,9 @@ def dead_reckoning_credits(episode, poses) -> list[dict]:
     """One row per kidnap of ``episode`` for the dead-reckoning ``poses`` (``(n, 3)``): whether
     it was credited, by which form, the kidnap's jump and dead reckoning's closest approach to
     the map form."""
-    from analysis import kidnaps
-    from analysis.scoring import METRIC_SETTINGS, score_kidnaps
-    from ratslam2.se2 import between
+    from analysis.evaluate import kidnaps
+    from analysis.evaluate.scoring import METRIC_SETTINGS, score_kidnaps
+    from ratslam2.core.se2 import between
 
     truth = np.asarray(episode.truth, dtype=float)
     steps = sorted(k.step for k in episode.kidnaps if 0 < k.step < len(truth))
@@ -62,10 +62,10 @@ def run_map_form_check(args: ExperimentArgs) -> list[Path]:
     import matplotlib.pyplot as plt
     import pandas as pd
 
-    from analysis.estimators import EstimatorSpec
-    from analysis.io import atomic_write_text, save_figure
-    from analysis.runner import load_episode, replay
-    from analysis.scoring import METRIC_SETTINGS
+    from analysis.evaluate.scoring import METRIC_SETTINGS
+    from analysis.run.estimators import EstimatorSpec
+    from analysis.run.io import atomic_write_text, save_figure
+    from analysis.run.runner import load_episode, replay
     from scenarios.family import load_family, world_ref
 
     families = [f for f in str(args.options.get("families", "kidnap")).split(",") if f]

@@ -1,7 +1,7 @@
 """Hippocampal-sensory memory experiments: the report's figures 6-12 (sections 3.3-3.4).
 
 Protocol, per run (10 by default): build a scaffold with Table 2's hyperparameters
-(``ratslam2.scaffold``, a fresh random ``W_hg`` each run); draw ``n_max`` distinct places (grid
+(``ratslam2.model.scaffold``, a fresh random ``W_hg`` each run); draw ``n_max`` distinct places (grid
 fixed points, without replacement) and ``n_max`` distinct images from the whitened pool; learn the
 pairs ``(s_i, h_i)`` one by one; after ``n`` pairs, for ``n`` on a log-spaced schedule (which
 always includes ``N_h``), measure with ``s_hat_i = recall_s(h_i)``:
@@ -20,7 +20,7 @@ always includes ``N_h``), measure with ``s_hat_i = recall_s(h_i)``:
     Frobenius norms of the weights and the mean norm of the recalled images (does it explode?).
 
 Seeds: run ``r`` splits ``SeedSequence(seed).spawn(runs)[r]`` with
-:func:`ratslam2.seeds.split_run_seed`: its ``world`` stream draws the scaffold, ``sensors`` the
+:func:`ratslam2.core.seeds.split_run_seed`: its ``world`` stream draws the scaffold, ``sensors`` the
 images and ``estimator`` the places.
 
 Options (``--set KEY=VALUE``): ``source`` (``digits`` default, ``camera:NAME``; ``--mnist DIR``
@@ -41,8 +41,8 @@ from pathlib import Path
 import numpy as np
 
 from analysis.experiments import Experiment, ExperimentArgs
-from analysis.threads import single_blas_thread
-from ratslam2.memory import MemoryConfig, hippocampal_mean, make_learner
+from analysis.run.threads import single_blas_thread
+from ratslam2.model.memory import MemoryConfig, hippocampal_mean, make_learner
 
 __all__ = [
     "EXPERIMENTS",
@@ -89,8 +89,8 @@ def log_schedule(n_max: int, points: int = 40, extra=()) -> tuple[int, ...]:
 
 
 def h_mean_closed_form(scaffold) -> float:
-    """h-bar of ERRATA 4 for a built scaffold (:func:`ratslam2.memory.hippocampal_mean`)."""
-    from ratslam2.scaffold import mu_mean
+    """h-bar of ERRATA 4 for a built scaffold (:func:`ratslam2.model.memory.hippocampal_mean`)."""
+    from ratslam2.model.scaffold import mu_mean
 
     cfg = scaffold.config
     m = scaffold.modules.n_modules
@@ -137,7 +137,7 @@ def memory_curves(
         Whitened sensory vectors to draw from (``n_images >= n_max``).
     learners : mapping label -> MemoryConfig
         Centred kinds get their ``h_mean`` per run (``h_mean_source``).
-    scaffold_config : ratslam2.scaffold.ScaffoldConfig
+    scaffold_config : ratslam2.model.scaffold.ScaffoldConfig
     n_max : int
         Pairs learned per run (<= the scaffold's number of fixed points).
     schedule : iterable of int
@@ -164,9 +164,8 @@ def memory_curves(
 
 def _curves(rows, pool, s_mean, learners, scaffold_config, n_max, schedule, runs, seed,
             h_mean_source, progress):
-    from ratslam2.scaffold import Scaffold
-
-    from ratslam2.seeds import split_run_seed
+    from ratslam2.core.seeds import split_run_seed
+    from ratslam2.model.scaffold import Scaffold
 
     for r, child in enumerate(np.random.SeedSequence(seed).spawn(runs)):
         streams = split_run_seed(child)
@@ -270,8 +269,8 @@ def _options(args: ExperimentArgs) -> dict:
 
 
 def _prepare(args: ExperimentArgs):
-    from analysis.datasets import load_sensory, whiten
-    from ratslam2.scaffold import ScaffoldConfig
+    from analysis.experiments.datasets import load_sensory, whiten
+    from ratslam2.model.scaffold import ScaffoldConfig
 
     opts = _options(args)
     n_h = int(opts.get("n_h", 50 if args.quick else 400))
@@ -290,7 +289,7 @@ def _prepare(args: ExperimentArgs):
 def _run(args: ExperimentArgs, name: str, learners: Mapping[str, MemoryConfig], figures) -> list[Path]:
     import pandas as pd
 
-    from analysis.io import atomic_write_text
+    from analysis.run.io import atomic_write_text
 
     opts, scaffold_config, dataset, pool, n_max, schedule, runs = _prepare(args)
     t0 = time.perf_counter()
@@ -320,8 +319,8 @@ def _figure(df, path, n_h, dataset, metric, baseline, title, ylabel, logy=False,
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from analysis.io import save_figure
-    from analysis.plots.memory import plot_memory_curves
+    from analysis.report.plots.memory import plot_memory_curves
+    from analysis.run.io import save_figure
 
     fig, ax = plt.subplots(figsize=(6.4, 4.2))
     plot_memory_curves(ax, df, metric, baseline=baseline, n_h=n_h, logy=logy, logx=logx,

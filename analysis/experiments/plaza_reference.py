@@ -27,7 +27,7 @@ LOGS = ("plaza1", "plaza2")
 
 
 def _estimators():
-    from analysis.estimators import EstimatorSpec
+    from analysis.run.estimators import EstimatorSpec
 
     return [
         EstimatorSpec("odometry"),
@@ -40,9 +40,9 @@ def _estimators():
 
 def _replay(spec, episode, seed: int):
     """Poses, per-step seconds and the beacon estimates (None for one that has none)."""
-    from analysis.threads import single_blas_thread
-    from ratslam2.interface import restrict_step
-    from ratslam2.seeds import split_run_seed
+    from analysis.run.threads import single_blas_thread
+    from ratslam2.core.interface import restrict_step
+    from ratslam2.core.seeds import split_run_seed
 
     est = spec.build()
     est.reset(episode.initial_pose, split_run_seed(seed).estimator, episode.setup)
@@ -66,8 +66,8 @@ def run_plaza_reference(args: ExperimentArgs) -> list[Path]:
     import matplotlib.pyplot as plt
     import pandas as pd
 
-    from analysis import metrics
-    from analysis.io import atomic_write_text, save_figure
+    from analysis.evaluate import metrics
+    from analysis.run.io import atomic_write_text, save_figure
     from scenarios.plaza import load_log
 
     out = Path(args.out)

@@ -1,7 +1,7 @@
 """Scaffold experiments: the report's figures 1-5 (sections 3.1-3.2).
 
 Protocol of one point (one configuration, init, ``W_gh`` rule, number of patterns ``n``, ``N_h``
-and run): draw a scaffold (:class:`ratslam2.scaffold.Scaffold`), learn ``W_gh`` over ``n``
+and run): draw a scaffold (:class:`ratslam2.model.scaffold.Scaffold`), learn ``W_gh`` over ``n``
 patterns drawn without replacement from all ``N_patts`` grid codes (all of them when
 ``n = N_patts``), and run one recall ``g -> h -> W_gh h -> denoise -> h'`` for each learned
 pattern. Recorded (columns of the CSV):
@@ -72,9 +72,9 @@ import pandas as pd
 from scipy import stats
 
 from analysis.experiments import Experiment, ExperimentArgs
-from analysis.io import atomic_write_text, save_figure
-from ratslam2.grid import GridModules
-from ratslam2.scaffold import Scaffold, ScaffoldConfig
+from analysis.run.io import atomic_write_text, save_figure
+from ratslam2.model.grid import GridModules
+from ratslam2.model.scaffold import Scaffold, ScaffoldConfig
 
 __all__ = [
     "EXPERIMENTS", "sweep", "run_init", "run_shape", "run_modules", "plot_shape", "plot_modules",
@@ -195,7 +195,11 @@ def run_init(args: ExperimentArgs) -> list[Path]:
     out = Path(args.out)
     csv = _write_csv(df, out / "scaffold-init.csv")
 
-    from analysis.plots.scaffold import plot_error_vs_nh, plot_recovered_vs_nh, plot_w_gh_comparison
+    from analysis.report.plots.scaffold import (
+        plot_error_vs_nh,
+        plot_recovered_vs_nh,
+        plot_w_gh_comparison,
+    )
 
     fig, axes = _figure(4, width=4.6)
     pinv = df[(df.w_gh == "pinv") & (df.variant != "sparse:exact")]
@@ -236,7 +240,7 @@ def run_shape(args: ExperimentArgs) -> list[Path]:
 
 def plot_shape(df: pd.DataFrame, out: Path) -> Path:
     """Figures 2-3 from the ``scaffold-shape`` table; writes the PNG."""
-    from analysis.plots.scaffold import plot_error_vs_nh, plot_recovered_vs_nh
+    from analysis.report.plots.scaffold import plot_error_vs_nh, plot_recovered_vs_nh
 
     fig, axes = _figure(3)
     full = df[df.n_patterns == df.n_patterns_total]
@@ -350,7 +354,7 @@ def plot_modules(df: pd.DataFrame, out: Path) -> list[Path]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from analysis.plots.scaffold import nh_needed_table, plot_nh_needed, plot_recovered_vs_nh
+    from analysis.report.plots.scaffold import nh_needed_table, plot_nh_needed, plot_recovered_vs_nh
 
     out = Path(out)
     needed = nh_needed_table(df)

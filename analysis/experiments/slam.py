@@ -15,7 +15,7 @@ Outputs in ``args.out``: ``steps.csv`` (configuration columns and, per seed and 
 ``err_y``, ``err_theta``, the belief mass within one cell of the true x-y position,
 ``relocalised`` and ``familiarity``: the grid loop's recall familiarity, NaN for the
 configurations with the experience map, whose loop has no such read-out), ``summary.csv`` (per configuration: mean |error| over the
-25 steps before the kidnap, recovery after it as :func:`analysis.metrics.kidnap_recovery` judges
+25 steps before the kidnap, recovery after it as :func:`analysis.evaluate.metrics.kidnap_recovery` judges
 it, the belief mass at the true place right after the kidnap), and PNG figures like figures
 13-18 plus one of the mass at the true place.
 """
@@ -53,9 +53,9 @@ def _reference(cols: dict) -> bool:
 
 def grid(quick: bool = False):
     """``(label, columns, config)`` for every configuration of the experiment."""
-    from analysis.sweep import load_grid
-    from ratslam2.slam import RatSLAM2
-    from ratslam2.slam_config import RelocalisationConfig
+    from analysis.run.sweep import load_grid
+    from ratslam2.model.slam import RatSLAM2
+    from ratslam2.model.slam_config import RelocalisationConfig
 
     out = []
     for spec in load_grid(GRID_FILE).estimators:
@@ -80,9 +80,9 @@ def _mass_at_truth(est, truth_xy) -> float:
 
 
 def _replay(config, episode, seed: int):
-    from analysis import metrics
-    from ratslam2.seeds import split_run_seed
-    from ratslam2.slam import RatSLAM2
+    from analysis.evaluate import metrics
+    from ratslam2.core.seeds import split_run_seed
+    from ratslam2.model.slam import RatSLAM2
 
     est = RatSLAM2(config)
     est.reset(episode.initial_pose, split_run_seed(seed).estimator, episode.setup)
@@ -105,9 +105,9 @@ def _replay(config, episode, seed: int):
 def run_seed_slam(args: ExperimentArgs) -> list[Path]:
     import pandas as pd
 
-    from analysis import metrics
-    from analysis.io import atomic_write_text
-    from analysis.runner import load_episode
+    from analysis.evaluate import metrics
+    from analysis.run.io import atomic_write_text
+    from analysis.run.runner import load_episode
 
     runs = args.runs or (1 if args.quick else 5)
     seeds = [args.seed + i for i in range(runs)]
@@ -115,7 +115,7 @@ def run_seed_slam(args: ExperimentArgs) -> list[Path]:
     out = Path(args.out)
     frames = []
     t0 = time.perf_counter()
-    # seeds outermost: each (seed, psi) scaffold is built once and shared (ratslam2.recall.scaffold_for)
+    # seeds outermost: each (seed, psi) scaffold is built once and shared (ratslam2.model.recall.scaffold_for)
     for seed in seeds:
         episode = load_episode(SCENARIO, seed)
         kidnaps = [k.step for k in episode.kidnaps]
@@ -172,8 +172,8 @@ def plot_seed_slam(steps_df, out: Path, kidnaps) -> list[Path]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from analysis.io import save_figure
-    from analysis.plots.slam import plot_error_over_time, plot_mass_at_truth
+    from analysis.report.plots.slam import plot_error_over_time, plot_mass_at_truth
+    from analysis.run.io import save_figure
 
     configs = steps_df.drop_duplicates("config")
 

@@ -7,7 +7,7 @@ are read off it (the later view as the query), and the world's measures
 (:func:`analysis.placerec.scoring.world_measures`) are written to ``OUT/worlds/`` (one JSON file
 per world and descriptor, written atomically; a rerun with the same episode, descriptor and rules
 reuses it). The summary gives each measure's mean over worlds with a 95 % bootstrap interval
-(worlds resampled, :func:`analysis.stats.nested_bootstrap_mean`) and the mean interpolated
+(worlds resampled, :func:`analysis.evaluate.stats.nested_bootstrap_mean`) and the mean interpolated
 precision-recall curve.
 
 World references name the axes (:func:`world_ref`): ``FAMILY:SPLIT:N`` is the plain appearance
@@ -27,10 +27,10 @@ from pathlib import Path
 
 import numpy as np
 
-from analysis.io import atomic_write_text
 from analysis.placerec.descriptors import load_descriptor
 from analysis.placerec.scoring import MEASURES, RECALL_GRID, PairRule, label_pairs, world_measures
-from ratslam2.panorama import is_panoramic
+from analysis.run.io import atomic_write_text
+from ratslam2.core.panorama import is_panoramic
 
 __all__ = ["APPEARANCES", "CAMERAS", "STITCHED", "BenchmarkPlan", "world_ref", "plan_refs", "score_world",
            "run_benchmark", "summarise", "FORMAT"]
@@ -241,7 +241,7 @@ def summarise(worlds, seed: int = 0):
     DataFrames)."""
     import pandas as pd
 
-    from analysis.stats import nested_bootstrap_mean
+    from analysis.evaluate.stats import nested_bootstrap_mean
 
     rng = np.random.default_rng(seed)
     group = ["descriptor", "camera", "family", "appearance"]

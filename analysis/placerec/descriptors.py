@@ -6,8 +6,8 @@ views at once. The protocol (a class, checked when it is loaded, :func:`load_des
     class MyDescriptor:
         name = "mine"                                  # labels its rows in the tables
 
-        def __init__(self, camera):                    # a ratslam2.setup.CameraSetup
-            self.panoramic = ratslam2.panorama.is_panoramic(camera)
+        def __init__(self, camera):                    # a ratslam2.core.setup.CameraSetup
+            self.panoramic = ratslam2.core.panorama.is_panoramic(camera)
 
         def describe(self, images):                    # (n, height, width, 3) uint8
             return ...                                 # an array (n, ...), one row per view
@@ -17,7 +17,7 @@ views at once. The protocol (a class, checked when it is loaded, :func:`load_des
 
 ``similarity`` is asked for whole matrices (the queries are the later views of each pair), so a
 descriptor vectorises over pairs. For a panoramic camera a change of heading rolls the image's
-columns (:mod:`ratslam2.panorama`); the built-ins then compare views at every circular shift.
+columns (:mod:`ratslam2.core.panorama`); the built-ins then compare views at every circular shift.
 
 Built-ins (:data:`BUILTIN_DESCRIPTORS`), each the estimator's own code on its shipped preset:
 
@@ -27,9 +27,9 @@ Built-ins (:data:`BUILTIN_DESCRIPTORS`), each the estimator's own code on its sh
   templates that cannot reach its threshold, is left out so that every pair has a score);
 - ``visual-graph``: :class:`baselines.place_recognition.PlaceRecognizer`'s descriptor and its
   shifted cosine (one view against one, before the sequence test);
-- ``ratslam2``: the ``ratslam2`` preset's sensory vector (:class:`ratslam2.senses.Senses`), less
+- ``ratslam2``: the ``ratslam2`` preset's sensory vector (:class:`ratslam2.model.senses.Senses`), less
   the episode's mean view (for a panorama averaged over the columns), by cosine, as
-  :meth:`ratslam2.experience.ExperienceMap.best_view` compares views (the estimator subtracts
+  :meth:`ratslam2.core.experience_map.ExperienceMap.best_view` compares views (the estimator subtracts
   the running mean);
 - ``hog``: scikit-image's histogram of oriented gradients (Dalal and Triggs 2005) of the grey
   image, 8 x 8-pixel cells, 2 x 2-cell blocks, 9 orientations, L2-Hys, by cosine; a panorama is
@@ -45,7 +45,7 @@ import inspect
 import numpy as np
 from scipy.spatial.distance import cdist
 
-from ratslam2.panorama import is_panoramic, roll_similarity_matrix
+from ratslam2.core.panorama import is_panoramic, roll_similarity_matrix
 
 __all__ = ["BUILTIN_DESCRIPTORS", "load_descriptor", "cosine_matrix", "RatSLAMTemplates",
            "VisualGraphDescriptor", "RatSLAM2Senses", "HOGDescriptor"]
@@ -139,8 +139,8 @@ class RatSLAM2Senses:
     name = "ratslam2"
 
     def __init__(self, camera) -> None:
-        from ratslam2.presets import PRESETS
-        from ratslam2.senses import Senses
+        from ratslam2.model.presets import PRESETS
+        from ratslam2.model.senses import Senses
 
         self.config = PRESETS["default"].senses
         self._senses = Senses(self.config, (camera.height, camera.width))
@@ -217,7 +217,7 @@ def load_descriptor(name: str) -> type:
     if not sep or not module_name or not attr:
         raise ValueError(f"descriptor {text!r} is neither a built-in ({', '.join(BUILTIN_DESCRIPTORS)}) "
                          f"nor 'package.module:Class'")
-    from analysis.estimators import _import_module
+    from analysis.run.estimators import _import_module
 
     try:
         module = _import_module(module_name)

@@ -4,7 +4,7 @@
 descriptor), ``summary.csv`` (means and 95 % intervals over worlds), ``curves.csv`` (mean
 interpolated precision per recall), ``table.md`` and ``place_recognition.png`` (precision-recall
 curves, one panel per family and camera/appearance). :func:`report_blocks` turns a folder so
-written into blocks of :func:`analysis.report_markdown.render_markdown` for ``ratslam2 report``.
+written into blocks of :func:`analysis.report.markdown.render_markdown` for ``ratslam2 report``.
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from analysis.io import atomic_write_bytes, atomic_write_text, save_figure
+from analysis.run.io import atomic_write_bytes, atomic_write_text, save_figure
 
 __all__ = ["write_outputs", "table_rows", "markdown_table", "draw_curves", "report_blocks", "HEADERS"]
 
@@ -51,7 +51,7 @@ def draw_curves(curves: pd.DataFrame):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from analysis.plots.styles import estimator_style
+    from analysis.report.plots.styles import estimator_style
 
     families = list(dict.fromkeys(curves["family"]))
     panels = list(dict.fromkeys(zip(curves["camera"], curves["appearance"])))
@@ -101,7 +101,7 @@ def write_outputs(out: Path, worlds: pd.DataFrame, summary: pd.DataFrame, curves
 def report_blocks(folder: Path, out: Path) -> list[tuple[str, object]]:
     """The report section of a benchmark folder (empty when it holds no ``summary.csv``).
 
-    Blocks for :func:`analysis.report_markdown.render_markdown` and ``render_html``: a heading,
+    Blocks for :func:`analysis.report.markdown.render_markdown` and ``render_html``: a heading,
     a paragraph, the table and the figure (copied to ``out/figures/``).
     """
     folder = Path(folder)

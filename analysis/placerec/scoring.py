@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ratslam2.angles import angle_diff
+from ratslam2.core.angles import angle_diff
 
 __all__ = ["PairRule", "RECALL_GRID", "label_pairs", "world_measures", "MEASURES"]
 

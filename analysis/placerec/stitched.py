@@ -19,9 +19,9 @@ import math
 
 import numpy as np
 
-from ratslam2.interface import Pose2
-from ratslam2.seeds import split_run_seed
-from ratslam2.setup import CameraSetup
+from ratslam2.core.interface import Pose2
+from ratslam2.core.seeds import split_run_seed
+from ratslam2.core.setup import CameraSetup
 
 __all__ = ["stitch_columns", "stitched_panoramas"]
 

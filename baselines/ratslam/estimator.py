@@ -32,10 +32,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ratslam2.config import RelocalisationKnob, estimator_config
-from ratslam2.interface import Estimate, NotResetError, Pose2, Sensor, Step
-from ratslam2.panorama import is_panoramic
-from ratslam2.setup import SensorSetup
+from ratslam2.core.config import RelocalisationKnob, estimator_config
+from ratslam2.core.interface import Estimate, NotResetError, Pose2, Sensor, Step
+from ratslam2.core.panorama import is_panoramic
+from ratslam2.core.setup import SensorSetup
 
 from .experiences import ExperienceConfig, Experiences
 from .local_view import LocalView, LocalViewConfig

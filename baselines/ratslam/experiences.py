@@ -1,6 +1,6 @@
 """RatSLAM's experience map: nodes made when the pose-cell peak or the view changes, loop closures.
 
-An experience is a node of :class:`ratslam2.experience.ExperienceMap` (the project's one pose
+An experience is a node of :class:`ratslam2.core.experience_map.ExperienceMap` (the project's one pose
 graph, relaxed by least squares) with the pose cell and view template it was made at. Each view
 decides one action (OpenRatSLAM's ``PosecellNetwork::get_action`` and ``ExperienceMap``, Ball et
 al. 2013, sections 4.3-4.4):
@@ -19,7 +19,7 @@ A new experience is placed at the current one's pose composed with the odometry 
 linked to it by that odometry. The estimate is the current experience's (relaxed) pose composed
 with the odometry since it became current. OpenRatSLAM relaxes the map by ``exp_loops``
 iterations of springs (``exp_correction`` 0.5) after every step; here it is solved by least
-squares (:func:`ratslam2.pose_graph.solve_pose_graph`, node 0 fixed) whenever a loop closure adds
+squares (:func:`ratslam2.core.pose_graph.solve_pose_graph`, node 0 fixed) whenever a loop closure adds
 a link, which is where the optimum changes: a new experience's link closes no cycle.
 """
 
@@ -30,9 +30,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ratslam2 import se2
-from ratslam2.config import check_positive
-from ratslam2.experience import ExperienceMap, ExperienceMapConfig
+from ratslam2.core import se2
+from ratslam2.core.config import check_positive
+from ratslam2.core.experience_map import ExperienceMap, ExperienceMapConfig
 
 from .pose_cells import pc_distance
 
@@ -55,7 +55,7 @@ class ExperienceConfig:
     drift, drift_turn, heading_drift, heading_drift_path : float
         A link's odometry variance: m^2 per metre driven and per radian turned, rad^2 per radian
         turned and per metre driven (> 0). The defaults of
-        :class:`ratslam2.experience.ExperienceMapConfig`, fitted to the simulated Husky's
+        :class:`ratslam2.core.experience_map.ExperienceMapConfig`, fitted to the simulated Husky's
         skid-steer slip (``docs/findings.md``); OpenRatSLAM weighs every link alike.
     recognition_sigma, recognition_heading : float
         Uncertainty of a recognition (m, rad; > 0), added to a closure link's variance: ours, a
@@ -63,10 +63,10 @@ class ExperienceConfig:
     """
 
     exp_delta_pc_threshold: float = 2.0  # cells; OpenRatSLAM default
-    drift: float = 0.02  # m^2/m; ratslam2.experience default (fitted, docs/findings.md)
-    drift_turn: float = 0.05  # m^2/rad; ratslam2.experience default
-    heading_drift: float = 0.12  # rad^2/rad; ratslam2.experience default
-    heading_drift_path: float = 4e-5  # rad^2/m; ratslam2.experience default
+    drift: float = 0.02  # m^2/m; ratslam2.core.experience_map default (fitted, docs/findings.md)
+    drift_turn: float = 0.05  # m^2/rad; ratslam2.core.experience_map default
+    heading_drift: float = 0.12  # rad^2/rad; ratslam2.core.experience_map default
+    heading_drift_path: float = 4e-5  # rad^2/m; ratslam2.core.experience_map default
     recognition_sigma: float = 0.25  # m; ours
     recognition_heading: float = 0.2  # rad; ours
 

@@ -2,12 +2,12 @@
 
 Each image becomes a template (OpenRatSLAM's ``LocalViewMatch``, Ball et al. 2013, section 4.1):
 
-1. grey level (:func:`ratslam2.senses.grey`, ITU-R BT.601 luma in [0, 1]; OpenRatSLAM averages
+1. grey level (:func:`ratslam2.core.images.grey`, ITU-R BT.601 luma in [0, 1]; OpenRatSLAM averages
    R, G and B), or, with ``vt_colour`` (ours, off by default), the R, G and B channels in [0, 1]
    each handled as below and stacked as rows (a template of ``3 template_y_size`` rows);
 2. crop to ``[image_crop_x_min, image_crop_x_max) x [image_crop_y_min, image_crop_y_max)`` pixels
    (``-1``: to the image's edge);
-3. area downsampling to ``template_y_size x template_x_size`` (:func:`ratslam2.senses.area_matrix`;
+3. area downsampling to ``template_y_size x template_x_size`` (:func:`ratslam2.core.images.area_matrix`;
    OpenRatSLAM averages whole pixel blocks);
 4. optional global normalisation (``vt_normalisation > 0``): scale to that mean, clip to [0, 1].
 
@@ -32,8 +32,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ratslam2.config import check_bool, check_integer, check_positive
-from ratslam2.senses import area_matrix, grey
+from ratslam2.core.config import check_bool, check_integer, check_positive
+from ratslam2.core.images import area_matrix, grey
 
 __all__ = ["LocalViewConfig", "LocalView", "template_errors"]
 

@@ -32,7 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
-from ratslam2.config import check_integer, check_positive
+from ratslam2.core.config import check_integer, check_positive
 
 __all__ = ["PoseCellConfig", "PoseCells", "gaussian_kernel", "attractor_update", "shift_xy",
            "shift_theta", "find_peak", "pc_distance"]

@@ -14,7 +14,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from analysis.results import RUNS_COLUMNS
+from analysis.run.results import RUNS_COLUMNS
 
 RUN_COLUMNS = list(RUNS_COLUMNS)  # the layout scripts and the gate read
 
@@ -137,8 +137,8 @@ def write_episode(path: Path, seed: int, n_steps: int = 30, kidnap_at: int | Non
     The true increments are fixed; the measured odometry adds seeded Gaussian noise; a kidnap
     (if any) moves the robot 1 m sideways before step ``kidnap_at``.
     """
-    from ratslam2.interface import Pose2
-    from ratslam2.setup import OdometryNoise, SensorSetup
+    from ratslam2.core.interface import Pose2
+    from ratslam2.core.setup import OdometryNoise, SensorSetup
     from scenarios.episode import Episode, Kidnap
 
     rng = np.random.default_rng(np.random.SeedSequence(seed).spawn(3)[1])
@@ -147,7 +147,7 @@ def write_episode(path: Path, seed: int, n_steps: int = 30, kidnap_at: int | Non
     initial = pose
     truth = np.empty((n_steps, 3))
     kidnaps = []
-    from ratslam2.interface import Odometry
+    from ratslam2.core.interface import Odometry
 
     for i in range(n_steps):
         if kidnap_at is not None and i == kidnap_at:

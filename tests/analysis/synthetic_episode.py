@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ratslam2.interface import Pose2
-from ratslam2.setup import OdometryNoise, SensorSetup
+from ratslam2.core.interface import Pose2
+from ratslam2.core.setup import OdometryNoise, SensorSetup
 from scenarios.episode import Episode, Kidnap
 
 
@@ -41,7 +41,7 @@ def make_episode(n: int = 40, kidnap_step: int | None = 25, seed: int = 0, noise
 
 
 def _odo(row):
-    from ratslam2.interface import Odometry
+    from ratslam2.core.interface import Odometry
 
     return Odometry(float(row[0]), float(row[1]), float(row[2]))
 
@@ -59,7 +59,7 @@ class ExplodingEstimator:
         self._pose = initial_pose
 
     def step(self, step):
-        from ratslam2.interface import Estimate
+        from ratslam2.core.interface import Estimate
 
         self._n += 1
         if self._n > 3:
@@ -82,7 +82,7 @@ class SlowOdometry:
     def step(self, step):
         import time
 
-        from ratslam2.interface import Estimate
+        from ratslam2.core.interface import Estimate
 
         time.sleep(self.delay)
         self._pose = self._pose.compose(step.odometry)
@@ -104,7 +104,7 @@ class ExitingEstimator:
     def step(self, step):
         import sys
 
-        from ratslam2.interface import Estimate
+        from ratslam2.core.interface import Estimate
 
         self._n += 1
         if self._n == 2:

@@ -8,7 +8,9 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from analysis.beliefs import (
+from analysis.cli import main
+from analysis.report.plots.animation import frame_steps
+from analysis.run.beliefs import (
     BELIEF_FILE,
     MAX_PARTICLES,
     BeliefRecorder,
@@ -17,18 +19,16 @@ from analysis.beliefs import (
     rebin_mass,
     subsample_particles,
 )
-from analysis.cli import main
-from analysis.estimators import EstimatorSpec, parse_estimator
-from analysis.plots.animation import frame_steps
-from analysis.runner import RunSpec, run_many
-from ratslam2.interface import (
+from analysis.run.estimators import EstimatorSpec, parse_estimator
+from analysis.run.runner import RunSpec, run_many
+from ratslam2.core.interface import (
     Estimate,
     Odometry,
     Pose2,
 )
-from ratslam2.readouts import GaussianBelief, GridBelief2D, ParticleBelief
-from ratslam2.seeds import split_run_seed
-from ratslam2.setup import CameraSetup, LandmarkSensorSetup, OdometryNoise, SensorSetup
+from ratslam2.core.readouts import GaussianBelief, GridBelief2D, ParticleBelief
+from ratslam2.core.seeds import split_run_seed
+from ratslam2.core.setup import CameraSetup, LandmarkSensorSetup, OdometryNoise, SensorSetup
 from scenarios.episode import Episode, Kidnap
 
 LANDMARKS = {0: (1.0, 4.0), 1: (4.0, 4.0), 2: (4.0, 1.0), 3: (1.0, 1.0)}
@@ -213,8 +213,8 @@ def test_animate_renders_frames_of_a_short_run_to_gif(recorded, tmp_path, capsys
 
 
 def test_the_kidnap_shows_from_its_own_step_and_not_before(recorded):
-    from analysis.plots.animation import animate_run
-    from analysis.results import load_trajectory
+    from analysis.report.plots.animation import animate_run
+    from analysis.run.results import load_trajectory
 
     root, path, ids = recorded
     episode = Episode.load(path)
@@ -228,7 +228,7 @@ def test_the_kidnap_shows_from_its_own_step_and_not_before(recorded):
     assert shown[0] == kidnap.step == 12  # the first frame with the kidnap is the kidnap's step
     assert shown == [s for s in steps if s >= kidnap.step]
     estimate = next(a for a in run.figure.axes[0].lines if a.get_label().startswith("estimate"))
-    from analysis.plots.styles import estimator_style
+    from analysis.report.plots.styles import estimator_style
 
     assert estimate.get_color() == estimator_style("ekf:map").color
 
@@ -285,7 +285,7 @@ def test_animate_mp4_without_the_extra_names_it(recorded, tmp_path, capsys, monk
 
 @pytest.mark.parametrize("name", ["ratslam2", "mcl", "ekf:map"])
 def test_belief_before_reset_is_refused_and_after_it_matches_the_estimate(name):
-    from ratslam2.interface import NotResetError, restrict_step, validate_step
+    from ratslam2.core.interface import NotResetError, restrict_step, validate_step
 
     est = _estimator(name).build()
     with pytest.raises(NotResetError, match=r"\.belief called before reset"):

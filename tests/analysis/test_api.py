@@ -37,7 +37,7 @@ def test_the_api_refuses_bad_input_in_one_line(tmp_path):
 
 
 def test_a_gate_fails_when_a_metric_got_worse(tmp_path):
-    from analysis.regress import write_baseline
+    from analysis.gate.regress import write_baseline
 
     runs = api.compare(scenarios=["tiny"], estimators=["odometry"], seeds=1, out=tmp_path / "r")
     better = runs.assign(ate_m=runs["ate_m"] / 2)  # a baseline twice as accurate as the runs
@@ -61,7 +61,7 @@ def _line_colours(fig) -> dict[str, str]:
 
 
 def test_an_estimator_has_the_same_colour_in_reports_of_different_estimator_sets(tmp_path):
-    from analysis.plots.styles import BUILTIN_STYLES, estimator_style
+    from analysis.report.plots.styles import BUILTIN_STYLES, estimator_style
 
     mine = tmp_path / "mine.toml"
     mine.write_text('estimator = "ekf"\npreset = "map"\nlabel = "my-ekf"\n')

@@ -179,7 +179,7 @@ ESTIMATOR_FILES = {
     "bad-nested": 'estimator = "ratslam2"\n[params.belief]\nbogus = 1\n',
 }
 CLASS = """
-from ratslam2.interface import Estimate, Pose2, Sensor
+from ratslam2.core.interface import Estimate, Pose2, Sensor
 
 
 class Estimator:

@@ -9,9 +9,9 @@ import pytest
 
 from analysis.experiments import ExperimentArgs
 from analysis.experiments.closure import oracle_closures, run_closure_ceiling
-from ratslam2.experience import ExperienceMapConfig
-from ratslam2.interface import Odometry, Pose2
-from ratslam2.setup import OdometryNoise
+from ratslam2.core.experience_map import ExperienceMapConfig
+from ratslam2.core.interface import Odometry, Pose2
+from ratslam2.core.setup import OdometryNoise
 from scenarios.episode import Kidnap
 
 
@@ -93,7 +93,7 @@ class _KidnapEpisode(_Episode):
 
 
 def test_the_oracle_relocalises_after_a_kidnap_onto_a_mapped_side():
-    from ratslam2.slam import RatSLAM2
+    from ratslam2.model.slam import RatSLAM2
 
     preset = RatSLAM2.presets["default"]
     k = 4 * 46 + 20  # 20 steps into the first side of the second lap ...
@@ -114,7 +114,7 @@ def test_the_oracle_relocalises_after_a_kidnap_onto_a_mapped_side():
 
 
 def test_the_kidnaps_mode_changes_nothing_without_a_kidnap_and_bad_modes_are_refused():
-    from ratslam2.slam import RatSLAM2
+    from ratslam2.model.slam import RatSLAM2
 
     preset = RatSLAM2.presets["default"]
     ep = _Episode(n=2 * 4 * 46, turn_bias=1.05)

@@ -10,7 +10,7 @@ import pytest
 from synthetic_episode import make_episode
 
 from analysis.cli import main
-from analysis.results import load_runs
+from analysis.run.results import load_runs
 
 
 @pytest.fixture
@@ -126,7 +126,7 @@ def test_dead_reckoning_never_recovers_on_seed_kidnap(tmp_path, capsys):
     (row,) = load_runs(out).to_dict("records")
     assert row["kidnaps"] == 1 and row["kidnaps_recovered"] == 0
     assert np.isnan(row["steps_to_recover"])
-    from analysis.results import load_run
+    from analysis.run.results import load_run
 
     (event,) = load_run(out, row["run_id"])["kidnap_events"]
     # Before the kidnap dead reckoning is close to the truth; after it, it is off by the jump.
@@ -148,8 +148,8 @@ def fake_families(monkeypatch):
     import types
     from dataclasses import dataclass
 
-    from analysis import runner
     from analysis.commands import compare
+    from analysis.run import runner
 
     @dataclass(frozen=True)
     class WorldRef:
@@ -274,7 +274,7 @@ class _Sensing:
         self.pose = initial_pose
 
     def step(self, step):
-        from ratslam2.interface import Estimate, Odometry
+        from ratslam2.core.interface import Estimate, Odometry
 
         self.pose = self.pose.compose(Odometry(step.odometry.dx, step.odometry.dy,
                                                step.odometry.dtheta))
@@ -282,14 +282,14 @@ class _Sensing:
 
 
 class Seer(_Sensing):
-    from ratslam2.interface import Sensor
+    from ratslam2.core.interface import Sensor
 
     name = "seer"
     uses = frozenset({Sensor.ODOMETRY, Sensor.LANDMARKS})
 
 
 class Looker(_Sensing):
-    from ratslam2.interface import Sensor
+    from ratslam2.core.interface import Sensor
 
     name = "looker"
     uses = frozenset({Sensor.ODOMETRY, Sensor.CAMERA})
@@ -337,7 +337,7 @@ def test_a_family_given_by_an_absolute_path_is_expanded_and_loads(tmp_path):
 
 def test_compare_expands_families_over_appearances_and_cameras():
     from analysis.commands.compare import expand_families
-    from analysis.results import world_fields
+    from analysis.run.results import world_fields
 
     refs = expand_families(["rooms"], "test", 2, ["plain", "textured"], ["forward", "panoramic"])
     assert refs == ["rooms:test:0", "rooms:test:1", "rooms+panoramic:test:0", "rooms+panoramic:test:1",

@@ -6,7 +6,14 @@ import struct
 import numpy as np
 import pytest
 
-from analysis.datasets import load_digits, load_mnist, load_sensory, read_idx, whiten, write_idx
+from analysis.experiments.datasets import (
+    load_digits,
+    load_mnist,
+    load_sensory,
+    read_idx,
+    whiten,
+    write_idx,
+)
 
 
 def _idx_bytes(array: np.ndarray, code: int, be_dtype: str) -> bytes:

@@ -8,10 +8,10 @@ import sys
 import numpy as np
 import pytest
 
-from analysis import estimators as reg
 from analysis.cli import main
 from analysis.commands.estimators import catalogue, preset_differences
-from ratslam2.interface import Estimator, Sensor
+from analysis.run import estimators as reg
+from ratslam2.core.interface import Estimator, Sensor
 
 
 @pytest.mark.parametrize("name", sorted(reg.BUILTIN))
@@ -59,7 +59,7 @@ def test_list_tolerates_an_estimator_that_does_not_import(monkeypatch, capsys):
 
 
 def test_list_names_a_registered_class_that_lacks_the_registry_attributes(monkeypatch, capsys):
-    monkeypatch.setitem(reg.BUILTIN, "bare", "ratslam2.contract:ContractError")
+    monkeypatch.setitem(reg.BUILTIN, "bare", "ratslam2.core.contract:ContractError")
     assert main(["estimators", "list"]) == 0
     (line,) = [ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("bare")]
     assert "unavailable" in line and "missing name, uses, config_class, presets, reset, step" in line
@@ -105,7 +105,7 @@ def test_a_users_class_by_module_path(tmp_path, monkeypatch):
     (tmp_path / "user_est_pkg").mkdir()
     (tmp_path / "user_est_pkg" / "__init__.py").write_text("")
     (tmp_path / "user_est_pkg" / "mine.py").write_text(
-        "from ratslam2.interface import Estimate, Sensor\n"
+        "from ratslam2.core.interface import Estimate, Sensor\n"
         "class Still:\n"
         "    name = 'still'\n"
         "    uses = frozenset({Sensor.ODOMETRY})\n"
@@ -144,8 +144,8 @@ def test_a_users_class_by_module_path(tmp_path, monkeypatch):
 
 
 def test_builtin_classes_satisfy_the_registry_protocol():
-    from ratslam2.contract import family_problems
-    from ratslam2.interface import EstimatorFamily
+    from ratslam2.core.contract import family_problems
+    from ratslam2.core.interface import EstimatorFamily
 
     for name, path in reg.BUILTIN.items():
         cls = reg.load_class(path)
@@ -156,7 +156,7 @@ def test_builtin_classes_satisfy_the_registry_protocol():
 def test_preset_of_the_wrong_type_is_named():
     from dataclasses import dataclass
 
-    from ratslam2.contract import family_problems
+    from ratslam2.core.contract import family_problems
 
     @dataclass(frozen=True)
     class Cfg:
@@ -197,7 +197,7 @@ def test_unknown_name_lists_the_builtins():
 
 
 def test_defaults_run_where_the_robot_has_the_sensors_they_use():
-    from ratslam2.setup import CameraSetup, LandmarkSensorSetup, RangeSensorSetup, SensorSetup
+    from ratslam2.core.setup import CameraSetup, LandmarkSensorSetup, RangeSensorSetup, SensorSetup
     from scenarios.record import setup_for
     from scenarios.spec_io import load_spec
 
@@ -221,8 +221,8 @@ def test_defaults_run_where_the_robot_has_the_sensors_they_use():
 @pytest.mark.parametrize("label", sorted(reg.SEED_FREE))
 def test_a_seed_free_estimator_gives_the_same_numbers_for_every_seed(label):
     """What lets ``compare`` run these on seed 0 only on recorded data: the seed changes nothing."""
-    from analysis.estimators import parse_estimator
-    from ratslam2.contract import synthetic_episode
+    from analysis.run.estimators import parse_estimator
+    from ratslam2.core.contract import synthetic_episode
     from tests.baselines.test_range_estimators import _setup, _stream
 
     spec = parse_estimator(label)

@@ -8,13 +8,13 @@ import pandas as pd
 import pytest
 from synthetic_episode import make_episode
 
-from analysis import regress
 from analysis.cli import main
-from analysis.estimators import EstimatorSpec
-from analysis.results import load_runs
-from analysis.runner import RunSpec, run_many
-from analysis.tables import display_table, summarise
-from ratslam2.interface import Estimate, Pose2, Sensor
+from analysis.gate import regress
+from analysis.report.tables import display_table, summarise
+from analysis.run.estimators import EstimatorSpec
+from analysis.run.results import load_runs
+from analysis.run.runner import RunSpec, run_many
+from ratslam2.core.interface import Estimate, Pose2, Sensor
 
 
 class Diverging:

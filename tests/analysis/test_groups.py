@@ -7,8 +7,9 @@ import re
 import numpy as np
 import pandas as pd
 
-from analysis import family_tables, groups, tables
 from analysis.cli import main
+from analysis.evaluate import groups
+from analysis.report import family_tables, tables
 
 #: A planted set, in the user's order (deliberately not alphabetical), with what each senses.
 PLANTED = {
@@ -30,7 +31,7 @@ def test_group_names_follow_the_sensors():
     assert groups.group_name("") == groups.UNKNOWN
     assert groups.group_name(float("nan")) == groups.UNKNOWN
     assert groups.group_name("camera+landmarks+odometry") == "odometry + camera + landmarks (ids)"
-    from ratslam2.interface import Sensor
+    from ratslam2.core.interface import Sensor
 
     assert groups.sensors_text({Sensor.ODOMETRY, Sensor.CAMERA}) == "camera+odometry"
 
@@ -209,9 +210,9 @@ def test_report_of_old_results_says_the_sensors_are_unknown(results_factory, tmp
 def test_runner_records_the_estimators_uses(tmp_path):
     from synthetic_episode import make_episode
 
-    from analysis.estimators import EstimatorSpec
-    from analysis.results import load_run, load_runs
-    from analysis.runner import RunSpec, run_many
+    from analysis.run.estimators import EstimatorSpec
+    from analysis.run.results import load_run, load_runs
+    from analysis.run.runner import RunSpec, run_many
 
     path = str(make_episode(n=10).save(tmp_path / "e.npz"))
     spec = RunSpec(EstimatorSpec("odometry"), path, 0)
@@ -221,7 +222,7 @@ def test_runner_records_the_estimators_uses(tmp_path):
 
 
 def test_repeated_headings_are_numbered_so_none_repeats():
-    from analysis.report import _unique_headings
+    from analysis.report.document import _unique_headings
 
     blocks = [("h3", "x: error per axis"), ("p", "x: error per axis"), ("h3", "x: error per axis"),
               ("h4", "x: error per axis (2)"), ("h3", "x: error per axis")]

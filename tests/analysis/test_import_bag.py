@@ -12,7 +12,7 @@ import pytest
 pytest.importorskip("rosbags")
 
 from analysis.cli import main  # noqa: E402
-from analysis.results import load_runs  # noqa: E402
+from analysis.run.results import load_runs  # noqa: E402
 from scenarios.episode import Episode  # noqa: E402
 
 _spec = importlib.util.spec_from_file_location(

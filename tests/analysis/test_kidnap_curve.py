@@ -8,10 +8,15 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from analysis import kidnap_curve as kc
-from analysis.estimators import EstimatorSpec, parse_estimator
-from analysis.report_kidnap_curve import TABLE_HEADERS, curve_table_markdown, report_blocks, section_markdown
-from ratslam2.config import RelocalisationKnob
+from analysis.evaluate import kidnap_curve as kc
+from analysis.report.kidnap_curve import (
+    TABLE_HEADERS,
+    curve_table_markdown,
+    report_blocks,
+    section_markdown,
+)
+from analysis.run.estimators import EstimatorSpec, parse_estimator
+from ratslam2.core.config import RelocalisationKnob
 
 CAMERA_ONLY = ["ratslam", "visual-graph", "ratslam2", "ratslam2:report"]
 

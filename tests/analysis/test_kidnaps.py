@@ -7,9 +7,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from analysis import kidnaps, metrics
-from analysis.family_tables import LANDING_HEADERS, family_display_table, summarise_families
-from analysis.results import RUNS_COLUMNS, load_runs, row_from_record, write_runs_csv
+from analysis.evaluate import kidnaps, metrics
+from analysis.report.family_tables import LANDING_HEADERS, family_display_table, summarise_families
+from analysis.run.results import RUNS_COLUMNS, load_runs, row_from_record, write_runs_csv
 
 R, H = 0.5, math.radians(30.0)  # the visit radii of the runner's settings
 

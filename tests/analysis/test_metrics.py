@@ -5,9 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from analysis import metrics
-from analysis.results import read_tum, tum_text
-from ratslam2.se2 import between, compose
+from analysis.evaluate import metrics
+from analysis.run.results import read_tum, tum_text
+from ratslam2.core.se2 import between, compose
 
 
 def _random_walk(rng, n=200):
@@ -235,7 +235,7 @@ def test_recovery_validates_its_arguments():
 
 def _tour(n=120, seed=5):
     """A true trajectory from the initial pose and its exact robot-frame increments."""
-    from ratslam2 import se2
+    from ratslam2.core import se2
 
     rng = np.random.default_rng(seed)
     inc = np.column_stack([np.full(n, 0.1), np.zeros(n), rng.normal(0.0, 0.05, n)])
@@ -249,7 +249,7 @@ def _tour(n=120, seed=5):
 
 
 def _dead_reckoning(start, inc):
-    from ratslam2 import se2
+    from ratslam2.core import se2
 
     out = np.empty((len(inc), 3))
     pose = start
@@ -355,7 +355,7 @@ class JumpingEstimator:
         self._n = 0
 
     def step(self, step):
-        from ratslam2.interface import Estimate, Pose2
+        from ratslam2.core.interface import Estimate, Pose2
 
         self._pose = self._pose.compose(step.odometry)
         self._n += 1
@@ -367,8 +367,8 @@ class JumpingEstimator:
 def test_the_runner_scores_robustness_for_any_estimator(tmp_path):
     from synthetic_episode import make_episode
 
-    from analysis.estimators import EstimatorSpec
-    from analysis.runner import RunSpec, run_one
+    from analysis.run.estimators import EstimatorSpec
+    from analysis.run.runner import RunSpec, run_one
 
     path = str(make_episode(n=40, kidnap_step=None, seed=0).save(tmp_path / "loop.npz"))
     jumping = run_one(RunSpec(EstimatorSpec("test_metrics:JumpingEstimator"), path, 0), tmp_path / "out")
@@ -379,7 +379,7 @@ def test_the_runner_scores_robustness_for_any_estimator(tmp_path):
 
 
 def test_association_scores_by_map_id_and_by_majority_purity():
-    from analysis.metrics import association_scores
+    from analysis.evaluate.metrics import association_scores
 
     truth = [5, 5, 7, 7, 7, 9]
     # map ids: right, right, wrong (5), right, dropped, right -> 4 of 6 right, 1 of 6 dropped

@@ -12,12 +12,16 @@ from scipy.spatial.distance import cdist
 from analysis.cli import main
 from analysis.placerec.benchmark import BenchmarkPlan, score_world, summarise, world_ref
 from analysis.placerec.descriptors import (
-    BUILTIN_DESCRIPTORS, RatSLAMTemplates, VisualGraphDescriptor, load_descriptor)
+    BUILTIN_DESCRIPTORS,
+    RatSLAMTemplates,
+    VisualGraphDescriptor,
+    load_descriptor,
+)
 from analysis.placerec.scoring import PairRule, label_pairs, world_measures
 from baselines.place_recognition import PlaceRecognizer, shifted_similarities
 from baselines.ratslam.local_view import template_errors
-from ratslam2.interface import Pose2
-from ratslam2.setup import CameraSetup, OdometryNoise, SensorSetup
+from ratslam2.core.interface import Pose2
+from ratslam2.core.setup import CameraSetup, OdometryNoise, SensorSetup
 from scenarios.episode import Episode
 
 FORWARD = CameraSetup(64, 48, math.radians(90))

@@ -12,9 +12,9 @@ import pandas as pd  # noqa: E402
 import pytest  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
-from analysis.plots.errors import error_curves, kidnap_steps, plot_axis_error  # noqa: E402
-from analysis.plots.summary import plot_belief, plot_metric_bars  # noqa: E402
-from analysis.tables import summarise  # noqa: E402
+from analysis.report.plots.errors import error_curves, kidnap_steps, plot_axis_error  # noqa: E402
+from analysis.report.plots.summary import plot_belief, plot_metric_bars  # noqa: E402
+from analysis.report.tables import summarise  # noqa: E402
 
 
 def _ax():
@@ -100,7 +100,7 @@ def test_belief_heat_map_places_mass_in_world_coordinates():
 
 
 def test_a_log_error_axis_is_not_stretched_by_an_error_zero_to_rounding():
-    from analysis.plots.errors import bin_steps, log_floor
+    from analysis.report.plots.errors import bin_steps, log_floor
 
     steps = np.arange(100)
     curves = {"good": (steps, np.full((1, 100), 0.02)), "bad": (steps, np.full((1, 100), 3.0)),

@@ -10,11 +10,11 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from analysis import regress
 from analysis.cli import main
-from analysis.estimators import EstimatorSpec
-from analysis.runner import RunSpec, run_many
-from ratslam2.interface import Estimate, Odometry, Sensor, validate_step
+from analysis.gate import regress
+from analysis.run.estimators import EstimatorSpec
+from analysis.run.runner import RunSpec, run_many
+from ratslam2.core.interface import Estimate, Odometry, Sensor, validate_step
 
 
 @dataclass(frozen=True)

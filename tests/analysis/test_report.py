@@ -7,10 +7,10 @@ import re
 
 import numpy as np
 
-from analysis.beliefs import BeliefRecorder
 from analysis.cli import main
-from ratslam2.interface import Estimate, Pose2
-from ratslam2.readouts import GridBelief2D
+from analysis.run.beliefs import BeliefRecorder
+from ratslam2.core.interface import Estimate, Pose2
+from ratslam2.core.readouts import GridBelief2D
 
 
 def _rows():
@@ -76,7 +76,7 @@ def test_report_of_missing_folder_is_a_usage_error(tmp_path, capsys):
 
 
 def test_a_failed_report_leaves_the_previous_one_whole(results_factory, tmp_path, monkeypatch):
-    from analysis import report
+    from analysis.report import document as report
 
     root = results_factory(_rows())
     out = tmp_path / "rep"

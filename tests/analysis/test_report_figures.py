@@ -16,16 +16,16 @@ from matplotlib.collections import PolyCollection  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
 from analysis.cli import main  # noqa: E402
-from analysis.plots.errors import error_curves, plot_axis_error, spans_decades  # noqa: E402
-from analysis.plots.summary import plot_metric_bars, plot_metric_strip  # noqa: E402
-from analysis.plots.trajectories import (  # noqa: E402
+from analysis.report.document import estimator_order, record_order  # noqa: E402
+from analysis.report.markdown import heading_ids, unique_headings  # noqa: E402
+from analysis.report.plots.errors import error_curves, plot_axis_error, spans_decades  # noqa: E402
+from analysis.report.plots.summary import plot_metric_bars, plot_metric_strip  # noqa: E402
+from analysis.report.plots.trajectories import (  # noqa: E402
     covering_limits,
     plot_seed_paths,
     plot_trajectory_panels,
 )
-from analysis.report import estimator_order, record_order  # noqa: E402
-from analysis.report_markdown import heading_ids, unique_headings  # noqa: E402
-from analysis.tables import summarise  # noqa: E402
+from analysis.report.tables import summarise  # noqa: E402
 from scenarios.spec_io import load_spec  # noqa: E402
 
 
@@ -160,7 +160,7 @@ def test_trajectory_panels_one_per_estimator_and_for_no_runs():
 
 
 def test_error_figure_has_a_column_per_sensing_group_with_the_floor_in_each():
-    from analysis.report_figures import error_columns
+    from analysis.report.figures import error_columns
 
     groups = {"odometry": "odometry", "ekf": "odometry + landmarks (ids)",
               "ratslam2": "odometry + camera", "mcl": "odometry + landmarks (ids)"}
@@ -284,7 +284,7 @@ def test_estimators_list_has_no_self_preset_and_no_rest_markup(capsys):
     out = capsys.readouterr().out
     assert "ratslam2:ratslam2" not in out
     assert not re.search(r":[a-z]+:`|``", out)
-    assert plain_text("a :class:`ratslam2.interface.Estimator` b") == "a ratslam2.interface.Estimator b"
+    assert plain_text("a :class:`ratslam2.core.interface.Estimator` b") == "a ratslam2.core.interface.Estimator b"
     assert plain_text(":func:`~a.b.c` and ``mode=\"x\"``") == 'c and mode="x"'
 
 
@@ -297,7 +297,7 @@ def test_scenarios_show_writes_under_results_by_default(tmp_path, monkeypatch, c
 
 
 _USER_MODULE = '''
-from ratslam2.interface import Estimate, Sensor
+from ratslam2.core.interface import Estimate, Sensor
 
 class Mine:
     name = "mine"
@@ -318,7 +318,7 @@ def test_a_user_module_in_the_current_directory_imports_by_its_dotted_path(tmp_p
     import os
     import sys
 
-    from analysis.estimators import parse_estimator
+    from analysis.run.estimators import parse_estimator
 
     package = tmp_path / "r17a_userpkg"
     package.mkdir()
@@ -336,7 +336,7 @@ def test_a_user_module_in_the_current_directory_imports_by_its_dotted_path(tmp_p
 
 
 def test_experiment_error_plot_wraps_the_heading_and_keeps_its_legend_outside():
-    from analysis.plots.slam import plot_error_over_time
+    from analysis.report.plots.slam import plot_error_over_time
 
     steps_df = pd.DataFrame({"config": "c", "seed": [0, 0, 1, 1], "step": [0, 1, 0, 1],
                              "err_x": 0.0, "err_y": 0.0, "mass_at_truth": 0.5,

@@ -4,9 +4,9 @@ world: the ``ratslam2`` preset recovers it, dead reckoning does not."""
 import numpy as np
 import pytest
 
-from analysis.estimators import EstimatorSpec
-from analysis.runner import replay
-from analysis.scoring import score_kidnaps
+from analysis.evaluate.scoring import score_kidnaps
+from analysis.run.estimators import EstimatorSpec
+from analysis.run.runner import replay
 from scenarios.family import load_family
 from scenarios.record import record
 

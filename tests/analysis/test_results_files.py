@@ -7,7 +7,7 @@ import pandas as pd
 import pytest
 
 from analysis.cli import main
-from analysis.results import load_run, load_runs, load_trajectory
+from analysis.run.results import load_run, load_runs, load_trajectory
 
 
 def _rows():

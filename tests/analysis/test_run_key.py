@@ -11,10 +11,10 @@ import pytest
 from synthetic_episode import make_episode
 
 from analysis.cli import main
-from analysis.code_key import code_key, source_files
+from analysis.run.code_key import code_key, source_files
 
 MODULE = '''
-from ratslam2.interface import Estimate, Sensor
+from ratslam2.core.interface import Estimate, Sensor
 from keyed_helper import SCALE
 
 
@@ -95,7 +95,7 @@ def test_a_run_recorded_without_a_code_key_is_run_again(world, capsys):
 
 def test_the_code_key_follows_the_imports_of_project_code_only():
     files = source_files("baselines.ekf")
-    assert {"baselines.ekf", "baselines.models", "ratslam2.se2", "ratslam2.interface"} <= set(files)
+    assert {"baselines.ekf", "baselines.models", "ratslam2.core.se2", "ratslam2.core.interface"} <= set(files)
     assert not any(name.startswith(("analysis", "scenarios", "numpy", "filterpy", "os")) for name in files)
     assert "baselines.mcl" not in files  # another estimator's module is not part of the EKF's key
     assert code_key("baselines.ekf:EKF") == code_key("baselines.ekf:EKF")

@@ -10,11 +10,18 @@ import pandas as pd
 import pytest
 from synthetic_episode import make_episode
 
-from analysis import metrics
-from analysis.estimators import EstimatorSpec
-from analysis.results import RUNS_COLUMNS, TRAJECTORY_COLUMNS, load_run, load_runs, load_trajectory, read_tum
-from analysis.runner import RunSpec, replay, run_many, run_one
-from ratslam2.interface import Estimate, NotResetError, Odometry, Pose2, Sensor
+from analysis.evaluate import metrics
+from analysis.run.estimators import EstimatorSpec
+from analysis.run.results import (
+    RUNS_COLUMNS,
+    TRAJECTORY_COLUMNS,
+    load_run,
+    load_runs,
+    load_trajectory,
+    read_tum,
+)
+from analysis.run.runner import RunSpec, replay, run_many, run_one
+from ratslam2.core.interface import Estimate, NotResetError, Odometry, Pose2, Sensor
 
 ODO = EstimatorSpec("odometry")
 
@@ -224,7 +231,7 @@ def test_a_users_class_name_labels_its_rows(tmp_path, episode_path):
 
 
 def test_each_step_is_validated_once_by_the_runner(monkeypatch):
-    import analysis.runner as runner
+    import analysis.run.runner as runner
 
     calls = []
     original = runner.validate_step
@@ -260,7 +267,7 @@ def _landmark_episode(identities: bool = True):
     """The contract's synthetic world as a recorded Episode (true ids kept in the table)."""
     from dataclasses import replace
 
-    from ratslam2.contract import synthetic_episode
+    from ratslam2.core.contract import synthetic_episode
     from scenarios.episode import Episode
 
     syn = synthetic_episode(60, 2)

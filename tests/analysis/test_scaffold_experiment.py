@@ -8,11 +8,16 @@ import pytest
 
 from analysis.cli import main
 from analysis.experiments import ExperimentArgs
-from analysis.experiments.scaffold import (MODULE_VARIANTS, VH_THETA, run_init, run_modules,
-                                           vectorhash_config)
-from analysis.plots.scaffold import nh_needed_table
-from ratslam2.grid import GridModules
-from ratslam2.scaffold import Scaffold, ScaffoldConfig, init_w_hg, sparse_active_fraction
+from analysis.experiments.scaffold import (
+    MODULE_VARIANTS,
+    VH_THETA,
+    run_init,
+    run_modules,
+    vectorhash_config,
+)
+from analysis.report.plots.scaffold import nh_needed_table
+from ratslam2.model.grid import GridModules
+from ratslam2.model.scaffold import Scaffold, ScaffoldConfig, init_w_hg, sparse_active_fraction
 
 REQUIRED = {"modules", "init", "n_h", "n_patterns", "frac_recovered", "mean_abs_h_error",
             "active_fraction", "run"}

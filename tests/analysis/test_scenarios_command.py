@@ -8,7 +8,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from analysis.cli import main  # noqa: E402
-from analysis.plots.arena import plot_arena, plot_episode, plot_trajectory  # noqa: E402
+from analysis.report.plots.arena import plot_arena, plot_episode, plot_trajectory  # noqa: E402
 from scenarios.record import episode_for, setup_for  # noqa: E402
 from scenarios.spec import DEFAULT_SCENARIOS  # noqa: E402
 from scenarios.spec_io import load_spec  # noqa: E402

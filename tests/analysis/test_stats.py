@@ -8,7 +8,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from analysis import stats
+from analysis.evaluate import stats
 
 
 def test_bootstrap_interval_matches_the_normal_interval_of_a_mean():

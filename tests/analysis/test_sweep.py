@@ -11,9 +11,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from analysis import sweep
-from analysis.runner import run_one
-from ratslam2.interface import Estimate, Pose2, Sensor, validate_step
+from analysis.run import sweep
+from analysis.run.runner import run_one
+from ratslam2.core.interface import Estimate, Pose2, Sensor, validate_step
 
 
 @dataclass(frozen=True)
@@ -168,7 +168,7 @@ def test_grid_file_resolves_episode_paths_relative_to_itself(tiny_episodes, tmp_
 def test_report_grid_ships_and_names_the_report_parameters():
     from importlib import resources
 
-    from ratslam2.config import load_toml
+    from ratslam2.core.config import load_toml
 
     data = load_toml(resources.files("analysis") / "sweeps" / "report-grid.toml")
     names = set()
@@ -256,7 +256,7 @@ def test_grid_params_reach_the_estimator(tiny_episodes, tmp_path):
 
 def test_local_pool_and_dask_cluster_give_identical_tables(tiny_episodes, tmp_path):
     distributed = pytest.importorskip("distributed")
-    from analysis.tables import summarise
+    from analysis.report.tables import summarise
 
     grid = _grid(tiny_episodes, gains=(0.95, 1.05), seeds=(0, 1))
     local = sweep.run_sweep(grid, tmp_path / "local", executor="local", workers=2, progress=False)

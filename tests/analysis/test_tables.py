@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from analysis import tables
+from analysis.report import tables
 
 
 def _runs() -> pd.DataFrame:
@@ -146,7 +146,7 @@ def test_missing_column_is_a_clear_error():
 
 # ------------------------------------------------------------------ scenario families
 
-from analysis import family_tables  # noqa: E402
+from analysis.report import family_tables  # noqa: E402
 
 
 def _family_runs(n_worlds: int = 12) -> pd.DataFrame:
@@ -268,7 +268,7 @@ def test_world_columns_are_derived_from_the_scenario_when_missing(monkeypatch):
 
 
 def test_a_family_table_of_two_worlds_carries_the_power_note(tmp_path):
-    from analysis import stats
+    from analysis.evaluate import stats
 
     runs = _family_runs(n_worlds=2)  # 'good' beats 'bad' by 0.5 m on both worlds
     paths = family_tables.write_family_tables(runs, tmp_path, estimators=["good", "bad", "twin"])

@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-from ratslam2.contract import synthetic_episode
+from ratslam2.core.contract import synthetic_episode
 
 
 def panel_colours(n_panels: int = 48, seed: int = 0) -> np.ndarray:
@@ -45,10 +45,10 @@ def render(pose, colours: np.ndarray, arena: float = 10.0, width: int = 32, heig
 
 
 def camera_episode(n_steps: int, seed: int, colours: np.ndarray, **kwargs):
-    """:func:`ratslam2.contract.synthetic_episode` with a rendered view of the true pose each step."""
+    """:func:`ratslam2.core.contract.synthetic_episode` with a rendered view of the true pose each step."""
     from dataclasses import replace
 
-    from ratslam2.setup import CameraSetup
+    from ratslam2.core.setup import CameraSetup
 
     ep = synthetic_episode(n_steps, seed, camera=CameraSetup(32, 24, math.radians(90.0)), **kwargs)
     steps = tuple(replace(s, image=render(ep.truth[k], colours)) for k, s in enumerate(ep.steps))

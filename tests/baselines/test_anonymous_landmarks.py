@@ -5,15 +5,15 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from analysis.metrics import association_scores
+from analysis.evaluate.metrics import association_scores
 from baselines.association import AssociationConfig
 from baselines.ekf import EKF, EKFConfig
 from baselines.factor_graph import FactorGraph, FactorGraphConfig
 from baselines.mcl import MCL, MCLConfig, associated_log_likelihood, log_likelihood
 from baselines.models import NoiseConfig
-from ratslam2.contract import feed, synthetic_episode
-from ratslam2.interface import Sensor
-from ratslam2.setup import LandmarkSensorSetup
+from ratslam2.core.contract import feed, synthetic_episode
+from ratslam2.core.interface import Sensor
+from ratslam2.core.setup import LandmarkSensorSetup
 
 NOMINAL = NoiseConfig(motion_noise_scale=1.0, turn_translation_sigma=0.0, turn_rotation_sigma=0.0)
 
@@ -128,7 +128,7 @@ def test_landmark_sensor_setup_defaults_to_identities():
 def test_factor_graph_gates_with_the_pose_landmark_correlation_under_large_drift():
     # noisy odometry: the pose and the landmarks it placed are uncertain together; gating on
     # their separate marginals (no correlation) pairs only about 90 % of these readings right
-    from ratslam2.setup import OdometryNoise
+    from ratslam2.core.setup import OdometryNoise
 
     ep = synthetic_episode(200, 1, n_landmarks=12, odometry_noise=OdometryNoise(0.01, 0.1, 0.01, 0.05, 0.05))
     _, assigned, truth = _run(FactorGraph(replace(FactorGraph.presets["nn"], noise=NOMINAL)), ep)

@@ -19,8 +19,8 @@ from baselines.association import (
     nearest_neighbour,
     unassigned_kind,
 )
-from ratslam2.interface import Sensor
-from ratslam2.setup import LandmarkSensorSetup, SensorSetup
+from ratslam2.core.interface import Sensor
+from ratslam2.core.setup import LandmarkSensorSetup, SensorSetup
 
 
 def test_mahalanobis_table_and_nearest_neighbour_on_a_hand_computed_case():

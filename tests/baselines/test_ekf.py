@@ -8,10 +8,10 @@ from scipy.stats import chi2
 
 from baselines import models
 from baselines.ekf import EKF, EKFConfig, _SlamEKF, mahalanobis_squared, range_bearing_residual
-from ratslam2 import se2
-from ratslam2.angles import angle_diff, wrap_angle
-from ratslam2.contract import synthetic_episode
-from ratslam2.interface import LandmarkObservation, NotResetError, Odometry, Pose2, Step
+from ratslam2.core import se2
+from ratslam2.core.angles import angle_diff, wrap_angle
+from ratslam2.core.contract import synthetic_episode
+from ratslam2.core.interface import LandmarkObservation, NotResetError, Odometry, Pose2, Step
 
 
 def _numeric_jacobian(f, x, eps=1e-6, angle_rows=()):

@@ -9,11 +9,16 @@ import pytest
 from gtsam.symbol_shorthand import L, X
 
 from baselines.ekf import EKF
-from baselines.factor_graph import FactorGraph, FactorGraphConfig, body_to_world_covariance, pose_from_landmarks
+from baselines.factor_graph import (
+    FactorGraph,
+    FactorGraphConfig,
+    body_to_world_covariance,
+    pose_from_landmarks,
+)
 from baselines.models import observation_model
-from ratslam2.angles import wrap_angle
-from ratslam2.contract import synthetic_episode
-from ratslam2.interface import NotResetError, Odometry, Pose2, Step
+from ratslam2.core.angles import wrap_angle
+from ratslam2.core.contract import synthetic_episode
+from ratslam2.core.interface import NotResetError, Odometry, Pose2, Step
 
 
 @pytest.mark.parametrize("preset", ["default", "robust"])

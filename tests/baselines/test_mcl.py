@@ -17,9 +17,9 @@ from baselines.mcl import (
     systematic_resample,
     weighted_pose,
 )
-from ratslam2.angles import angle_diff
-from ratslam2.contract import synthetic_episode
-from ratslam2.interface import NotResetError, Odometry, Pose2, Step
+from ratslam2.core.angles import angle_diff
+from ratslam2.core.contract import synthetic_episode
+from ratslam2.core.interface import NotResetError, Odometry, Pose2, Step
 
 
 @pytest.mark.parametrize("seed", range(6))

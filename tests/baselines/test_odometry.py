@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from baselines.odometry import DeadReckoning, DeadReckoningConfig, compose_covariance
-from ratslam2.interface import Estimator, NotResetError, Odometry, Pose2, Step
-from ratslam2.setup import OdometryNoise, SensorSetup
+from ratslam2.core.interface import Estimator, NotResetError, Odometry, Pose2, Step
+from ratslam2.core.setup import OdometryNoise, SensorSetup
 
 SETUP = SensorSetup(
     dt=0.1,

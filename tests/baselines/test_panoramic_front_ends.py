@@ -7,8 +7,8 @@ import numpy as np
 from baselines.place_recognition import PlaceRecognitionConfig, PlaceRecognizer
 from baselines.ratslam import RatSLAM
 from baselines.ratslam.local_view import template_errors
-from ratslam2.interface import Odometry, Pose2, Step
-from ratslam2.setup import CameraSetup, SensorSetup
+from ratslam2.core.interface import Odometry, Pose2, Step
+from ratslam2.core.setup import CameraSetup, SensorSetup
 
 H, W = 12, 64  # a panorama strip: 64 columns over 360 degrees
 

@@ -7,7 +7,11 @@ import numpy as np
 import pytest
 from rendered_views import panel_colours, render
 
-from baselines.place_recognition import PlaceRecognitionConfig, PlaceRecognizer, shifted_similarities
+from baselines.place_recognition import (
+    PlaceRecognitionConfig,
+    PlaceRecognizer,
+    shifted_similarities,
+)
 
 FOV = math.radians(90.0)
 

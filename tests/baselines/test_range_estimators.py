@@ -8,14 +8,14 @@ from baselines.range_ekf import RangeEKF, RangeEKFConfig
 from baselines.range_graph import RangeGraph, RangeGraphConfig
 from baselines.range_mcl import RangeMCL, RangeMCLConfig, range_log_likelihood
 from baselines.range_models import trilaterate
-from ratslam2 import se2
-from ratslam2.interface import (
+from ratslam2.core import se2
+from ratslam2.core.interface import (
     Odometry,
     Pose2,
     RangeObservation,
     Step,
 )
-from ratslam2.setup import OdometryNoise, RangeSensorSetup, SensorSetup
+from ratslam2.core.setup import OdometryNoise, RangeSensorSetup, SensorSetup
 
 BEACONS = {0: (-6.0, -6.0), 1: (7.0, -5.0), 5: (6.0, 8.0), 6: (-7.0, 6.0)}
 NOISE = OdometryNoise(translation_floor=0.005, rotation_floor=0.002)

@@ -6,14 +6,14 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from analysis.estimators import EstimatorSpec
-from analysis.metrics import ate
+from analysis.evaluate.metrics import ate
+from analysis.run.estimators import EstimatorSpec
 from baselines.odometry import DeadReckoning
 from baselines.ratslam import RatSLAM, RatSLAMConfig
-from ratslam2.config import from_mapping
-from ratslam2.contract import synthetic_episode
-from ratslam2.interface import NotResetError, Odometry, Step
-from ratslam2.setup import CameraSetup
+from ratslam2.core.config import from_mapping
+from ratslam2.core.contract import synthetic_episode
+from ratslam2.core.interface import NotResetError, Odometry, Step
+from ratslam2.core.setup import CameraSetup
 
 
 def test_step_before_reset_raises_not_reset_error():

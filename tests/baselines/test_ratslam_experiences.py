@@ -13,7 +13,7 @@ from baselines.ratslam.experiences import (
     ExperienceConfig,
     Experiences,
 )
-from ratslam2 import se2
+from ratslam2.core import se2
 
 DIMS = (21, 36)
 

@@ -80,7 +80,7 @@ def test_bad_local_view_settings_are_one_line_errors(field, value, message):
 
 
 def test_colour_templates_tell_apart_views_that_look_alike_in_grey():
-    from ratslam2.senses import grey
+    from ratslam2.core.images import grey
 
     red = np.zeros((48, 64, 3), dtype=np.uint8)
     red[..., 0] = 200

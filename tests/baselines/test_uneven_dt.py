@@ -15,9 +15,9 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from ratslam2.core.contract import feed, synthetic_episode
+from ratslam2.core.interface import Odometry, Step
 from tests.builtin_cases import builtin_cases, small_builder
-from ratslam2.contract import feed, synthetic_episode
-from ratslam2.interface import Odometry, Step
 
 N_STEPS = 30
 

@@ -10,10 +10,10 @@ from rendered_views import camera_episode, panel_colours
 from baselines.odometry import DeadReckoning
 from baselines.place_recognition import PlaceRecognitionConfig
 from baselines.visual_graph import ClosureConfig, VisualGraph, VisualGraphConfig
-from ratslam2.config import from_mapping
-from ratslam2.contract import synthetic_episode
-from ratslam2.interface import NotResetError, Odometry, Pose2, Step
-from ratslam2.setup import OdometryNoise, SensorSetup
+from ratslam2.core.config import from_mapping
+from ratslam2.core.contract import synthetic_episode
+from ratslam2.core.interface import NotResetError, Odometry, Pose2, Step
+from ratslam2.core.setup import OdometryNoise, SensorSetup
 
 NOISY = OdometryNoise(0.01, 0.05, 0.005, 0.05, 0.03)
 # the synthetic loop is 116 steps a lap (29 a side): a wake of 10 views, runs of 3

@@ -7,8 +7,8 @@ import math
 
 import numpy as np
 
-from ratslam2.interface import Odometry, Pose2, Step
-from ratslam2.setup import CameraSetup, OdometryNoise, SensorSetup
+from ratslam2.core.interface import Odometry, Pose2, Step
+from ratslam2.core.setup import CameraSetup, OdometryNoise, SensorSetup
 
 SIDE = 6.0  # m, the circuit's side
 SPEED = 0.1  # m per step

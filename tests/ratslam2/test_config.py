@@ -5,7 +5,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from ratslam2.config import (
+from ratslam2.core.config import (
     check_bool,
     check_choice,
     check_finite,

@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from ratslam2.angles import circular_mean as angular_mean
-from ratslam2.grid import GridModules, crt_combine, parse_modules
+from ratslam2.core.angles import circular_mean as angular_mean
+from ratslam2.model.grid import GridModules, crt_combine, parse_modules
 
 CONFIGS = [((5,), (7,), (3,)), ((3, 5), (4, 7)), ((3, 3, 3), (4, 4, 4)), ((5, 7, 3), (8, 9, 4))]
 
@@ -165,7 +165,7 @@ def test_crt_mean_ignores_the_ghost_peaks_of_two_cell_states():
     # position 16.5 cells in modules of 5 and 8: the modules' local means are 1.5 and 0.5, and
     # the product marginal of (0.5, 0.5) states has four equal peaks (16, 17, 32, 1); only 16.5
     # is consistent with both phases
-    from ratslam2.grid import crt_mean, full_range_marginal
+    from ratslam2.model.grid import crt_mean, full_range_marginal
 
     m5 = np.zeros(5)
     m5[[1, 2]] = 0.5
@@ -178,7 +178,7 @@ def test_crt_mean_ignores_the_ghost_peaks_of_two_cell_states():
 
 
 def test_full_range_marginal_with_precomputed_indices_is_the_same():
-    from ratslam2.grid import full_range_marginal
+    from ratslam2.model.grid import full_range_marginal
 
     mods = GridModules(((3, 4, 5), (4, 5, 7)))
     rng = np.random.default_rng(2)
@@ -189,7 +189,7 @@ def test_full_range_marginal_with_precomputed_indices_is_the_same():
 
 
 def test_module_marginals_and_certainty_of_a_known_state():
-    from ratslam2.grid import certainty, module_marginals
+    from ratslam2.model.grid import certainty, module_marginals
 
     state = np.zeros((4, 5, 6))
     state[1, 2, 3] = 0.6

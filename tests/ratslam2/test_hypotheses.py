@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from ratslam2.hypotheses import Hypotheses, HypothesesConfig, near_nodes
-from ratslam2.interface import Pose2
-from ratslam2.slam import RatSLAM2
+from ratslam2.core.interface import Pose2
+from ratslam2.model.hypotheses import Hypotheses, HypothesesConfig, near_nodes
+from ratslam2.model.slam import RatSLAM2
 from tests.ratslam2 import synthetic_views as world
 
 LAP = int(round(4 * world.SIDE / world.SPEED))
@@ -119,8 +119,8 @@ def test_a_node_the_gate_allows_but_the_heading_window_excludes_is_proposed():
     truth = world.circuit(LAP + 10)
     steps = world.steps(truth, Pose2(1.0, 1.0, 0.0), {}, np.random.default_rng(4))
     est, _, _, _ = _run(steps, truth)
-    from ratslam2.interface import Odometry
-    from ratslam2.map_loop import map_update
+    from ratslam2.core.interface import Odometry
+    from ratslam2.model.map_loop import map_update
 
     run = est._run
     m = run.tracker.map

@@ -3,8 +3,15 @@
 import numpy as np
 import pytest
 
-from ratslam2.contract import synthetic_episode
-from ratslam2.interface import Estimate, LandmarkObservation, Pose2, Sensor, Step, restrict_step
+from ratslam2.core.contract import synthetic_episode
+from ratslam2.core.interface import (
+    Estimate,
+    LandmarkObservation,
+    Pose2,
+    Sensor,
+    Step,
+    restrict_step,
+)
 
 
 def _step_with_landmarks():

@@ -1,4 +1,4 @@
-"""Hippocampal-sensory learners (ratslam2.memory, ratslam2.pseudoinverse): exact recall where
+"""Hippocampal-sensory learners (ratslam2.model.memory, ratslam2.model.pseudoinverse): exact recall where
 promised, closed forms, the Greville/OPIUM recursion against direct references, validation."""
 
 import math
@@ -7,14 +7,14 @@ import numpy as np
 import pytest
 from scipy.stats import norm
 
-from ratslam2.memory import (
+from ratslam2.model.memory import (
     KINDS,
     Learner,
     MemoryConfig,
     make_learner,
     rectified_normal_mean,
 )
-from ratslam2.pseudoinverse import (
+from ratslam2.model.pseudoinverse import (
     AnalyticPinvLearner,
     IterativePinvLearner,
     greville_update,
@@ -324,7 +324,7 @@ def test_float32_option_keeps_its_dtype_and_agrees_with_float64(kind):
 
 
 def test_config_loads_from_a_toml_table():
-    from ratslam2.config import from_mapping
+    from ratslam2.core.config import from_mapping
 
     cfg = from_mapping(MemoryConfig, {"kind": "iterative-pinv", "forgetting": True, "epsilon_sh": 0.2})
     assert cfg == MemoryConfig(kind="iterative-pinv", forgetting=True, epsilon_sh=0.2)
@@ -334,7 +334,7 @@ def test_config_loads_from_a_toml_table():
 
 def test_hippocampal_mean_is_exact_for_the_mean_init():
     # pre-activation = sum of M entries N(mu, sigma^2): exactly normal, so h-bar is exact.
-    from ratslam2.memory import hippocampal_mean
+    from ratslam2.model.memory import hippocampal_mean
 
     rng = np.random.default_rng(17)
     m, mu, sigma, theta = 2, -0.4, 0.8, 0.1
@@ -345,7 +345,7 @@ def test_hippocampal_mean_is_exact_for_the_mean_init():
 
 def test_hippocampal_mean_of_sparse_init_uses_the_normal_approximation():
     # ERRATA 2: the true law has an atom at 0, so the closed form is only the approximation's mean.
-    from ratslam2.memory import hippocampal_mean
+    from ratslam2.model.memory import hippocampal_mean
 
     m, gamma, theta = 2, 0.1, 0.573
     rng = np.random.default_rng(18)
@@ -371,7 +371,7 @@ def test_without_learn_views_w_hs_is_the_same_and_no_view_can_be_recalled(kind):
 
 
 def test_learn_views_off_is_refused_for_the_grid_loop():
-    from ratslam2.slam_config import RatSLAM2Config
+    from ratslam2.model.slam_config import RatSLAM2Config
 
     with pytest.raises(ValueError, match="learn_views"):
         RatSLAM2Config(memory=MemoryConfig(learn_views=False))

@@ -1,12 +1,12 @@
-"""Comparing panoramic views over circular column shifts (ratslam2.panorama, ExperienceMap)."""
+"""Comparing panoramic views over circular column shifts (ratslam2.core.panorama, ExperienceMap)."""
 
 import math
 
 import numpy as np
 
-from ratslam2.experience import ExperienceMap, ExperienceMapConfig
-from ratslam2.panorama import best_roll, is_panoramic, roll_similarity_matrix
-from ratslam2.setup import CameraSetup
+from ratslam2.core.experience_map import ExperienceMap, ExperienceMapConfig
+from ratslam2.core.panorama import best_roll, is_panoramic, roll_similarity_matrix
+from ratslam2.core.setup import CameraSetup
 
 
 def _brute(query, stored):
@@ -71,9 +71,9 @@ def test_experience_map_compares_panoramic_views_at_any_heading():
 def test_ratslam2_compares_views_over_rolls_only_with_a_panorama():
     from dataclasses import replace
 
-    from ratslam2.interface import Pose2
-    from ratslam2.setup import SensorSetup
-    from ratslam2.slam import RatSLAM2
+    from ratslam2.core.interface import Pose2
+    from ratslam2.core.setup import SensorSetup
+    from ratslam2.model.slam import RatSLAM2
 
     base = RatSLAM2.presets["default"]
     cfg = replace(base, scaffold=replace(base.scaffold, modules=((4, 4, 4), (5, 5, 5)), n_h=200))

@@ -1,8 +1,8 @@
-"""ratslam2.paths: no name can make a path leave its folder."""
+"""ratslam2.core.paths: no name can make a path leave its folder."""
 
 import pytest
 
-from ratslam2.paths import MAX_NAME, inside, safe_name
+from ratslam2.core.paths import MAX_NAME, inside, safe_name
 
 HOSTILE = ["../../../../elsewhere/x", "/etc/passwd", "..", ".", "", "a/../../b", "C:\\x\\y",
            "name\x00with-nul", "..hidden", "x" * 500, "тест", "a b", "-.-"]

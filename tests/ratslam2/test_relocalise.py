@@ -4,9 +4,9 @@ import math
 
 import numpy as np
 
-from ratslam2.interface import Odometry
-from ratslam2.relocalise import KidnapDetector, contradiction
-from ratslam2.slam_config import RelocalisationConfig
+from ratslam2.core.interface import Odometry
+from ratslam2.model.relocalise import KidnapDetector, contradiction
+from ratslam2.model.slam_config import RelocalisationConfig
 
 CFG = RelocalisationConfig(enabled=True, steps=3, patience=2, consistency=0.5, consistency_heading=0.6)
 

@@ -6,12 +6,12 @@ import numpy as np
 import pytest
 from scipy import special
 
-from ratslam2.grid import GridModules
-from ratslam2.scaffold import (
+from ratslam2.model.grid import GridModules
+from ratslam2.model.scaffold import (
     Scaffold,
     ScaffoldConfig,
-    dense_pinv_w_gh,
     denoise,
+    dense_pinv_w_gh,
     hippocampal_state,
     init_w_hg,
     mean_active_fraction,

@@ -1,8 +1,8 @@
-"""ratslam2.se2 against a direct matrix computation and finite differences."""
+"""ratslam2.core.se2 against a direct matrix computation and finite differences."""
 
 import numpy as np
 
-from ratslam2 import se2
+from ratslam2.core import se2
 
 
 def _matrix(p):
@@ -50,7 +50,7 @@ def test_jacobians_match_finite_differences():
 def test_split_run_seed_matches_the_documented_spawn_and_rejects_bad_seeds():
     import pytest
 
-    from ratslam2.seeds import split_run_seed
+    from ratslam2.core.seeds import split_run_seed
 
     seeds = split_run_seed(7)
     direct = np.random.SeedSequence(7).spawn(3)

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from ratslam2.seeds import split_run_seed
+from ratslam2.core.seeds import split_run_seed
 
 
 def _draws(seeds):

@@ -3,13 +3,12 @@
 import numpy as np
 import pytest
 
-from ratslam2.senses import (
+from ratslam2.core.images import area_matrix, grey
+from ratslam2.model.senses import (
     Senses,
     SensesConfig,
-    area_matrix,
     downsample,
     fit_whitening,
-    grey,
     normalise,
 )
 

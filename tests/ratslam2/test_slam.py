@@ -6,15 +6,15 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from ratslam2.config import from_mapping
-from ratslam2.contract import check_estimator
-from ratslam2.experience import ExperienceMapConfig
-from ratslam2.interface import NotResetError, Odometry, Pose2, Step
-from ratslam2.policy import merge_beliefs
-from ratslam2.senses import SensesConfig
-from ratslam2.setup import CameraSetup, OdometryNoise, SensorSetup
-from ratslam2.slam import RatSLAM2
-from ratslam2.slam_config import (
+from ratslam2.core.config import from_mapping
+from ratslam2.core.contract import check_estimator
+from ratslam2.core.experience_map import ExperienceMapConfig
+from ratslam2.core.interface import NotResetError, Odometry, Pose2, Step
+from ratslam2.core.setup import CameraSetup, OdometryNoise, SensorSetup
+from ratslam2.model.policy import merge_beliefs
+from ratslam2.model.senses import SensesConfig
+from ratslam2.model.slam import RatSLAM2
+from ratslam2.model.slam_config import (
     AttractorConfig,
     BeliefConfig,
     PolicyConfig,
@@ -332,7 +332,7 @@ def test_multiplicative_merge_keeps_the_prediction_tail_where_the_recall_is_zero
     # zero on about half the cells, and a recall that is zero at the new cell but not at the old
     # one (the place the last view was stored at) moves the belief back there. With argmax
     # (exact zeros) the product has no mass and the prediction is kept.
-    from ratslam2.dynamics import ratshift, smooth
+    from ratslam2.model.dynamics import ratshift, smooth
 
     one_hot = np.zeros((5, 5, 5))
     one_hot[2, 0, 0] = 1.0

@@ -6,8 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from ratslam2.interface import Pose2
-from ratslam2.setup import CameraSetup
+from ratslam2.core.interface import Pose2
+from ratslam2.core.setup import CameraSetup
 from scenarios.appearance import Appearance, floor_texture, surface_texture
 from scenarios.bullet import connect
 from scenarios.family import load_family, parse_world_ref, world_ref

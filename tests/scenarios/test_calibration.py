@@ -6,7 +6,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from ratslam2.setup import OdometryNoise
+from ratslam2.core.setup import OdometryNoise
 from scenarios.calibration import calibrate_odometry, course_spec, fit_noise
 from scenarios.odometry_model import load_calibration, save_calibration
 from scenarios.record import setup_for

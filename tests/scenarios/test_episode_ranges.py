@@ -5,9 +5,16 @@ import json
 import numpy as np
 import pytest
 
-from ratslam2.interface import Pose2, RangeObservation
-from ratslam2.setup import RangeSensorSetup, SensorSetup
-from scenarios.episode import Episode, content_checksum, load_arrays, save_arrays, setup_from_dict, setup_to_dict
+from ratslam2.core.interface import Pose2, RangeObservation
+from ratslam2.core.setup import RangeSensorSetup, SensorSetup
+from scenarios.episode import (
+    Episode,
+    content_checksum,
+    load_arrays,
+    save_arrays,
+    setup_from_dict,
+    setup_to_dict,
+)
 
 
 def _episode(ranges=None):

@@ -8,8 +8,7 @@ import pytest
 from scenarios.family import list_families, load_family, parse_world_ref, world_ref
 from scenarios.record import record
 from scenarios.route import Forward, Turn, Waypoints, route_step_bounds
-from scenarios.spec import ScenarioSpec
-from scenarios.spec import spec_to_dict
+from scenarios.spec import ScenarioSpec, spec_to_dict
 from scenarios.spec_io import load_spec, spec_to_toml
 
 SMALL = """

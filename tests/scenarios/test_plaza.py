@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 from scipy.io import loadmat
 
-from ratslam2 import se2
-from ratslam2.angles import angle_diff
+from ratslam2.core import se2
+from ratslam2.core.angles import angle_diff
 from scenarios import plaza
 from scenarios.record import episode_for
 

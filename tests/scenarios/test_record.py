@@ -8,9 +8,9 @@ import sys
 import numpy as np
 import pytest
 
-from ratslam2.angles import angle_diff
-from ratslam2.interface import Pose2
-from ratslam2.setup import OdometryNoise
+from ratslam2.core.angles import angle_diff
+from ratslam2.core.interface import Pose2
+from ratslam2.core.setup import OdometryNoise
 from scenarios.episode import Episode
 from scenarios.record import cache_path, episode_for, record, setup_for
 from scenarios.robot import HUSKY_EFFECTIVE_TRACK, HUSKY_TRACK

@@ -9,8 +9,18 @@ import pytest
 
 pytest.importorskip("rosbags")
 
-from bag_writer import (KINDS, OFFSET, SPEED, TURN_RATE, marker_array, odometry, stream,  # noqa: E402
-                        stream_topics, typestore, write_bag)
+from bag_writer import (  # noqa: E402
+    KINDS,
+    OFFSET,
+    SPEED,
+    TURN_RATE,
+    marker_array,
+    odometry,
+    stream,
+    stream_topics,
+    typestore,
+    write_bag,
+)
 
 from scenarios.episode import Episode  # noqa: E402
 from scenarios.rosbag import BagImportConfig, BagTopics, bag_topics, read_bag  # noqa: E402

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from ratslam2.interface import Pose2
+from ratslam2.core.interface import Pose2
 from scenarios.bullet import connect
 from scenarios.sensors import landmark_candidates, render_camera, sense_landmarks
 from scenarios.spec import CameraSpec, Clutter, Landmark, LandmarkSensorSpec, StartPose, WorldSpec

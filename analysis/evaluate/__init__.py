@@ -1,0 +1,1 @@
+"""Evaluating runs: the metrics, kidnap scoring, sensing groups, statistics over worlds."""

@@ -1,0 +1,365 @@
+"""The contract every estimator must honour, as a function users can call on their own estimator.
+
+:func:`check_estimator` plays the role of scikit-learn's ``check_estimator`` or Gymnasium's
+``check_env``: it resets an estimator on a small synthetic world and steps it with every kind of
+:class:`~ratslam2.core.interface.Step` (odometry only, landmarks, an image, no landmarks, a landmark
+that is not on the map), handing each step over as the runner does: validated once
+(:func:`~ratslam2.core.interface.validate_step`) and restricted to the sensors in the estimator's
+``uses`` (:func:`~ratslam2.core.interface.restrict_step`). It checks that
+
+- ``name`` is a non-empty string and ``uses`` a frozenset of :class:`~ratslam2.core.interface.Sensor`;
+- ``step`` before the first ``reset`` raises :class:`~ratslam2.core.interface.NotResetError`;
+- every step returns an :class:`~ratslam2.core.interface.Estimate` with a finite pose, a heading in
+  (-pi, pi], a covariance that is None or a finite, symmetric, positive semi-definite 3×3 matrix,
+  ``info`` values that are finite numbers, and ``associations`` (where given) one per landmark
+  reading the estimator was handed;
+- the same seed gives the same estimates bit for bit (on a reset of the same instance, a fresh
+  instance, and with an ``int`` or a :class:`numpy.random.SeedSequence`).
+
+Malformed steps never reach an estimator (the runner's :func:`~ratslam2.core.interface.validate_step`
+rejects them), so an estimator need not check its input.
+
+:func:`family_problems` checks a registered class against
+:class:`~ratslam2.core.interface.EstimatorFamily` (``name``, ``uses``, ``config_class``, ``presets``);
+the registry calls it when it loads a class.
+
+:func:`synthetic_episode` makes the synthetic world: a true trajectory, odometry corrupted by the
+nominal :class:`~ratslam2.core.setup.OdometryNoise`, and range-bearing readings of a landmark map
+with the :class:`~ratslam2.core.setup.LandmarkSensorSetup` noise, limits and field of view. It is
+public so tests and benchmarks can drive estimators without a simulator.
+
+This module imports only numpy, :mod:`ratslam2.core.angles`, :mod:`ratslam2.core.interface` and
+:mod:`ratslam2.core.setup`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+from ratslam2.core.angles import wrap_angle
+from ratslam2.core.interface import (
+    Estimate,
+    Estimator,
+    LandmarkObservation,
+    NotResetError,
+    Odometry,
+    Pose2,
+    Sensor,
+    Step,
+    restrict_step,
+    validate_step,
+)
+from ratslam2.core.setup import CameraSetup, LandmarkSensorSetup, OdometryNoise, SensorSetup
+
+__all__ = [
+    "ContractError",
+    "SyntheticEpisode",
+    "synthetic_episode",
+    "check_estimator",
+    "feed",
+    "family_problems",
+]
+
+
+class ContractError(AssertionError):
+    """An estimator broke the contract; the message names the check and what was seen."""
+
+
+@dataclass(frozen=True, eq=False)
+class SyntheticEpisode:
+    """A synthetic run: what the estimator sees (setup, start, steps) and the truth.
+
+    ``truth`` has shape ``(n_steps, 3)``: the true pose after each step.
+    """
+
+    setup: SensorSetup
+    initial_pose: Pose2
+    steps: tuple[Step, ...]
+    truth: np.ndarray
+
+
+def synthetic_episode(
+    n_steps: int = 60,
+    seed: int = 0,
+    *,
+    arena: float = 10.0,
+    n_landmarks: int = 12,
+    speed: float = 0.2,
+    odometry_noise: OdometryNoise | None = None,
+    landmark_sensor: LandmarkSensorSetup | None = None,
+    camera: CameraSetup | None = None,
+    kidnap_at: int | None = None,
+    kidnap_pose: Pose2 | None = None,
+) -> SyntheticEpisode:
+    """A robot driving laps of a rounded square in a square arena with point landmarks.
+
+    Parameters
+    ----------
+    n_steps : int
+        Number of steps (>= 1), one per second.
+    seed : int
+        Seeds the landmark layout and all noise (one ``numpy.random.Generator``).
+    arena : float
+        Side of the square arena ``[0, arena]^2`` in metres.
+    n_landmarks : int
+        Landmarks scattered uniformly in the arena (ids ``0 .. n_landmarks - 1``).
+    speed : float
+        Forward speed in m per step.
+    odometry_noise, landmark_sensor, camera
+        The nominal sensors (defaults: a few per cent odometry noise, a 4 m, 270 degree range-
+        bearing sensor, a 16×12 camera). The noise actually applied equals the nominal noise.
+    kidnap_at : int, optional
+        Index of the step before which the robot is teleported to ``kidnap_pose``; that step
+        carries no odometry for the jump.
+    kidnap_pose : Pose2, optional
+        Where the robot is put (default: the opposite corner of the loop, turned by pi).
+    """
+    if n_steps < 1:
+        raise ValueError(f"n_steps must be >= 1, got {n_steps}")
+    rng = np.random.default_rng(seed)
+    noise = odometry_noise or OdometryNoise(0.005, 0.03, 0.003, 0.02, 0.01)
+    sensor = landmark_sensor or LandmarkSensorSetup(4.0, 1.5 * math.pi, 0.05, 0.02)
+    camera = camera or CameraSetup(16, 12, math.radians(90.0))
+    lm = rng.uniform(0.05 * arena, 0.95 * arena, size=(n_landmarks, 2))
+    setup = SensorSetup(
+        dt=1.0,
+        bounds=(0.0, 0.0, arena, arena),
+        odometry_noise=noise,
+        landmark_sensor=sensor,
+        camera=camera,
+        landmark_map={i: (float(p[0]), float(p[1])) for i, p in enumerate(lm)},
+    )
+    # A square loop with margin m, turning at the corners: straight runs, then a 90 degree arc.
+    margin = 0.25 * arena
+    side = arena - 2 * margin
+    start = Pose2(margin, margin, 0.0)
+    steps_per_side = max(1, int(round(side / speed)))
+    turn_steps = 4
+    pattern = [(speed, 0.0)] * steps_per_side + [(0.5 * speed, (math.pi / 2) / turn_steps)] * turn_steps
+    pose = start
+    steps: list[Step] = []
+    truth = np.empty((n_steps, 3))
+    for k in range(n_steps):
+        dx, dth = pattern[k % len(pattern)]
+        true_u = Odometry(dx, 0.0, dth)
+        if kidnap_at is not None and k == kidnap_at:
+            pose = kidnap_pose or Pose2(arena - margin, arena - margin, math.pi)
+            measured = Odometry(0.0, 0.0, 0.0)
+        else:
+            pose = pose.compose(true_u)
+            sig = noise.sigmas(dx, 0.0, dth)
+            e = rng.normal(size=3) * sig
+            measured = Odometry(dx + e[0], e[1], dth + e[2])
+        truth[k] = pose.as_array()
+        d = lm - truth[k, :2]
+        rng_true = np.hypot(d[:, 0], d[:, 1])
+        bearing_true = wrap_angle(np.arctan2(d[:, 1], d[:, 0]) - truth[k, 2])
+        visible = (rng_true < sensor.max_range) & (np.abs(bearing_true) <= sensor.field_of_view / 2)
+        obs = []
+        for i in np.flatnonzero(visible):
+            r = rng_true[i] + sensor.range_sigma * rng.normal()
+            b = bearing_true[i] + sensor.bearing_sigma * rng.normal()
+            obs.append(LandmarkObservation(int(i), max(r, 1e-3), float(b)))
+        steps.append(Step(float(k + 1), measured, None, tuple(obs)))
+    return SyntheticEpisode(setup, start, tuple(steps), truth)
+
+
+def _contract_steps(episode: SyntheticEpisode, rng: np.random.Generator) -> list[Step]:
+    """The synthetic steps re-dressed so every kind of step occurs at least once."""
+    cam = episode.setup.camera
+    out = []
+    for k, s in enumerate(episode.steps):
+        kind = k % 5
+        if kind == 0:  # odometry only
+            out.append(Step(s.t, s.odometry))
+        elif kind == 1:  # landmarks
+            out.append(Step(s.t, s.odometry, None, s.landmarks))
+        elif kind == 2:  # an image and landmarks
+            img = rng.integers(0, 256, size=(cam.height, cam.width, 3), dtype=np.uint8)
+            out.append(Step(s.t, s.odometry, img, s.landmarks))
+        elif kind == 3:  # explicitly empty landmarks
+            out.append(Step(s.t, s.odometry, None, ()))
+        else:  # a landmark that is not on the map, next to the real ones
+            extra = LandmarkObservation(10_000 + k, 2.0, 0.1)
+            out.append(Step(s.t, s.odometry, None, s.landmarks + (extra,)))
+    return out
+
+
+def _check_estimate(est: object, where: str) -> None:
+    if not isinstance(est, Estimate):
+        raise ContractError(f"{where}: step must return an Estimate, got {type(est).__name__}")
+    p = est.pose
+    if not isinstance(p, Pose2):
+        raise ContractError(f"{where}: Estimate.pose must be a Pose2, got {type(p).__name__}")
+    if not all(math.isfinite(v) for v in (p.x, p.y, p.theta)):
+        raise ContractError(f"{where}: pose not finite: {p}")
+    if not -math.pi < p.theta <= math.pi:
+        raise ContractError(f"{where}: heading {p.theta} not wrapped to (-pi, pi]")
+    if est.covariance is not None:
+        c = np.asarray(est.covariance, dtype=float)
+        if c.shape != (3, 3) or not np.all(np.isfinite(c)):
+            raise ContractError(f"{where}: covariance must be a finite 3x3 matrix, got {c!r}")
+        scale = max(1.0, float(np.max(np.abs(c))))
+        if not np.allclose(c, c.T, rtol=0.0, atol=1e-9 * scale):
+            raise ContractError(f"{where}: covariance not symmetric: {c!r}")
+        if np.min(np.linalg.eigvalsh(0.5 * (c + c.T))) < -1e-9 * scale:
+            raise ContractError(f"{where}: covariance not positive semi-definite: {c!r}")
+    for key, value in est.info.items():
+        if not isinstance(key, str):
+            raise ContractError(f"{where}: info keys must be strings, got {key!r}")
+        if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+            raise ContractError(f"{where}: info[{key!r}] must be a number, got {value!r}")
+        if not math.isfinite(float(value)):
+            raise ContractError(f"{where}: info[{key!r}] is not finite: {value!r}")
+
+
+def feed(estimator: Estimator, step: object) -> Estimate:
+    """Hand ``step`` to ``estimator`` as the runner does: validated, then restricted to its ``uses``.
+
+    Raises ``ValueError`` for a malformed step before the estimator sees it.
+    """
+    return estimator.step(restrict_step(validate_step(step), estimator.uses))
+
+
+def _trace(est: Estimator, episode: SyntheticEpisode, steps: list[Step], seed) -> np.ndarray:
+    est.reset(episode.initial_pose, seed, episode.setup)
+    rows = []
+    for k, s in enumerate(steps):
+        e = feed(est, s)
+        _check_estimate(e, f"step {k}")
+        given = len(restrict_step(s, est.uses).landmarks)
+        if e.associations is not None and len(e.associations) != given:
+            raise ContractError(
+                f"step {k}: Estimate.associations has {len(e.associations)} entries for {given} readings"
+            )
+        cov = np.full(9, np.nan) if e.covariance is None else np.asarray(e.covariance).reshape(9)
+        rows.append(np.concatenate([e.pose.as_array(), cov]))
+    return np.array(rows)
+
+
+def _same(a: np.ndarray, b: np.ndarray) -> bool:
+    return a.shape == b.shape and bool(np.all((a == b) | (np.isnan(a) & np.isnan(b))))
+
+
+def _expect_not_reset(est: Estimator, step: Step) -> None:
+    try:
+        est.step(step)
+    except NotResetError:
+        return
+    except Exception as exc:  # noqa: BLE001 - any other error type breaks the contract
+        raise ContractError(
+            f"step before reset: expected ratslam2.core.interface.NotResetError, got {type(exc).__name__}: {exc}"
+        ) from exc
+    raise ContractError("step before reset: expected ratslam2.core.interface.NotResetError, the step was accepted")
+
+
+def check_estimator(
+    estimator_or_factory: Estimator | Callable[[], Estimator],
+    *,
+    n_steps: int = 25,
+    seed: int = 0,
+    episode: SyntheticEpisode | None = None,
+) -> list[str]:
+    """Run the contract checks on an estimator; raise :class:`ContractError` on the first failure.
+
+    Parameters
+    ----------
+    estimator_or_factory : Estimator or callable
+        An estimator instance that has not been reset yet, or a zero-argument callable returning a
+        fresh (unreset) one. With a factory, determinism is also checked across separate
+        instances.
+    n_steps : int
+        Length of the synthetic run (>= 5, so every kind of step occurs).
+    seed : int
+        Seeds the synthetic world and the estimator.
+    episode : SyntheticEpisode, optional
+        The world to run in (default: ``synthetic_episode(n_steps, seed)``).
+
+    Returns
+    -------
+    list of str
+        The names of the checks that passed.
+    """
+    if n_steps < 5:
+        raise ValueError(f"n_steps must be >= 5 so every kind of step occurs, got {n_steps}")
+    # A class passes the runtime Protocol check through its class attributes: treat it as a factory.
+    is_instance = isinstance(estimator_or_factory, Estimator) and not isinstance(estimator_or_factory, type)
+    factory = None if is_instance else estimator_or_factory
+    est = estimator_or_factory if factory is None else factory()
+    passed: list[str] = []
+    if not isinstance(est, Estimator):
+        raise ContractError(
+            f"{type(est).__name__} does not implement ratslam2.core.interface.Estimator (name, uses, reset, step)"
+        )
+    if not isinstance(est.name, str) or not est.name:
+        raise ContractError(f"name must be a non-empty str, got {est.name!r}")
+    if not isinstance(est.uses, frozenset) or not all(isinstance(u, Sensor) for u in est.uses):
+        raise ContractError(f"uses must be a frozenset of Sensor, got {est.uses!r}")
+    passed.append("attributes")
+
+    episode = episode or synthetic_episode(n_steps, seed)
+    steps = _contract_steps(episode, np.random.default_rng(seed + 1))
+    _expect_not_reset(est, restrict_step(steps[0], est.uses))
+    passed.append("step before reset raises NotResetError")
+    first = _trace(est, episode, steps, seed)
+    passed.append("every kind of step gives a valid estimate")
+
+    again = _trace(est, episode, steps, seed)
+    if not _same(first, again):
+        raise ContractError("a second reset with the same seed gave different estimates")
+    # With a factory, the SeedSequence pair also compares a fresh instance with the used one.
+    sequence = _trace(est if factory is None else factory(), episode, steps, np.random.SeedSequence(seed))
+    again = _trace(est, episode, steps, np.random.SeedSequence(seed))
+    if not _same(sequence, again):
+        what = "two resets" if factory is None else "a fresh instance and a used one"
+        raise ContractError(f"{what} with the same SeedSequence gave different estimates")
+    passed.append("deterministic for a seed")
+
+    return passed
+
+
+def family_problems(cls: object) -> list[str]:
+    """What ``cls`` lacks to be an :class:`EstimatorFamily`, as short phrases (empty when none).
+
+    Checks that it is a class with a non-empty ``str`` ``name``, a ``frozenset`` of
+    :class:`Sensor` as ``uses``, a ``config_class`` that is a dataclass or None, a ``presets``
+    mapping (with ``"default"`` unless empty, whose values are instances of ``config_class``), and
+    ``reset`` and ``step`` methods.
+    """
+    if not isinstance(cls, type):
+        return [f"it is not a class but a {type(cls).__name__}"]
+    problems: list[str] = []
+    missing = [a for a in ("name", "uses", "config_class", "presets", "reset", "step") if not hasattr(cls, a)]
+    if missing:
+        problems.append("missing " + ", ".join(missing))
+    name = getattr(cls, "name", "")
+    if "name" not in missing and not (isinstance(name, str) and name):
+        problems.append(f"name must be a non-empty str, got {name!r}")
+    uses = getattr(cls, "uses", frozenset())
+    if "uses" not in missing and not (
+        isinstance(uses, frozenset) and all(isinstance(u, Sensor) for u in uses)
+    ):
+        problems.append(f"uses must be a frozenset of ratslam2.core.interface.Sensor, got {uses!r}")
+    config_class = getattr(cls, "config_class", None)
+    if "config_class" not in missing and config_class is not None and not (
+            isinstance(config_class, type) and dataclasses.is_dataclass(config_class)):
+        problems.append(f"config_class must be a dataclass or None, got {config_class!r}")
+    presets = getattr(cls, "presets", {})
+    if "presets" not in missing:
+        if not isinstance(presets, Mapping):
+            problems.append(f"presets must be a mapping of name to configuration, got {type(presets).__name__}")
+        else:
+            if presets and "default" not in presets:
+                problems.append(f"presets must include 'default', got {', '.join(map(repr, presets))}")
+            if isinstance(config_class, type):
+                wrong = [k for k, v in presets.items() if not isinstance(v, config_class)]
+                if wrong:
+                    problems.append(
+                        f"presets {', '.join(map(repr, wrong))} are not {config_class.__name__} instances"
+                    )
+    return problems

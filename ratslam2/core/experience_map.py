@@ -1,0 +1,308 @@
+"""RatSLAM's experience map for RatSLAM 2.0: stored views as a pose graph that closes loops.
+
+The hippocampal-sensory memory recalls the grid *label* a view was stored with: the belief at
+the time, drifted by the odometry up to then. Pulling the belief back to that label bounds the
+drift by the drift of the first visit, never below it. RatSLAM (Milford & Wyeth 2008) adds an
+*experience map*: a graph whose nodes are the stored views, each with a pose estimate, linked by
+the odometry between them; recognising an old node adds a link (a loop closure) and relaxing the
+graph spreads the loop's error back over the nodes that made it. RatSLAM 2.0's report has no
+such map; this is its discussion's remedy for drift, in RatSLAM's own form.
+
+The graph is solved by least squares (:func:`ratslam2.core.pose_graph.solve_pose_graph`: LAGO's
+linear estimate, then Gauss-Newton), not by RatSLAM's spring iterations, which converge along a
+chain of ``n`` nodes only after ``~n^2`` sweeps. Node 0, the known initial pose, is held fixed.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ratslam2.core.angles import wrap_angle
+from ratslam2.core.config import check_integer, check_positive
+from ratslam2.core.panorama import best_roll
+from ratslam2.core.pose_graph import solve_pose_graph
+
+__all__ = ["ExperienceMapConfig", "ExperienceMap"]
+
+
+@dataclass(frozen=True)
+class ExperienceMapConfig:
+    """Configuration of the experience map (our addition; off in the report's configuration).
+
+    The drift model (variances of a link's odometry, and of the map pose since the last loop
+    closure) defaults to the Husky's skid-steer slip in the physics scenarios, fitted as
+    ``docs/findings.md`` says.
+
+    Parameters
+    ----------
+    enabled : bool
+        Whether the estimate comes from the map (the current node's pose composed with the
+        odometry since) rather than from the grid decode.
+    recognition_sigma, recognition_heading : float
+        Uncertainty (m, rad; > 0) of recognising a node: the label is a grid cell (0.3 m and 9
+        degrees in Table 3's modules on a 10 m arena), and a view is recognised over a range of
+        headings (``docs/findings.md``).
+    drift, drift_turn : float
+        Position variance per metre driven and per radian turned (m^2/m, m^2/rad; > 0).
+    heading_drift, heading_drift_path : float
+        Heading variance per radian turned and per metre driven (rad^2/rad, rad^2/m; > 0).
+    label_tolerance : float
+        How far (cells, per axis) two labels may be apart and name one place (the wake test:
+        :meth:`ExperienceMap.in_wake`, :meth:`ExperienceMap.candidates`).
+    propose : str
+        Where candidate nodes come from: ``"memory"`` (the ``proposals`` nodes whose labels the
+        grid code recalled by the hippocampal-sensory memory supports most:
+        :meth:`ExperienceMap.recalled_nodes`) or ``"views"`` (every node: classic RatSLAM's
+        local view cells, an ablation that shows what a perfect recall would give). The
+        candidate whose stored view is most like the view is recognised if the similarity
+        reaches ``view_match``.
+    proposals : int
+        Candidates the memory proposes (>= 1).
+    view_match : float
+        Cosine similarity (of views less the running mean view, in (-1, 1]) of the view and a
+        candidate node's stored view needed to recognise the node.
+    gate : float
+        Squared Mahalanobis distance of a recognition from the map pose beyond which the drift
+        model cannot explain it (> 0; 16.27 is chi-square with 3 degrees of freedom at 0.999).
+    solve_above : float
+        Squared whitened residual (>= 0; chi-square, 3 degrees of freedom) of a loop closure's
+        link at the current poses below which the graph is not solved again (0: every closure).
+    drift_from_setup : bool
+        Take the drift model from the robot's calibrated odometry noise
+        (``SensorSetup.odometry_noise``: its per-step variances) instead of ``drift`` ...
+        ``heading_drift_path``, where the setup has one.
+    closure_contradiction : float
+        Largest distance of a recognised node from the map pose that a loop closure may bridge,
+        in units of the relocalisation thresholds (``relocalisation.distance`` m and
+        ``relocalisation.heading`` rad; > 0). A farther recognition is evidence of a reset.
+
+    Every field is ours (the report has no experience map); the drift defaults are fitted as
+    said above, the others chosen on ``square-loop`` and ``long-tour`` (``docs/findings.md``).
+    """
+
+    enabled: bool = False
+    recognition_sigma: float = 0.15
+    recognition_heading: float = 0.3
+    drift: float = 0.02
+    drift_turn: float = 0.05
+    heading_drift: float = 0.12
+    heading_drift_path: float = 4e-5
+    label_tolerance: float = 1.0
+    view_match: float = 0.9
+    propose: str = "memory"
+    proposals: int = 8
+    gate: float = 16.27
+    closure_contradiction: float = 1.0
+    drift_from_setup: bool = False
+    solve_above: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("enabled", "drift_from_setup"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"experience_map.{name} must be true or false, got {getattr(self, name)!r}")
+        for name in ("recognition_sigma", "recognition_heading", "drift", "drift_turn", "heading_drift",
+                     "heading_drift_path", "gate", "closure_contradiction"):
+            check_positive("experience_map", name, getattr(self, name))
+        check_positive("experience_map", "label_tolerance", self.label_tolerance, allow_zero=True)
+        check_positive("experience_map", "solve_above", self.solve_above, allow_zero=True)
+        if self.propose not in ("memory", "views"):
+            raise ValueError(f"experience_map.propose must be one of memory, views, got {self.propose!r}")
+        check_integer("experience_map", "proposals", self.proposals, minimum=1)
+        v = self.view_match
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not -1.0 < v <= 1.0:
+            raise ValueError(f"experience_map.view_match must be in (-1, 1], got {v!r}")
+
+    def odometry_variance(self, path: float, turn: float) -> tuple[float, float]:
+        """Variance (m^2 per axis, rad^2) of odometry over ``path`` m and ``turn`` rad."""
+        return (_FLOOR_XY + self.drift * path + self.drift_turn * turn,
+                _FLOOR_THETA + self.heading_drift * turn + self.heading_drift_path * path)
+
+
+_FLOOR_XY, _FLOOR_THETA = 1e-4, 1e-6  # so a link over no motion is not an infinitely stiff one
+_LAGO_ABOVE = 0.2  # rad: a closure that turns the map less than this starts from the map itself
+
+
+class ExperienceMap:
+    """Nodes (stored views with a pose, a grid label and the step they were made at) and links.
+
+    The map is mutable state of one estimator run; arrays grow by doubling. ``columns`` is
+    given for a panoramic camera's views: each view is then ``(n_s / columns, columns)``
+    (features by image column) and views are compared at their best circular column shift
+    (:func:`ratslam2.core.panorama.best_roll`), a change of heading being a roll of the columns.
+    """
+
+    def __init__(self, config: ExperienceMapConfig, n_s: int, keep_views: bool,
+                 columns: int | None = None) -> None:
+        if columns is not None and (columns < 1 or n_s % columns):
+            raise ValueError(f"ExperienceMap: columns must divide the view length {n_s}, got {columns!r}")
+        self.config = config
+        self.columns = columns
+        self.n = 0
+        self._cap = 64
+        self.poses = np.empty((self._cap, 3))
+        self.labels = np.empty((self._cap, 3))
+        self.steps = np.empty(self._cap, dtype=np.int64)
+        self.views = np.empty((self._cap, n_s)) if keep_views else None
+        self.covs = np.empty((self._cap, 3, 3))
+        self._links_i: list[int] = []
+        self._links_j: list[int] = []
+        self._links_rel: list[np.ndarray] = []
+        self._links_var: list[tuple[float, float]] = []
+        self.n_closures = 0
+
+    @property
+    def n_links(self) -> int:
+        return len(self._links_i)
+
+    def add(self, pose: np.ndarray, label: np.ndarray, step: int, view: np.ndarray | None,
+            cov: np.ndarray | None = None) -> int:
+        """Append a node; returns its index. ``cov`` is how uncertain the robot's pose was when
+        it made the node (3 x 3, since its last loop closure)."""
+        if self.n == self._cap:
+            self._cap *= 2
+            self.poses = np.resize(self.poses, (self._cap, 3))
+            self.labels = np.resize(self.labels, (self._cap, 3))
+            self.steps = np.resize(self.steps, self._cap)
+            if self.views is not None:
+                self.views = np.resize(self.views, (self._cap, self.views.shape[1]))
+            self.covs = np.resize(self.covs, (self._cap, 3, 3))
+        k = self.n
+        self.poses[k] = pose
+        self.labels[k] = label
+        self.steps[k] = step
+        if self.views is not None and view is not None:
+            self.views[k] = view
+        self.covs[k] = np.zeros((3, 3)) if cov is None else cov
+        self.n += 1
+        return k
+
+    def link(self, i: int, j: int, rel: np.ndarray, path: float, turn: float, closure: bool,
+             var: tuple[float, float] | None = None) -> None:
+        """Link node ``i`` to node ``j`` by the odometry ``rel`` (``path`` m and ``turn`` rad of
+        it, with the variances ``var`` (m^2, rad^2) or, when None, the configured drift model's);
+        a ``closure`` link (``j`` recognised) adds the recognition variance."""
+        cfg = self.config
+        if var is None:
+            var_xy, var_theta = cfg.odometry_variance(path, turn)
+        else:
+            var_xy = max(float(var[0]), _FLOOR_XY)
+            var_theta = max(float(var[1]), _FLOOR_THETA)
+        if closure:  # where the robot is, is a recognition too
+            var_xy += cfg.recognition_sigma ** 2
+            var_theta += cfg.recognition_heading ** 2
+        self._links_i.append(int(i))
+        self._links_j.append(int(j))
+        self._links_rel.append(np.asarray(rel, dtype=float).copy())
+        self._links_var.append((var_xy, var_theta))
+        self.n_closures += int(closure)
+
+    def link_residual(self, k: int = -1) -> float:
+        """Squared whitened residual of link ``k`` (the last by default) at the current poses:
+        how much the map disagrees with it (chi-square with 3 degrees of freedom)."""
+        i, j, rel = self._links_i[k], self._links_j[k], self._links_rel[k]
+        var_xy, var_theta = self._links_var[k]
+        pi, pj = self.poses[i], self.poses[j]
+        c, s = np.cos(pi[2]), np.sin(pi[2])
+        d = pj[:2] - pi[:2]
+        ex = c * d[0] + s * d[1] - rel[0]
+        ey = -s * d[0] + c * d[1] - rel[1]
+        et = wrap_angle(pj[2] - pi[2] - rel[2])
+        return float((ex * ex + ey * ey) / var_xy + et * et / var_theta)
+
+    def solve(self) -> None:
+        """Relax every node's pose (:func:`solve_pose_graph`, node 0 fixed), unless the last
+        link is one the map already agrees with (residual below ``solve_above``): a solve then
+        moves no node by more than a fraction of the link's own uncertainty."""
+        if not self._links_i:
+            return
+        if self.link_residual() < self.config.solve_above:
+            return
+        var = np.array(self._links_var)
+        self.poses[: self.n] = solve_pose_graph(
+            self.poses[: self.n], self._links_i, self._links_j, np.array(self._links_rel),
+            var[:, 0], var[:, 1], fixed=(0,), lago_above=_LAGO_ABOVE)
+
+    def in_wake(self, place: np.ndarray, wrapped, now: int, wake: int) -> bool:
+        """Whether a node made in the last ``wake`` steps has the label ``place`` (the robot's
+        own wake: :meth:`ratslam2.model.recall.Recall.in_wake`)."""
+        if self.n == 0:
+            return False
+        recent = np.flatnonzero(self.steps[: self.n] >= now - wake)
+        if recent.size == 0:
+            return False
+        d = np.abs(wrapped(self.labels[recent], place))
+        return bool(np.any(np.all(d <= self.config.label_tolerance, axis=1)))
+
+    def candidates(self, place: np.ndarray, wrapped, before: int) -> np.ndarray:
+        """Indices of the nodes made before step ``before`` whose label is ``place`` (within
+        ``label_tolerance`` cells per axis); ``wrapped(a, b)`` is the wrapped difference of cell
+        positions."""
+        if self.n == 0:
+            return np.empty(0, dtype=np.int64)
+        d = np.abs(wrapped(self.labels[: self.n], place))
+        ok = np.all(d <= self.config.label_tolerance, axis=1) & (self.steps[: self.n] < before)
+        return np.flatnonzero(ok)
+
+    def made_before(self, before: int) -> np.ndarray:
+        """Indices of the nodes made before step ``before``."""
+        return np.flatnonzero(self.steps[: self.n] < before)
+
+    def label_rows(self, nodes: np.ndarray, sizes, offsets) -> np.ndarray:
+        """The grid cells of the labels of ``nodes``: ``(len(nodes), M)`` flat indices into a
+        grid code whose module ``m`` (cells ``sizes[m]``) starts at ``offsets[m]``."""
+        lab = self.labels[nodes].astype(np.int64)
+        return np.stack([int(off) + np.ravel_multi_index(tuple(lab[:, a] % int(size[a]) for a in range(3)),
+                                                         tuple(int(v) for v in size))
+                         for size, off in zip(sizes, offsets)], axis=1)
+
+    def recalled_nodes(self, states: list[np.ndarray], sizes, before: int, k: int) -> np.ndarray:
+        """The ``k`` nodes made before step ``before`` whose labels the recalled grid state
+        ``states`` (one non-negative array per module) supports most.
+
+        A node's support is ``prod_m g_m[label mod lambda_m] / max g_m``: the recalled code read
+        out at the node's label, as the full-range marginal (erratum 7) would be there. A blend
+        of several stored codes still supports the labels it came from where the marginal's
+        peak can be a ghost (``docs/findings.md``). Only the values at those labels matter: the
+        peaks scale every node's support alike, so a code read only at the labels' cells
+        (:meth:`label_rows`, zero elsewhere) gives the same nodes.
+        """
+        old = self.made_before(before)
+        if old.size == 0:
+            return old
+        lab = self.labels[old].astype(np.int64)
+        support = np.ones(old.size)
+        for g, size in zip(states, sizes):
+            peak = float(g.max())
+            if not peak > 0:
+                return np.empty(0, dtype=np.int64)
+            support *= g[lab[:, 0] % size[0], lab[:, 1] % size[1], lab[:, 2] % size[2]] / peak
+        keep = support > 0
+        old, support = old[keep], support[keep]
+        top = np.argsort(support)[::-1][:k]
+        return old[top]
+
+    def best_view(self, cand: np.ndarray, view: np.ndarray, mean: np.ndarray | float = 0.0
+                  ) -> tuple[int | None, float]:
+        """Of the nodes ``cand``, the one whose stored view is most like ``view`` and that cosine
+        similarity (of the views less ``mean``; for a panorama, at the best column shift, less
+        ``mean`` averaged over the columns, the same at every heading); (None, 0) for no
+        candidates."""
+        if len(cand) == 0 or self.views is None:
+            return None, 0.0
+        if self.columns is not None:  # the mean over every heading: each feature's mean over the columns
+            c = self.columns
+            mean = np.broadcast_to(np.asarray(mean, dtype=float), (self.views.shape[1],))
+            mean = np.repeat(mean.reshape(-1, c).mean(axis=1), c)
+            v = self.views[cand] - mean
+            q = np.asarray(view, dtype=float) - mean
+            score, _ = best_roll(v.reshape(len(v), -1, c), q.reshape(-1, c))
+            best = int(np.argmax(score))
+            return int(cand[best]), float(score[best])
+        v = self.views[cand] - mean
+        q = np.asarray(view, dtype=float) - mean
+        norms = np.sqrt(np.einsum("ij,ij->i", v, v) * float(q @ q))
+        score = np.where(norms > 0, (v @ q) / np.where(norms > 0, norms, 1.0), 0.0)
+        best = int(np.argmax(score))
+        return int(cand[best]), float(score[best])

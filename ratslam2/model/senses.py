@@ -1,0 +1,206 @@
+"""From a camera image to a sensory vector: grey, area-downsample, normalise, optionally whiten.
+
+The sensory layer of RatSLAM 2.0 (report section 2.6) learns associations between hippocampal
+states and sensory vectors ``s``. Here ``s`` is made from a camera image of shape
+``(height, width, 3)`` (uint8):
+
+1. grey level: ITU-R BT.601 luma ``0.299 R + 0.587 G + 0.114 B``, scaled to [0, 1] (or, with
+   ``colour``, the three channels kept, each handled as below and concatenated: colour tells
+   apart places that look alike in grey, such as the two halves of a point-symmetric arena);
+2. area downsampling to ``(rows, cols)``: each output pixel is the mean of the input area it
+   covers (fractional overlaps weighted), done as ``A_r @ grey @ A_c.T`` with precomputed
+   averaging matrices, so any input and output size work;
+3. optional whitening (ZCA, fitted on given vectors; see :class:`Whitening`), as the report
+   whitens its MNIST inputs (section 3.4);
+4. normalisation: ``"unit"`` zero-mean unit-norm (default), ``"zscore"`` zero-mean unit standard
+   deviation, or ``"none"``.
+
+Zero-mean unit-norm vectors make the memory's reconstruction error comparable across views:
+``||s - s_hat||`` of a reconstruction ``s_hat`` is then a fraction of the view's own size.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ratslam2.core.config import check_integer
+from ratslam2.core.images import LUMA, area_matrix
+
+__all__ = [
+    "NORMALISATIONS",
+    "SensesConfig",
+    "downsample",
+    "normalise",
+    "Whitening",
+    "fit_whitening",
+    "Senses",
+]
+
+#: The normalisations :func:`normalise` knows.
+NORMALISATIONS = ("unit", "zscore", "none")
+
+
+
+@dataclass(frozen=True)
+class SensesConfig:
+    """How an image becomes a sensory vector.
+
+    Parameters
+    ----------
+    rows, cols : int
+        Size of the downsampled grey image (the sensory vector has ``rows * cols`` entries), >= 1.
+    normalisation : str
+        One of :data:`NORMALISATIONS`.
+    colour : bool
+        Keep the R, G, B channels (vector length ``3 * rows * cols``) instead of the grey level.
+    whiten : bool
+        Whiten with a ZCA transform fitted on the images given to :meth:`Senses.fit_whitening`.
+    whiten_eps : float
+        Regulariser added to the covariance's eigenvalues before whitening, > 0.
+    """
+
+    rows: int = 8
+    cols: int = 12
+    normalisation: str = "unit"
+    colour: bool = False
+    whiten: bool = False
+    whiten_eps: float = 1e-2
+
+    def __post_init__(self) -> None:
+        for name in ("rows", "cols"):
+            check_integer("SensesConfig", name, getattr(self, name), minimum=1)
+        if self.normalisation not in NORMALISATIONS:
+            raise ValueError(
+                f"SensesConfig.normalisation must be one of {', '.join(NORMALISATIONS)}, "
+                f"got {self.normalisation!r}"
+            )
+        if not isinstance(self.colour, bool):
+            raise ValueError(f"SensesConfig.colour must be true or false, got {self.colour!r}")
+        if not (self.whiten_eps > 0 and math.isfinite(self.whiten_eps)):
+            raise ValueError(f"SensesConfig.whiten_eps must be a finite number > 0, got {self.whiten_eps!r}")
+
+    @property
+    def size(self) -> int:
+        """Length of the sensory vector."""
+        return self.rows * self.cols * (3 if self.colour else 1)
+
+
+def downsample(grey_image: np.ndarray, rows: int, cols: int) -> np.ndarray:
+    """Area-average a ``(height, width)`` image to ``(rows, cols)``."""
+    g = np.asarray(grey_image, dtype=float)
+    return area_matrix(g.shape[0], rows) @ g @ area_matrix(g.shape[1], cols).T
+
+
+def normalise(vector: np.ndarray, method: str = "unit") -> np.ndarray:
+    """Normalise sensory vector(s) along the last axis (see :data:`NORMALISATIONS`).
+
+    A constant vector (no contrast) becomes zeros under ``"unit"`` and ``"zscore"``.
+    """
+    if method not in NORMALISATIONS:
+        raise ValueError(f"normalisation must be one of {', '.join(NORMALISATIONS)}, got {method!r}")
+    v = np.asarray(vector, dtype=float)
+    if method == "none":
+        return v.copy()
+    if v.ndim == 1:  # one vector (every step's view): the same, without the batch's broadcasting
+        centred = v - float(v.sum()) / v.size
+        scale = math.sqrt(float(centred @ centred)) if method == "unit" else float(centred.std())
+        return centred / scale if scale > 1e-12 else np.zeros_like(centred)
+    centred = v - v.mean(axis=-1, keepdims=True)
+    if method == "unit":
+        scale = np.linalg.norm(centred, axis=-1, keepdims=True)
+    else:
+        scale = centred.std(axis=-1, keepdims=True)
+    return np.where(scale > 1e-12, centred / np.where(scale > 1e-12, scale, 1.0), 0.0)
+
+
+@dataclass(frozen=True, eq=False)
+class Whitening:
+    """A fitted ZCA whitening transform ``w(x) = (x - mean) @ matrix`` (``matrix`` symmetric).
+
+    ``mean`` has shape ``(n,)``, ``matrix`` ``(n, n)``.
+    """
+
+    mean: np.ndarray
+    matrix: np.ndarray
+
+    def apply(self, vectors: np.ndarray) -> np.ndarray:
+        return (np.asarray(vectors, dtype=float) - self.mean) @ self.matrix
+
+
+def fit_whitening(vectors: np.ndarray, eps: float = 1e-2) -> Whitening:
+    """Fit ZCA whitening on ``vectors`` of shape ``(n_samples, n)``.
+
+    .. math:: W = U\\,\\mathrm{diag}\\big((\\lambda + \\epsilon)^{-1/2}\\big)\\,U^T
+
+    with ``C = U diag(lambda) U^T`` the sample covariance. With ``eps -> 0`` and a full-rank
+    covariance the whitened samples have identity covariance.
+    """
+    x = np.asarray(vectors, dtype=float)
+    if x.ndim != 2 or x.shape[0] < 2:
+        raise ValueError(f"whitening needs a (n_samples >= 2, n) array, got shape {x.shape}")
+    if not (eps > 0 and math.isfinite(eps)):
+        raise ValueError(f"eps must be a finite number > 0, got {eps!r}")
+    mean = x.mean(axis=0)
+    cov = np.cov(x - mean, rowvar=False, bias=False).reshape(x.shape[1], x.shape[1])
+    vals, vecs = np.linalg.eigh(cov)
+    vals = np.clip(vals, 0.0, None)
+    return Whitening(mean=mean, matrix=(vecs / np.sqrt(vals + eps)) @ vecs.T)
+
+
+class Senses:
+    """The sensory pathway for one camera size: precomputed averaging matrices, optional whitening.
+
+    Parameters
+    ----------
+    config : SensesConfig
+    image_shape : (height, width)
+        The camera's image size in pixels.
+    """
+
+    def __init__(self, config: SensesConfig, image_shape: tuple[int, int]) -> None:
+        h, w = (int(v) for v in image_shape)
+        if h < 1 or w < 1:
+            raise ValueError(f"image_shape must be positive (height, width), got {image_shape}")
+        self.config = config
+        self.image_shape = (h, w)
+        self._rows = area_matrix(h, config.rows)
+        self._cols_t = area_matrix(w, config.cols).T
+        # luma weights folded in: (h, w, 3) @ luma / 255
+        self._luma = LUMA / 255.0
+        self.whitening: Whitening | None = None
+
+    @property
+    def size(self) -> int:
+        return self.config.size
+
+    def _raw(self, image: np.ndarray) -> np.ndarray:
+        img = np.asarray(image)
+        if img.shape[:2] != self.image_shape or img.ndim != 3 or img.shape[2] != 3:
+            raise ValueError(
+                f"image must have shape ({self.image_shape[0]}, {self.image_shape[1]}, 3), got {img.shape}"
+            )
+        if self.config.colour:  # rows of every channel at once, then the columns of all three
+            h, w = self.image_shape
+            r = (self._rows @ img.reshape(h, 3 * w)).reshape(-1, w, 3)
+            r = np.ascontiguousarray(r.transpose(2, 0, 1)).reshape(-1, w)
+            return (r @ self._cols_t).reshape(-1) / 255.0
+        g = img.astype(float) @ self._luma
+        return (self._rows @ g @ self._cols_t).reshape(-1)
+
+    def fit_whitening(self, images) -> Whitening:
+        """Fit the whitening transform on a sequence of images (used when ``config.whiten``)."""
+        vectors = np.stack([self._raw(im) for im in images])
+        self.whitening = fit_whitening(vectors, self.config.whiten_eps)
+        return self.whitening
+
+    def vector(self, image: np.ndarray) -> np.ndarray:
+        """The sensory vector of one image, shape ``(rows * cols,)``."""
+        v = self._raw(image)
+        if self.config.whiten:
+            if self.whitening is None:
+                raise ValueError("SensesConfig.whiten is on but no whitening was fitted (call fit_whitening)")
+            v = self.whitening.apply(v)
+        return normalise(v, self.config.normalisation)

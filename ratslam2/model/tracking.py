@@ -1,0 +1,152 @@
+"""Where the robot is on the experience map: the last node and the odometry since.
+
+The experience map's estimate of the robot's pose is the pose of the node it was last at
+composed with the odometry since (RatSLAM's experience map; ours, the report has none). A
+:class:`MapTracker` keeps that bookkeeping for one run: the node (or, before the first node, an
+anchor pose), the odometry since it in the node's frame, how far (m) and how much (rad) of it
+was driven, and the covariance of the map pose accumulated since the last loop closure. It is
+shared by :class:`ratslam2.model.slam.RatSLAM2` and the ``closure-ceiling`` experiment
+(:mod:`analysis.experiments.closure`).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ratslam2.core.angles import wrap_angle
+from ratslam2.core.experience_map import ExperienceMap, ExperienceMapConfig
+from ratslam2.core.se2 import compose
+
+__all__ = ["MapTracker", "squared_mahalanobis"]
+
+
+def squared_mahalanobis(nu: np.ndarray, cov: np.ndarray) -> np.ndarray:
+    """``nu_k^T cov_k^-1 nu_k`` for innovations ``nu`` (k, 3) and symmetric positive definite
+    covariances ``cov`` (k, 3, 3), by the closed-form inverse (cofactors over the determinant).
+    """
+    a, b, c = cov[:, 0, 0], cov[:, 0, 1], cov[:, 0, 2]
+    d, e, f = cov[:, 1, 1], cov[:, 1, 2], cov[:, 2, 2]
+    ca, cb, cc = d * f - e * e, c * e - b * f, b * e - c * d  # first row of the adjugate
+    cd, ce, cf = a * f - c * c, b * c - a * e, a * d - b * b
+    x, y, z = nu[:, 0], nu[:, 1], nu[:, 2]
+    q = ca * x * x + cd * y * y + cf * z * z + 2.0 * (cb * x * y + cc * x * z + ce * y * z)
+    return q / (a * ca + b * cb + c * cc)
+
+
+class MapTracker:
+    """Mutable bookkeeping of the robot's place on an :class:`ExperienceMap`.
+
+    Parameters
+    ----------
+    map_ : ExperienceMap
+    anchor : numpy.ndarray, shape (3,)
+        The pose (m, m, rad) the robot starts at, before it is at any node.
+    noise : ratslam2.core.setup.OdometryNoise or None
+        The odometry's calibrated noise (``SensorSetup.odometry_noise``): the per-step variances
+        of the drift model. None (or all zero) uses the map configuration's
+        :meth:`ExperienceMapConfig.odometry_variance`.
+
+    Attributes
+    ----------
+    node : int or None
+        The node the robot was last at.
+    delta : numpy.ndarray, shape (3,)
+        Odometry since ``node`` (or the anchor), in its frame.
+    path, turn : float
+        Metres driven and radians turned since (the drift model's inputs).
+    cov : numpy.ndarray, shape (3, 3)
+        Covariance of the map pose accumulated since the last closure.
+    var : numpy.ndarray, shape (2,)
+        Position (m^2 per axis) and heading (rad^2) variance of the odometry since ``node``.
+    """
+
+    def __init__(self, map_: ExperienceMap, anchor: np.ndarray, noise=None) -> None:
+        self.map = map_
+        self.noise = noise if noise is not None and np.any(noise.sigmas(1.0, 0.0, 1.0) > 0) else None
+        self.var = np.zeros(2)
+        self.node: int | None = None
+        self.anchor = np.asarray(anchor, dtype=float)
+        self.delta = np.zeros(3)
+        self.path = 0.0
+        self.turn = 0.0
+        self.cov = np.zeros((3, 3))
+
+    def pose(self) -> np.ndarray:
+        """The map pose: the node's (or the anchor's) pose composed with :attr:`delta`."""
+        base = self.map.poses[self.node] if self.node is not None else self.anchor
+        return compose(base, self.delta)
+
+    def step_variance(self, odometry: np.ndarray, config: ExperienceMapConfig) -> tuple[float, float]:
+        """Variance (m^2 per axis, rad^2) of one odometry step ``(dx, dy, dtheta)``: from the
+        calibrated noise where there is one, else the map configuration's drift model."""
+        dx, dy, dth = (float(v) for v in odometry[:3])
+        if self.noise is not None:
+            sx, _, st = self.noise.sigmas(dx, dy, dth)
+            return float(sx * sx), float(st * st)
+        return config.odometry_variance(math.hypot(dx, dy), abs(dth))
+
+    def propagate(self, odometry: np.ndarray, config: ExperienceMapConfig) -> None:
+        """First-order propagation of :attr:`cov` by one odometry step ``(dx, dy, dtheta)``
+        (robot frame) with :meth:`step_variance`, which also adds to :attr:`var`."""
+        dx, dy = float(odometry[0]), float(odometry[1])
+        th = float(self.pose()[2])
+        c, s = math.cos(th), math.sin(th)
+        wx, wy = c * dx - s * dy, s * dx + c * dy
+        var_xy, var_theta = self.step_variance(odometry, config)
+        self.var += (var_xy, var_theta)
+        cov = self.cov
+        # F cov F^T with F = [[1, 0, -wy], [0, 1, wx], [0, 0, 1]], written out
+        a = cov[0] - wy * cov[2]
+        b = cov[1] + wx * cov[2]
+        out = np.empty((3, 3))
+        out[0, 0] = a[0] - wy * a[2] + var_xy
+        out[0, 1] = out[1, 0] = a[1] + wx * a[2]
+        out[1, 1] = b[1] + wx * b[2] + var_xy
+        out[0, 2] = out[2, 0] = a[2]
+        out[1, 2] = out[2, 1] = b[2]
+        out[2, 2] = cov[2, 2] + var_theta
+        self.cov = out
+
+    def advance(self, odometry: np.ndarray) -> None:
+        """Add one odometry step ``(dx, dy, dtheta)`` to :attr:`delta`, :attr:`path`, :attr:`turn`."""
+        odometry = np.asarray(odometry, dtype=float)
+        self.delta = compose(self.delta, odometry)
+        self.path += math.hypot(odometry[0], odometry[1])
+        self.turn += abs(odometry[2])
+
+    def arrive(self, node: int) -> None:
+        """The robot is at ``node``: the odometry since starts again from zero."""
+        self.node = node
+        self.delta = np.zeros(3)
+        self.path = self.turn = 0.0
+        self.var = np.zeros(2)
+
+    def new_node(self, label: np.ndarray, step: int, view: np.ndarray | None) -> int:
+        """Make a node at the map pose (labelled ``label`` at ``step``, with ``view``), link it
+        to the last node by the odometry since, and arrive there; returns the node."""
+        new = self.map.add(self.pose(), label, step, view, cov=self.cov)
+        if self.node is not None:
+            self.map.link(self.node, new, self.delta, self.path, self.turn, closure=False,
+                          var=self._link_var(self.var))
+        self.arrive(new)
+        return new
+
+    def _link_var(self, var: np.ndarray) -> tuple[float, float] | None:
+        return None if self.noise is None else (float(var[0]), float(var[1]))
+
+    def close(self, node: int, delta: np.ndarray, path: float, turn: float,
+              var: np.ndarray | None = None) -> float:
+        """Close the loop from the current node to ``node`` by the odometry ``delta`` (``path`` m,
+        ``turn`` rad; ``var`` its variances, :attr:`var` when None), solve the map, and return
+        the heading (rad) the chain of links gives the robot at ``node``. The tracker is left at
+        the current node; call :meth:`arrive` next."""
+        self.map.link(self.node, node, delta, path, turn, closure=True,
+                      var=self._link_var(self.var if var is None else var))
+        self.map.solve()
+        return float(compose(self.map.poses[self.node], delta)[2])
+
+    def heading_offset(self, node: int, heading: float) -> np.ndarray:
+        """The increment from ``node``'s pose to the robot's at its place with ``heading``."""
+        return np.array([0.0, 0.0, wrap_angle(heading - self.map.poses[node, 2])])
