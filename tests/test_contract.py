@@ -198,7 +198,7 @@ def _malformed_steps():
         pytest.param(nan_step, r"Odometry\.dx must be a finite number", id="nan-odometry"),
         pytest.param(tuple_step, r"Step\.odometry must be an Odometry, got tuple", id="tuple-odometry"),
         pytest.param(nan_time, r"Step\.t must be a finite number", id="inf-time"),
-        pytest.param("not a step", r"step must be a ratslam2\.interface\.Step, got str", id="str"),
+        pytest.param("not a step", r"step must be a ratslam2\.core\.interface\.Step, got str", id="str"),
         pytest.param(None, r"got NoneType", id="none"),
     ]
 
