@@ -8,15 +8,17 @@ import pytest
 from analysis.run.estimators import BUILTIN, EstimatorSpec
 from ratslam2.core.contract import ContractError, check_estimator, feed, synthetic_episode
 from ratslam2.core.interface import (
+    INFO_KEYS,
     Estimate,
     NotResetError,
     Odometry,
     Pose2,
     Sensor,
     Step,
+    info_flag,
     restrict_step,
-    validate_step,
 )
+from ratslam2.core.readouts import GaussianBelief
 from tests.builtin_cases import builtin_cases, small_builder
 
 
@@ -186,31 +188,32 @@ def test_restrict_step_removes_only_what_is_not_used_and_keeps_an_untouched_step
 
 
 def _malformed_steps():
-    nan_odometry = Odometry(0.1, 0.0, 0.0)
-    object.__setattr__(nan_odometry, "dx", float("nan"))
-    nan_step = Step(1.0, Odometry(0.1, 0.0, 0.0))
-    object.__setattr__(nan_step, "odometry", nan_odometry)
-    tuple_step = Step(1.0, Odometry(0.1, 0.0, 0.0))
-    object.__setattr__(tuple_step, "odometry", (0.1, 0.0, 0.0))
-    nan_time = Step(1.0, Odometry(0.1, 0.0, 0.0))
-    object.__setattr__(nan_time, "t", float("inf"))
     return [
-        pytest.param(nan_step, r"Odometry\.dx must be a finite number", id="nan-odometry"),
-        pytest.param(tuple_step, r"Step\.odometry must be an Odometry, got tuple", id="tuple-odometry"),
-        pytest.param(nan_time, r"Step\.t must be a finite number", id="inf-time"),
-        pytest.param("not a step", r"step must be a ratslam2\.interface\.Step, got str", id="str"),
-        pytest.param(None, r"got NoneType", id="none"),
+        pytest.param(lambda: Step(1.0, Odometry(float("nan"), 0.0, 0.0)), r"Odometry\.dx must be a finite number",
+                     id="nan-odometry"),
+        pytest.param(lambda: Step(1.0, (0.1, 0.0, 0.0)), r"Step\.odometry must be an Odometry, got tuple",
+                     id="tuple-odometry"),
+        pytest.param(lambda: Step(float("inf"), Odometry(0.1, 0.0, 0.0)), r"Step\.t must be a finite number",
+                     id="inf-time"),
+        pytest.param(lambda: Step(1.0, Odometry(0.1, 0.0, 0.0), np.zeros((4, 4), dtype=np.uint8)),
+                     r"Step\.image must be an \(height, width, 3\) array", id="grey-image"),
+        pytest.param(lambda: Step(1.0, Odometry(0.1, 0.0, 0.0), None, ((2.0, 0.1),)),
+                     r"Step\.landmarks must hold LandmarkObservation, got tuple", id="tuple-landmark"),
     ]
 
 
-@pytest.mark.parametrize("bad, message", _malformed_steps())
-def test_a_malformed_step_is_rejected_before_the_estimator_sees_it(bad, message):
+@pytest.mark.parametrize("build, message", _malformed_steps())
+def test_a_malformed_step_cannot_be_built(build, message):
+    with pytest.raises(ValueError, match=message):
+        build()
+
+
+@pytest.mark.parametrize("bad", ["not a step", None, (1.0, Odometry(0.1, 0.0, 0.0))])
+def test_feed_hands_over_only_steps(bad):
     spy = _Spy({Sensor.ODOMETRY})
     spy.reset(Pose2(0.0, 0.0, 0.0), 0, None)
-    with pytest.raises(ValueError, match=message):
+    with pytest.raises(ValueError, match=rf"step must be a ratslam2\.core\.interface\.Step, got {type(bad).__name__}"):
         feed(spy, bad)
-    with pytest.raises(ValueError, match=message):
-        validate_step(bad)
     assert spy.seen == []
 
 
@@ -246,3 +249,89 @@ def test_every_builtin_estimator_refuses_a_config_of_another_class_by_name(name)
     cls = EstimatorSpec(name).estimator_class()
     with pytest.raises(ValueError, match=rf"config must be an? {cls.config_class.__name__}, got str$"):
         cls("default")
+
+
+class _BadAssociationIds(_Good):
+    association_ids = "landmarks"
+
+
+class _RelocalisedHalf(_Good):
+    def step(self, step):
+        est = super().step(step)
+        return Estimate(est.pose, None, {"relocalised": 0.5})
+
+
+class _RelocalisedFlag(_Good):
+    association_ids = "map"
+
+    def step(self, step):
+        est = super().step(step)
+        return Estimate(est.pose, None, {"relocalised": float(step.t > 3), "familiarity": 0.25})
+
+
+class _BeliefNotAReadout(_Good):
+    def belief(self):
+        return np.zeros((3, 3))
+
+
+class _BeaconsNotFinite(_Good):
+    def beacon_estimates(self):
+        return {0: np.array([1.0, np.nan])}
+
+
+class _BeaconsAttribute(_Good):
+    beacon_estimates = {0: (1.0, 2.0)}
+
+
+class _GoodReadouts(_Good):
+    def belief(self):
+        return GaussianBelief(self.pose.as_array()[:2], np.eye(2))
+
+    def beacon_estimates(self):
+        return {3: np.array([1.0, 2.0])}
+
+
+@pytest.mark.parametrize(
+    "cls, message",
+    [
+        (_BadAssociationIds, r"association_ids must be one of map, own, got 'landmarks'"),
+        (_RelocalisedHalf, r"info\['relocalised'\] must be 0 or 1 .*, got 0\.5"),
+        (_BeliefNotAReadout, r"belief\(\) must return one of GridBelief2D, ParticleBelief, GaussianBelief or None, "
+                             r"got ndarray"),
+        (_BeaconsNotFinite, r"beacon_estimates\(\) must map int ids to finite \[x, y\]"),
+        (_BeaconsAttribute, r"beacon_estimates must be a method, got dict"),
+    ],
+)
+def test_what_the_framework_reads_is_checked_where_an_estimator_has_it(cls, message):
+    with pytest.raises(ContractError, match=message):
+        check_estimator(cls)
+
+
+def test_declared_attributes_info_keys_and_readouts_in_their_form_pass():
+    assert len(check_estimator(_RelocalisedFlag)) == 4
+    assert len(check_estimator(_GoodReadouts)) == 4
+
+
+def test_every_info_key_the_framework_reads_is_declared():
+    """Scoring and the experiments read ``info`` keys by name: each is in INFO_KEYS (static scan)."""
+    import re
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1] / "analysis"
+    # reads: info.get("k"), info["k"] (not an assignment to it), "k" in info
+    pattern = re.compile(r"""info(?:s)?(?:\[\w+\])?(?:\.get\(["']([a-z_]+)["']|\[["']([a-z_]+)["']\](?!\s*=[^=]))"""
+                         r"""|["']([a-z_]+)["'] in info\b""")
+    read = {}
+    for path in root.rglob("*.py"):
+        for m in pattern.finditer(path.read_text()):
+            read.setdefault(m.group(1) or m.group(2) or m.group(3), set()).add(path.relative_to(root.parent).as_posix())
+    assert "relocalised" in read  # the scan sees the scorer's read
+    undeclared = {k: sorted(v) for k, v in read.items() if k not in INFO_KEYS}
+    assert not undeclared, f"info keys read but not declared in ratslam2.core.interface.INFO_KEYS: {undeclared}"
+
+
+def test_info_flag_reads_a_declared_key_and_names_an_undeclared_one():
+    assert info_flag({"relocalised": 1.0}, "relocalised") == 1.0
+    assert math.isnan(info_flag({}, "relocalised"))
+    with pytest.raises(KeyError, match="'relocalized' is not declared"):
+        info_flag({"relocalized": 1.0}, "relocalized")

@@ -45,7 +45,7 @@ from analysis.run.results import (
     write_run,
 )
 from analysis.run.threads import single_blas_thread
-from ratslam2.core.interface import Estimate, restrict_step, validate_step
+from ratslam2.core.interface import Estimate, restrict_step
 from ratslam2.core.paths import slug
 from ratslam2.core.seeds import split_run_seed
 
@@ -222,7 +222,7 @@ def _replay(estimator: EstimatorSpec, episode, seed: int, run_id: str, recorder=
     i = -1
     try:
         for i in range(n):
-            step = restrict_step(validate_step(episode.step(i)), uses)
+            step = restrict_step(episode.step(i), uses)
             t0 = clock()
             estimate = est.step(step)
             durations[i] = clock() - t0

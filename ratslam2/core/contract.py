@@ -3,21 +3,25 @@
 :func:`check_estimator` plays the role of scikit-learn's ``check_estimator`` or Gymnasium's
 ``check_env``: it resets an estimator on a small synthetic world and steps it with every kind of
 :class:`~ratslam2.core.interface.Step` (odometry only, landmarks, an image, no landmarks, a landmark
-that is not on the map), handing each step over as the runner does: validated once
-(:func:`~ratslam2.core.interface.validate_step`) and restricted to the sensors in the estimator's
-``uses`` (:func:`~ratslam2.core.interface.restrict_step`). It checks that
+that is not on the map), handing each step over as the runner does: restricted to the sensors in
+the estimator's ``uses`` (:func:`~ratslam2.core.interface.restrict_step`). It checks that
 
 - ``name`` is a non-empty string and ``uses`` a frozenset of :class:`~ratslam2.core.interface.Sensor`;
+- the optional attributes the framework reads have the declared form where present:
+  ``association_ids`` one of :data:`~ratslam2.core.interface.ASSOCIATION_IDS`, ``belief`` and
+  ``beacon_estimates`` callables (``beacon_estimates()`` after a step a mapping of int to a finite
+  ``[x, y]``, ``belief()`` one of :data:`~ratslam2.core.readouts.BELIEF_KINDS` or None);
 - ``step`` before the first ``reset`` raises :class:`~ratslam2.core.interface.NotResetError`;
 - every step returns an :class:`~ratslam2.core.interface.Estimate` with a finite pose, a heading in
   (-pi, pi], a covariance that is None or a finite, symmetric, positive semi-definite 3×3 matrix,
-  ``info`` values that are finite numbers, and ``associations`` (where given) one per landmark
-  reading the estimator was handed;
+  ``info`` values that are finite numbers (a key of :data:`~ratslam2.core.interface.INFO_KEYS` with
+  the declared values: ``relocalised`` 0 or 1), and ``associations`` (where given) one per
+  landmark reading the estimator was handed;
 - the same seed gives the same estimates bit for bit (on a reset of the same instance, a fresh
   instance, and with an ``int`` or a :class:`numpy.random.SeedSequence`).
 
-Malformed steps never reach an estimator (the runner's :func:`~ratslam2.core.interface.validate_step`
-rejects them), so an estimator need not check its input.
+Malformed steps never reach an estimator (a :class:`~ratslam2.core.interface.Step` validates itself
+when built), so an estimator need not check its input.
 
 :func:`family_problems` checks a registered class against
 :class:`~ratslam2.core.interface.EstimatorFamily` (``name``, ``uses``, ``config_class``, ``presets``);
@@ -28,8 +32,7 @@ nominal :class:`~ratslam2.core.setup.OdometryNoise`, and range-bearing readings 
 with the :class:`~ratslam2.core.setup.LandmarkSensorSetup` noise, limits and field of view. It is
 public so tests and benchmarks can drive estimators without a simulator.
 
-This module imports only numpy, :mod:`ratslam2.core.angles`, :mod:`ratslam2.core.interface` and
-:mod:`ratslam2.core.setup`.
+This module imports only numpy and :mod:`ratslam2.core`.
 """
 
 from __future__ import annotations
@@ -43,6 +46,8 @@ import numpy as np
 
 from ratslam2.core.angles import wrap_angle
 from ratslam2.core.interface import (
+    ASSOCIATION_IDS,
+    INFO_KEYS,
     Estimate,
     Estimator,
     LandmarkObservation,
@@ -52,8 +57,8 @@ from ratslam2.core.interface import (
     Sensor,
     Step,
     restrict_step,
-    validate_step,
 )
+from ratslam2.core.readouts import BELIEF_KINDS
 from ratslam2.core.setup import CameraSetup, LandmarkSensorSetup, OdometryNoise, SensorSetup
 
 __all__ = [
@@ -216,14 +221,53 @@ def _check_estimate(est: object, where: str) -> None:
             raise ContractError(f"{where}: info[{key!r}] must be a number, got {value!r}")
         if not math.isfinite(float(value)):
             raise ContractError(f"{where}: info[{key!r}] is not finite: {value!r}")
+        declared = INFO_KEYS.get(key)
+        problem = None if declared is None else declared.problem(value)
+        if problem is not None:
+            raise ContractError(f"{where}: {problem} (ratslam2.core.interface.INFO_KEYS)")
 
 
-def feed(estimator: Estimator, step: object) -> Estimate:
-    """Hand ``step`` to ``estimator`` as the runner does: validated, then restricted to its ``uses``.
+def _check_optional_attributes(est: Estimator) -> None:
+    """The optional attributes the framework reads, where ``est`` has them, in their declared form."""
+    if hasattr(est, "association_ids"):
+        ids = est.association_ids
+        if not isinstance(ids, str) or ids not in ASSOCIATION_IDS:
+            raise ContractError(f"association_ids must be one of {', '.join(sorted(ASSOCIATION_IDS))}, "
+                                f"got {ids!r} (ratslam2.core.interface.ASSOCIATION_IDS)")
+    for method in ("belief", "beacon_estimates"):
+        if hasattr(est, method) and not callable(getattr(est, method)):
+            raise ContractError(f"{method} must be a method, got {type(getattr(est, method)).__name__}")
 
-    Raises ``ValueError`` for a malformed step before the estimator sees it.
+
+def _check_readouts(est: Estimator, where: str) -> None:
+    """The optional read-outs after a step: a belief of a declared kind, finite beacon positions."""
+    if hasattr(est, "belief"):
+        belief = est.belief()
+        if belief is not None and not isinstance(belief, BELIEF_KINDS):
+            raise ContractError(f"{where}: belief() must return one of "
+                                f"{', '.join(k.__name__ for k in BELIEF_KINDS)} or None, got {type(belief).__name__}")
+    if hasattr(est, "beacon_estimates"):
+        beacons = est.beacon_estimates()
+        if not isinstance(beacons, Mapping):
+            raise ContractError(f"{where}: beacon_estimates() must return a mapping of beacon id to [x, y], "
+                                f"got {type(beacons).__name__}")
+        for key, value in beacons.items():
+            xy = np.asarray(value, dtype=float)
+            if isinstance(key, bool) or not isinstance(key, (int, np.integer)) or xy.shape != (2,) \
+                    or not np.all(np.isfinite(xy)):
+                raise ContractError(f"{where}: beacon_estimates() must map int ids to finite [x, y], "
+                                    f"got {key!r}: {value!r}")
+
+
+def feed(estimator: Estimator, step: Step) -> Estimate:
+    """Hand ``step`` to ``estimator`` as the runner does: restricted to its ``uses``.
+
+    Raises ``ValueError`` for anything but a :class:`~ratslam2.core.interface.Step` (a step validated
+    itself when it was built) before the estimator sees it.
     """
-    return estimator.step(restrict_step(validate_step(step), estimator.uses))
+    if not isinstance(step, Step):
+        raise ValueError(f"step must be a ratslam2.core.interface.Step, got {type(step).__name__}")
+    return estimator.step(restrict_step(step, estimator.uses))
 
 
 def _trace(est: Estimator, episode: SyntheticEpisode, steps: list[Step], seed) -> np.ndarray:
@@ -300,6 +344,7 @@ def check_estimator(
         raise ContractError(f"name must be a non-empty str, got {est.name!r}")
     if not isinstance(est.uses, frozenset) or not all(isinstance(u, Sensor) for u in est.uses):
         raise ContractError(f"uses must be a frozenset of Sensor, got {est.uses!r}")
+    _check_optional_attributes(est)
     passed.append("attributes")
 
     episode = episode or synthetic_episode(n_steps, seed)
@@ -307,6 +352,7 @@ def check_estimator(
     _expect_not_reset(est, restrict_step(steps[0], est.uses))
     passed.append("step before reset raises NotResetError")
     first = _trace(est, episode, steps, seed)
+    _check_readouts(est, f"after step {len(steps) - 1}")
     passed.append("every kind of step gives a valid estimate")
 
     again = _trace(est, episode, steps, seed)

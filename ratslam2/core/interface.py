@@ -1,22 +1,30 @@
-"""The shared estimator interface: poses, odometry, observations, steps, estimates, the protocol.
+"""The estimator contract: steps, estimates, the sensors, the protocols an estimator implements.
 
 Every estimator in the project (RatSLAM 2.0, the baselines, and any a user brings) consumes
-:class:`Step` objects and returns :class:`Estimate` objects. The runner checks each step once
-(:func:`validate_step`) and hands an estimator only the sensors it declares in ``uses``
-(:func:`restrict_step`), so an estimator neither validates its input nor sees data it did not ask
-for. A registered estimator class satisfies :class:`EstimatorFamily` (``name``, ``uses``,
-``config_class``, ``presets``); its instances satisfy :class:`Estimator`. A run is fully described by
-(estimator configuration, scenario spec, seed); what the robot's designer knows about the robot
-(nominal sensor noise, sensor limits, the arena and, for map-based localisation, the landmark map)
-reaches the estimator once, in :meth:`Estimator.reset`, as a :class:`~ratslam2.core.setup.SensorSetup`
-(:mod:`ratslam2.core.setup`). Ground truth and scenario events never reach an estimator. The optional
-belief read-outs are in :mod:`ratslam2.core.readouts`.
+:class:`Step` objects and returns :class:`Estimate` objects. A step validates itself once, when it
+is built (:meth:`Step.__post_init__`; its poses and readings are the self-validating values of
+:mod:`ratslam2.core.measurements`, re-exported here), and the runner hands an estimator only the
+sensors it declares in ``uses`` (:func:`restrict_step`), so an estimator neither validates its
+input nor sees data it did not ask for. A registered estimator class satisfies
+:class:`EstimatorFamily` (``name``, ``uses``, ``config_class``, ``presets``); its instances satisfy
+:class:`Estimator`. A run is fully described by (estimator configuration, scenario spec, seed);
+what the robot's designer knows about the robot (nominal sensor noise, sensor limits, the arena
+and, for map-based localisation, the landmark map) reaches the estimator once, in
+:meth:`Estimator.reset`, as a :class:`~ratslam2.core.setup.SensorSetup`. Ground truth and
+scenario events never reach an estimator.
+
+What the framework reads of an estimator beyond ``name``, ``uses``, ``reset`` and ``step`` is
+declared here too: the optional ``association_ids`` attribute (:data:`ASSOCIATION_IDS`), the
+optional read-outs (:class:`BeaconReadout` here, ``belief()`` in :mod:`ratslam2.core.readouts`)
+and the ``Estimate.info`` keys it interprets (:data:`INFO_KEYS`);
+:func:`ratslam2.core.contract.check_estimator` checks each.
 
 Units are metres, radians and seconds everywhere. Headings are wrapped to (-pi, pi].
 """
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from enum import Enum
@@ -24,9 +32,8 @@ from typing import Any, ClassVar, Protocol, runtime_checkable
 
 import numpy as np
 
-from ratslam2.core import se2
-from ratslam2.core.angles import wrap_angle
 from ratslam2.core.config import check_finite
+from ratslam2.core.measurements import LandmarkObservation, Odometry, Pose2, RangeObservation
 from ratslam2.core.setup import SensorSetup
 
 __all__ = [
@@ -39,9 +46,13 @@ __all__ = [
     "Sensor",
     "Estimator",
     "EstimatorFamily",
+    "BeaconReadout",
     "NotResetError",
-    "validate_step",
     "restrict_step",
+    "ASSOCIATION_IDS",
+    "InfoKey",
+    "INFO_KEYS",
+    "info_flag",
 ]
 
 
@@ -53,115 +64,6 @@ class NotResetError(RuntimeError):
 
     def __init__(self, owner: str, method: str = "step") -> None:
         super().__init__(f"{owner}.{method} called before reset")
-
-
-def _finite(owner: str, **values: float) -> None:
-    for name, value in values.items():
-        check_finite(owner, name, value)
-
-
-@dataclass(frozen=True)
-class Pose2:
-    """A planar pose: position (m) and heading (rad, wrapped to (-pi, pi]) in the world frame."""
-
-    x: float
-    y: float
-    theta: float
-
-    def __post_init__(self) -> None:
-        _finite("Pose2", x=self.x, y=self.y, theta=self.theta)
-        object.__setattr__(self, "x", float(self.x))
-        object.__setattr__(self, "y", float(self.y))
-        object.__setattr__(self, "theta", wrap_angle(self.theta))
-
-    def compose(self, odometry: Odometry) -> Pose2:
-        """Apply a robot-frame increment: ``self ⊕ (dx, dy, dtheta)`` (:func:`ratslam2.core.se2.compose`)."""
-        return Pose2.from_array(se2.compose(self.as_array(), odometry.as_array()))
-
-    def between(self, other: Pose2) -> Odometry:
-        """The robot-frame increment that takes ``self`` to ``other`` (:func:`ratslam2.core.se2.between`).
-
-        ``dt`` is the nominal 1 s.
-        """
-        dx, dy, dtheta = se2.between(self.as_array(), other.as_array())
-        return Odometry(dx, dy, dtheta, 1.0)
-
-    def as_array(self) -> np.ndarray:
-        """``[x, y, theta]`` as a float64 array."""
-        return np.array([self.x, self.y, self.theta], dtype=float)
-
-    @classmethod
-    def from_array(cls, values) -> Pose2:
-        x, y, theta = (float(v) for v in np.asarray(values, dtype=float).reshape(3))
-        return cls(x, y, theta)
-
-
-@dataclass(frozen=True)
-class Odometry:
-    """Motion since the previous step, in the robot frame of the previous pose.
-
-    ``dx`` forward (m), ``dy`` to the left (m), ``dtheta`` counter-clockwise (rad), over ``dt`` (s).
-    """
-
-    dx: float
-    dy: float
-    dtheta: float
-    dt: float = 1.0
-
-    def __post_init__(self) -> None:
-        _finite("Odometry", dx=self.dx, dy=self.dy, dtheta=self.dtheta, dt=self.dt)
-        if self.dt <= 0:
-            raise ValueError(f"Odometry.dt must be > 0 s, got {self.dt!r}")
-        for name in ("dx", "dy", "dtheta", "dt"):
-            object.__setattr__(self, name, float(getattr(self, name)))
-
-    def as_array(self) -> np.ndarray:
-        """``[dx, dy, dtheta]`` as a float64 array."""
-        return np.array([self.dx, self.dy, self.dtheta], dtype=float)
-
-
-@dataclass(frozen=True)
-class LandmarkObservation:
-    """A range-bearing reading of a landmark, with its identity or without one.
-
-    ``id`` is the landmark's identity (known data association), or None for an anonymous
-    reading (the sensor withholds identities, or :func:`restrict_step` removed it for an
-    estimator that uses :attr:`Sensor.ANONYMOUS_LANDMARKS`). ``range`` in metres (> 0);
-    ``bearing`` in radians, counter-clockwise from the robot's heading.
-    """
-
-    id: int | None
-    range: float
-    bearing: float
-
-    def __post_init__(self) -> None:
-        _finite("LandmarkObservation", range=self.range, bearing=self.bearing)
-        if self.range <= 0:
-            raise ValueError(f"LandmarkObservation.range must be > 0 m, got {self.range!r}")
-        if self.id is not None:
-            object.__setattr__(self, "id", int(self.id))
-        object.__setattr__(self, "range", float(self.range))
-        object.__setattr__(self, "bearing", wrap_angle(self.bearing))
-
-
-@dataclass(frozen=True)
-class RangeObservation:
-    """A range-only reading of a beacon (a radio ranging node): distance, no bearing.
-
-    ``id`` is the beacon's identity, or None where the sensor does not give it; ``range`` is
-    the measured distance in metres (finite, > 0).
-    """
-
-    id: int | None
-    range: float
-
-    def __post_init__(self) -> None:
-        _finite("RangeObservation", range=self.range)
-        if self.range <= 0:
-            raise ValueError(f"RangeObservation.range must be > 0 m, got {self.range!r}")
-        if self.id is not None:
-            object.__setattr__(self, "id", int(self.id))
-        object.__setattr__(self, "range", float(self.range))
 
 
 class Sensor(str, Enum):
@@ -205,7 +107,7 @@ class Step:
     ranges: tuple[RangeObservation, ...] = ()
 
     def __post_init__(self) -> None:
-        _finite("Step", t=self.t)
+        check_finite("Step", "t", self.t)
         if not isinstance(self.odometry, Odometry):
             raise ValueError(f"Step.odometry must be an Odometry, got {type(self.odometry).__name__}")
         if self.image is not None:
@@ -227,23 +129,6 @@ class Step:
                 raise ValueError(f"Step.ranges must hold RangeObservation, got {type(obs).__name__}")
 
 
-def validate_step(step: object) -> Step:
-    """Check that ``step`` is a well-formed :class:`Step`; raise ``ValueError`` naming the fault.
-
-    The runner (and :func:`ratslam2.core.contract.check_estimator`) calls this once per step before an
-    estimator sees it, so a malformed input (for instance a Step built with ``object.__new__`` to
-    dodge validation, or NaN smuggled into the odometry) fails loudly; estimators need not call it.
-    """
-    if not isinstance(step, Step):
-        raise ValueError(f"step must be a ratslam2.core.interface.Step, got {type(step).__name__}")
-    odo = step.odometry
-    if not isinstance(odo, Odometry):
-        raise ValueError(f"Step.odometry must be an Odometry, got {type(odo).__name__}")
-    _finite("Odometry", dx=odo.dx, dy=odo.dy, dtheta=odo.dtheta, dt=odo.dt)
-    _finite("Step", t=step.t)
-    return step
-
-
 def restrict_step(step: Step, uses: frozenset[Sensor]) -> Step:
     """The step as an estimator that consumes ``uses`` is given it: other sensors' data removed.
 
@@ -251,12 +136,13 @@ def restrict_step(step: Step, uses: frozenset[Sensor]) -> Step:
     the landmark readings are kept as they are; with :attr:`Sensor.ANONYMOUS_LANDMARKS` alone
     they are kept with their ids set to None; with neither they are empty. Without
     :attr:`Sensor.RANGES` the range readings are empty. Odometry is always
-    kept (every step has it). The step itself is returned when nothing has to be removed.
+    kept (every step has it). The step itself is returned when nothing has to be removed, else a
+    copy with the data removed (not validated again: the step was, when it was built).
 
     Parameters
     ----------
     step : Step
-        A validated step.
+        A step (valid: it validated itself when built).
     uses : frozenset of Sensor
         The estimator's ``uses``.
     """
@@ -270,7 +156,12 @@ def restrict_step(step: Step, uses: frozenset[Sensor]) -> Step:
     ranges = step.ranges if Sensor.RANGES in uses else ()
     if not drop_image and landmarks is step.landmarks and len(ranges) == len(step.ranges):
         return step
-    return replace(step, image=None if drop_image else step.image, landmarks=landmarks, ranges=ranges)
+    # The step validated itself when built and removing data keeps it valid: a copy, not a rebuild.
+    out = copy.copy(step)
+    object.__setattr__(out, "image", None if drop_image else step.image)
+    object.__setattr__(out, "landmarks", landmarks)
+    object.__setattr__(out, "ranges", ranges)
+    return out
 
 
 @dataclass(frozen=True)
@@ -316,6 +207,74 @@ class Estimate:
             object.__setattr__(self, "associations", tuple(None if a is None else int(a) for a in assoc))
 
 
+#: The values of an estimator's optional ``association_ids`` attribute: what the indices in its
+#: ``Estimate.associations`` name. ``"map"``: ids of ``SensorSetup.landmark_map`` (map-based
+#: localisation; scored against the true ids); ``"own"`` (the default when the attribute is
+#: absent): the estimator's own landmark indices (SLAM; scored by whether readings of one true
+#: landmark share one index).
+ASSOCIATION_IDS: frozenset[str] = frozenset({"map", "own"})
+
+@dataclass(frozen=True)
+class InfoKey:
+    """An ``Estimate.info`` key the framework reads, and the values it accepts.
+
+    Parameters
+    ----------
+    name : str
+        The key.
+    meaning : str
+        What the value says (one sentence).
+    flag : bool
+        Whether the value is a 0/1 flag (otherwise any finite number).
+    readers : tuple of str
+        The modules that read it (documentation).
+    """
+
+    name: str
+    meaning: str
+    flag: bool
+    readers: tuple[str, ...]
+
+    def problem(self, value: object) -> str | None:
+        """Why ``value`` is not an accepted value of this key, or None when it is."""
+        if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+            return f"info[{self.name!r}] must be a number, got {value!r}"
+        if self.flag and float(value) not in (0.0, 1.0):
+            return f"info[{self.name!r}] must be 0 or 1 ({self.meaning}), got {value!r}"
+        if not np.isfinite(float(value)):
+            return f"info[{self.name!r}] must be finite, got {value!r}"
+        return None
+
+
+#: Every ``Estimate.info`` key that the framework (scoring, the experiments) interprets. An
+#: estimator writes any other numeric keys it likes (they become ``info_<key>`` columns of a
+#: run's trajectory table); these it writes only with the meaning given here.
+INFO_KEYS: Mapping[str, InfoKey] = {
+    k.name: k for k in (
+        InfoKey("relocalised", "1 at a step where the estimator gave up its track for a place it "
+                "recognised (a kidnap recovery), else 0; an estimator that never relocalises omits it",
+                flag=True, readers=("analysis.evaluate.scoring", "analysis.experiments.closure",
+                                    "analysis.experiments.slam")),
+        InfoKey("familiarity", "how familiar the view is to the estimator's memory, in [-1, 1] "
+                "(RatSLAM 2.0's grid loop: the centred cosine similarity of the view and the view "
+                "recalled back from it)",
+                flag=False, readers=("analysis.experiments.slam",)),
+    )
+}
+
+
+def info_flag(info: Mapping[str, float], key: str) -> float:
+    """The value of a declared 0/1 ``info`` key, NaN where the estimator did not write it.
+
+    Raises ``KeyError`` naming the key when ``key`` is not one of :data:`INFO_KEYS` (the framework
+    reads only declared keys).
+    """
+    if key not in INFO_KEYS:
+        raise KeyError(f"info key {key!r} is not declared in ratslam2.core.interface.INFO_KEYS "
+                       f"({', '.join(sorted(INFO_KEYS))})")
+    return float(info.get(key, np.nan))
+
+
 @runtime_checkable
 class Estimator(Protocol):
     """The protocol every estimator implements.
@@ -329,6 +288,21 @@ class Estimator(Protocol):
         A short identifier used in tables (for example ``"ekf"``).
     uses : frozenset of Sensor
         The kinds of data the estimator consumes.
+
+    Optional attributes and methods, read by the framework where present (not part of the
+    runtime protocol check; :func:`ratslam2.core.contract.check_estimator` checks each one an
+    estimator has):
+
+    ``association_ids`` : str
+        One of :data:`ASSOCIATION_IDS`: what its ``Estimate.associations`` indices name (the
+        runner reads it; absent means ``"own"``).
+    ``belief()``
+        A belief read-out (:class:`ratslam2.core.readouts.BeliefReadout`; the runner records it
+        with ``--record-belief``).
+    ``beacon_estimates()``
+        Estimated beacon positions (:class:`BeaconReadout`; the plaza experiment reads it).
+
+    ``Estimate.info`` keys the framework interprets are :data:`INFO_KEYS`.
     """
 
     name: str
@@ -341,6 +315,18 @@ class Estimator(Protocol):
     def step(self, step: Step) -> Estimate:
         """Consume one step and return the current estimate."""
         ...
+
+
+@runtime_checkable
+class BeaconReadout(Protocol):
+    """An optional read-out of a range-only SLAM or localisation estimator: where the beacons are.
+
+    ``beacon_estimates()`` returns, after a step, a mapping of beacon id to its estimated
+    position ``[x, y]`` (m, world frame; copies); before ``reset`` it raises
+    :class:`NotResetError`.
+    """
+
+    def beacon_estimates(self) -> Mapping[int, np.ndarray]: ...
 
 
 @runtime_checkable

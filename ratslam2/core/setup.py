@@ -14,15 +14,12 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ratslam2.core.config import check_finite, check_positive
+from ratslam2.core.measurements import Odometry
 from ratslam2.core.panorama import full_circle
-
-if TYPE_CHECKING:  # annotations only: ratslam2.core.interface imports this module
-    from ratslam2.core.interface import Odometry
 
 __all__ = [
     "OdometryNoise",

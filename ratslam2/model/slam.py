@@ -45,7 +45,6 @@ from ratslam2.core.interface import (
     Pose2,
     Sensor,
     Step,
-    validate_step,
 )
 from ratslam2.core.panorama import is_panoramic
 from ratslam2.core.readouts import GaussianBelief, GridBelief2D
@@ -91,7 +90,7 @@ class RatSLAM2:
         tracker = None
         if mc.enabled or cfg.recall.wake_steps:  # the wake test needs the nodes
             columns = cfg.senses.cols if is_panoramic(setup.camera) else None  # views roll with heading
-            map_ = ExperienceMap(mc, cfg.senses.size, keep_views=mc.enabled, columns=columns)
+            map_ = ExperienceMap(mc.graph(), cfg.senses.size, keep_views=mc.enabled, columns=columns)
             noise = setup.odometry_noise if mc.drift_from_setup else None
             tracker = MapTracker(map_, initial_pose.as_array(), noise=noise)
         start = belief.cells(initial_pose.as_array())
@@ -122,7 +121,6 @@ class RatSLAM2:
 
     def step(self, step: Step) -> Estimate:
         run = self._state()
-        step = validate_step(step)
         if self.config.experience_map.enabled:
             return self._map_step(run, step)
         return self._grid_step(run, step)

@@ -285,7 +285,7 @@ def test_animate_mp4_without_the_extra_names_it(recorded, tmp_path, capsys, monk
 
 @pytest.mark.parametrize("name", ["ratslam2", "mcl", "ekf:map"])
 def test_belief_before_reset_is_refused_and_after_it_matches_the_estimate(name):
-    from ratslam2.core.interface import NotResetError, restrict_step, validate_step
+    from ratslam2.core.interface import NotResetError, restrict_step
 
     est = _estimator(name).build()
     with pytest.raises(NotResetError, match=r"\.belief called before reset"):
@@ -293,7 +293,7 @@ def test_belief_before_reset_is_refused_and_after_it_matches_the_estimate(name):
     episode = _episode(n=6)
     est.reset(episode.initial_pose, split_run_seed(0).estimator, episode.setup)  # the runner's seed
     for i in range(6):
-        estimate = est.step(restrict_step(validate_step(episode.step(i)), est.uses))
+        estimate = est.step(restrict_step(episode.step(i), est.uses))
     belief = est.belief()
     if isinstance(belief, GaussianBelief):
         np.testing.assert_allclose(belief.mean, [estimate.pose.x, estimate.pose.y])

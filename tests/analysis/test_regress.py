@@ -14,7 +14,7 @@ from analysis.cli import main
 from analysis.gate import regress
 from analysis.run.estimators import EstimatorSpec
 from analysis.run.runner import RunSpec, run_many
-from ratslam2.core.interface import Estimate, Odometry, Sensor, validate_step
+from ratslam2.core.interface import Estimate, Odometry, Sensor
 
 
 @dataclass(frozen=True)
@@ -41,7 +41,6 @@ class BiasedOdometry:
         self._pose = initial_pose
 
     def step(self, step) -> Estimate:
-        validate_step(step)
         o = step.odometry
         self._pose = self._pose.compose(Odometry(o.dx, o.dy, o.dtheta + self.config.bias, o.dt))
         return Estimate(self._pose)

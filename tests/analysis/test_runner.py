@@ -230,19 +230,19 @@ def test_a_users_class_name_labels_its_rows(tmp_path, episode_path):
     assert list(load_runs(tmp_path / "out")["estimator"]) == ["seeing"]
 
 
-def test_each_step_is_validated_once_by_the_runner(monkeypatch):
-    import analysis.run.runner as runner
+def test_each_step_is_validated_once_when_built(monkeypatch):
+    from ratslam2.core.interface import Step
 
     calls = []
-    original = runner.validate_step
+    original = Step.__post_init__
 
     def counting(step):
         calls.append(step.t)
         return original(step)
 
-    monkeypatch.setattr(runner, "validate_step", counting)
+    monkeypatch.setattr(Step, "__post_init__", counting)
     ep = make_episode(n=9, kidnap_step=None)
-    replay(ODO, ep, 0)
+    replay(ODO, ep, 0)  # odometry only: restricting each step drops its image and readings
     assert calls == list(ep.times)
 
 

@@ -13,7 +13,7 @@ import pytest
 
 from analysis.run import sweep
 from analysis.run.runner import run_one
-from ratslam2.core.interface import Estimate, Pose2, Sensor, validate_step
+from ratslam2.core.interface import Estimate, Pose2, Sensor
 
 
 @dataclass(frozen=True)
@@ -44,7 +44,6 @@ class ScaledOdometry:
         self._rng = np.random.default_rng(seed)
 
     def step(self, step) -> Estimate:
-        validate_step(step)
         o = step.odometry
         dx = o.dx * self.config.gain + self._rng.normal(0.0, self.config.jitter)
         self._pose = self._pose.compose(type(o)(dx, o.dy, o.dtheta, o.dt))

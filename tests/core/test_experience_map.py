@@ -1,0 +1,211 @@
+"""The experience map: the pose-graph solve against scipy's nonlinear least squares, and the map."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.optimize import least_squares
+
+from ratslam2.core.angles import wrap_angle
+from ratslam2.core.experience_map import ExperienceGraphConfig, ExperienceMap
+from ratslam2.core.pose_graph import solve_pose_graph
+from ratslam2.core.se2 import compose
+
+
+def _between(a, b):
+    c, s = math.cos(a[2]), math.sin(a[2])
+    d = b[:2] - a[:2]
+    return np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1], wrap_angle(b[2] - a[2])])
+
+
+def _loop(n, rng, closures=((None, 0),), sigma=(0.05, 0.05, 0.03)):
+    """A circle of ``n`` poses, its odometry links with noise, and closure links (exact)."""
+    ang = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    truth = np.stack([3 * np.cos(ang), 3 * np.sin(ang), wrap_angle(ang + np.pi / 2)], axis=1)
+    i, j = list(range(n - 1)), list(range(1, n))
+    rel = [_between(truth[a], truth[b]) + rng.normal(0, sigma) for a, b in zip(i, j)]
+    var_xy, var_th = [sigma[0] ** 2] * (n - 1), [sigma[2] ** 2] * (n - 1)
+    for a, b in closures:
+        a = n - 1 if a is None else a
+        i.append(a)
+        j.append(b)
+        rel.append(_between(truth[a], truth[b]))
+        var_xy.append(0.01 ** 2)
+        var_th.append(0.01 ** 2)
+    dead = [truth[0]]
+    for k in range(n - 1):
+        dead.append(compose(dead[-1], rel[k]))
+    return truth, np.array(dead), np.array(i), np.array(j), np.array(rel), np.array(var_xy), np.array(var_th)
+
+
+def _scipy_solution(start, i, j, rel, var_xy, var_th):
+    def residuals(x):
+        p = np.vstack([start[0], x.reshape(-1, 3)])
+        out = []
+        for a, b, z, vx, vt in zip(i, j, rel, var_xy, var_th):
+            e = _between(p[a], p[b]) - z
+            e[2] = wrap_angle(e[2])
+            out += [e[0] / math.sqrt(vx), e[1] / math.sqrt(vx), e[2] / math.sqrt(vt)]
+        return np.array(out)
+
+    x = least_squares(residuals, start[1:].ravel(), xtol=1e-12, ftol=1e-12, gtol=1e-12).x
+    return np.vstack([start[0], x.reshape(-1, 3)])
+
+
+@pytest.mark.parametrize("lago_above", [0.0, 10.0])  # always LAGO first / never
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_solve_matches_scipy_nonlinear_least_squares(seed, lago_above):
+    rng = np.random.default_rng(seed)
+    truth, dead, i, j, rel, vxy, vth = _loop(16, rng, closures=((None, 0), (4, 11)))
+    ours = solve_pose_graph(dead, i, j, rel, vxy, vth, lago_above=lago_above)
+    ref = _scipy_solution(dead, i, j, rel, vxy, vth)
+    diff = ours - ref
+    diff[:, 2] = wrap_angle(diff[:, 2])
+    assert np.abs(diff).max() < 1e-6
+    np.testing.assert_array_equal(ours[0], dead[0])  # node 0 is held
+
+
+def test_consistent_graph_is_a_fixed_point_and_an_odometry_chain_is_left_alone():
+    rng = np.random.default_rng(4)
+    truth, _, i, j, rel, vxy, vth = _loop(12, rng, sigma=(1e-12, 1e-12, 1e-12))
+    out = solve_pose_graph(truth, i, j, rel, vxy, vth)
+    diff = out - truth
+    diff[:, 2] = wrap_angle(diff[:, 2])
+    assert np.abs(diff).max() < 1e-9
+    # without a closure the dead-reckoned chain already satisfies every link
+    _, dead, i, j, rel, vxy, vth = _loop(12, rng, closures=())
+    chain = solve_pose_graph(dead, i, j, rel, vxy, vth)
+    assert np.abs(wrap_angle(chain - dead)).max() < 1e-9
+
+
+def test_a_loop_closure_removes_most_of_the_drift():
+    errors = []
+    for seed in range(8):
+        truth, dead, i, j, rel, vxy, vth = _loop(30, np.random.default_rng(seed))
+        out = solve_pose_graph(dead, i, j, rel, vxy, vth)
+        errors.append([np.hypot(*(p[:, :2] - truth[:, :2]).T).mean() for p in (dead, out)])
+    before, after = np.mean(errors, axis=0)
+    assert after < 0.6 * before
+
+
+def _wrapped(ranges):
+    ranges = np.asarray(ranges, dtype=float)
+    return lambda a, b: (np.asarray(a) - np.asarray(b) + ranges / 2) % ranges - ranges / 2
+
+
+def test_map_grows_and_finds_nodes_by_label_and_view():
+    m = ExperienceMap(ExperienceGraphConfig(), n_s=4, keep_views=True)
+    wrapped = _wrapped([40, 40, 40])
+    rng = np.random.default_rng(1)
+    views = rng.normal(size=(100, 4))
+    for k in range(100):  # past the initial capacity
+        node = m.add(np.array([k * 0.1, 0.0, 0.0]), np.array([k % 40, 5, 0]), step=k, view=views[k])
+        if k:
+            m.link(k - 1, node, np.array([0.1, 0.0, 0.0]), 0.1, 0.0, closure=False)
+    assert m.n == 100 and m.n_links == 99
+    # labels within a cell of 39 on a 40-cell circle are 38, 39 and 0: nodes 38-40 and 78-80
+    np.testing.assert_array_equal(m.candidates(np.array([39, 5, 0]), wrapped, before=100), [0, 38, 39, 40, 78, 79, 80])
+    np.testing.assert_array_equal(m.candidates(np.array([39.5, 5, 0]), wrapped, before=60), [0, 39, 40])
+    np.testing.assert_array_equal(m.candidates(np.array([0, 5, 0]), wrapped, before=100), [0, 1, 39, 40, 41, 79, 80, 81])
+    node, score = m.best_view(m.candidates(np.array([39, 5, 0]), wrapped, before=100), views[78])
+    assert node == 78 and score == pytest.approx(1.0)
+    assert m.best_view(m.candidates(np.array([20, 20, 20]), wrapped, before=100), views[0]) == (None, 0.0)
+    np.testing.assert_array_equal(m.made_before(3), [0, 1, 2])
+    assert m.in_wake(np.array([99, 5, 0]) % 40, wrapped, now=100, wake=5)
+    assert not m.in_wake(np.array([10, 5, 0]), wrapped, now=100, wake=5)
+
+
+def test_a_closure_link_moves_the_map_towards_the_truth():
+    # a straight drive out and back whose odometry over-reports the way back: recognising the
+    # start closes the loop and pulls the far end in
+    m = ExperienceMap(ExperienceGraphConfig(), n_s=1, keep_views=False)
+    m.add(np.zeros(3), np.zeros(3), 0, None)
+    pose = np.zeros(3)
+    for k in range(1, 22):
+        step = np.array([0.5, 0.0, 0.0]) if k <= 10 else np.array([0.55, 0.0, 0.0])
+        if k == 11:
+            step = np.array([0.0, 0.0, math.pi])
+        pose = compose(pose, step)
+        m.add(pose, np.array([k, 0, 0]), k, None)
+        m.link(k - 1, k, step, float(np.hypot(*step[:2])), abs(step[2]), closure=False)
+    assert m.poses[21, 0] == pytest.approx(-0.5)  # dead reckoning ends 0.5 m past the start
+    m.link(21, 0, np.array([0.0, 0.0, math.pi]), 0.0, 0.0, closure=True)
+    m.solve()
+    assert abs(m.poses[21, 0]) < 0.1 and m.n_closures == 1
+    assert abs(m.poses[10, 0] - 5.0) < 0.3  # the far end moves in only as far as the odometry allows
+    np.testing.assert_array_equal(m.poses[0], np.zeros(3))
+
+
+def test_config_names_the_bad_field():
+    with pytest.raises(ValueError, match="experience_graph.drift must be"):
+        ExperienceGraphConfig(drift=0.0)
+    with pytest.raises(ValueError, match="experience_graph.solve_above must be"):
+        ExperienceGraphConfig(solve_above=-1.0)
+    v_xy, v_th = ExperienceGraphConfig().odometry_variance(2.0, 1.0)
+    assert v_xy > ExperienceGraphConfig().odometry_variance(1.0, 1.0)[0] and v_th > 0
+    assert ExperienceGraphConfig(drift=0.5).odometry_variance(2.0, 0.0)[0] == pytest.approx(1e-4 + 1.0)
+
+
+def test_the_map_reads_its_own_config_only():
+    """The map runs on an ExperienceGraphConfig: no field of either RatSLAM's own configuration."""
+    import dataclasses
+
+    from baselines.ratslam.experiences import ExperienceConfig
+
+    graph = {f.name for f in dataclasses.fields(ExperienceGraphConfig)}
+    assert graph == {"recognition_sigma", "recognition_heading", "drift", "drift_turn", "heading_drift",
+                     "heading_drift_path", "label_tolerance", "solve_above"}
+    assert type(ExperienceConfig().map_config()) is ExperienceGraphConfig
+
+
+def test_recalled_nodes_reads_a_blended_code_at_the_labels_it_came_from():
+    # modules (4, 4, 4) and (5, 5, 5): R = 20 cells per axis; two places whose codes blend
+    sizes = [(4, 4, 4), (5, 5, 5)]
+    m = ExperienceMap(ExperienceGraphConfig(), n_s=1, keep_views=False)
+    labels = [np.array([3, 7, 11]), np.array([14, 2, 5]), np.array([9, 9, 9])]
+    for k, lab in enumerate(labels):
+        m.add(np.zeros(3), lab, step=k, view=None)
+
+    def code(lab):
+        out = []
+        for size in sizes:
+            g = np.zeros(size)
+            g[tuple(int(v) % n for v, n in zip(lab, size))] = 1.0
+            out.append(g)
+        return out
+
+    one = code(labels[1])
+    assert m.recalled_nodes(one, sizes, before=10, k=1).tolist() == [1]
+    # each module leans to another of the two places, as a recalled blend's modules can
+    (a0, a1), (b0, b1) = code(labels[0]), code(labels[1])
+    blend = [0.5 * a0 + 0.45 * b0, 0.45 * a1 + 0.5 * b1]
+    assert sorted(m.recalled_nodes(blend, sizes, before=10, k=2).tolist()) == [0, 1]
+    # the peak of the blend's full-range marginal (erratum 7), axis by axis, is a ghost: module 0's
+    # phase of one place with module 1's of the other, no node's label
+    from ratslam2.model.grid import full_range_marginal
+    peak = [int(np.argmax(full_range_marginal([g.sum(axis=tuple(a for a in range(3) if a != axis)) for g in blend])))
+            for axis in range(3)]
+    assert not any(np.array_equal(peak, lab) for lab in labels)
+    assert m.recalled_nodes(blend, sizes, before=1, k=2).tolist() == [0]  # made before step 1
+
+
+def test_label_rows_index_the_labels_cells_and_a_code_read_only_there_ranks_alike():
+    sizes = [(4, 4, 4), (5, 5, 5)]
+    offsets = [0, 64]
+    rng = np.random.default_rng(5)
+    m = ExperienceMap(ExperienceGraphConfig(), n_s=1, keep_views=False)
+    labels = rng.integers(0, 20, size=(30, 3))
+    for k, lab in enumerate(labels):
+        m.add(np.zeros(3), lab, step=k, view=None)
+    rows = m.label_rows(np.arange(30), sizes, offsets)
+    for r, lab in zip(rows, labels):  # a direct loop over the modules' cells
+        for mod, (size, off) in enumerate(zip(sizes, offsets)):
+            x, y, t = (int(v) % n for v, n in zip(lab, size))
+            assert r[mod] == off + (x * size[1] + y) * size[2] + t
+    full = rng.random(64 + 125) ** 4  # a recalled code, non-negative
+    states = [full[:64].reshape(sizes[0]), full[64:].reshape(sizes[1])]
+    part = np.zeros_like(full)
+    cells = np.unique(rows)
+    part[cells] = full[cells]
+    read = [part[:64].reshape(sizes[0]), part[64:].reshape(sizes[1])]
+    assert m.recalled_nodes(read, sizes, before=30, k=8).tolist() == m.recalled_nodes(states, sizes, before=30, k=8).tolist()
