@@ -42,7 +42,7 @@ def oracle_closures(episode, config, *, relocalisation=None, relocalise: str = "
                     heading: float = 0.2) -> tuple[np.ndarray, int, np.ndarray]:
     """The experience map's estimate of every step with closures chosen from the truth.
 
-    ``config`` is the :class:`ratslam2.core.experience_map.ExperienceMapConfig`. When a node is
+    ``config`` is the :class:`ratslam2.model.map_config.ExperienceMapConfig`. When a node is
     recognised, ``relocalise`` (one of :data:`RELOCALISE`) says whether the robot relocalises
     to it (arrives, no link) instead of closing a loop: ``"rule"``, where the node is farther
     from the map pose than a closure bridges by ``relocalisation`` (a
@@ -66,7 +66,7 @@ def oracle_closures(episode, config, *, relocalisation=None, relocalise: str = "
     n = len(episode)
     start = episode.initial_pose.as_array()
     noise = episode.setup.odometry_noise if config.drift_from_setup else None  # as the preset
-    track = MapTracker(ExperienceMap(config, n_s=1, keep_views=False), start, noise=noise)
+    track = MapTracker(ExperienceMap(config.graph(), n_s=1, keep_views=False), start, noise=noise)
     track.arrive(track.map.add(start, np.zeros(3), -1, None))
     where = [start]  # the true pose of each node
     poses = np.empty((n, 3))

@@ -1,7 +1,7 @@
 """RatSLAM's experience map: nodes made when the pose-cell peak or the view changes, loop closures.
 
-An experience is a node of :class:`ratslam2.core.experience_map.ExperienceMap` (the project's one pose
-graph, relaxed by least squares) with the pose cell and view template it was made at. Each view
+An experience is a node of :class:`ratslam2.core.experience_map.ExperienceMap` (the experience map
+both RatSLAMs keep, relaxed by least squares) with the pose cell and view template it was made at. Each view
 decides one action (OpenRatSLAM's ``PosecellNetwork::get_action`` and ``ExperienceMap``, Ball et
 al. 2013, sections 4.3-4.4):
 
@@ -32,7 +32,7 @@ import numpy as np
 
 from ratslam2.core import se2
 from ratslam2.core.config import check_positive
-from ratslam2.core.experience_map import ExperienceMap, ExperienceMapConfig
+from ratslam2.core.experience_map import ExperienceGraphConfig, ExperienceMap
 
 from .pose_cells import pc_distance
 
@@ -54,19 +54,19 @@ class ExperienceConfig:
         (OpenRatSLAM default 2).
     drift, drift_turn, heading_drift, heading_drift_path : float
         A link's odometry variance: m^2 per metre driven and per radian turned, rad^2 per radian
-        turned and per metre driven (> 0). The defaults of
-        :class:`ratslam2.core.experience_map.ExperienceMapConfig`, fitted to the simulated Husky's
-        skid-steer slip (``docs/findings.md``); OpenRatSLAM weighs every link alike.
+        turned and per metre driven (> 0). The values fitted to the simulated Husky's skid-steer
+        slip (``docs/findings.md``), as :class:`ratslam2.core.experience_map.ExperienceGraphConfig`'s
+        defaults are; OpenRatSLAM weighs every link alike.
     recognition_sigma, recognition_heading : float
         Uncertainty of a recognition (m, rad; > 0), added to a closure link's variance: ours, a
         cell (``pc_cell_x_size``, 0.25 m) and 0.2 rad, chosen a priori.
     """
 
     exp_delta_pc_threshold: float = 2.0  # cells; OpenRatSLAM default
-    drift: float = 0.02  # m^2/m; ratslam2.core.experience_map default (fitted, docs/findings.md)
-    drift_turn: float = 0.05  # m^2/rad; ratslam2.core.experience_map default
-    heading_drift: float = 0.12  # rad^2/rad; ratslam2.core.experience_map default
-    heading_drift_path: float = 4e-5  # rad^2/m; ratslam2.core.experience_map default
+    drift: float = 0.02  # m^2/m; fitted to the Husky's slip (docs/findings.md)
+    drift_turn: float = 0.05  # m^2/rad; fitted
+    heading_drift: float = 0.12  # rad^2/rad; fitted
+    heading_drift_path: float = 4e-5  # rad^2/m; fitted
     recognition_sigma: float = 0.25  # m; ours
     recognition_heading: float = 0.2  # rad; ours
 
@@ -75,12 +75,13 @@ class ExperienceConfig:
                      "heading_drift_path", "recognition_sigma", "recognition_heading"):
             check_positive(_OWNER, name, getattr(self, name))
 
-    def map_config(self) -> ExperienceMapConfig:
-        """The pose graph's link-variance settings (the rest of that config is unused here)."""
-        return ExperienceMapConfig(
-            enabled=True, drift=self.drift, drift_turn=self.drift_turn,
+    def map_config(self) -> ExperienceGraphConfig:
+        """The experience map's configuration: these link variances; a graph solved at every closure."""
+        return ExperienceGraphConfig(
+            drift=self.drift, drift_turn=self.drift_turn,
             heading_drift=self.heading_drift, heading_drift_path=self.heading_drift_path,
-            recognition_sigma=self.recognition_sigma, recognition_heading=self.recognition_heading)
+            recognition_sigma=self.recognition_sigma, recognition_heading=self.recognition_heading,
+            solve_above=0.0)
 
 
 class Experiences:

@@ -1,12 +1,13 @@
-"""RatSLAM's experience map for RatSLAM 2.0: stored views as a pose graph that closes loops.
+"""An experience map: stored views as a pose graph that closes loops (RatSLAM's, both RatSLAMs').
 
-The hippocampal-sensory memory recalls the grid *label* a view was stored with: the belief at
-the time, drifted by the odometry up to then. Pulling the belief back to that label bounds the
-drift by the drift of the first visit, never below it. RatSLAM (Milford & Wyeth 2008) adds an
-*experience map*: a graph whose nodes are the stored views, each with a pose estimate, linked by
-the odometry between them; recognising an old node adds a link (a loop closure) and relaxing the
-graph spreads the loop's error back over the nodes that made it. RatSLAM 2.0's report has no
-such map; this is its discussion's remedy for drift, in RatSLAM's own form.
+RatSLAM (Milford & Wyeth 2008) keeps an *experience map*: a graph whose nodes are the places the
+robot has been (each with a pose estimate, a label in the estimator's own code, the step it was
+made at and, optionally, the view seen there), linked by the odometry between them; recognising
+an old node adds a link (a loop closure) and relaxing the graph spreads the loop's error back
+over the nodes that made it. The original RatSLAM baseline (:mod:`baselines.ratslam`) and
+RatSLAM 2.0's map loop (:mod:`ratslam2.model`) both keep one; each decides for itself when to
+make a node and what to recognise, and configures the map with an :class:`ExperienceGraphConfig`
+(how stiff a link is, how uncertain a recognition, how near two labels are one place).
 
 The graph is solved by least squares (:func:`ratslam2.core.pose_graph.solve_pose_graph`: LAGO's
 linear estimate, then Gauss-Newton), not by RatSLAM's spring iterations, which converge along a
@@ -20,99 +21,54 @@ from dataclasses import dataclass
 import numpy as np
 
 from ratslam2.core.angles import wrap_angle
-from ratslam2.core.config import check_integer, check_positive
+from ratslam2.core.config import check_positive
 from ratslam2.core.panorama import best_roll
 from ratslam2.core.pose_graph import solve_pose_graph
 
-__all__ = ["ExperienceMapConfig", "ExperienceMap"]
+__all__ = ["ExperienceGraphConfig", "ExperienceMap"]
+
+_OWNER = "experience_graph"
 
 
 @dataclass(frozen=True)
-class ExperienceMapConfig:
-    """Configuration of the experience map (our addition; off in the report's configuration).
+class ExperienceGraphConfig:
+    """What an experience map needs: its links' drift model, a recognition's uncertainty, labels.
 
-    The drift model (variances of a link's odometry, and of the map pose since the last loop
-    closure) defaults to the Husky's skid-steer slip in the physics scenarios, fitted as
-    ``docs/findings.md`` says.
+    The drift defaults are the Husky's skid-steer slip in the physics scenarios, fitted as
+    ``docs/findings.md`` says; the recognition and label defaults are RatSLAM 2.0's (a grid cell
+    of Table 3's modules); an estimator sets its own (the original RatSLAM baseline does).
 
     Parameters
     ----------
-    enabled : bool
-        Whether the estimate comes from the map (the current node's pose composed with the
-        odometry since) rather than from the grid decode.
     recognition_sigma, recognition_heading : float
-        Uncertainty (m, rad; > 0) of recognising a node: the label is a grid cell (0.3 m and 9
-        degrees in Table 3's modules on a 10 m arena), and a view is recognised over a range of
-        headings (``docs/findings.md``).
+        Uncertainty (m, rad; > 0) of recognising a node, added to a loop closure link's variance.
     drift, drift_turn : float
-        Position variance per metre driven and per radian turned (m^2/m, m^2/rad; > 0).
+        A link's position variance per metre driven and per radian turned (m^2/m, m^2/rad; > 0).
     heading_drift, heading_drift_path : float
-        Heading variance per radian turned and per metre driven (rad^2/rad, rad^2/m; > 0).
+        A link's heading variance per radian turned and per metre driven (rad^2/rad, rad^2/m; > 0).
     label_tolerance : float
-        How far (cells, per axis) two labels may be apart and name one place (the wake test:
-        :meth:`ExperienceMap.in_wake`, :meth:`ExperienceMap.candidates`).
-    propose : str
-        Where candidate nodes come from: ``"memory"`` (the ``proposals`` nodes whose labels the
-        grid code recalled by the hippocampal-sensory memory supports most:
-        :meth:`ExperienceMap.recalled_nodes`) or ``"views"`` (every node: classic RatSLAM's
-        local view cells, an ablation that shows what a perfect recall would give). The
-        candidate whose stored view is most like the view is recognised if the similarity
-        reaches ``view_match``.
-    proposals : int
-        Candidates the memory proposes (>= 1).
-    view_match : float
-        Cosine similarity (of views less the running mean view, in (-1, 1]) of the view and a
-        candidate node's stored view needed to recognise the node.
-    gate : float
-        Squared Mahalanobis distance of a recognition from the map pose beyond which the drift
-        model cannot explain it (> 0; 16.27 is chi-square with 3 degrees of freedom at 0.999).
+        How far (label units, per axis; >= 0) two labels may be apart and name one place
+        (:meth:`ExperienceMap.in_wake`, :meth:`ExperienceMap.candidates`).
     solve_above : float
         Squared whitened residual (>= 0; chi-square, 3 degrees of freedom) of a loop closure's
         link at the current poses below which the graph is not solved again (0: every closure).
-    drift_from_setup : bool
-        Take the drift model from the robot's calibrated odometry noise
-        (``SensorSetup.odometry_noise``: its per-step variances) instead of ``drift`` ...
-        ``heading_drift_path``, where the setup has one.
-    closure_contradiction : float
-        Largest distance of a recognised node from the map pose that a loop closure may bridge,
-        in units of the relocalisation thresholds (``relocalisation.distance`` m and
-        ``relocalisation.heading`` rad; > 0). A farther recognition is evidence of a reset.
-
-    Every field is ours (the report has no experience map); the drift defaults are fitted as
-    said above, the others chosen on ``square-loop`` and ``long-tour`` (``docs/findings.md``).
     """
 
-    enabled: bool = False
-    recognition_sigma: float = 0.15
-    recognition_heading: float = 0.3
-    drift: float = 0.02
-    drift_turn: float = 0.05
-    heading_drift: float = 0.12
-    heading_drift_path: float = 4e-5
-    label_tolerance: float = 1.0
-    view_match: float = 0.9
-    propose: str = "memory"
-    proposals: int = 8
-    gate: float = 16.27
-    closure_contradiction: float = 1.0
-    drift_from_setup: bool = False
-    solve_above: float = 0.0
+    recognition_sigma: float = 0.15  # m; the label is a grid cell (0.3 m in Table 3's modules)
+    recognition_heading: float = 0.3  # rad; a view is recognised over a range of headings (docs/findings.md)
+    drift: float = 0.02  # m^2/m; fitted to the Husky's slip (docs/findings.md)
+    drift_turn: float = 0.05  # m^2/rad; fitted
+    heading_drift: float = 0.12  # rad^2/rad; fitted
+    heading_drift_path: float = 4e-5  # rad^2/m; fitted
+    label_tolerance: float = 1.0  # label units (grid cells) per axis
+    solve_above: float = 0.0  # chi-square(3); 0: solve at every closure
 
     def __post_init__(self) -> None:
-        for name in ("enabled", "drift_from_setup"):
-            if not isinstance(getattr(self, name), bool):
-                raise ValueError(f"experience_map.{name} must be true or false, got {getattr(self, name)!r}")
         for name in ("recognition_sigma", "recognition_heading", "drift", "drift_turn", "heading_drift",
-                     "heading_drift_path", "gate", "closure_contradiction"):
-            check_positive("experience_map", name, getattr(self, name))
-        check_positive("experience_map", "label_tolerance", self.label_tolerance, allow_zero=True)
-        check_positive("experience_map", "solve_above", self.solve_above, allow_zero=True)
-        if self.propose not in ("memory", "views"):
-            raise ValueError(f"experience_map.propose must be one of memory, views, got {self.propose!r}")
-        check_integer("experience_map", "proposals", self.proposals, minimum=1)
-        v = self.view_match
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not -1.0 < v <= 1.0:
-            raise ValueError(f"experience_map.view_match must be in (-1, 1], got {v!r}")
+                     "heading_drift_path"):
+            check_positive(_OWNER, name, getattr(self, name))
+        check_positive(_OWNER, "label_tolerance", self.label_tolerance, allow_zero=True)
+        check_positive(_OWNER, "solve_above", self.solve_above, allow_zero=True)
 
     def odometry_variance(self, path: float, turn: float) -> tuple[float, float]:
         """Variance (m^2 per axis, rad^2) of odometry over ``path`` m and ``turn`` rad."""
@@ -133,7 +89,7 @@ class ExperienceMap:
     (:func:`ratslam2.core.panorama.best_roll`), a change of heading being a roll of the columns.
     """
 
-    def __init__(self, config: ExperienceMapConfig, n_s: int, keep_views: bool,
+    def __init__(self, config: ExperienceGraphConfig, n_s: int, keep_views: bool,
                  columns: int | None = None) -> None:
         if columns is not None and (columns < 1 or n_s % columns):
             raise ValueError(f"ExperienceMap: columns must divide the view length {n_s}, got {columns!r}")

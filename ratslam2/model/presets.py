@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from dataclasses import replace
 
-from ratslam2.core.experience_map import ExperienceMapConfig
+from ratslam2.model.map_config import ExperienceMapConfig
 from ratslam2.model.memory import MemoryConfig
 from ratslam2.model.senses import SensesConfig
 from ratslam2.model.slam_config import (

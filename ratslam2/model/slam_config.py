@@ -29,9 +29,9 @@ import math
 from dataclasses import dataclass, field
 
 from ratslam2.core.config import RelocalisationKnob, check_integer, check_positive
-from ratslam2.core.experience_map import ExperienceMapConfig
 from ratslam2.model.dynamics import SMOOTHINGS
 from ratslam2.model.hypotheses import HypothesesConfig
+from ratslam2.model.map_config import ExperienceMapConfig
 from ratslam2.model.memory import MemoryConfig
 from ratslam2.model.scaffold import ScaffoldConfig
 from ratslam2.model.senses import SensesConfig

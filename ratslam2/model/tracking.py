@@ -16,8 +16,9 @@ import math
 import numpy as np
 
 from ratslam2.core.angles import wrap_angle
-from ratslam2.core.experience_map import ExperienceMap, ExperienceMapConfig
+from ratslam2.core.experience_map import ExperienceMap
 from ratslam2.core.se2 import compose
+from ratslam2.model.map_config import ExperienceMapConfig
 
 __all__ = ["MapTracker", "squared_mahalanobis"]
 

@@ -9,9 +9,9 @@ import pytest
 
 from analysis.experiments import ExperimentArgs
 from analysis.experiments.closure import oracle_closures, run_closure_ceiling
-from ratslam2.core.experience_map import ExperienceMapConfig
 from ratslam2.core.interface import Odometry, Pose2
 from ratslam2.core.setup import OdometryNoise
+from ratslam2.model.map_config import ExperienceMapConfig
 from scenarios.episode import Kidnap
 
 

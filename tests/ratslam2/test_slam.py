@@ -8,7 +8,7 @@ import pytest
 
 from ratslam2.core.config import from_mapping
 from ratslam2.core.contract import check_estimator
-from ratslam2.core.experience_map import ExperienceMapConfig
+from ratslam2.model.map_config import ExperienceMapConfig
 from ratslam2.core.interface import NotResetError, Odometry, Pose2, Step
 from ratslam2.core.setup import CameraSetup, OdometryNoise, SensorSetup
 from ratslam2.model.policy import merge_beliefs

@@ -7,7 +7,8 @@ import math
 
 import numpy as np
 
-from ratslam2.core.experience_map import ExperienceMap, ExperienceMapConfig
+from ratslam2.core.experience_map import ExperienceMap
+from ratslam2.model.map_config import ExperienceMapConfig
 from ratslam2.core.setup import OdometryNoise
 from ratslam2.model.tracking import MapTracker, squared_mahalanobis
 
@@ -18,7 +19,7 @@ NOISE = OdometryNoise(translation_floor=0.01, translation_fraction=0.05, rotatio
 def test_propagation_is_f_p_ft_plus_q_with_the_calibrated_noise():
     rng = np.random.default_rng(5)
     cfg = ExperienceMapConfig(enabled=True)
-    tr = MapTracker(ExperienceMap(cfg, 4, keep_views=False), np.array([1.0, 2.0, 0.3]), noise=NOISE)
+    tr = MapTracker(ExperienceMap(cfg.graph(), 4, keep_views=False), np.array([1.0, 2.0, 0.3]), noise=NOISE)
     p = np.zeros((3, 3))
     for _ in range(50):
         u = np.array([rng.uniform(0, 0.2), rng.normal(0, 0.02), rng.normal(0, 0.1)])
@@ -35,7 +36,7 @@ def test_propagation_is_f_p_ft_plus_q_with_the_calibrated_noise():
 
 def test_a_link_carries_the_summed_calibrated_variances_of_its_steps():
     cfg = ExperienceMapConfig(enabled=True)
-    m = ExperienceMap(cfg, 4, keep_views=False)
+    m = ExperienceMap(cfg.graph(), 4, keep_views=False)
     tr = MapTracker(m, np.zeros(3), noise=NOISE)
     tr.new_node(np.zeros(3), 0, None)
     steps = [np.array([0.1, 0.0, 0.05])] * 7
