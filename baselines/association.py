@@ -56,8 +56,11 @@ __all__ = [
 ]
 
 #: ``"known"``: the readings' ids are used (no association); ``"nn"``: nearest neighbour;
-#: ``"jcbc"``: joint compatibility branch and bound (EKF only).
-METHODS = ("known", "nn", "jcbc")
+#: ``"jcbb"``: joint compatibility branch and bound (:func:`jcbb`; EKF only).
+METHODS = ("known", "nn", "jcbb")
+
+#: Former values of ``method`` and what they are called now.
+RENAMED_METHODS = {"jcbc": "jcbb"}
 
 #: :func:`unassigned_kind` codes.
 NEW, DROPPED = -2, -3
@@ -71,7 +74,7 @@ class AssociationConfig:
     ----------
     method : str
         ``"known"`` (the readings' ids; the estimator then uses ``Sensor.LANDMARKS``), ``"nn"``
-        or ``"jcbc"`` (it then uses ``Sensor.ANONYMOUS_LANDMARKS``).
+        or ``"jcbb"`` (it then uses ``Sensor.ANONYMOUS_LANDMARKS``).
     gate_probability : float
         chi-square(2) quantile of the individual gate on ``d2``, in (0, 1) (0.99: a right
         pairing fails it 1 % of the time; Bar-Shalom & Fortmann's usual choice).
@@ -93,6 +96,9 @@ class AssociationConfig:
     max_nodes: int = 10_000
 
     def __post_init__(self) -> None:
+        if isinstance(self.method, str) and self.method in RENAMED_METHODS:
+            raise ValueError(f"AssociationConfig.method {self.method!r} is now called "
+                             f"{RENAMED_METHODS[self.method]!r}")
         check_choice("AssociationConfig", "method", self.method, METHODS)
         for name in ("gate_probability", "joint_probability"):
             check_range("AssociationConfig", name, getattr(self, name), 0.0, 1.0, low_open=True, high_open=True)

@@ -7,7 +7,7 @@ alone and the landmark positions come from :attr:`ratslam2.core.setup.SensorSetu
 (Table 7.2).
 
 Data association (the ``association`` section, :mod:`baselines.association`): ``known`` uses the
-readings' ids; ``nn`` (nearest neighbour) and ``jcbc`` (joint compatibility branch and bound)
+readings' ids; ``nn`` (nearest neighbour) and ``jcbb`` (joint compatibility branch and bound)
 pair anonymous readings with the landmarks in the state (SLAM) or on the map, from the predicted
 readings and the innovation covariances ``H P H^T + R`` of the predicted state. In SLAM an
 unpaired reading with no landmark inside the rejection gate starts a new landmark; one that is
@@ -50,8 +50,8 @@ from baselines.association import (
     nearest_neighbour,
     unassigned_kind,
 )
-from baselines.models import (
-    NoiseConfig,
+from baselines.noise import NoiseConfig
+from baselines.range_bearing import (
     inverse_observation,
     jacobian_inverse_measurement,
     jacobian_inverse_pose,
@@ -92,7 +92,7 @@ class EKFConfig:
     initial_heading_sigma : float
         Standard deviation of the start heading (rad, > 0).
     association : AssociationConfig
-        How readings are paired with landmarks: ``known`` ids, ``nn`` or ``jcbc``.
+        How readings are paired with landmarks: ``known`` ids, ``nn`` or ``jcbb``.
     """
 
     mode: str = "slam"
@@ -241,9 +241,9 @@ class EKF:
                                                turn_rotation_sigma=0.0)),
         # anonymous readings: the filter associates them itself
         "nn": EKFConfig(association=AssociationConfig(method="nn")),
-        "jcbc": EKFConfig(association=AssociationConfig(method="jcbc")),
+        "jcbb": EKFConfig(association=AssociationConfig(method="jcbb")),
         "map-nn": EKFConfig(mode="map", association=AssociationConfig(method="nn")),
-        "map-jcbc": EKFConfig(mode="map", association=AssociationConfig(method="jcbc")),
+        "map-jcbb": EKFConfig(mode="map", association=AssociationConfig(method="jcbb")),
     }
     name: ClassVar[str] = "ekf"
     #: The default configuration's sensors; an instance's ``uses`` follows its association.
@@ -350,7 +350,7 @@ class EKF:
         zhat = observation_model(pose, positions).reshape(-1, 2)
         S = np.einsum("lin,nm,ljm->lij", H, P, H) + self._R
         d2 = mahalanobis_table(z, zhat, S)
-        if assoc.method == "jcbc":
+        if assoc.method == "jcbb":
             pairing = jcbb(z, zhat, H, P, self._R, assoc.gate, assoc.joint_probability, assoc.max_nodes)
         else:
             pairing = nearest_neighbour(d2, assoc.gate)

@@ -50,12 +50,8 @@ from baselines.association import (
     nearest_neighbour,
     unassigned_kind,
 )
-from baselines.models import (
-    NoiseConfig,
-    inverse_observation,
-    observation_jacobians,
-    observation_model,
-)
+from baselines.noise import NoiseConfig
+from baselines.range_bearing import inverse_observation, observation_jacobians, observation_model
 from ratslam2.core import se2
 from ratslam2.core.angles import angle_diff, wrap_angle
 from ratslam2.core.config import check_choice, check_integer, estimator_config, require_positive
@@ -95,7 +91,7 @@ class FactorGraphConfig:
         Mean chi-square per reading of known landmarks above which a new pose's initial guess is
         taken from the landmarks instead of the odometry (> 0; ours).
     association : AssociationConfig
-        ``known`` ids or ``nn``; ``jcbc`` is not offered.
+        ``known`` ids or ``nn``; ``jcbb`` is not offered.
     candidate_margin : float
         Landmarks predicted farther than the sensor's range plus this are not association
         candidates (m, > 0; ours).
@@ -117,8 +113,8 @@ class FactorGraphConfig:
             raise ValueError(
                 f"FactorGraphConfig.association must be an AssociationConfig, got {type(self.association).__name__}"
             )
-        if self.association.method == "jcbc":
-            raise ValueError("FactorGraphConfig.association.method must be 'known' or 'nn', got 'jcbc'")
+        if self.association.method == "jcbb":
+            raise ValueError("FactorGraphConfig.association.method must be 'known' or 'nn', got 'jcbb'")
         require_positive("FactorGraphConfig", self, ("candidate_margin",))
         if not isinstance(self.noise, NoiseConfig):
             raise ValueError(f"FactorGraphConfig.noise must be a NoiseConfig, got {type(self.noise).__name__}")

@@ -42,7 +42,8 @@ from typing import ClassVar
 import numpy as np
 
 from baselines.association import AssociationConfig, check_identities, landmark_uses
-from baselines.models import NoiseConfig, observation_model
+from baselines.noise import NoiseConfig
+from baselines.range_bearing import observation_model
 from ratslam2.core import se2
 from ratslam2.core.angles import angle_diff, circular_mean, wrap_angle
 from ratslam2.core.config import (
@@ -94,7 +95,7 @@ class MCLConfig:
         Spread of their headings (rad, > 0).
     association : AssociationConfig
         ``known`` ids, or ``nn`` (per-particle maximum likelihood with the individual gate as
-        an outlier floor); ``jcbc`` is not offered.
+        an outlier floor); ``jcbb`` is not offered.
     """
 
     n_particles: int = 1000  # M
@@ -112,8 +113,8 @@ class MCLConfig:
             raise ValueError(
                 f"MCLConfig.association must be an AssociationConfig, got {type(self.association).__name__}"
             )
-        if self.association.method == "jcbc":
-            raise ValueError("MCLConfig.association.method must be 'known' or 'nn', got 'jcbc'")
+        if self.association.method == "jcbb":
+            raise ValueError("MCLConfig.association.method must be 'known' or 'nn', got 'jcbb'")
         if not isinstance(self.noise, NoiseConfig):
             raise ValueError(f"MCLConfig.noise must be a NoiseConfig, got {type(self.noise).__name__}")
         require_positive("MCLConfig", self, ("initial_position_sigma", "initial_heading_sigma"))

@@ -2,7 +2,7 @@
 
 The conventional camera-only peer of RatSLAM (``uses = {odometry, camera}``). One ``Pose2``
 variable ``X(k)`` per step, a prior on ``X(0)``, and a ``BetweenFactorPose2`` odometry factor per
-step with the noise of :class:`baselines.models.NoiseConfig` (the nominal
+step with the noise of :class:`baselines.noise.NoiseConfig` (the nominal
 ``SensorSetup.odometry_noise``, scaled as for the other baselines). Each camera view goes to a
 :class:`baselines.place_recognition.PlaceRecognizer`; a recognised place (a run of
 ``sequence_length`` views matching earlier views with one offset) proposes a loop closure
@@ -65,7 +65,7 @@ import numpy as np
 from gtsam.symbol_shorthand import X
 
 from baselines.factor_graph import KERNELS, body_to_world_covariance, robust_noise
-from baselines.models import NoiseConfig
+from baselines.noise import NoiseConfig
 from baselines.place_recognition import PlaceRecognitionConfig, PlaceRecognizer
 from ratslam2.core import se2
 from ratslam2.core.config import (

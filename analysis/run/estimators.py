@@ -84,8 +84,8 @@ RANGE_ESTIMATORS: tuple[str, ...] = (
 #: Built-in labels that make no random choice: on a robot log (the same data for every seed)
 #: every seed gives the same numbers, so ``compare`` runs them on seed 0 only there.
 SEED_FREE: frozenset[str] = frozenset({
-    "odometry", "odometry:no-covariance", "ekf", "ekf:map", "ekf:nominal", "ekf:nn", "ekf:jcbc",
-    "ekf:map-nn", "ekf:map-jcbc", "factor-graph", "factor-graph:robust", "factor-graph:nn",
+    "odometry", "odometry:no-covariance", "ekf", "ekf:map", "ekf:nominal", "ekf:nn", "ekf:jcbb",
+    "ekf:map-nn", "ekf:map-jcbb", "factor-graph", "factor-graph:robust", "factor-graph:nn",
     "ekf-ranges", "ekf-ranges:slam", "range-graph",
 })
 

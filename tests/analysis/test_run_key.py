@@ -95,7 +95,7 @@ def test_a_run_recorded_without_a_code_key_is_run_again(world, capsys):
 
 def test_the_code_key_follows_the_imports_of_project_code_only():
     files = source_files("baselines.ekf")
-    assert {"baselines.ekf", "baselines.models", "ratslam2.core.se2", "ratslam2.core.interface"} <= set(files)
+    assert {"baselines.ekf", "baselines.noise", "baselines.range_bearing", "ratslam2.core.se2", "ratslam2.core.interface"} <= set(files)
     assert not any(name.startswith(("analysis", "scenarios", "numpy", "filterpy", "os")) for name in files)
     assert "baselines.mcl" not in files  # another estimator's module is not part of the EKF's key
     assert code_key("baselines.ekf:EKF") == code_key("baselines.ekf:EKF")

@@ -10,7 +10,7 @@ from baselines.association import AssociationConfig
 from baselines.ekf import EKF, EKFConfig
 from baselines.factor_graph import FactorGraph, FactorGraphConfig
 from baselines.mcl import MCL, MCLConfig, associated_log_likelihood, log_likelihood
-from baselines.models import NoiseConfig
+from baselines.noise import NoiseConfig
 from ratslam2.core.contract import feed, synthetic_episode
 from ratslam2.core.interface import Sensor
 from ratslam2.core.setup import LandmarkSensorSetup
@@ -54,7 +54,7 @@ def test_an_anonymous_estimator_is_handed_readings_without_ids():
     assert seen and all(i is None for i in seen)
 
 
-@pytest.mark.parametrize("preset", ["nn", "jcbc"])
+@pytest.mark.parametrize("preset", ["nn", "jcbb"])
 def test_ekf_slam_without_ids_tracks_nearly_as_well_and_associates_consistently(preset):
     ep = synthetic_episode(150, 3)
     known, _, _ = _run(EKF(EKFConfig(noise=NOMINAL)), ep)
@@ -64,7 +64,7 @@ def test_ekf_slam_without_ids_tracks_nearly_as_well_and_associates_consistently(
     assert anon < 1.5 * known + 0.02
 
 
-@pytest.mark.parametrize("preset", ["map-nn", "map-jcbc"])
+@pytest.mark.parametrize("preset", ["map-nn", "map-jcbb"])
 def test_ekf_on_a_map_without_ids_names_the_right_map_landmarks(preset):
     ep = synthetic_episode(150, 4)
     known, _, _ = _run(EKF(EKFConfig(mode="map", noise=NOMINAL)), ep)
@@ -116,9 +116,9 @@ def test_a_known_id_preset_refuses_a_sensor_without_identities(cls, preset):
 
 
 @pytest.mark.parametrize("cls, config", [(MCLConfig, "MCLConfig"), (FactorGraphConfig, "FactorGraphConfig")])
-def test_jcbc_is_offered_for_the_ekf_only(cls, config):
+def test_jcbb_is_offered_for_the_ekf_only(cls, config):
     with pytest.raises(ValueError, match=f"{config}.association.method must be 'known' or 'nn'"):
-        cls(association=AssociationConfig(method="jcbc"))
+        cls(association=AssociationConfig(method="jcbb"))
 
 
 def test_landmark_sensor_setup_defaults_to_identities():

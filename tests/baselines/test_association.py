@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.stats import chi2
 
-from baselines import models
+from baselines import range_bearing
 from baselines.association import (
     DROPPED,
     NEW,
@@ -78,17 +78,17 @@ def test_jcbb_finds_the_brute_force_hypothesis(seed):
     landmarks = rng.uniform(-3, 3, size=(n_lm, 2)) + np.array([4.0, 0.0])
     A = rng.normal(size=(3 + 2 * n_lm, 3 + 2 * n_lm)) * 0.08
     P = A @ A.T + np.diag([0.05, 0.05, 0.02] + [0.02] * (2 * n_lm))
-    Hp, Hm = models.observation_jacobians(pose, landmarks)
+    Hp, Hm = range_bearing.observation_jacobians(pose, landmarks)
     H = np.zeros((n_lm, 2, 3 + 2 * n_lm))
     H[:, :, :3] = Hp
     for j in range(n_lm):
         H[j, :, 3 + 2 * j:5 + 2 * j] = Hm[j]
-    zhat = models.observation_model(pose, landmarks)
+    zhat = range_bearing.observation_model(pose, landmarks)
     R = np.diag([0.05**2, 0.03**2])
     # readings of a random subset of the landmarks (seen from a perturbed pose), plus clutter
     true_pose = pose + rng.normal(size=3) * [0.3, 0.3, 0.1]
     seen = rng.permutation(n_lm)[: int(rng.integers(1, n_lm + 1))]
-    z = models.observation_model(true_pose, landmarks[seen]) + rng.normal(size=(len(seen), 2)) * [0.05, 0.03]
+    z = range_bearing.observation_model(true_pose, landmarks[seen]) + rng.normal(size=(len(seen), 2)) * [0.05, 0.03]
     if rng.random() < 0.5:
         z = np.vstack([z, [rng.uniform(1, 6), rng.uniform(-1, 1)]])
     gate = chi2.ppf(0.99, 2)
@@ -145,3 +145,15 @@ def test_jcbb_within_a_small_search_budget_still_returns_a_valid_hypothesis():
     paired = out[out >= 0]
     assert len(set(paired.tolist())) == len(paired)  # one-to-one
     assert joint_mahalanobis(z, zhat, H, P, R, out) <= chi2.ppf(0.99, 2 * max(1, len(paired)))
+
+
+def test_the_former_name_of_jcbb_is_a_one_line_error_naming_the_new_one():
+    from baselines.association import AssociationConfig
+    from baselines.ekf import EKFConfig
+    from ratslam2.core.config import from_mapping
+
+    with pytest.raises(ValueError, match=r"^association: AssociationConfig\.method 'jcbc' is now called 'jcbb'$"):
+        from_mapping(EKFConfig, {"association": {"method": "jcbc"}})
+    assert from_mapping(EKFConfig, {"association": {"method": "jcbb"}}).association.method == "jcbb"
+    with pytest.raises(ValueError, match=r"AssociationConfig\.method must be one of 'known', 'nn', 'jcbb', got 'jcbd'"):
+        AssociationConfig(method="jcbd")

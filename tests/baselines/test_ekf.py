@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 from scipy.stats import chi2
 
-from baselines import models
+from baselines import range_bearing
 from baselines.ekf import EKF, EKFConfig, _SlamEKF, mahalanobis_squared, range_bearing_residual
+from baselines.noise import NoiseConfig
 from ratslam2.core import se2
 from ratslam2.core.angles import angle_diff, wrap_angle
 from ratslam2.core.contract import synthetic_episode
@@ -33,12 +34,12 @@ def test_jacobians_match_finite_differences(seed):
     pose = np.array([*rng.uniform(-3, 3, 2), rng.uniform(-np.pi, np.pi)])
     u = np.array([rng.uniform(0, 0.5), rng.uniform(-0.1, 0.1), rng.uniform(-0.5, 0.5)])
     m = pose[:2] + rng.uniform(1, 3, 2) * rng.choice([-1, 1], 2)
-    z = models.observation_model(pose, m)
+    z = range_bearing.observation_model(pose, m)
     checks = [
-        (models.jacobian_observation_pose(pose, m), _numeric_jacobian(lambda p: models.observation_model(p, m), pose, angle_rows=(1,))),
-        (models.jacobian_observation_landmark(pose, m), _numeric_jacobian(lambda q: models.observation_model(pose, q), m, angle_rows=(1,))),
-        (models.jacobian_inverse_pose(pose, z), _numeric_jacobian(lambda p: models.inverse_observation(p, z), pose)),
-        (models.jacobian_inverse_measurement(pose, z), _numeric_jacobian(lambda w: models.inverse_observation(pose, w), z)),
+        (range_bearing.jacobian_observation_pose(pose, m), _numeric_jacobian(lambda p: range_bearing.observation_model(p, m), pose, angle_rows=(1,))),
+        (range_bearing.jacobian_observation_landmark(pose, m), _numeric_jacobian(lambda q: range_bearing.observation_model(pose, q), m, angle_rows=(1,))),
+        (range_bearing.jacobian_inverse_pose(pose, z), _numeric_jacobian(lambda p: range_bearing.inverse_observation(p, z), pose)),
+        (range_bearing.jacobian_inverse_measurement(pose, z), _numeric_jacobian(lambda w: range_bearing.inverse_observation(pose, w), z)),
     ]
     for analytic, numeric in checks:
         np.testing.assert_allclose(analytic, numeric, atol=1e-6)
@@ -47,7 +48,7 @@ def test_jacobians_match_finite_differences(seed):
 def test_inverse_observation_inverts_observation_model():
     pose = np.array([1.0, -2.0, 2.9])
     m = np.array([-0.5, -1.0])
-    np.testing.assert_allclose(models.inverse_observation(pose, models.observation_model(pose, m)), m, atol=1e-12)
+    np.testing.assert_allclose(range_bearing.inverse_observation(pose, range_bearing.observation_model(pose, m)), m, atol=1e-12)
 
 
 def test_bearing_residual_is_wrapped_across_pi():
@@ -121,7 +122,7 @@ def test_heading_stays_wrapped_when_updates_push_it_across_pi():
     truth = start
     for k in range(30):
         truth = truth.compose(Odometry(0.1, 0.0, 0.0))
-        z = models.observation_model(truth.as_array(), np.array(list(lm.values())))
+        z = range_bearing.observation_model(truth.as_array(), np.array(list(lm.values())))
         obs = tuple(LandmarkObservation(i, r + 0.01 * rng.normal(), b + 0.005 * rng.normal())
                     for i, (r, b) in zip(lm, z))
         est = ekf.step(Step(float(k), Odometry(0.1, 0.0, 0.003 * rng.normal()), None, obs))
@@ -183,9 +184,9 @@ def test_bad_config_is_rejected_naming_the_config_and_field(field, value, messag
 
 def test_bad_noise_is_rejected_naming_the_section_and_field():
     with pytest.raises(ValueError, match=r"NoiseConfig\.motion_noise_scale must be > 0, got 0\.0"):
-        models.NoiseConfig(motion_noise_scale=0.0)
+        NoiseConfig(motion_noise_scale=0.0)
     with pytest.raises(ValueError, match=r"NoiseConfig\.turn_rotation_sigma must be >= 0, got -0\.1"):
-        models.NoiseConfig(turn_rotation_sigma=-0.1)
+        NoiseConfig(turn_rotation_sigma=-0.1)
 
 
 def test_step_and_state_before_reset_raise_not_reset():

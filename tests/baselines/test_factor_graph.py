@@ -15,7 +15,7 @@ from baselines.factor_graph import (
     body_to_world_covariance,
     pose_from_landmarks,
 )
-from baselines.models import observation_model
+from baselines.range_bearing import observation_model
 from ratslam2.core.angles import wrap_angle
 from ratslam2.core.contract import synthetic_episode
 from ratslam2.core.interface import NotResetError, Odometry, Pose2, Step
