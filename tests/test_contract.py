@@ -283,7 +283,38 @@ class _BeaconsAttribute(_Good):
     beacon_estimates = {0: (1.0, 2.0)}
 
 
+class _TrajectoryShort(_Good):
+    def final_trajectory(self):
+        return np.zeros((3, 3))
+
+
+class _TrajectoryUnwrapped(_Good):
+    def reset(self, initial_pose, seed, setup):
+        super().reset(initial_pose, seed, setup)
+        self.poses = []
+
+    def step(self, step):
+        est = super().step(step)
+        self.poses.append(est.pose.as_array() + [0.0, 0.0, 2 * np.pi])
+        return est
+
+    def final_trajectory(self):
+        return np.array(self.poses)
+
+
 class _GoodReadouts(_Good):
+    def reset(self, initial_pose, seed, setup):
+        super().reset(initial_pose, seed, setup)
+        self.poses = []
+
+    def step(self, step):
+        est = super().step(step)
+        self.poses.append(est.pose.as_array())
+        return est
+
+    def final_trajectory(self):
+        return np.array(self.poses)
+
     def belief(self):
         return GaussianBelief(self.pose.as_array()[:2], np.eye(2))
 
@@ -300,6 +331,8 @@ class _GoodReadouts(_Good):
                              r"got ndarray"),
         (_BeaconsNotFinite, r"beacon_estimates\(\) must map int ids to finite \[x, y\]"),
         (_BeaconsAttribute, r"beacon_estimates must be a method, got dict"),
+        (_TrajectoryShort, r"final_trajectory\(\) must be a finite \(25, 3\) array, one pose per step, got shape \(3, 3\)"),
+        (_TrajectoryUnwrapped, r"final_trajectory\(\) headings not wrapped"),
     ],
 )
 def test_what_the_framework_reads_is_checked_where_an_estimator_has_it(cls, message):

@@ -8,9 +8,11 @@ the estimator's ``uses`` (:func:`~ratslam2.core.interface.restrict_step`). It ch
 
 - ``name`` is a non-empty string and ``uses`` a frozenset of :class:`~ratslam2.core.interface.Sensor`;
 - the optional attributes the framework reads have the declared form where present:
-  ``association_ids`` one of :data:`~ratslam2.core.interface.ASSOCIATION_IDS`, ``belief`` and
-  ``beacon_estimates`` callables (``beacon_estimates()`` after a step a mapping of int to a finite
-  ``[x, y]``, ``belief()`` one of :data:`~ratslam2.core.readouts.BELIEF_KINDS` or None);
+  ``association_ids`` one of :data:`~ratslam2.core.interface.ASSOCIATION_IDS`; ``belief``,
+  ``beacon_estimates`` and ``final_trajectory`` callables (after the steps, ``beacon_estimates()``
+  a mapping of int to a finite ``[x, y]``, ``belief()`` one of
+  :data:`~ratslam2.core.readouts.BELIEF_KINDS` or None, ``final_trajectory()`` a finite
+  ``(n_steps, 3)`` array with wrapped headings);
 - ``step`` before the first ``reset`` raises :class:`~ratslam2.core.interface.NotResetError`;
 - every step returns an :class:`~ratslam2.core.interface.Estimate` with a finite pose, a heading in
   (-pi, pi], a covariance that is None or a finite, symmetric, positive semi-definite 3×3 matrix,
@@ -130,13 +132,14 @@ def _check_optional_attributes(est: Estimator) -> None:
         if not isinstance(ids, str) or ids not in ASSOCIATION_IDS:
             raise ContractError(f"association_ids must be one of {', '.join(sorted(ASSOCIATION_IDS))}, "
                                 f"got {ids!r} (ratslam2.core.interface.ASSOCIATION_IDS)")
-    for method in ("belief", "beacon_estimates"):
+    for method in ("belief", "beacon_estimates", "final_trajectory"):
         if hasattr(est, method) and not callable(getattr(est, method)):
             raise ContractError(f"{method} must be a method, got {type(getattr(est, method)).__name__}")
 
 
-def _check_readouts(est: Estimator, where: str) -> None:
-    """The optional read-outs after a step: a belief of a declared kind, finite beacon positions."""
+def _check_readouts(est: Estimator, where: str, n_steps: int) -> None:
+    """The optional read-outs after ``n_steps`` steps: a belief of a declared kind, finite beacon
+    positions, a finite trajectory of one wrapped pose per step."""
     if hasattr(est, "belief"):
         belief = est.belief()
         if belief is not None and not isinstance(belief, BELIEF_KINDS):
@@ -153,6 +156,13 @@ def _check_readouts(est: Estimator, where: str) -> None:
                     or not np.all(np.isfinite(xy)):
                 raise ContractError(f"{where}: beacon_estimates() must map int ids to finite [x, y], "
                                     f"got {key!r}: {value!r}")
+    if hasattr(est, "final_trajectory"):
+        traj = np.asarray(est.final_trajectory(), dtype=float)
+        if traj.shape != (n_steps, 3) or not np.all(np.isfinite(traj)):
+            raise ContractError(f"{where}: final_trajectory() must be a finite ({n_steps}, 3) array, one pose "
+                                f"per step, got shape {traj.shape}")
+        if not np.all((traj[:, 2] > -math.pi) & (traj[:, 2] <= math.pi)):
+            raise ContractError(f"{where}: final_trajectory() headings not wrapped to (-pi, pi]")
 
 
 def feed(estimator: Estimator, step: Step) -> Estimate:
@@ -248,7 +258,7 @@ def check_estimator(
     _expect_not_reset(est, restrict_step(steps[0], est.uses))
     passed.append("step before reset raises NotResetError")
     first = _trace(est, episode, steps, seed)
-    _check_readouts(est, f"after step {len(steps) - 1}")
+    _check_readouts(est, f"after step {len(steps) - 1}", len(steps))
     passed.append("every kind of step gives a valid estimate")
 
     again = _trace(est, episode, steps, seed)

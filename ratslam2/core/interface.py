@@ -47,6 +47,7 @@ __all__ = [
     "Estimator",
     "EstimatorFamily",
     "BeaconReadout",
+    "TrajectoryReadout",
     "NotResetError",
     "restrict_step",
     "ASSOCIATION_IDS",
@@ -301,6 +302,9 @@ class Estimator(Protocol):
         with ``--record-belief``).
     ``beacon_estimates()``
         Estimated beacon positions (:class:`BeaconReadout`; the plaza experiment reads it).
+    ``final_trajectory()``
+        The estimator's estimate, at the end of a run, of the pose at every step
+        (:class:`TrajectoryReadout`: mapping beside tracking).
 
     ``Estimate.info`` keys the framework interprets are :data:`INFO_KEYS`.
     """
@@ -327,6 +331,20 @@ class BeaconReadout(Protocol):
     """
 
     def beacon_estimates(self) -> Mapping[int, np.ndarray]: ...
+
+
+@runtime_checkable
+class TrajectoryReadout(Protocol):
+    """An optional read-out of a mapping estimator: its final estimate of the whole trajectory.
+
+    ``final_trajectory()`` returns, after the ``n``-th step since ``reset``, an ``(n, 3)`` float
+    array: row ``k`` is the estimator's current estimate of the pose (x m, y m, theta rad wrapped
+    to (-pi, pi], world frame) at step ``k``, with everything it has learned since (a pose graph's
+    smoothed poses, where ``Estimate.pose`` is the filtered one at the time); a copy. Before
+    ``reset`` it raises :class:`NotResetError`.
+    """
+
+    def final_trajectory(self) -> np.ndarray: ...
 
 
 @runtime_checkable
