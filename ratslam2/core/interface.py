@@ -46,8 +46,6 @@ __all__ = [
     "Sensor",
     "Estimator",
     "EstimatorFamily",
-    "BeaconReadout",
-    "TrajectoryReadout",
     "NotResetError",
     "restrict_step",
     "ASSOCIATION_IDS",
@@ -301,10 +299,11 @@ class Estimator(Protocol):
         A belief read-out (:class:`ratslam2.core.readouts.BeliefReadout`; the runner records it
         with ``--record-belief``).
     ``beacon_estimates()``
-        Estimated beacon positions (:class:`BeaconReadout`; the plaza experiment reads it).
+        Estimated beacon positions (:class:`ratslam2.core.readouts.BeaconReadout`; the plaza
+        experiment reads it).
     ``final_trajectory()``
         The estimator's estimate, at the end of a run, of the pose at every step
-        (:class:`TrajectoryReadout`: mapping beside tracking).
+        (:class:`ratslam2.core.readouts.TrajectoryReadout`: mapping beside tracking).
 
     ``Estimate.info`` keys the framework interprets are :data:`INFO_KEYS`.
     """
@@ -319,32 +318,6 @@ class Estimator(Protocol):
     def step(self, step: Step) -> Estimate:
         """Consume one step and return the current estimate."""
         ...
-
-
-@runtime_checkable
-class BeaconReadout(Protocol):
-    """An optional read-out of a range-only SLAM or localisation estimator: where the beacons are.
-
-    ``beacon_estimates()`` returns, after a step, a mapping of beacon id to its estimated
-    position ``[x, y]`` (m, world frame; copies); before ``reset`` it raises
-    :class:`NotResetError`.
-    """
-
-    def beacon_estimates(self) -> Mapping[int, np.ndarray]: ...
-
-
-@runtime_checkable
-class TrajectoryReadout(Protocol):
-    """An optional read-out of a mapping estimator: its final estimate of the whole trajectory.
-
-    ``final_trajectory()`` returns, after the ``n``-th step since ``reset``, an ``(n, 3)`` float
-    array: row ``k`` is the estimator's current estimate of the pose (x m, y m, theta rad wrapped
-    to (-pi, pi], world frame) at step ``k``, with everything it has learned since (a pose graph's
-    smoothed poses, where ``Estimate.pose`` is the filtered one at the time); a copy. Before
-    ``reset`` it raises :class:`NotResetError`.
-    """
-
-    def final_trajectory(self) -> np.ndarray: ...
 
 
 @runtime_checkable

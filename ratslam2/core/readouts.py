@@ -1,21 +1,25 @@
-"""The belief read-outs: what an estimator believes about its position after a step.
+"""The optional read-outs an estimator may expose beside its estimates, and what they return.
 
-An optional read-out: an estimator may expose ``belief()`` (:class:`BeliefReadout`) returning one
-of the frozen kinds here: a grid of cells (:class:`GridBelief2D`), weighted particles
-(:class:`ParticleBelief`) or a Gaussian (:class:`GaussianBelief`). The runner records it only when
-asked (``ratslam2 compare --record-belief``); nothing else depends on it. ``Estimator`` and
+``belief()`` (:class:`BeliefReadout`): what an estimator believes about its position after a
+step, one of the frozen kinds here: a grid of cells (:class:`GridBelief2D`), weighted particles
+(:class:`ParticleBelief`) or a Gaussian (:class:`GaussianBelief`); the runner records it only
+when asked (``ratslam2 compare --record-belief``). ``beacon_estimates()``
+(:class:`BeaconReadout`): where a range-only estimator puts the beacons. ``final_trajectory()``
+(:class:`TrajectoryReadout`): a mapping estimator's final estimate of every step's pose.
+:func:`ratslam2.core.contract.check_estimator` checks each an estimator has. ``Estimator`` and
 ``NotResetError`` in the docstrings below are :mod:`ratslam2.core.interface`'s.
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
 import numpy as np
 
 __all__ = ["GridBelief2D", "ParticleBelief", "GaussianBelief", "Belief", "BELIEF_KINDS",
-           "BeliefReadout"]
+           "BeliefReadout", "BeaconReadout", "TrajectoryReadout"]
 
 
 def _float_array(owner: str, name: str, value, shape: tuple[int | None, ...]) -> np.ndarray:
@@ -136,3 +140,29 @@ class BeliefReadout(Protocol):
     """
 
     def belief(self) -> Belief: ...
+
+
+@runtime_checkable
+class BeaconReadout(Protocol):
+    """An optional read-out of a range-only SLAM or localisation estimator: where the beacons are.
+
+    ``beacon_estimates()`` returns, after a step, a mapping of beacon id to its estimated
+    position ``[x, y]`` (m, world frame; copies); before ``reset`` it raises
+    :class:`~ratslam2.core.interface.NotResetError`.
+    """
+
+    def beacon_estimates(self) -> Mapping[int, np.ndarray]: ...
+
+
+@runtime_checkable
+class TrajectoryReadout(Protocol):
+    """An optional read-out of a mapping estimator: its final estimate of the whole trajectory.
+
+    ``final_trajectory()`` returns, after the ``n``-th step since ``reset``, an ``(n, 3)`` float
+    array: row ``k`` is the estimator's current estimate of the pose (x m, y m, theta rad wrapped
+    to (-pi, pi], world frame) at step ``k``, with everything it has learned since (a pose graph's
+    smoothed poses, where ``Estimate.pose`` is the filtered one at the time); a copy. Before
+    ``reset`` it raises :class:`~ratslam2.core.interface.NotResetError`.
+    """
+
+    def final_trajectory(self) -> np.ndarray: ...
