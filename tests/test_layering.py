@@ -31,8 +31,8 @@ RULES: dict[str, tuple[tuple[str, ...], tuple[str, ...] | None]] = {
 #: Never imported by ratslam2, baselines or scenarios (analysis alone draws and tabulates).
 NO_PLOTTING = ("pandas", "matplotlib")
 
-#: The packages in which no module is on an import circle. After the merge of issue 27's lanes
-#: (no circle left anywhere) this is every package: CIRCLE_FREE = PACKAGES.
+#: The packages in which no module is on an import circle; once no circle is left anywhere, every
+#: package: CIRCLE_FREE = PACKAGES.
 CIRCLE_FREE = ("ratslam2.core", "baselines", "analysis.run", "analysis.evaluate", "analysis.gate",
                "analysis.commands", "analysis.experiments", "analysis.benchmarks", "analysis.placerec")
 

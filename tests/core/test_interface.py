@@ -45,3 +45,16 @@ def test_estimate_associations_hold_ints_or_none():
     assert Estimate(Pose2(0, 0, 0)).associations is None
     with pytest.raises(ValueError, match="Estimate.associations must hold int or None"):
         Estimate(Pose2(0, 0, 0), associations=(1.5,))
+
+
+def test_the_package_re_exports_what_an_estimator_is_written_with():
+    import ratslam2
+    from ratslam2.core import contract, interface, setup
+
+    for name in ("Estimate", "Estimator", "EstimatorFamily", "LandmarkObservation", "NotResetError", "Odometry",
+                 "Pose2", "RangeObservation", "Sensor", "Step"):
+        assert getattr(ratslam2, name) is getattr(interface, name), name
+    for name in ("CameraSetup", "LandmarkSensorSetup", "OdometryNoise", "RangeSensorSetup", "SensorSetup"):
+        assert getattr(ratslam2, name) is getattr(setup, name), name
+    assert ratslam2.check_estimator is contract.check_estimator
+    assert sorted(ratslam2.__all__) == sorted(n for n in ratslam2.__all__ if hasattr(ratslam2, n))
