@@ -164,7 +164,7 @@ def replay(estimator: EstimatorSpec, episode, seed: int, run_id: str = "replay",
            associations: bool = False):
     """Build the estimator, reset it at the episode's start and feed it every step, timing each.
 
-    Each step is checked once (:func:`ratslam2.core.interface.validate_step`) and handed over with only
+    Each step (valid: a Step validates itself when built) is handed over with only
     the sensors in the estimator's ``uses`` (:func:`ratslam2.core.interface.restrict_step`); the time
     of ``step`` alone is measured.
 
