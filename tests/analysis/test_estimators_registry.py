@@ -131,7 +131,7 @@ def test_a_users_class_by_module_path(tmp_path, monkeypatch):
     assert isinstance(spec.build(), Estimator)
     with pytest.raises(ValueError, match=r"NoRegistryAttributes.*EstimatorFamily\): missing config_class, presets$"):
         reg.parse_estimator("user_est_pkg.mine:NoRegistryAttributes")
-    with pytest.raises(ValueError, match=r"uses must be a frozenset of ratslam2\.interface\.Sensor"):
+    with pytest.raises(ValueError, match=r"uses must be a frozenset of ratslam2\.core\.interface\.Sensor"):
         reg.parse_estimator("user_est_pkg.mine:BadUses")
     with pytest.raises(ValueError, match="missing name, uses, config_class, presets, reset, step"):
         reg.parse_estimator("user_est_pkg.mine:NotAnEstimator")
