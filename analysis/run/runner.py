@@ -45,7 +45,7 @@ from analysis.run.results import (
     write_run,
 )
 from analysis.run.threads import single_blas_thread
-from ratslam2.core.interface import Estimate, restrict_step, validate_step
+from ratslam2.core.interface import Estimate, restrict_step
 from ratslam2.core.paths import slug
 from ratslam2.core.seeds import split_run_seed
 
@@ -164,7 +164,7 @@ def replay(estimator: EstimatorSpec, episode, seed: int, run_id: str = "replay",
            associations: bool = False):
     """Build the estimator, reset it at the episode's start and feed it every step, timing each.
 
-    Each step is checked once (:func:`ratslam2.core.interface.validate_step`) and handed over with only
+    Each step (valid: a Step validates itself when built) is handed over with only
     the sensors in the estimator's ``uses`` (:func:`ratslam2.core.interface.restrict_step`); the time
     of ``step`` alone is measured.
 
@@ -222,7 +222,7 @@ def _replay(estimator: EstimatorSpec, episode, seed: int, run_id: str, recorder=
     i = -1
     try:
         for i in range(n):
-            step = restrict_step(validate_step(episode.step(i)), uses)
+            step = restrict_step(episode.step(i), uses)
             t0 = clock()
             estimate = est.step(step)
             durations[i] = clock() - t0

@@ -3,33 +3,36 @@
 :func:`check_estimator` plays the role of scikit-learn's ``check_estimator`` or Gymnasium's
 ``check_env``: it resets an estimator on a small synthetic world and steps it with every kind of
 :class:`~ratslam2.core.interface.Step` (odometry only, landmarks, an image, no landmarks, a landmark
-that is not on the map), handing each step over as the runner does: validated once
-(:func:`~ratslam2.core.interface.validate_step`) and restricted to the sensors in the estimator's
-``uses`` (:func:`~ratslam2.core.interface.restrict_step`). It checks that
+that is not on the map), handing each step over as the runner does: restricted to the sensors in
+the estimator's ``uses`` (:func:`~ratslam2.core.interface.restrict_step`). It checks that
 
 - ``name`` is a non-empty string and ``uses`` a frozenset of :class:`~ratslam2.core.interface.Sensor`;
+- the optional attributes the framework reads have the declared form where present:
+  ``association_ids`` one of :data:`~ratslam2.core.interface.ASSOCIATION_IDS`; ``belief``,
+  ``beacon_estimates`` and ``final_trajectory`` callables (after the steps, ``beacon_estimates()``
+  a mapping of int to a finite ``[x, y]``, ``belief()`` one of
+  :data:`~ratslam2.core.readouts.BELIEF_KINDS` or None, ``final_trajectory()`` a finite
+  ``(n_steps, 3)`` array with wrapped headings);
 - ``step`` before the first ``reset`` raises :class:`~ratslam2.core.interface.NotResetError`;
 - every step returns an :class:`~ratslam2.core.interface.Estimate` with a finite pose, a heading in
   (-pi, pi], a covariance that is None or a finite, symmetric, positive semi-definite 3×3 matrix,
-  ``info`` values that are finite numbers, and ``associations`` (where given) one per landmark
-  reading the estimator was handed;
+  ``info`` values that are finite numbers (a key of :data:`~ratslam2.core.interface.INFO_KEYS` with
+  the declared values: ``relocalised`` 0 or 1), and ``associations`` (where given) one per
+  landmark reading the estimator was handed;
 - the same seed gives the same estimates bit for bit (on a reset of the same instance, a fresh
   instance, and with an ``int`` or a :class:`numpy.random.SeedSequence`).
 
-Malformed steps never reach an estimator (the runner's :func:`~ratslam2.core.interface.validate_step`
-rejects them), so an estimator need not check its input.
+Malformed steps never reach an estimator (a :class:`~ratslam2.core.interface.Step` validates itself
+when built), so an estimator need not check its input.
 
 :func:`family_problems` checks a registered class against
 :class:`~ratslam2.core.interface.EstimatorFamily` (``name``, ``uses``, ``config_class``, ``presets``);
 the registry calls it when it loads a class.
 
-:func:`synthetic_episode` makes the synthetic world: a true trajectory, odometry corrupted by the
-nominal :class:`~ratslam2.core.setup.OdometryNoise`, and range-bearing readings of a landmark map
-with the :class:`~ratslam2.core.setup.LandmarkSensorSetup` noise, limits and field of view. It is
-public so tests and benchmarks can drive estimators without a simulator.
+:func:`~ratslam2.core.synthetic.synthetic_episode` (re-exported here) makes the synthetic world the
+checks run in (:mod:`ratslam2.core.synthetic`).
 
-This module imports only numpy, :mod:`ratslam2.core.angles`, :mod:`ratslam2.core.interface` and
-:mod:`ratslam2.core.setup`.
+This module imports only numpy and :mod:`ratslam2.core`.
 """
 
 from __future__ import annotations
@@ -37,24 +40,23 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
 
 import numpy as np
 
-from ratslam2.core.angles import wrap_angle
 from ratslam2.core.interface import (
+    ASSOCIATION_IDS,
+    INFO_KEYS,
     Estimate,
     Estimator,
     LandmarkObservation,
     NotResetError,
-    Odometry,
     Pose2,
     Sensor,
     Step,
     restrict_step,
-    validate_step,
 )
-from ratslam2.core.setup import CameraSetup, LandmarkSensorSetup, OdometryNoise, SensorSetup
+from ratslam2.core.readouts import BELIEF_KINDS
+from ratslam2.core.synthetic import SyntheticEpisode, synthetic_episode
 
 __all__ = [
     "ContractError",
@@ -68,105 +70,6 @@ __all__ = [
 
 class ContractError(AssertionError):
     """An estimator broke the contract; the message names the check and what was seen."""
-
-
-@dataclass(frozen=True, eq=False)
-class SyntheticEpisode:
-    """A synthetic run: what the estimator sees (setup, start, steps) and the truth.
-
-    ``truth`` has shape ``(n_steps, 3)``: the true pose after each step.
-    """
-
-    setup: SensorSetup
-    initial_pose: Pose2
-    steps: tuple[Step, ...]
-    truth: np.ndarray
-
-
-def synthetic_episode(
-    n_steps: int = 60,
-    seed: int = 0,
-    *,
-    arena: float = 10.0,
-    n_landmarks: int = 12,
-    speed: float = 0.2,
-    odometry_noise: OdometryNoise | None = None,
-    landmark_sensor: LandmarkSensorSetup | None = None,
-    camera: CameraSetup | None = None,
-    kidnap_at: int | None = None,
-    kidnap_pose: Pose2 | None = None,
-) -> SyntheticEpisode:
-    """A robot driving laps of a rounded square in a square arena with point landmarks.
-
-    Parameters
-    ----------
-    n_steps : int
-        Number of steps (>= 1), one per second.
-    seed : int
-        Seeds the landmark layout and all noise (one ``numpy.random.Generator``).
-    arena : float
-        Side of the square arena ``[0, arena]^2`` in metres.
-    n_landmarks : int
-        Landmarks scattered uniformly in the arena (ids ``0 .. n_landmarks - 1``).
-    speed : float
-        Forward speed in m per step.
-    odometry_noise, landmark_sensor, camera
-        The nominal sensors (defaults: a few per cent odometry noise, a 4 m, 270 degree range-
-        bearing sensor, a 16×12 camera). The noise actually applied equals the nominal noise.
-    kidnap_at : int, optional
-        Index of the step before which the robot is teleported to ``kidnap_pose``; that step
-        carries no odometry for the jump.
-    kidnap_pose : Pose2, optional
-        Where the robot is put (default: the opposite corner of the loop, turned by pi).
-    """
-    if n_steps < 1:
-        raise ValueError(f"n_steps must be >= 1, got {n_steps}")
-    rng = np.random.default_rng(seed)
-    noise = odometry_noise or OdometryNoise(0.005, 0.03, 0.003, 0.02, 0.01)
-    sensor = landmark_sensor or LandmarkSensorSetup(4.0, 1.5 * math.pi, 0.05, 0.02)
-    camera = camera or CameraSetup(16, 12, math.radians(90.0))
-    lm = rng.uniform(0.05 * arena, 0.95 * arena, size=(n_landmarks, 2))
-    setup = SensorSetup(
-        dt=1.0,
-        bounds=(0.0, 0.0, arena, arena),
-        odometry_noise=noise,
-        landmark_sensor=sensor,
-        camera=camera,
-        landmark_map={i: (float(p[0]), float(p[1])) for i, p in enumerate(lm)},
-    )
-    # A square loop with margin m, turning at the corners: straight runs, then a 90 degree arc.
-    margin = 0.25 * arena
-    side = arena - 2 * margin
-    start = Pose2(margin, margin, 0.0)
-    steps_per_side = max(1, int(round(side / speed)))
-    turn_steps = 4
-    pattern = [(speed, 0.0)] * steps_per_side + [(0.5 * speed, (math.pi / 2) / turn_steps)] * turn_steps
-    pose = start
-    steps: list[Step] = []
-    truth = np.empty((n_steps, 3))
-    for k in range(n_steps):
-        dx, dth = pattern[k % len(pattern)]
-        true_u = Odometry(dx, 0.0, dth)
-        if kidnap_at is not None and k == kidnap_at:
-            pose = kidnap_pose or Pose2(arena - margin, arena - margin, math.pi)
-            measured = Odometry(0.0, 0.0, 0.0)
-        else:
-            pose = pose.compose(true_u)
-            sig = noise.sigmas(dx, 0.0, dth)
-            e = rng.normal(size=3) * sig
-            measured = Odometry(dx + e[0], e[1], dth + e[2])
-        truth[k] = pose.as_array()
-        d = lm - truth[k, :2]
-        rng_true = np.hypot(d[:, 0], d[:, 1])
-        bearing_true = wrap_angle(np.arctan2(d[:, 1], d[:, 0]) - truth[k, 2])
-        visible = (rng_true < sensor.max_range) & (np.abs(bearing_true) <= sensor.field_of_view / 2)
-        obs = []
-        for i in np.flatnonzero(visible):
-            r = rng_true[i] + sensor.range_sigma * rng.normal()
-            b = bearing_true[i] + sensor.bearing_sigma * rng.normal()
-            obs.append(LandmarkObservation(int(i), max(r, 1e-3), float(b)))
-        steps.append(Step(float(k + 1), measured, None, tuple(obs)))
-    return SyntheticEpisode(setup, start, tuple(steps), truth)
 
 
 def _contract_steps(episode: SyntheticEpisode, rng: np.random.Generator) -> list[Step]:
@@ -216,14 +119,61 @@ def _check_estimate(est: object, where: str) -> None:
             raise ContractError(f"{where}: info[{key!r}] must be a number, got {value!r}")
         if not math.isfinite(float(value)):
             raise ContractError(f"{where}: info[{key!r}] is not finite: {value!r}")
+        declared = INFO_KEYS.get(key)
+        problem = None if declared is None else declared.problem(value)
+        if problem is not None:
+            raise ContractError(f"{where}: {problem} (ratslam2.core.interface.INFO_KEYS)")
 
 
-def feed(estimator: Estimator, step: object) -> Estimate:
-    """Hand ``step`` to ``estimator`` as the runner does: validated, then restricted to its ``uses``.
+def _check_optional_attributes(est: Estimator) -> None:
+    """The optional attributes the framework reads, where ``est`` has them, in their declared form."""
+    if hasattr(est, "association_ids"):
+        ids = est.association_ids
+        if not isinstance(ids, str) or ids not in ASSOCIATION_IDS:
+            raise ContractError(f"association_ids must be one of {', '.join(sorted(ASSOCIATION_IDS))}, "
+                                f"got {ids!r} (ratslam2.core.interface.ASSOCIATION_IDS)")
+    for method in ("belief", "beacon_estimates", "final_trajectory"):
+        if hasattr(est, method) and not callable(getattr(est, method)):
+            raise ContractError(f"{method} must be a method, got {type(getattr(est, method)).__name__}")
 
-    Raises ``ValueError`` for a malformed step before the estimator sees it.
+
+def _check_readouts(est: Estimator, where: str, n_steps: int) -> None:
+    """The optional read-outs after ``n_steps`` steps: a belief of a declared kind, finite beacon
+    positions, a finite trajectory of one wrapped pose per step."""
+    if hasattr(est, "belief"):
+        belief = est.belief()
+        if belief is not None and not isinstance(belief, BELIEF_KINDS):
+            raise ContractError(f"{where}: belief() must return one of "
+                                f"{', '.join(k.__name__ for k in BELIEF_KINDS)} or None, got {type(belief).__name__}")
+    if hasattr(est, "beacon_estimates"):
+        beacons = est.beacon_estimates()
+        if not isinstance(beacons, Mapping):
+            raise ContractError(f"{where}: beacon_estimates() must return a mapping of beacon id to [x, y], "
+                                f"got {type(beacons).__name__}")
+        for key, value in beacons.items():
+            xy = np.asarray(value, dtype=float)
+            if isinstance(key, bool) or not isinstance(key, (int, np.integer)) or xy.shape != (2,) \
+                    or not np.all(np.isfinite(xy)):
+                raise ContractError(f"{where}: beacon_estimates() must map int ids to finite [x, y], "
+                                    f"got {key!r}: {value!r}")
+    if hasattr(est, "final_trajectory"):
+        traj = np.asarray(est.final_trajectory(), dtype=float)
+        if traj.shape != (n_steps, 3) or not np.all(np.isfinite(traj)):
+            raise ContractError(f"{where}: final_trajectory() must be a finite ({n_steps}, 3) array, one pose "
+                                f"per step, got shape {traj.shape}")
+        if not np.all((traj[:, 2] > -math.pi) & (traj[:, 2] <= math.pi)):
+            raise ContractError(f"{where}: final_trajectory() headings not wrapped to (-pi, pi]")
+
+
+def feed(estimator: Estimator, step: Step) -> Estimate:
+    """Hand ``step`` to ``estimator`` as the runner does: restricted to its ``uses``.
+
+    Raises ``ValueError`` for anything but a :class:`~ratslam2.core.interface.Step` (a step validated
+    itself when it was built) before the estimator sees it.
     """
-    return estimator.step(restrict_step(validate_step(step), estimator.uses))
+    if not isinstance(step, Step):
+        raise ValueError(f"step must be a ratslam2.core.interface.Step, got {type(step).__name__}")
+    return estimator.step(restrict_step(step, estimator.uses))
 
 
 def _trace(est: Estimator, episode: SyntheticEpisode, steps: list[Step], seed) -> np.ndarray:
@@ -300,6 +250,7 @@ def check_estimator(
         raise ContractError(f"name must be a non-empty str, got {est.name!r}")
     if not isinstance(est.uses, frozenset) or not all(isinstance(u, Sensor) for u in est.uses):
         raise ContractError(f"uses must be a frozenset of Sensor, got {est.uses!r}")
+    _check_optional_attributes(est)
     passed.append("attributes")
 
     episode = episode or synthetic_episode(n_steps, seed)
@@ -307,6 +258,7 @@ def check_estimator(
     _expect_not_reset(est, restrict_step(steps[0], est.uses))
     passed.append("step before reset raises NotResetError")
     first = _trace(est, episode, steps, seed)
+    _check_readouts(est, f"after step {len(steps) - 1}", len(steps))
     passed.append("every kind of step gives a valid estimate")
 
     again = _trace(est, episode, steps, seed)

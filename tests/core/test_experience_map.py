@@ -7,7 +7,7 @@ import pytest
 from scipy.optimize import least_squares
 
 from ratslam2.core.angles import wrap_angle
-from ratslam2.core.experience_map import ExperienceMap, ExperienceMapConfig
+from ratslam2.core.experience_map import ExperienceGraphConfig, ExperienceMap
 from ratslam2.core.pose_graph import solve_pose_graph
 from ratslam2.core.se2 import compose
 
@@ -94,7 +94,7 @@ def _wrapped(ranges):
 
 
 def test_map_grows_and_finds_nodes_by_label_and_view():
-    m = ExperienceMap(ExperienceMapConfig(enabled=True), n_s=4, keep_views=True)
+    m = ExperienceMap(ExperienceGraphConfig(), n_s=4, keep_views=True)
     wrapped = _wrapped([40, 40, 40])
     rng = np.random.default_rng(1)
     views = rng.normal(size=(100, 4))
@@ -118,7 +118,7 @@ def test_map_grows_and_finds_nodes_by_label_and_view():
 def test_a_closure_link_moves_the_map_towards_the_truth():
     # a straight drive out and back whose odometry over-reports the way back: recognising the
     # start closes the loop and pulls the far end in
-    m = ExperienceMap(ExperienceMapConfig(enabled=True), n_s=1, keep_views=False)
+    m = ExperienceMap(ExperienceGraphConfig(), n_s=1, keep_views=False)
     m.add(np.zeros(3), np.zeros(3), 0, None)
     pose = np.zeros(3)
     for k in range(1, 22):
@@ -137,20 +137,31 @@ def test_a_closure_link_moves_the_map_towards_the_truth():
 
 
 def test_config_names_the_bad_field():
-    with pytest.raises(ValueError, match="experience_map.drift"):
-        ExperienceMapConfig(drift=0.0)
-    with pytest.raises(ValueError, match="experience_map.view_match"):
-        ExperienceMapConfig(view_match=1.5)
-    with pytest.raises(ValueError, match="experience_map.enabled"):
-        ExperienceMapConfig(enabled=1)
-    v_xy, v_th = ExperienceMapConfig().odometry_variance(2.0, 1.0)
-    assert v_xy > ExperienceMapConfig().odometry_variance(1.0, 1.0)[0] and v_th > 0
+    with pytest.raises(ValueError, match="experience_graph.drift must be"):
+        ExperienceGraphConfig(drift=0.0)
+    with pytest.raises(ValueError, match="experience_graph.solve_above must be"):
+        ExperienceGraphConfig(solve_above=-1.0)
+    v_xy, v_th = ExperienceGraphConfig().odometry_variance(2.0, 1.0)
+    assert v_xy > ExperienceGraphConfig().odometry_variance(1.0, 1.0)[0] and v_th > 0
+    assert ExperienceGraphConfig(drift=0.5).odometry_variance(2.0, 0.0)[0] == pytest.approx(1e-4 + 1.0)
+
+
+def test_the_map_reads_its_own_config_only():
+    """The map runs on an ExperienceGraphConfig: no field of either RatSLAM's own configuration."""
+    import dataclasses
+
+    from baselines.ratslam.experiences import ExperienceConfig
+
+    graph = {f.name for f in dataclasses.fields(ExperienceGraphConfig)}
+    assert graph == {"recognition_sigma", "recognition_heading", "drift", "drift_turn", "heading_drift",
+                     "heading_drift_path", "label_tolerance", "solve_above"}
+    assert type(ExperienceConfig().map_config()) is ExperienceGraphConfig
 
 
 def test_recalled_nodes_reads_a_blended_code_at_the_labels_it_came_from():
     # modules (4, 4, 4) and (5, 5, 5): R = 20 cells per axis; two places whose codes blend
     sizes = [(4, 4, 4), (5, 5, 5)]
-    m = ExperienceMap(ExperienceMapConfig(enabled=True), n_s=1, keep_views=False)
+    m = ExperienceMap(ExperienceGraphConfig(), n_s=1, keep_views=False)
     labels = [np.array([3, 7, 11]), np.array([14, 2, 5]), np.array([9, 9, 9])]
     for k, lab in enumerate(labels):
         m.add(np.zeros(3), lab, step=k, view=None)
@@ -182,7 +193,7 @@ def test_label_rows_index_the_labels_cells_and_a_code_read_only_there_ranks_alik
     sizes = [(4, 4, 4), (5, 5, 5)]
     offsets = [0, 64]
     rng = np.random.default_rng(5)
-    m = ExperienceMap(ExperienceMapConfig(enabled=True), n_s=1, keep_views=False)
+    m = ExperienceMap(ExperienceGraphConfig(), n_s=1, keep_views=False)
     labels = rng.integers(0, 20, size=(30, 3))
     for k, lab in enumerate(labels):
         m.add(np.zeros(3), lab, step=k, view=None)
