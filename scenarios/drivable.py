@@ -17,7 +17,7 @@ is not checked; neither is clutter, placed and steered around at recording time)
   :data:`SAMPLE_SPACING` m along its legs, up to the path length it can drive in that many
   steps at the route's speed, with :data:`SPEED_SLACK` to spare), the leg to the next segment's first point must keep
   ``clearance``, or a via point of the grid :func:`via_grid` must have both legs clear
-  (:func:`grid_via`). The recorder (``scenarios.robot.Controller._via``) tries random via points
+  (:func:`grid_via`). The recorder (``scenarios.controller.Controller._via``) tries random via points
   first and, when they all fail, takes :func:`grid_via`'s, so such a landing is always driven
   round the pillar. ``kidnap:test:1006`` and ``kidnap:tune:3`` stopped recording because the
   robot landed behind a pillar where 1-5 % of via points are clear, all 30 random ones missed,

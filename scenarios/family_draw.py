@@ -12,6 +12,7 @@ import math
 
 import numpy as np
 
+from scenarios.family_dists import REPORT_LEG_M, REPORT_TURN_STEPS, STEPS_PER_LENGTH
 from scenarios.route import Forward, KidnapEvent, RandomTour, Turn, Waypoints, route_step_bounds
 from scenarios.spec import Clutter, Landmark, RobotSpec, ScenarioSpec, StartPose, WorldSpec
 from scenarios.world import segment_clearance
@@ -164,7 +165,6 @@ def _samples(start, segments, spacing: float = 0.25) -> np.ndarray:
 def _loops(fam, rng, plan: _Planner, start, steps: int, kind: str):
     """Waypoint segments of a ``loops`` route, cut by the kidnaps of ``kind``."""
     r, dt = fam.route, fam.robot.dt
-    from scenarios.family import STEPS_PER_LENGTH
 
     length = steps * r.speed * dt * STEPS_PER_LENGTH
     kidnaps = {"none": [], "visited": ["visited"], "unvisited": ["unvisited"],
@@ -212,7 +212,6 @@ def _loops(fam, rng, plan: _Planner, start, steps: int, kind: str):
 
 def _rat_route(fam, rng, plan: _Planner, start, steps: int) -> Waypoints:
     """A ``ratinabox`` route: one waypoints segment along a RatInABox path from ``start``."""
-    from scenarios.family import STEPS_PER_LENGTH
     from scenarios.rat_route import rat_waypoints
 
     r = fam.route
@@ -232,7 +231,6 @@ def _report(fam, rng, plan: _Planner, start, steps: int):
     """The report's kidnap (see :mod:`scenarios.family`): a short leg from ``start``, a turn of
     90 degrees on the spot, a kidnap back to the start pose, then the leg again and a looping
     tour of the rest of the route. Returns the segments, the events and the start heading (deg)."""
-    from scenarios.family import REPORT_LEG_M, REPORT_TURN_STEPS, STEPS_PER_LENGTH
 
     r, dt = fam.route, fam.robot.dt
     for _ in range(_TRIES):

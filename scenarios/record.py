@@ -29,10 +29,11 @@ from ratslam2.core.paths import inside, safe_name
 from ratslam2.core.seeds import split_run_seed
 from ratslam2.core.setup import CameraSetup, LandmarkSensorSetup, OdometryNoise, SensorSetup
 from scenarios.bullet import connect
+from scenarios.controller import Controller
 from scenarios.episode import FORMAT_VERSION, Episode, Kidnap
 from scenarios.odometry_model import load_calibration
 from scenarios.plaza import data_file, is_log, load_log
-from scenarios.robot import HUSKY_EFFECTIVE_TRACK, Controller, HuskyRobot, KinematicRobot
+from scenarios.robot import HUSKY_EFFECTIVE_TRACK, HuskyRobot, KinematicRobot
 from scenarios.sensors import noisy_odometry, render_camera, sense_landmarks
 from scenarios.spec import ScenarioSpec, spec_to_dict
 from scenarios.spec_io import load_spec

@@ -6,7 +6,7 @@ from types import SimpleNamespace
 import numpy as np
 
 from ratslam2.core.interface import Pose2
-from scenarios.robot import TOUR_BACKUP_STEPS, TOUR_STUCK_STEPS, Controller
+from scenarios.controller import TOUR_BACKUP_STEPS, TOUR_STUCK_STEPS, Controller
 from scenarios.route import RandomTour
 from scenarios.spec import RobotSpec, WorldSpec
 
