@@ -65,7 +65,7 @@ class _Fixed:
 
 
 def test_a_scaffold_too_big_for_memory_is_refused_before_allocating(capsys):
-    from analysis.commands.scaffold import check_scaffold_size
+    from analysis.commands.scaffold_info import check_scaffold_size
 
     assert cli.main(["scaffold", "info", "--modules", "1000x1000x1000"]) == 2
     err = capsys.readouterr().err

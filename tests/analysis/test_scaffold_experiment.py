@@ -8,13 +8,13 @@ import pytest
 
 from analysis.cli import main
 from analysis.experiments import ExperimentArgs
-from analysis.experiments.scaffold import (
+from analysis.experiments.scaffold_capacity import (
     MODULE_VARIANTS,
     VH_THETA,
-    run_init,
     run_modules,
     vectorhash_config,
 )
+from analysis.experiments.scaffold_recall import run_init
 from analysis.report.plots.scaffold import nh_needed_table
 from ratslam2.model.grid import GridModules
 from ratslam2.model.scaffold import Scaffold, ScaffoldConfig, init_w_hg, sparse_active_fraction

@@ -1,8 +1,8 @@
 """Figures 1-5 of the report (sections 3.1-3.2): the grid-hippocampal scaffold.
 
 Each function draws on the axes it is given from a results table (a pandas DataFrame with the
-columns written by :mod:`analysis.experiments.scaffold`) and returns the axes. Lines are means
-over runs, bands +- one standard deviation.
+columns written by :mod:`analysis.experiments.scaffold_recall` and ``scaffold_capacity``)
+and returns the axes. Lines are means over runs, bands +- one standard deviation.
 """
 
 from __future__ import annotations
