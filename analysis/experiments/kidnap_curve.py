@@ -117,5 +117,7 @@ def run_kidnap_curve(args: ExperimentArgs) -> list[Path]:
 EXPERIMENTS = (
     Experiment("kidnap-curve", "each camera-only estimator's relocalisation knob swept: recovery of "
                                "kidnaps vs false relocalisations (chosen on tune, scored on test)",
-               run_kidnap_curve),
+               run_kidnap_curve, frozenset({
+                   "estimators", "kidnap_families", "clean_families", "worlds", "tune_worlds",
+                   "test_worlds", "clean_worlds", "skip", "splits", "budget", "workers", "values"})),
 )

@@ -123,5 +123,6 @@ def run_map_form_check(args: ExperimentArgs) -> list[Path]:
 
 EXPERIMENTS = (
     Experiment("map-form-check", "dead reckoning on a family's worlds: is any kidnap credited as "
-                                 "recovered (it must not be)", run_map_form_check),
+                                 "recovered (it must not be)", run_map_form_check,
+               frozenset({"families", "split", "worlds"})),
 )

@@ -10,7 +10,8 @@ the initialisation from the noise model. It writes ``plaza_reference.csv`` (ATE,
 heading RMSE, ms per step, mean beacon error against the surveyed positions) and a figure of
 the trajectories, and prints the ATEs.
 
-``--quick`` replays the first 1,500 steps of Plaza2 only.
+``--quick`` replays the first 1,500 steps of Plaza2 only; ``--set steps=N`` replays the first
+``N`` steps (N >= 2) of each log replayed.
 """
 
 from __future__ import annotations
@@ -72,12 +73,20 @@ def run_plaza_reference(args: ExperimentArgs) -> list[Path]:
 
     out = Path(args.out)
     logs = ("plaza2",) if args.quick else LOGS
+    steps = args.options.get("steps", 1500 if args.quick else None)
+    if steps is not None:
+        try:
+            steps = int(steps)
+        except (TypeError, ValueError):
+            raise ValueError(f"plaza-reference: --set steps must be an integer, got {steps!r}") from None
+        if steps < 2:
+            raise ValueError(f"plaza-reference: --set steps must be >= 2, got {steps}")
     rows = []
     fig, axes = plt.subplots(1, len(logs), figsize=(6 * len(logs), 6), squeeze=False)
     for ax, name in zip(axes[0], logs):
         episode = load_log(name, args.seed)
-        if args.quick:
-            n = 1500
+        if steps is not None and steps < len(episode):
+            n = steps
             episode = replace(episode, times=episode.times[:n], odometry=episode.odometry[:n],
                               truth=episode.truth[:n],
                               ranges=episode.ranges[episode.ranges[:, 0] < n])
@@ -115,5 +124,5 @@ def run_plaza_reference(args: ExperimentArgs) -> list[Path]:
 
 EXPERIMENTS = (
     Experiment("plaza-reference", "range-only iSAM2 SLAM on Plaza1/2: ours beside GTSAM's "
-               "RangeISAMExample_plaza2 setting", run_plaza_reference),
+               "RangeISAMExample_plaza2 setting", run_plaza_reference, frozenset({"steps"})),
 )

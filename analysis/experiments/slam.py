@@ -9,7 +9,9 @@ attractor dynamics (Table 3): softmax at four temperatures, polynomial at three 
 argmax, each with the additive or multiplicative merge; and hard or soft store, store always or
 on change, sparsity psi 0.1 (Table 3) or 0.9 (Table 2) on softmax T = 0.1. Beside them, our
 ``ratslam2`` preset with and without relocalisation. Everything else is Table 3 (the ``report``
-preset). ``--quick`` keeps the multiplicative, hard, psi 0.1, always configurations.
+preset). ``--quick`` runs every configuration on one seed with a smaller hippocampal layer
+(:data:`QUICK_SCAFFOLD`: ``N_h = 200`` and the normal-equations pseudoinverse instead of Table
+3's 600 and QR); the grid modules, so the cells a step moves, stay Table 3's.
 
 Outputs in ``args.out``: ``steps.csv`` (configuration columns and, per seed and step, ``err_x``,
 ``err_y``, ``err_theta``, the belief mass within one cell of the true x-y position,
@@ -31,11 +33,15 @@ import numpy as np
 
 from analysis.experiments import Experiment, ExperimentArgs
 
-__all__ = ["EXPERIMENTS", "GRID_FILE", "grid", "run_seed_slam"]
+__all__ = ["EXPERIMENTS", "GRID_FILE", "QUICK_SCAFFOLD", "grid", "run_seed_slam"]
 
 SCENARIO = "seed-kidnap"
 #: The report's grid, shared with ``ratslam2 sweep``.
 GRID_FILE = Path(__file__).resolve().parent.parent / "sweeps" / "report-grid.toml"
+#: ``--quick``'s scaffold fields over every configuration's own: a hippocampal layer of 200 cells
+#: (Table 3: 600) whose pseudoinverse comes from ``H H^T`` (Table 3's QR of 64,000 patterns takes
+#: minutes). The modules, and so the belief's cells per metre and per radian, are unchanged.
+QUICK_SCAFFOLD = {"n_h": 200, "solver": "normal"}
 
 
 def _columns(cfg) -> dict:
@@ -52,22 +58,23 @@ def _reference(cols: dict) -> bool:
 
 
 def grid(quick: bool = False):
-    """``(label, columns, config)`` for every configuration of the experiment."""
+    """``(label, columns, spec)`` for every configuration of the experiment (``spec`` an
+    :class:`analysis.run.estimators.EstimatorSpec`); ``quick`` puts :data:`QUICK_SCAFFOLD` in
+    every one."""
+    from analysis.run.estimators import EstimatorSpec
     from analysis.run.sweep import load_grid
-    from ratslam2.model.slam import RatSLAM2
-    from ratslam2.model.slam_config import RelocalisationConfig
 
+    specs = list(load_grid(GRID_FILE).estimators)
+    specs += [EstimatorSpec("ratslam2", label="ratslam2 preset"),
+              EstimatorSpec("ratslam2", label="ratslam2 preset, no relocalisation",
+                            params={"relocalisation": {"enabled": False, "distance": 1.0}})]
     out = []
-    for spec in load_grid(GRID_FILE).estimators:
-        cfg = spec.config()
-        cols = _columns(cfg)
-        if quick and not (_reference(cols) and cols["merge"] == "multiplicative"):
-            continue
-        out.append((spec.label, cols, cfg))
-    ours = RatSLAM2.presets["default"]
-    for label, cfg in (("ratslam2 preset", ours),
-                       ("ratslam2 preset, no relocalisation", replace(ours, relocalisation=RelocalisationConfig()))):
-        out.append((label, _columns(cfg), cfg))
+    for spec in specs:
+        if quick:
+            params = {k: dict(v) if isinstance(v, dict) else v for k, v in spec.params.items()}
+            params["scaffold"] = {**params.get("scaffold", {}), **QUICK_SCAFFOLD}
+            spec = replace(spec, params=params)
+        out.append((spec.label, _columns(spec.config()), spec))
     return out
 
 
@@ -79,19 +86,18 @@ def _mass_at_truth(est, truth_xy) -> float:
     return float(p[np.ix_(ix, iy)].sum())
 
 
-def _replay(config, episode, seed: int):
+def _replay(spec, episode, seed: int):
     from analysis.evaluate import metrics
     from ratslam2.core.seeds import split_run_seed
-    from ratslam2.model.slam import RatSLAM2
 
-    est = RatSLAM2(config)
+    est = spec.build()
     est.reset(episode.initial_pose, split_run_seed(seed).estimator, episode.setup)
     n = len(episode)
     poses = np.empty((n, 3))
     mass = np.empty(n)
     rel = np.empty(n)
     fam = np.full(n, np.nan)
-    grid_loop = not config.experience_map.enabled  # only the grid loop reads out a familiarity
+    grid_loop = not _columns(spec.config())["experience_map"]  # only it reads out a familiarity
     for i in range(n):
         e = est.step(episode.step(i))
         poses[i] = e.pose.as_array()
@@ -108,6 +114,7 @@ def run_seed_slam(args: ExperimentArgs) -> list[Path]:
     from analysis.evaluate import metrics
     from analysis.run.io import atomic_write_text
     from analysis.run.runner import load_episode
+    from analysis.run.threads import single_blas_thread
 
     runs = args.runs or (1 if args.quick else 5)
     seeds = [args.seed + i for i in range(runs)]
@@ -115,18 +122,20 @@ def run_seed_slam(args: ExperimentArgs) -> list[Path]:
     out = Path(args.out)
     frames = []
     t0 = time.perf_counter()
-    # seeds outermost: each (seed, psi) scaffold is built once and shared (ratslam2.model.recall.scaffold_for)
-    for seed in seeds:
-        episode = load_episode(SCENARIO, seed)
-        kidnaps = [k.step for k in episode.kidnaps]
-        for label, cols, cfg in sorted(configs, key=lambda c: c[1]["psi"]):
-            err, mass, rel, fam = _replay(cfg, episode, seed)
-            frames.append(pd.DataFrame({
-                "config": label, **cols, "seed": seed, "step": np.arange(len(err)),
-                "err_x": err[:, 0], "err_y": err[:, 1], "err_theta": err[:, 2],
-                "mass_at_truth": mass, "relocalised": rel, "familiarity": fam,
-                "kidnap": [int(i in kidnaps) for i in range(len(err))],
-            }))
+    # seeds outermost: each (seed, psi) scaffold is built once and shared (ratslam2.model.recall.scaffold_for);
+    # one BLAS thread, as the runner replays (analysis.run.threads)
+    with single_blas_thread():
+        for seed in seeds:
+            episode = load_episode(SCENARIO, seed)
+            kidnaps = [k.step for k in episode.kidnaps]
+            for label, cols, spec in sorted(configs, key=lambda c: c[1]["psi"]):
+                err, mass, rel, fam = _replay(spec, episode, seed)
+                frames.append(pd.DataFrame({
+                    "config": label, **cols, "seed": seed, "step": np.arange(len(err)),
+                    "err_x": err[:, 0], "err_y": err[:, 1], "err_theta": err[:, 2],
+                    "mass_at_truth": mass, "relocalised": rel, "familiarity": fam,
+                    "kidnap": [int(i in kidnaps) for i in range(len(err))],
+                }))
     steps_df = pd.concat(frames, ignore_index=True)
     k = kidnaps[0]
     rows = []
