@@ -95,7 +95,7 @@ def test_every_experiment_has_a_quick_test():
 
 
 def test_seed_slam_quick(tmp_path, capsys):
-    from analysis.experiments.slam import grid
+    from analysis.experiments.seed_slam import grid
 
     out = tmp_path / "seed"
     printed = _run(capsys, "seed-slam", out)
