@@ -150,13 +150,12 @@ def run_closure_ceiling(args: ExperimentArgs) -> list[Path]:
     from analysis.run.estimators import EstimatorSpec
     from analysis.run.io import atomic_write_text, save_figure
     from analysis.run.runner import load_episode, replay
-    from ratslam2.model.slam import RatSLAM2
 
     scenarios = tuple(str(args.options.get("scenarios", ",".join(SCENARIOS))).split(","))
     if args.quick:
         scenarios = ("tiny",)
     runs = args.runs or (1 if args.quick else 10)
-    preset = RatSLAM2.presets["default"]
+    preset = EstimatorSpec("ratslam2").config()  # the ratslam2 preset, as the runs below build it
     mode = str(args.options.get("relocalise", "rule"))
     if mode not in RELOCALISE:
         raise ValueError(f"closure-ceiling: --set relocalise must be one of {', '.join(RELOCALISE)}, "
