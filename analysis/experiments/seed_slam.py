@@ -16,10 +16,15 @@ preset). ``--quick`` runs every configuration on one seed with a smaller hippoca
 Outputs in ``args.out``: ``steps.csv`` (configuration columns and, per seed and step, ``err_x``,
 ``err_y``, ``err_theta``, the belief mass within one cell of the true x-y position,
 ``relocalised`` and ``familiarity``: the grid loop's recall familiarity, NaN for the
-configurations with the experience map, whose loop has no such read-out), ``summary.csv`` (per configuration: mean |error| over the
-25 steps before the kidnap, recovery after it as :func:`analysis.evaluate.metrics.kidnap_recovery` judges
-it, the belief mass at the true place right after the kidnap), and PNG figures like figures
-13-18 plus one of the mass at the true place.
+configurations with the experience map, whose loop has no such read-out), ``summary.csv`` (per
+configuration: mean |error| over the 25 steps before the kidnap, recovery after it as
+:func:`analysis.evaluate.metrics.kidnap_recovery` judges it, the belief mass at the true place
+right after the kidnap), and PNG figures like figures 13-18 plus one of the mass at the true
+place.
+
+What it reads of an estimator beyond its poses: ``Estimate.info["relocalised"]`` (every
+configuration), ``Estimate.info["familiarity"]`` (the grid loop's) and ``belief_xy()`` (the
+x-y belief over the coded range, after every step).
 """
 
 from __future__ import annotations
