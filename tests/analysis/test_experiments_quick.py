@@ -10,6 +10,8 @@ the list whole.
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -92,6 +94,12 @@ def _pngs_open(paths) -> None:
 
 def test_every_experiment_has_a_quick_test():
     assert set(all_experiments()) == set(QUICK_TESTS)
+    root = Path(__file__).resolve().parents[2]
+    for name, where in QUICK_TESTS.items():
+        if where.endswith(".py"):  # a module that runs it: its quick form is named there
+            assert "quick=True" in (root / where).read_text(), name
+        else:
+            assert callable(globals().get(where)), name
 
 
 def test_seed_slam_quick(tmp_path, capsys):
