@@ -86,14 +86,10 @@ def draw(results: str | os.PathLike, figure: str = "summary", scenario: str | No
     """
     from analysis.evaluate import groups as sensing
     from analysis.report.document import estimator_order
-    from analysis.report.family_tables import family_runs
-    from analysis.report.figures import (
-        _error_figure,
-        _summary_figure,
-        _trajectory_figure,
-        scenario_labels,
-    )
+    from analysis.report.figures import scenario_labels, summary_figure
     from analysis.report.plots.styles import estimator_colors
+    from analysis.report.scenario_figures import error_figure, trajectory_figure
+    from analysis.run.rows import family_runs
 
     if figure not in FIGURES:
         raise ValueError(f"figure must be one of {', '.join(FIGURES)}, got {figure!r}")
@@ -106,15 +102,15 @@ def draw(results: str | os.PathLike, figure: str = "summary", scenario: str | No
         fixed = runs[~runs["scenario"].isin(set(family_runs(runs)["scenario"]))]
         if fixed.empty:
             raise ValueError(f"{results}: no runs on fixed scenarios to summarise")
-        return _summary_figure(fixed, labels, order, colors, None)
+        return summary_figure(fixed, labels, order, colors, None)
     known = list(dict.fromkeys(map(str, runs["scenario"])))
     if scenario not in known:
         raise ValueError(f"scenario must be one of the folder's: {', '.join(known)}; got {scenario!r}")
     groups = sensing.estimator_groups(runs, order)
     title = labels.get(scenario, scenario)
     if figure == "errors":
-        return _error_figure(results, scenario, title, None, colors, groups)
-    fig, note = _trajectory_figure(results, runs, scenario, title, None, colors, groups)
+        return error_figure(results, scenario, title, None, colors, groups)
+    fig, note = trajectory_figure(results, runs, scenario, title, None, colors, groups)
     if fig is None:
         raise ValueError(f"{scenario}: {note}")
     return fig

@@ -36,7 +36,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def _load(run_dir: Path, cache: Path | None):
     """The run's record, trajectory, recorded belief and episode; ``ValueError`` on bad input."""
-    from analysis.run.beliefs import BELIEF_FILE, load_belief
+    from analysis.run.belief_recording import BELIEF_FILE, load_belief
     from analysis.run.results import load_run, load_trajectory
     from analysis.run.runner import load_episode
 

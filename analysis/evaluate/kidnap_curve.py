@@ -11,7 +11,7 @@ scores each value from the ``runs.csv`` rows:
   recovery (``steps_after_familiar_visited``);
 - *false relocalisations*: of the runs without a kidnap, the share with at least one false
   relocalisation (a ``relocalised`` flag, or a false jump for estimators that flag none, with no
-  kidnap in the window: :func:`analysis.evaluate.metrics.robustness`), per 100 runs with a Wilson
+  kidnap in the window: :func:`analysis.evaluate.robustness.robustness`), per 100 runs with a Wilson
   interval, beside the flags per 100 runs and the false jumps per km driven.
 
 :func:`choose` picks one value per estimator by a rule fixed in advance, from points scored on

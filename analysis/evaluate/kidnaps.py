@@ -24,7 +24,7 @@ landing kind is the same for every estimator of one episode:
 A camera-only estimator can come back only once it sees a place it has mapped, so the recovery
 of each kind is scored from ``j`` on (``steps_after_familiar``), and in unvisited ground, steps
 ``[k, j)``, any relocalisation flag is wrong (nothing there is mapped), as is any jump that takes
-the estimate farther from the truth than the odometry alone (:func:`analysis.evaluate.metrics.worsening_jumps`).
+the estimate farther from the truth than the odometry alone (:func:`analysis.evaluate.robustness.worsening_jumps`).
 """
 
 from __future__ import annotations
@@ -272,7 +272,7 @@ def kidnap_recovery(
         The estimator's ``relocalised`` flag per step (nonzero = flagged, NaN = not reported).
     jumps : array_like of bool, shape (n,), optional
         Steps whose estimate jumped farther from the truth than the odometry alone
-        (:func:`analysis.evaluate.metrics.worsening_jumps`).
+        (:func:`analysis.evaluate.robustness.worsening_jumps`).
 
     Returns
     -------

@@ -15,8 +15,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from analysis.evaluate import metrics
-from analysis.run.results import provenance
+from analysis.evaluate import metrics, robustness
+from analysis.run.provenance import provenance
 
 __all__ = ["METRIC_SETTINGS", "score_kidnaps", "score_run"]
 
@@ -31,10 +31,10 @@ METRIC_SETTINGS: dict[str, Any] = {
     # a place passed within this heading is familiar: the cameras' 90 degree field of view
     # (scenarios.spec.CameraSpec.fov_deg) overlaps itself by two thirds or more (analysis.evaluate.kidnaps)
     "recovery_visit_heading_deg": 30.0,
-    "jump_m": metrics.JUMP_M,
-    "kidnap_window_steps": metrics.KIDNAP_WINDOW_STEPS,
-    "divergence_m": metrics.DIVERGENCE_M,
-    "divergence_steps": metrics.DIVERGENCE_STEPS,
+    "jump_m": robustness.JUMP_M,
+    "kidnap_window_steps": robustness.KIDNAP_WINDOW_STEPS,
+    "divergence_m": robustness.DIVERGENCE_M,
+    "divergence_steps": robustness.DIVERGENCE_STEPS,
     "version": 5,
 }
 
@@ -58,7 +58,7 @@ def score_kidnaps(episode, poses, relocalised=None) -> list:
         visit_radius=s["recovery_visit_m"],
         visit_heading=math.radians(s["recovery_visit_heading_deg"]),
         relocalised=relocalised,
-        jumps=metrics.worsening_jumps(poses, truth, episode.odometry, episode.initial_pose.as_array(),
+        jumps=robustness.worsening_jumps(poses, truth, episode.odometry, episode.initial_pose.as_array(),
                                       s["jump_m"]),
     )
 
@@ -95,7 +95,7 @@ def score_run(spec, episode, poses, truth, durations, infos, uses=(), associatio
         assigned, labels = associations
         m["association_correct"], m["association_dropped"] = metrics.association_scores(
             assigned, episode.landmarks[:, 1], labels)
-    m.update(metrics.robustness(
+    m.update(robustness.robustness(
         poses, truth, episode.odometry, start, kidnap_steps, flags,
         jump_m=s["jump_m"], window=s["kidnap_window_steps"],
         divergence_m=s["divergence_m"], divergence_steps=s["divergence_steps"],

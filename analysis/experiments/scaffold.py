@@ -195,7 +195,7 @@ def run_init(args: ExperimentArgs) -> list[Path]:
     out = Path(args.out)
     csv = _write_csv(df, out / "scaffold-init.csv")
 
-    from analysis.report.plots.scaffold import (
+    from analysis.report.plots.scaffold_capacity import (
         plot_error_vs_nh,
         plot_recovered_vs_nh,
         plot_w_gh_comparison,
@@ -240,7 +240,7 @@ def run_shape(args: ExperimentArgs) -> list[Path]:
 
 def plot_shape(df: pd.DataFrame, out: Path) -> Path:
     """Figures 2-3 from the ``scaffold-shape`` table; writes the PNG."""
-    from analysis.report.plots.scaffold import plot_error_vs_nh, plot_recovered_vs_nh
+    from analysis.report.plots.scaffold_capacity import plot_error_vs_nh, plot_recovered_vs_nh
 
     fig, axes = _figure(3)
     full = df[df.n_patterns == df.n_patterns_total]
@@ -354,7 +354,11 @@ def plot_modules(df: pd.DataFrame, out: Path) -> list[Path]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from analysis.report.plots.scaffold import nh_needed_table, plot_nh_needed, plot_recovered_vs_nh
+    from analysis.report.plots.scaffold_capacity import (
+        nh_needed_table,
+        plot_nh_needed,
+        plot_recovered_vs_nh,
+    )
 
     out = Path(out)
     needed = nh_needed_table(df)

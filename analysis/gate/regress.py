@@ -1,6 +1,8 @@
 """The regression gate: compare a results folder's metrics with a stored baseline.
 
-A baseline is a CSV file with one row per (estimator, scenario, metric): the mean of the metric
+The gated metrics, their better direction and default absolute tolerance are the registry's
+(:mod:`analysis.evaluate.registry`: the metrics with a ``gate``). A baseline is a CSV file with
+one row per (estimator, scenario, metric): the mean of the metric
 over the seeds of that pair, the number of seeds and the scenario spec's hash. A metric got
 *worse* when it moved in its bad direction by more than its allowance,
 
@@ -15,7 +17,8 @@ spec or number of seeds changed, fails too: the comparison would not be like for
 
 A results table the gate cannot trust is refused before anything is compared
 (:func:`check_runs`): two rows of one (estimator, scenario, seed), a seed that is not a whole
-number. A pair where any run's value of a metric every run has (:data:`ALWAYS_FINITE`) is not a
+number. A pair where any run's value of a metric every run has
+(:func:`analysis.evaluate.registry.always_finite`) is not a
 finite number (infinite, or lost: NaN) fails as ``not finite``, whatever the other seeds say;
 and a gate that compares nothing (a baseline with no rows, or no pair in both) is an error.
 """
@@ -31,12 +34,15 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from analysis.evaluate import registry
 from analysis.report.tables import summarise
 from analysis.run.checks import check_runs
 from analysis.run.io import atomic_write_text
 
 __all__ = [
     "GATED_METRICS",
+    "gated_metrics",
+    "default_absolute",
     "FAILING",
     "Tolerance",
     "check_runs",
@@ -47,25 +53,21 @@ __all__ = [
     "format_comparison",
 ]
 
-#: Metric -> the direction that is better. ``recovery_rate`` is kidnaps recovered / kidnaps.
-GATED_METRICS: dict[str, str] = {
-    "ate_m": "lower",
-    "heading_rmse_deg": "lower",
-    "final_error_m": "lower",
-    "rpe_m": "lower",
-    "recovery_rate": "higher",
-    "steps_to_recover": "lower",
-}
 
-#: Default absolute tolerances, in each metric's unit (m, degrees, fraction, steps).
-DEFAULT_ABSOLUTE: dict[str, float] = {
-    "ate_m": 1e-3,
-    "heading_rmse_deg": 0.05,
-    "final_error_m": 2e-3,
-    "rpe_m": 1e-4,
-    "recovery_rate": 1e-9,
-    "steps_to_recover": 0.5,
-}
+def gated_metrics() -> dict[str, str]:
+    """Gated metric -> the direction that is better: the registry's metrics with a gate
+    tolerance (:mod:`analysis.evaluate.registry`), in its order. ``recovery_rate`` is kidnaps
+    recovered / kidnaps."""
+    return {m.column: m.better for m in registry.gated()}
+
+
+def default_absolute() -> dict[str, float]:
+    """Gated metric -> its default absolute tolerance, in the metric's unit (the registry's)."""
+    return {m.column: m.gate for m in registry.gated()}
+
+
+#: The gated metrics of the shipped registry and their better direction (:func:`gated_metrics`).
+GATED_METRICS: dict[str, str] = gated_metrics()
 
 #: Statuses that make the gate fail (``new`` too, unless new rows are allowed).
 FAILING = frozenset(
@@ -76,9 +78,6 @@ FAILING = frozenset(
 #: Statuses of a check where the baseline and the results both had the pair.
 COMPARED = frozenset({"ok", "better", "worse", "lost value", "no baseline value", "not finite",
                       "spec changed", "seeds changed"})
-
-#: Metrics every finished run has a finite value of; a baseline without one is refused.
-ALWAYS_FINITE = ("ate_m", "heading_rmse_deg", "final_error_m", "rpe_m")
 
 BASELINE_COLUMNS = ["estimator", "scenario", "metric", "value", "n_seeds", "spec_hash"]
 
@@ -94,7 +93,7 @@ class Tolerance:
     def __post_init__(self) -> None:
         object.__setattr__(self, "relative_by_metric", dict(self.relative_by_metric))
         object.__setattr__(
-            self, "absolute_by_metric", {**DEFAULT_ABSOLUTE, **self.absolute_by_metric}
+            self, "absolute_by_metric", {**default_absolute(), **self.absolute_by_metric}
         )
         values = {"relative": self.relative}
         values.update({f"relative[{k}]": v for k, v in self.relative_by_metric.items()})
@@ -102,10 +101,11 @@ class Tolerance:
         for name, value in values.items():
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
                 raise ValueError(f"Tolerance.{name} must be a finite number >= 0, got {value!r}")
+        gated = gated_metrics()
         for name in (*self.relative_by_metric, *self.absolute_by_metric):
-            if name not in GATED_METRICS:
+            if name not in gated:
                 raise ValueError(
-                    f"Tolerance: unknown metric {name!r}; gated metrics: {', '.join(GATED_METRICS)}"
+                    f"Tolerance: unknown metric {name!r}; gated metrics: {', '.join(gated)}"
                 )
 
     def allowance(self, metric: str, baseline: float) -> float:
@@ -115,19 +115,20 @@ class Tolerance:
 
 def _all_finite(runs: pd.DataFrame) -> dict[tuple[str, str, str], bool]:
     """Per (estimator, scenario, metric): whether no run's value is infinite, and, for the
-    :data:`ALWAYS_FINITE` metrics, whether every run has a value."""
+    metrics every run has (:func:`analysis.evaluate.registry.always_finite`), whether every run
+    has a value. Ratio metrics (no runs.csv column) are left out."""
     out = {}
+    finite = registry.always_finite()
+    columns = [m.column for m in registry.gated() if m.source != "ratio"]
     keys = [runs["estimator"].astype(str), runs["scenario"].astype(str)]
     for (estimator, scenario), group in runs.groupby(keys, sort=False):
-        for metric in GATED_METRICS:
-            if metric == "recovery_rate":
-                continue
+        for metric in columns:
             if metric not in group:
-                out[(estimator, scenario, metric)] = metric not in ALWAYS_FINITE
+                out[(estimator, scenario, metric)] = metric not in finite
                 continue
             values = pd.to_numeric(group[metric], errors="coerce").to_numpy(dtype=float)
             ok = not np.isinf(values).any()
-            if metric in ALWAYS_FINITE:
+            if metric in finite:
                 ok = ok and bool(np.isfinite(values).all())
             out[(estimator, scenario, metric)] = ok
     return out
@@ -152,9 +153,11 @@ def baseline_frame(runs: pd.DataFrame) -> pd.DataFrame:
     rows = []
     for _, row in summary.iterrows():
         spec_hash = "" if hashes is None else hashes.loc[(row.scenario, row.estimator)]
-        for metric in GATED_METRICS:
-            if metric == "recovery_rate":
-                value = row.kidnaps_recovered / row.kidnaps if row.kidnaps else math.nan
+        for gated in registry.gated():
+            metric = gated.column
+            if gated.ratio_of:
+                k, n = (row[c] for c in gated.ratio_of)
+                value = k / n if n else math.nan
             else:
                 value = row[f"{metric}_mean"]
             ok = finite.get((str(row.estimator), str(row.scenario), metric), True)
@@ -179,10 +182,11 @@ def read_baseline(path: str | os.PathLike) -> pd.DataFrame:
             f"baseline {path}: missing column {missing[0]!r}; "
             f"expected {', '.join(BASELINE_COLUMNS)}"
         )
-    unknown = sorted(set(frame.metric) - set(GATED_METRICS))
+    gated = gated_metrics()
+    unknown = sorted(set(frame.metric) - set(gated))
     if unknown:
         raise ValueError(
-            f"baseline {path}: unknown metric {unknown[0]!r}; known: {', '.join(GATED_METRICS)}"
+            f"baseline {path}: unknown metric {unknown[0]!r}; known: {', '.join(gated)}"
         )
     frame["spec_hash"] = frame["spec_hash"].fillna("")
     key = ["estimator", "scenario", "metric"]
@@ -209,7 +213,7 @@ def read_baseline(path: str | os.PathLike) -> pd.DataFrame:
         raise ValueError(
             f"baseline {path}: value of {r.metric} for estimator {r.estimator!r}, scenario "
             f"{r.scenario!r} must be finite or empty, got {r.value!r}")
-    bad = frame[frame.metric.isin(ALWAYS_FINITE) & ~np.isfinite(values.to_numpy(float))]
+    bad = frame[frame.metric.isin(registry.always_finite()) & ~np.isfinite(values.to_numpy(float))]
     if len(bad):
         r = bad.iloc[0]
         raise ValueError(
@@ -270,6 +274,7 @@ def compare(
         nothing would be compared.
     """
     tolerance = tolerance or Tolerance()
+    better = gated_metrics()
     current = baseline_frame(runs)
     key = ["estimator", "scenario", "metric"]
     merged = baseline.drop(columns=["finite"], errors="ignore").merge(
@@ -278,7 +283,7 @@ def compare(
     out = []
     for _, r in merged.iterrows():
         metric = r.metric
-        sign = 1.0 if GATED_METRICS[metric] == "lower" else -1.0
+        sign = 1.0 if better[metric] == "lower" else -1.0
         base, now = float(r.value_base), float(r.value_now)
         change = sign * (now - base) if (math.isfinite(base) and math.isfinite(now)) else math.nan
         allowed = tolerance.allowance(metric, base) if math.isfinite(base) else math.nan

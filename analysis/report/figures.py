@@ -2,11 +2,12 @@
 read it.
 
 :func:`report_figures` makes, from a results folder: the summary figure of the fixed scenarios
-(every seed's ATE and final error per estimator, :func:`analysis.report.plots.summary.plot_metric_strip`);
+(every seed's value of each metric the registry shows in a ``figure``, :mod:`analysis.evaluate.registry`,
+per estimator, :func:`analysis.report.plots.summary.plot_metric_strip`);
 one figure per scenario family and split (every world's mean, a box over worlds and the 95 %
 nested bootstrap interval of :func:`analysis.report.family_tables.summarise_families`); per fixed
-scenario, and for the first world of each family, the x, y and heading error over time (one
-column per sensing group, :func:`error_columns`) and the trajectories as small multiples (one panel per estimator, every seed, the lowest highlighted);
+scenario, and for the first world of each family, the x, y and heading error over time and the
+trajectories (:mod:`analysis.report.scenario_figures`);
 and the belief heat maps of runs that saved one. Scenarios are named by their spec's ``name``
 (:func:`scenario_labels`); figure files by :func:`ratslam2.core.paths.slug` of that name. Figures are
 :class:`matplotlib.figure.Figure` objects: no pyplot state or GUI backend is touched.
@@ -21,13 +22,20 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from analysis.report import family_tables
+from analysis.evaluate import registry
 from analysis.report.plots.styles import estimator_colors
+from analysis.report.scenario_figures import (
+    HOW_ERRORS,
+    HOW_TRAJECTORIES,
+    new_figure,
+    scenario_figures,
+)
 from analysis.run.io import save_figure
 from analysis.run.pool import map_calls
+from analysis.run.rows import family_runs
 from ratslam2.core.paths import slug
 
-__all__ = ["ReportFigure", "error_columns", "report_figures", "scenario_labels"]
+__all__ = ["ReportFigure", "report_figures", "scenario_labels", "summary_figure", "summary_sets"]
 
 
 @dataclass(frozen=True)
@@ -51,33 +59,10 @@ _HOW_FAMILY = (
     "the mean over worlds with its 95 % nested bootstrap interval (the family table's numbers). "
     "Lower is better; rows that overlap are not told apart by these worlds."
 )
-_HOW_ERRORS = (
-    "How to read this: one column per sensing group, dead reckoning repeated in each as the "
-    "floor (drawn last, with a thinner line); rows share their scale. Each estimator keeps its "
-    "colour and line style in every figure. The line is the mean absolute error over seeds at "
-    "each step (runs over 400 steps: over bins of steps), the band one standard deviation (kept "
-    "inside the error's range, 0-180° for the heading, whose error is wrapped); wide "
-    "translucent crimson bands mark kidnaps. A logarithmic axis (marked 'log') is used when the "
-    "curves span more than a decade, so accurate estimators do not collapse onto zero; it starts "
-    "at the decade below the curves' 5th percentile (at most four decades below their top), "
-    "and values below it are drawn on it."
-)
-_HOW_TRAJECTORIES = (
-    "How to read this: one panel per estimator over the arena (walls, landmark pillars). The "
-    "thick line is the lowest seed's estimate, the faint lines the other seeds', the dashed black "
-    "line the true path of the lowest seed; crimson arrows and crosses mark kidnaps. Each panel's "
-    "axes cover the arena and every estimate, so one that leaves the arena stays in view."
-)
 _HOW_BELIEF = (
     "How to read this: the estimator's belief over position at a few steps (brighter is more "
     "probable); + is the true position, x the estimate."
 )
-
-
-def _figure(width: float, height: float):
-    from matplotlib.figure import Figure
-
-    return Figure(figsize=(width, height), layout="constrained")
 
 
 def scenario_labels(scenarios: Sequence[str]) -> dict[str, str]:
@@ -102,123 +87,14 @@ def scenario_labels(scenarios: Sequence[str]) -> dict[str, str]:
     return {s: (n if counts[n] == 1 or n == s else s) for s, n in names.items()}
 
 
-def _arena(scenario: str, seed: int):
-    """What the arena is drawn from: the spec, or a saved episode or robot log (which carry
-    their setup and, for an episode, its spec)."""
-    from scenarios.plaza import is_log, load_log
-
-    if scenario.endswith(".npz"):
-        from analysis.run.runner import load_episode
-
-        return load_episode(scenario, seed)
-    if is_log(scenario):
-        return load_log(scenario, seed)
-    from scenarios.spec_io import load_spec
-
-    return load_spec(scenario)
-
-
-def error_columns(groups: Mapping[str, str], present: Sequence[str]) -> list[tuple[str, list[str]]]:
-    """``(group, estimators)`` per column of the error figure: one column per sensing group.
-
-    Each column holds the group's estimators of ``present`` in the order of ``groups`` and the
-    dead-reckoning floor after them; the floor group has no column of its own when another group
-    is shown (its estimators are in every column). Estimators without a group share one column.
-    """
-    from analysis.evaluate import groups as sensing
-
-    shown = {e: groups.get(e, sensing.UNKNOWN) for e in groups if e in set(present)}
-    shown.update({e: sensing.UNKNOWN for e in present if e not in shown})
-    layout = [(g, m, f) for g, m, f in sensing.group_layout(shown) if m]
-    if len(layout) > 1:
-        layout = [(g, m, f) for g, m, f in layout if g != sensing.FLOOR_GROUP]
-    return [(g, [*m, *f]) for g, m, f in layout]
-
-
-def _error_figure(results: Path, scenario: str, title: str, path: Path | None, colors, groups):
-    """The error figure of ``scenario``, saved to ``path`` (returned), or returned as a Figure
-    when ``path`` is None; so are the trajectory and summary figures."""
-    from analysis.report.plots.errors import (
-        error_curves,
-        kidnap_steps,
-        plot_axis_error,
-        spans_decades,
-    )
-
-    kid = kidnap_steps(results, scenario)
-    curves = {axis: error_curves(results, scenario, axis) for axis in ("x", "y", "theta")}
-    columns = error_columns(groups, list(curves["x"]))
-    n = max(1, len(columns))
-    fig = _figure(min(14.0, max(7.0, 3.6 * n + 0.8)), 9.0)  # wide enough for the title
-    axes = fig.subplots(3, n, sharex=True, sharey="row", squeeze=False)
-    for j, (group, members) in enumerate(columns):
-        for i, axis in enumerate(("x", "y", "theta")):
-            ax = axes[i, j]
-            shown = {k: curves[axis][k] for k in members if k in curves[axis]}
-            plot_axis_error(ax, shown, axis=axis, kidnaps=kid, colors=colors, legend=False,
-                            yscale="log" if spans_decades(curves[axis]) else "linear")
-            if i < 2:
-                ax.set_xlabel("")
-            if j:
-                ax.set_ylabel("")
-        axes[0, j].set_title(group, fontsize="medium")
-        handles, labels = axes[0, j].get_legend_handles_labels()
-        axes[2, j].legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, -0.3),
-                          ncols=1, fontsize="medium", frameon=False)
-    fig.suptitle(f"{title}: absolute error per axis and sensing group, mean ± 1 std over seeds")
-    return fig if path is None else save_figure(fig, path)
-
-
-def _trajectory_figure(
-    results: Path, runs: pd.DataFrame, scenario: str, title: str, path: Path, colors, groups
-) -> tuple[Path | None, str]:
-    from analysis.report.plots.errors import kidnap_steps
-    from analysis.report.plots.trajectories import plot_trajectory_panels
-    from analysis.run.results import load_trajectory
-    from scenarios.spec_io import parse_spec
-
-    sel = runs[runs["scenario"] == scenario]
-    seed = int(sel["seed"].min())
-    try:
-        arena = _arena(scenario, seed)
-    except Exception as exc:  # a scenario that cannot be loaded here still gets its other figures
-        return None, f"trajectory figure skipped: cannot load the scenario ({' '.join(str(exc).split())})"
-    panels: dict[str, dict[int, np.ndarray]] = {}
-    truth: dict[int, np.ndarray] = {}
-    labels = [e for e in colors if e in set(sel["estimator"])]
-    for label in labels:
-        for r in sel[sel["estimator"] == label].itertuples():
-            traj = load_trajectory(results, r.run_id)
-            panels.setdefault(label, {})[int(r.seed)] = traj[["x", "y"]].to_numpy(float)
-            truth.setdefault(int(r.seed), traj[["true_x", "true_y"]].to_numpy(float))
-    n = max(1, len(panels))
-    rows = -(-n // 4)
-    cols = -(-n // rows)  # rows as full as they can be: 5 panels as 3 + 2, not 4 + 1
-    if getattr(arena, "from_log", False):  # a robot's log: its setup's bounds, no world
-        x0, y0, x1, y1 = arena.setup.bounds
-        ratio = (x1 - x0) / (y1 - y0)
-    else:
-        world = getattr(arena, "world", None) or parse_spec(arena.spec).world  # a spec or an episode
-        ratio = world.width / world.height
-    # tall enough for the equal-aspect panels, their two-line titles and the legend below
-    fig = _figure(3.3 * cols + 0.4, rows * (2.8 / ratio + 1.2) + 0.8)
-    titles = {e: f"{e}\n({groups.get(e, '?')})" for e in panels}
-    plot_trajectory_panels(
-        fig, arena, panels, truth=truth, highlight=seed, breaks=kidnap_steps(results, scenario),
-        colors=colors, titles=titles, ncols=cols,
-    )
-    fig.suptitle(f"{title}: trajectories of every seed (seed {seed} highlighted)")
-    return (fig if path is None else save_figure(fig, path)), ""
-
-
-def _summary_figure(runs: pd.DataFrame, labels: Mapping[str, str], order, colors, path: Path):
-    from analysis.report.plots.summary import METRIC_LABELS, plot_metric_strip
+def summary_figure(runs: pd.DataFrame, labels: Mapping[str, str], order, colors, path: Path):
+    from analysis.report.plots.summary import metric_label, plot_metric_strip
 
     scenarios = list(dict.fromkeys(runs["scenario"]))
-    metrics = ("ate_m", "final_error_m")
+    metrics = [m.column for m in registry.shown("figure")]
     estimators = [e for e in order if e in set(runs["estimator"])]
     cols = len(scenarios)
-    fig = _figure(min(16.0, 2.6 * cols + 2.2), len(metrics) * (0.32 * len(estimators) + 1.3))
+    fig = new_figure(min(16.0, 2.6 * cols + 2.2), len(metrics) * (0.32 * len(estimators) + 1.3))
     axes = fig.subplots(len(metrics), cols, squeeze=False)
     for j, scenario in enumerate(scenarios):
         sel = runs[runs["scenario"] == scenario]
@@ -231,7 +107,7 @@ def _summary_figure(runs: pd.DataFrame, labels: Mapping[str, str], order, colors
                      for e, v in values.items()}
             plot_metric_strip(
                 axes[i, j], values, intervals=means, colors=colors,
-                xlabel=METRIC_LABELS.get(metric, metric), ticklabels=j == 0,
+                xlabel=metric_label(metric), ticklabels=j == 0,
                 title=labels.get(scenario, scenario) if i == 0 else None,
             )
     fig.suptitle("Fixed scenarios: every seed (dots) and the mean over seeds (diamond)")
@@ -248,16 +124,16 @@ def summary_sets(runs: pd.DataFrame) -> list[list[str]]:
 
 
 def _family_figures(runs: pd.DataFrame, families: pd.DataFrame, order, colors, figures: Path):
-    from analysis.report.plots.summary import METRIC_LABELS, plot_metric_strip
+    from analysis.report.plots.summary import metric_label, plot_metric_strip
 
-    fam = family_tables.family_runs(runs)
+    fam = family_runs(runs)
     out = []
-    metrics = ("ate_m", "final_error_m")
+    metrics = [m.column for m in registry.shown("figure")]
     for (family, split), block in fam.groupby(["family", "split"], sort=True):
         estimators = [e for e in order if e in set(block["estimator"])]
         rows = families[(families["family"] == family) & (families["split"] == split)
                         & ~families["floor"].astype(bool)].set_index("estimator")
-        fig = _figure(11, 0.34 * len(estimators) + 1.6)
+        fig = new_figure(11, 0.34 * len(estimators) + 1.6)
         axes = fig.subplots(1, len(metrics), squeeze=False)[0]
         for j, metric in enumerate(metrics):
             per_world = (
@@ -270,7 +146,7 @@ def _family_figures(runs: pd.DataFrame, families: pd.DataFrame, order, colors, f
                          for e in estimators if e in rows.index}
             plot_metric_strip(
                 axes[j], values, intervals=intervals, box=True, colors=colors,
-                xlabel=METRIC_LABELS.get(metric, metric) + ", mean over seeds per world",
+                xlabel=metric_label(metric) + ", mean over seeds per world",
                 ticklabels=j == 0,
             )
         n_worlds = int(block["world"].nunique())
@@ -285,7 +161,7 @@ def _belief_figures(results: Path, runs: pd.DataFrame, labels, figures: Path):
     2.0's decoded x-y marginal): the belief before and after each kidnap and at the end."""
     from analysis.report.plots.errors import kidnap_steps
     from analysis.report.plots.summary import plot_belief
-    from analysis.run.beliefs import BELIEF_FILE, load_belief
+    from analysis.run.belief_recording import BELIEF_FILE, load_belief
     from analysis.run.results import load_trajectory
 
     out = []
@@ -300,7 +176,7 @@ def _belief_figures(results: Path, runs: pd.DataFrame, labels, figures: Path):
         kidnaps = [int(k) for k in kidnap_steps(results, scenario) if 0 < int(k) < n]
         steps = sorted({s for k in kidnaps for s in (k - 1, min(n - 1, k + 10))} | {n - 1})[:6]
         traj = load_trajectory(results, run_id).set_index("step")
-        fig = _figure(4.2 * len(steps), 4.2)
+        fig = new_figure(4.2 * len(steps), 4.2)
         axes = np.atleast_1d(fig.subplots(1, len(steps)))
         for ax, step in zip(axes, steps):
             belief = recorded.at(step)
@@ -323,7 +199,7 @@ def _belief_figures(results: Path, runs: pd.DataFrame, labels, figures: Path):
 
 def _example_scenarios(runs: pd.DataFrame) -> list[str]:
     """The fixed scenarios, then the lowest world of each (family, split), in order of appearance."""
-    fam = family_tables.family_runs(runs)
+    fam = family_runs(runs)
     on_worlds = set(fam["scenario"])
     fixed = [s for s in dict.fromkeys(map(str, runs["scenario"])) if s not in on_worlds]
     firsts = [
@@ -331,17 +207,6 @@ def _example_scenarios(runs: pd.DataFrame) -> list[str]:
         for _, block in fam.groupby(["family", "split"], sort=True)
     ]
     return fixed + firsts
-
-
-def _scenario_figures(results: Path, runs: pd.DataFrame, scenario: str, title: str,
-                      figures: Path, colors, groups) -> tuple[Path, Path | None, str]:
-    """The error and trajectory figures of one scenario (a pool task of :func:`report_figures`):
-    their paths, and the note of a trajectory figure skipped."""
-    stem = slug(title)
-    errors = _error_figure(results, scenario, title, figures / f"errors_{stem}.png", colors, groups)
-    path, note = _trajectory_figure(results, runs, scenario, title,
-                                    figures / f"trajectories_{stem}.png", colors, groups)
-    return errors, path, note
 
 
 def _figure_failure(fn, args, exc: BaseException) -> Exception:
@@ -378,7 +243,7 @@ def report_figures(
         if progress is not None:
             progress(figure.section)
 
-    on_worlds = set(family_tables.family_runs(runs)["scenario"])
+    on_worlds = set(family_runs(runs)["scenario"])
     fixed = runs[~runs["scenario"].isin(on_worlds)]
     sets = summary_sets(fixed) if len(fixed) else []
     for k, scenarios in enumerate(sets):
@@ -386,7 +251,7 @@ def report_figures(
         add(ReportFigure(
             f"Summary: {name}", "ATE and final error of every run, per scenario and "
             "estimator.", _HOW_SUMMARY,
-            _summary_figure(fixed[fixed["scenario"].isin(scenarios)], labels, order, colors,
+            summary_figure(fixed[fixed["scenario"].isin(scenarios)], labels, order, colors,
                             figures / ("summary.png" if k == 0 else f"summary-{k + 1}.png"))))
     if families is not None and len(families):
         for name, path in _family_figures(runs, families, order, colors, figures):
@@ -397,7 +262,7 @@ def report_figures(
     # Each example's two figures are drawn in a process of their own (most of a report's time is
     # matplotlib drawing them); the figures are the same as drawn one after another.
     drawn = map_calls(
-        _scenario_figures,
+        scenario_figures,
         [(results, runs, scenario, labels.get(scenario, scenario), figures, colors, groups)
          for scenario in examples],
         None, workers, failure=_figure_failure)
@@ -406,11 +271,11 @@ def report_figures(
         example = " (the family's first world, as an example)" if scenario in on_worlds else ""
         add(ReportFigure(
             f"{title}: error per axis", f"Absolute error in x, y (m) and θ (°) per step{example}.",
-            _HOW_ERRORS, errors_path))
+            HOW_ERRORS, errors_path))
         if path is not None:
             add(ReportFigure(
                 f"{title}: trajectories",
-                f"Estimated and true trajectories over the arena{example}.", _HOW_TRAJECTORIES,
+                f"Estimated and true trajectories over the arena{example}.", HOW_TRAJECTORIES,
                 path))
         elif note:
             notes.append(f"{title}: {note}")

@@ -26,7 +26,7 @@ from pathlib import Path
 from typing import Any
 
 from analysis.evaluate import groups as sensing
-from analysis.report import family_tables, tables
+from analysis.report import family_tables, render, tables
 
 __all__ = ["heading_ids", "page_blocks", "render_html", "render_markdown", "unique_headings"]
 
@@ -308,7 +308,7 @@ def render_markdown(blocks: list[tuple[str, Any]], out: Path) -> str:
             text = _md_text(payload)
             parts.append(f"*{text}*\n" if kind == "note" else text + "\n")
         elif kind == "cells":
-            parts.append(tables.markdown_table(*payload))
+            parts.append(render.markdown_table(*payload))
         elif kind == "figure":
             path, caption = payload
             caption = _md_text(caption)
@@ -366,7 +366,7 @@ def render_html(blocks: list[tuple[str, Any]], out: Path) -> str:
         elif kind == "note":
             parts.append(f"<p class='note'>{esc(payload)}</p>")
         elif kind == "cells":
-            parts.append(f"<div class='scroll'>{tables.html_table(*payload)}</div>")
+            parts.append(f"<div class='scroll'>{render.html_table(*payload)}</div>")
         elif kind == "figure":
             path, caption = payload
             data = base64.b64encode(path.read_bytes()).decode("ascii")

@@ -1,9 +1,11 @@
 """Comparison tables from a results folder: Markdown, LaTeX (booktabs) and CSV.
 
-One row per estimator label (one configuration), grouped by scenario. Every numeric cell is the
-mean ± sample standard deviation over the seeds of that (estimator, scenario) pair; the number of
-seeds is its own column. The best value of each column within a scenario is marked (bold). The
-kidnap column counts recovered events over all seeds, ``k/n``.
+One row per estimator label (one configuration), grouped by scenario; one column per metric
+:mod:`analysis.evaluate.registry` shows in the ``table``, headed by its label. Every numeric cell
+is the mean ± sample standard deviation over the seeds of that (estimator, scenario) pair; the
+number of seeds is its own column. The best value of each column within a scenario is marked
+(bold). The kidnap column counts recovered events over all seeds, ``k/n``. Rendered by
+:mod:`analysis.report.render`.
 
 The input is the ``runs.csv`` table of a results folder (:func:`analysis.run.results.load_runs`), one
 row per run with the columns ``estimator, scenario, seed, ate_m, heading_rmse_deg, final_error_m,
@@ -18,84 +20,37 @@ Estimators keep the order given (default: first appearance in the runs table).
 
 from __future__ import annotations
 
-import html
 import math
 import os
 from collections.abc import Sequence
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
 from analysis.evaluate import groups as sensing
+from analysis.evaluate import registry
+from analysis.report.family_tables import family_runs, write_family_tables
+from analysis.report.render import (
+    decimals,
+    grouped_markdown,
+    html_table,
+    latex_table,
+    merge_group,
+    row_label,
+)
 from analysis.run.io import atomic_write_text
 
 __all__ = [
-    "Column",
-    "COLUMNS",
-    "MEAN_METRICS",
-    "LANDING_COUNTS",
     "summarise",
     "group_summary",
     "display_table",
     "to_markdown",
     "to_latex",
-    "markdown_table",
-    "grouped_markdown",
-    "latex_table",
     "to_csv",
     "to_html",
-    "html_table",
     "write_tables",
 ]
-
-
-@dataclass(frozen=True)
-class Column:
-    """A displayed metric column.
-
-    ``key`` is the runs.csv column (or ``"kidnaps"`` for the k-of-n column), ``better`` is
-    ``"lower"`` or ``"higher"``.
-    """
-
-    key: str
-    header: str
-    better: str = "lower"
-
-    def __post_init__(self) -> None:
-        if self.better not in ("lower", "higher"):
-            raise ValueError(f"Column.better must be 'lower' or 'higher', got {self.better!r}")
-
-
-#: Metrics averaged over seeds (runs.csv columns), in display order.
-MEAN_METRICS: tuple[str, ...] = (
-    "ate_m",
-    "heading_rmse_deg",
-    "final_error_m",
-    "rpe_m",
-    "steps_to_recover",
-    "ms_per_step",
-)
-
-#: The displayed columns, in order; units in the headers.
-COLUMNS: tuple[Column, ...] = (
-    Column("ate_m", "ATE (m)"),
-    Column("heading_rmse_deg", "Heading RMSE (°)"),
-    Column("final_error_m", "Final error (m)"),
-    Column("kidnaps", "Kidnaps recovered (k/n)", better="higher"),
-    Column("steps_to_recover", "Steps to recover"),
-    Column("ms_per_step", "Time (ms/step)"),
-)
-
-
-#: Kidnap counts by landing kind (:mod:`analysis.evaluate.kidnaps`), summed over seeds by :func:`summarise`.
-LANDING_COUNTS: tuple[str, ...] = (
-    "kidnaps_visited",
-    "kidnaps_visited_recovered",
-    "kidnaps_unvisited",
-    "kidnaps_unvisited_recovered",
-)
 
 
 def summarise(runs: pd.DataFrame, estimators: Sequence[str] | None = None) -> pd.DataFrame:
@@ -113,9 +68,9 @@ def summarise(runs: pd.DataFrame, estimators: Sequence[str] | None = None) -> pd
     pandas.DataFrame
         Columns ``scenario, estimator, n_seeds``, then ``<metric>_mean``, ``<metric>_std``
         (sample standard deviation, ddof=1; NaN for one value) and ``<metric>_n`` (how many runs
-        had a value) for each of :data:`MEAN_METRICS`, then ``kidnaps`` and ``kidnaps_recovered``
-        (sums over seeds) and the :data:`LANDING_COUNTS` (sums over the seeds that have them;
-        NaN where none has). Scenarios in order of first appearance, estimators in the order of
+        had a value) for each metric the registry averages (:mod:`analysis.evaluate.registry`,
+        ``summary="mean"``), then its counts: the ``sum`` ones summed over seeds (a missing value
+        as 0), the ``sum_or_nan`` ones summed over the seeds that have them (NaN where none has). Scenarios in order of first appearance, estimators in the order of
         ``estimators``.
     """
     missing = [c for c in ("estimator", "scenario", "seed") if c not in runs.columns]
@@ -123,6 +78,8 @@ def summarise(runs: pd.DataFrame, estimators: Sequence[str] | None = None) -> pd
         raise ValueError(
             f"runs table lacks column {missing[0]!r}; columns: {', '.join(runs.columns)}"
         )
+    means, counts = registry.summarised("mean"), registry.counted()
+    kind = {m.column: m.summary for m in registry.METRICS}
     order = list(dict.fromkeys([*(estimators or []), *map(str, runs["estimator"])]))
     scenarios = list(dict.fromkeys(map(str, runs["scenario"])))
     rows = []
@@ -135,7 +92,7 @@ def summarise(runs: pd.DataFrame, estimators: Sequence[str] | None = None) -> pd
             "estimator": estimator,
             "n_seeds": int(group["seed"].nunique()),
         }
-        for metric in MEAN_METRICS:
+        for metric in means:
             values = (
                 pd.to_numeric(group[metric], errors="coerce").dropna().to_numpy(dtype=float)
                 if metric in group
@@ -145,17 +102,17 @@ def summarise(runs: pd.DataFrame, estimators: Sequence[str] | None = None) -> pd
             with np.errstate(invalid="ignore"):  # an infinite value: its std is NaN, quietly
                 row[f"{metric}_std"] = float(values.std(ddof=1)) if values.size > 1 else math.nan
             row[f"{metric}_n"] = int(values.size)
-        for count in ("kidnaps", "kidnaps_recovered"):
-            col = pd.to_numeric(group[count], errors="coerce") if count in group else pd.Series([0])
-            row[count] = int(col.fillna(0).sum())
-        for count in LANDING_COUNTS:  # NaN where no run of the pair was scored by landing
-            col = pd.to_numeric(group[count], errors="coerce") if count in group else pd.Series([np.nan])
-            row[count] = float(col.sum(min_count=1))
+        for count in counts:
+            col = pd.to_numeric(group[count], errors="coerce") if count in group else None
+            if kind[count] == "sum":
+                row[count] = 0 if col is None else int(col.fillna(0).sum())
+            else:  # NaN where no run of the pair has the count (not scored by landing)
+                row[count] = np.nan if col is None else float(col.sum(min_count=1))
         rows.append(row)
     columns = ["scenario", "estimator", "n_seeds"]
-    for metric in MEAN_METRICS:
+    for metric in means:
         columns += [f"{metric}_mean", f"{metric}_std", f"{metric}_n"]
-    columns += ["kidnaps", "kidnaps_recovered", *LANDING_COUNTS]
+    columns += list(counts)
     return pd.DataFrame(rows, columns=columns)
 
 
@@ -174,25 +131,14 @@ def _blocks(summary: pd.DataFrame) -> list[list]:
     return [list(i) for i in summary.groupby(keys, sort=False).groups.values()]
 
 
-def _label(estimator: object, floor: object) -> str:
-    return f"{estimator} (floor)" if bool(floor) else str(estimator)
-
-
-def _decimals(value: float) -> int:
-    """Decimals that show three significant figures of ``value`` (0 to 4)."""
-    if not math.isfinite(value) or value == 0:
-        return 2
-    return int(np.clip(2 - math.floor(math.log10(abs(value))), 0, 4))
-
-
-def _score(summary: pd.DataFrame, column: Column) -> np.ndarray:
-    """The number compared for 'best': the mean, or the recovered fraction for kidnaps."""
-    if column.key == "kidnaps":
-        n = summary["kidnaps"].to_numpy(dtype=float)
-        k = summary["kidnaps_recovered"].to_numpy(dtype=float)
+def _score(summary: pd.DataFrame, metric: registry.Metric) -> np.ndarray:
+    """The number compared for 'best': the mean, or the rate ``k/n`` of a count shown so."""
+    if metric.ratio_of:
+        k = summary[metric.ratio_of[0]].to_numpy(dtype=float)
+        n = summary[metric.ratio_of[1]].to_numpy(dtype=float)
         with np.errstate(invalid="ignore", divide="ignore"):
             return np.where(n > 0, k / np.where(n > 0, n, 1), np.nan)
-    return summary[f"{column.key}_mean"].to_numpy(dtype=float)
+    return summary[f"{metric.column}_mean"].to_numpy(dtype=float)
 
 
 def display_table(summary: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:
@@ -201,7 +147,8 @@ def display_table(summary: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:
     Returns
     -------
     cells : pandas.DataFrame of str
-        Columns ``Scenario, Estimator, Seeds`` and one per :data:`COLUMNS` header; ``Group``
+        Columns ``Scenario, Estimator, Seeds`` and one per metric shown in the ``table``
+        (:func:`analysis.evaluate.registry.shown`), headed by its label; ``Group``
         first where ``summary`` has a ``group`` column (:func:`group_summary`).
     best : pandas.DataFrame of bool
         Same shape and labels: True where the cell holds its scenario's (its group and
@@ -210,28 +157,29 @@ def display_table(summary: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:
         not). Each cell shows three significant figures of its mean, the std to the same decimals.
     """
     grouped = "group" in summary.columns
-    headers = ["Group"] * grouped + ["Scenario", "Estimator", "Seeds"] + [c.header for c in COLUMNS]
+    shown = registry.shown("table")
+    headers = ["Group"] * grouped + ["Scenario", "Estimator", "Seeds"] + [m.label for m in shown]
     cells = pd.DataFrame("", index=summary.index, columns=headers)
     best = pd.DataFrame(False, index=summary.index, columns=headers)
     if grouped:
         cells["Group"] = summary["group"].astype(str)
     cells["Scenario"] = summary["scenario"].astype(str)
     floor = summary["floor"] if "floor" in summary.columns else [False] * len(summary)
-    cells["Estimator"] = [_label(e, f) for e, f in zip(summary["estimator"], floor)]
+    cells["Estimator"] = [row_label(e, f) for e, f in zip(summary["estimator"], floor)]
     cells["Seeds"] = summary["n_seeds"].astype(int).astype(str)
-    for column in COLUMNS:
-        if column.key == "kidnaps":
-            cells[column.header] = [
+    for metric in shown:
+        if metric.ratio_of:
+            cells[metric.label] = [
                 f"{k}/{n}" if n > 0 else "–"
-                for k, n in zip(summary["kidnaps_recovered"], summary["kidnaps"])
+                for k, n in zip(summary[metric.ratio_of[0]], summary[metric.ratio_of[1]])
             ]
         else:
-            means = summary[f"{column.key}_mean"].to_numpy(dtype=float)
+            means = summary[f"{metric.column}_mean"].to_numpy(dtype=float)
             texts = []
             for mean, std, n, seeds in zip(
                 means,
-                summary[f"{column.key}_std"],
-                summary[f"{column.key}_n"],
+                summary[f"{metric.column}_std"],
+                summary[f"{metric.column}_n"],
                 summary["n_seeds"],
             ):
                 if math.isinf(mean):  # a run whose error diverged: not a missing value
@@ -240,29 +188,24 @@ def display_table(summary: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:
                 if not math.isfinite(mean):
                     texts.append("–")
                     continue
-                decimals = _decimals(mean)  # per cell: errors span decades within a column
-                text = f"{mean:.{decimals}f}"
+                digits = decimals(mean)  # per cell: errors span decades within a column
+                text = f"{mean:.{digits}f}"
                 if math.isfinite(std):
-                    text += f" ± {std:.{decimals}f}"
+                    text += f" ± {std:.{digits}f}"
                 if n != seeds:  # e.g. steps to recover, averaged over the runs that recovered
                     text += f" (n={n})"
                 texts.append(text)
-            cells[column.header] = texts
-        score = _score(summary, column)
+            cells[metric.label] = texts
+        score = _score(summary, metric)
         for idx in _blocks(summary):
             values = score[summary.index.get_indexer(idx)]
             if len(idx) < 2 or not np.isfinite(values).any():
                 continue
             if np.isclose(np.nanmin(values), np.nanmax(values), rtol=1e-9, atol=0.0):
                 continue  # all equal: nothing stands out
-            target = np.nanmin(values) if column.better == "lower" else np.nanmax(values)
-            best.loc[idx, column.header] = np.isclose(values, target, rtol=1e-9, atol=0.0)
+            target = np.nanmin(values) if metric.better == "lower" else np.nanmax(values)
+            best.loc[idx, metric.label] = np.isclose(values, target, rtol=1e-9, atol=0.0)
     return cells, best
-
-
-def _markdown_escape(text: str) -> str:
-    """A table cell safe in Markdown: HTML's special characters as entities, pipes escaped."""
-    return html.escape(str(text), quote=False).replace("|", "\\|")
 
 
 def to_markdown(summary: pd.DataFrame) -> str:
@@ -275,125 +218,13 @@ def to_markdown(summary: pd.DataFrame) -> str:
     return grouped_markdown(cells, best, "Scenario")
 
 
-def grouped_markdown(cells: pd.DataFrame, best: pd.DataFrame, group: str) -> str:
-    """:func:`markdown_table` per value of a ``Group`` column (one table without it)."""
-    if "Group" not in cells.columns:
-        return markdown_table(cells, best, group=group)
-    names = list(dict.fromkeys(cells["Group"]))
-    if names == [sensing.UNKNOWN]:
-        return markdown_table(cells.drop(columns="Group"), best.drop(columns="Group"), group=group)
-    parts = []
-    for name in names:
-        rows = cells["Group"] == name
-        table = markdown_table(cells[rows].drop(columns="Group"), best[rows].drop(columns="Group"),
-                               group=group)
-        parts.append(f"**{_markdown_escape(name)}**\n\n{table}")
-    return "\n".join(parts)
-
-
-def _merge_group(cells: pd.DataFrame, best: pd.DataFrame, group: str):
-    """``cells`` and ``best`` with ``Group`` folded into the ``group`` column (``G: value``).
-
-    Where every row's group is unknown the ``Group`` column is dropped, not folded in.
-    """
-    if "Group" not in cells.columns:
-        return cells, best
-    if set(cells["Group"]) <= {sensing.UNKNOWN}:
-        return cells.drop(columns="Group"), best.drop(columns="Group")
-    cells = cells.copy()
-    cells[group] = [f"{g}: {v}" for g, v in zip(cells["Group"], cells[group])]
-    return cells.drop(columns="Group"), best.drop(columns="Group")
-
-
-def markdown_table(cells: pd.DataFrame, best: pd.DataFrame, group: str) -> str:
-    """Render formatted ``cells`` as Markdown: ``best`` cells bold, ``group`` on its first row.
-
-    The first two columns and the text columns ``Comparison``, ``Metric`` and ``Verdict`` are
-    left-aligned, the rest (numbers) right-aligned.
-    """
-    headers = list(cells.columns)
-    words = {"Comparison", "Metric", "Verdict"}
-    align = ["---" if k < 2 or h in words else "---:" for k, h in enumerate(headers)]
-    lines = [
-        "| " + " | ".join(headers) + " |",
-        "| " + " | ".join(align) + " |",
-    ]
-    previous = None
-    for i in cells.index:
-        out = []
-        for h in headers:
-            text = _markdown_escape(cells.at[i, h])
-            if h == group:
-                text = text if text != previous else ""
-                previous = cells.at[i, h]
-            elif best.at[i, h]:
-                text = f"**{text}**"
-            out.append(text)
-        lines.append("| " + " | ".join(out) + " |")
-    return "\n".join(lines) + "\n"
-
-
-_LATEX_SPECIAL = {
-    "\\": r"\textbackslash{}",
-    "&": r"\&",
-    "%": r"\%",
-    "$": r"\$",
-    "#": r"\#",
-    "_": r"\_",
-    "{": r"\{",
-    "}": r"\}",
-    "~": r"\textasciitilde{}",
-    "^": r"\textasciicircum{}",
-}
-
-
-def _latex_escape(text: str) -> str:
-    text = "".join(_LATEX_SPECIAL.get(ch, ch) for ch in text)
-    return text.replace("±", r"$\pm$").replace("°", r"$^\circ$").replace("–", "--")
-
-
 def to_latex(summary: pd.DataFrame, caption: str | None = None, label: str | None = None) -> str:
     """A booktabs ``table`` environment; one block per scenario, best values in bold.
 
     Needs ``\\usepackage{booktabs}`` in the preamble.
     """
-    cells, best = _merge_group(*display_table(summary), "Scenario")
+    cells, best = merge_group(*display_table(summary), "Scenario")
     return latex_table(cells, best, group="Scenario", caption=caption, label=label)
-
-
-def latex_table(
-    cells: pd.DataFrame,
-    best: pd.DataFrame,
-    group: str,
-    caption: str | None = None,
-    label: str | None = None,
-) -> str:
-    """Render formatted ``cells`` as a booktabs table, one block per value of ``group``."""
-    headers = [h for h in cells.columns if h != group]
-    ncol = len(headers)
-    lines = [
-        r"\begin{table}[t]",
-        r"\centering",
-        r"\begin{tabular}{l" + "r" * (ncol - 1) + "}",
-        r"\toprule",
-        " & ".join(_latex_escape(h) for h in headers) + r" \\",
-    ]
-    for name, idx in cells.groupby(group, sort=False).groups.items():
-        lines.append(r"\midrule")
-        lines.append(rf"\multicolumn{{{ncol}}}{{l}}{{\emph{{{_latex_escape(str(name))}}}}} \\")
-        for i in idx:
-            out = []
-            for h in headers:
-                text = _latex_escape(cells.at[i, h])
-                out.append(rf"\textbf{{{text}}}" if best.at[i, h] else text)
-            lines.append(" & ".join(out) + r" \\")
-    lines += [r"\bottomrule", r"\end{tabular}"]
-    if caption:
-        lines.append(rf"\caption{{{_latex_escape(caption)}}}")
-    if label:
-        lines.append(rf"\label{{{label}}}")
-    lines.append(r"\end{table}")
-    return "\n".join(lines) + "\n"
 
 
 def to_csv(summary: pd.DataFrame) -> str:
@@ -402,39 +233,15 @@ def to_csv(summary: pd.DataFrame) -> str:
     frame = summary.copy()
     if "group" in frame.columns:  # the group first: a reader filters on it
         frame = frame[["group", "floor"] + [c for c in frame.columns if c not in ("group", "floor")]]
-    for column in COLUMNS:
-        frame[f"best_{column.key}"] = best[column.header].to_numpy(dtype=bool)
+    for metric in registry.shown("table"):
+        frame[f"best_{metric.column}"] = best[metric.label].to_numpy(dtype=bool)
     return frame.to_csv(index=False, float_format="%.10g")
 
 
 def to_html(summary: pd.DataFrame) -> str:
     """An HTML ``<table>``; best values in ``<strong>``, one header row per scenario (per group
     and scenario when grouped)."""
-    return html_table(*_merge_group(*display_table(summary), "Scenario"), group="Scenario")
-
-
-def html_table(cells: pd.DataFrame, best: pd.DataFrame, group: str) -> str:
-    """Render formatted ``cells`` as an HTML ``<table>``: a header row per value of ``group``."""
-    escape = html.escape
-    headers = [h for h in cells.columns if h != group]
-    parts = ['<table class="results">', "<thead><tr>"]
-    parts += [f"<th>{escape(h)}</th>" for h in headers]
-    parts.append("</tr></thead><tbody>")
-    for name, idx in cells.groupby(group, sort=False).groups.items():
-        parts.append(
-            f'<tr class="group"><th colspan="{len(headers)}">{escape(str(name))}</th></tr>'
-        )
-        for i in idx:
-            parts.append("<tr>")
-            for h in headers:
-                text = escape(str(cells.at[i, h]))
-                tag = "td" if h not in ("Estimator", "Comparison", "Verdict") else 'td class="name"'
-                parts.append(
-                    f"<{tag}>{'<strong>' + text + '</strong>' if best.at[i, h] else text}</td>"
-                )
-            parts.append("</tr>")
-    parts.append("</tbody></table>")
-    return "".join(parts)
+    return html_table(*merge_group(*display_table(summary), "Scenario"), group="Scenario")
 
 
 def write_tables(
@@ -452,8 +259,6 @@ def write_tables(
     sensing (:func:`group_summary`), estimators in the order of ``estimators``. The per-scenario
     files hold the runs that are not on drawn worlds (all runs when none is).
     """
-    from analysis.report.family_tables import family_runs, write_family_tables
-
     out = Path(out_dir)
     on_worlds = set(family_runs(runs)["scenario"])
     fixed = runs[~runs["scenario"].isin(on_worlds)]

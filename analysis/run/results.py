@@ -1,4 +1,8 @@
-"""The results folder: reading and writing runs, their trajectories, and their provenance.
+"""The results folder: writing run folders and ``runs.csv``, and reading them back.
+
+A run's ``runs.csv`` row is :func:`analysis.run.rows.row_from_record`, its TUM files
+:mod:`analysis.run.tum`, its provenance :func:`analysis.run.provenance.provenance`; their names
+are importable from here too.
 
 Layout (scripts, reports and the CI gate read it; keep it stable)::
 
@@ -8,7 +12,7 @@ Layout (scripts, reports and the CI gate read it; keep it stable)::
     OUT/runs/<run_id>/estimate.tum    the estimate in TUM format (evo_ape tum reads it)
     OUT/runs/<run_id>/truth.tum       the truth in TUM format
     OUT/runs/<run_id>/belief.npz      only with ``compare --record-belief``: the belief per step
-                                      (:mod:`analysis.run.beliefs`)
+                                      (:mod:`analysis.run.belief_recording`)
 
 A run folder is written under a temporary name and renamed into place, so it either holds a
 finished run (``run.json`` present) or does not exist; ``runs.csv`` is rewritten atomically.
@@ -25,18 +29,13 @@ from __future__ import annotations
 
 import contextlib
 import fcntl
-import functools
 import json
 import math
 import os
-import platform
 import shutil
 import socket
-import subprocess
 import tempfile
 from collections.abc import Iterable, Iterator, Mapping
-from datetime import datetime, timezone
-from importlib import metadata
 from pathlib import Path
 from typing import Any
 
@@ -45,7 +44,16 @@ import pandas as pd
 
 from analysis.run.checks import check_record, check_table
 from analysis.run.io import atomic_write_text
-from ratslam2.core.angles import wrap_angle
+from analysis.run.provenance import provenance
+from analysis.run.rows import (
+    RUNS_COLUMNS,
+    TRAJECTORY_COLUMNS,
+    WORLD_COLUMNS,
+    row_from_record,
+    runs_columns,
+    world_fields,
+)
+from analysis.run.tum import read_tum, tum_text
 from ratslam2.core.paths import inside, safe_name
 
 __all__ = [
@@ -68,130 +76,10 @@ __all__ = [
     "load_trajectory",
 ]
 
-#: The columns of ``runs.csv``, in order. Scripts and the regression gate read these names.
-RUNS_COLUMNS = (
-    "run_id",
-    "estimator",
-    "scenario",
-    "seed",
-    "ate_m",
-    "heading_rmse_deg",
-    "final_error_m",
-    "rpe_m",
-    "kidnaps",
-    "kidnaps_recovered",
-    "steps_to_recover",
-    "kidnaps_map_form",
-    "kidnaps_visited",
-    "kidnaps_visited_recovered",
-    "kidnaps_unvisited",
-    "kidnaps_unvisited_recovered",
-    "steps_after_familiar",
-    "steps_after_familiar_visited",
-    "unvisited_relocalisations",
-    "unvisited_false_jumps",
-    "ms_per_step",
-    "n_steps",
-    "spec_hash",
-    "git_commit",
-    "false_jumps",
-    "false_relocalisations",
-    "relocalisations",
-    "divergences",
-    "family",
-    "split",
-    "world",
-    "sensors",
-)
-
-#: The ``runs.csv`` columns naming a drawn world of a scenario family (empty for other scenarios).
-WORLD_COLUMNS = ("family", "split", "world")
-
-#: The leading columns of ``trajectory.csv`` (``info_<key>`` columns follow).
-TRAJECTORY_COLUMNS = (
-    "step", "t", "x", "y", "theta", "true_x", "true_y", "true_theta", "err_x", "err_y", "err_theta",
-)
-
 _STRING_COLUMNS = {
     "run_id": str, "estimator": str, "scenario": str, "spec_hash": str, "git_commit": str,
     "family": str, "split": str, "sensors": str,
 }
-_VERSIONED = ("numpy", "scipy", "pandas", "pybullet", "filterpy", "gtsam", "tqdm", "ratslam2")
-
-
-@functools.lru_cache(maxsize=1)
-def _git_state() -> tuple[str, bool | None]:
-    """``(commit, dirty)`` of the checkout holding this package; ``("unknown", None)`` outside git."""
-    root = Path(__file__).resolve().parent.parent
-    try:
-        commit = subprocess.run(
-            ["git", "-C", str(root), "rev-parse", "HEAD"],
-            capture_output=True, text=True, check=True, timeout=10,
-        ).stdout.strip()
-        status = subprocess.run(
-            ["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
-            capture_output=True, text=True, check=True, timeout=10,
-        ).stdout
-    except (OSError, subprocess.SubprocessError):
-        return "unknown", None
-    return commit or "unknown", bool(status.strip())
-
-
-@functools.lru_cache(maxsize=1)
-def _versions() -> dict[str, str]:
-    versions = {"python": platform.python_version()}
-    for name in _VERSIONED:
-        try:
-            versions[name] = metadata.version(name)
-        except metadata.PackageNotFoundError:
-            versions[name] = "not installed"
-    return versions
-
-
-def provenance() -> dict[str, Any]:
-    """Where a result came from: git commit and dirtiness, package versions, platform, time (UTC)."""
-    commit, dirty = _git_state()
-    return {
-        "git_commit": commit,
-        "git_dirty": dirty,
-        "versions": dict(_versions()),
-        "platform": platform.platform(),
-        "created_utc": datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
-    }
-
-
-# ------------------------------------------------------------------------------------------ TUM
-
-
-def tum_text(times, poses) -> str:
-    """Planar poses in TUM format: ``t x y z qx qy qz qw`` with z = 0 and a yaw quaternion.
-
-    Parameters
-    ----------
-    times : array_like, shape (n,)
-        Time stamps (s).
-    poses : array_like, shape (n, 3)
-        ``x, y, theta`` (m, m, rad).
-    """
-    t = np.asarray(times, dtype=float).reshape(-1)
-    p = np.asarray(poses, dtype=float)
-    if p.shape != (len(t), 3):
-        raise ValueError(f"poses must have shape ({len(t)}, 3), got {p.shape}")
-    half = 0.5 * p[:, 2]
-    qz, qw = np.sin(half), np.cos(half)
-    lines = ["# timestamp tx ty tz qx qy qz qw"]
-    for ti, (x, y), z, w in zip(t.tolist(), p[:, :2].tolist(), qz.tolist(), qw.tolist()):
-        lines.append(f"{ti!r} {x!r} {y!r} 0.0 0.0 0.0 {z!r} {w!r}")  # repr: exact round trip
-    return "\n".join(lines) + "\n"
-
-
-def read_tum(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:
-    """Read a planar TUM file written by :func:`tum_text`: ``(times (n,), poses (n, 3))``."""
-    data = np.loadtxt(path, comments="#", ndmin=2)
-    if data.shape[1] != 8:
-        raise ValueError(f"{path}: a TUM file has 8 columns, got {data.shape[1]}")
-    theta = 2.0 * np.arctan2(data[:, 6], data[:, 7])
-    return data[:, 0], np.column_stack([data[:, 1], data[:, 2], wrap_angle(theta)])
 
 
 # ------------------------------------------------------------------------------------ run folders
@@ -214,94 +102,6 @@ def _plain(value: Any) -> Any:
     if isinstance(value, np.bool_):
         return bool(value)
     return value
-
-
-def world_fields(scenario: str) -> dict[str, Any]:
-    """``family``, ``split`` and ``world`` of a world ref such as ``"rooms:test:7"``; the family
-    carries the world's non-default axes (``"rooms+textured+panoramic"``), so tables keep each
-    appearance and camera apart.
-
-    Parsed by ``scenarios.family.parse_world_ref`` (imported here, so this module works where the
-    families are not installed); for any other scenario, or without that module, the family and
-    split are empty strings and the world NaN.
-    """
-    try:
-        from scenarios.family import parse_world_ref
-    except ImportError:
-        ref = None
-    else:
-        ref = parse_world_ref(str(scenario))
-    if ref is None:
-        return {"family": "", "split": "", "world": float("nan")}
-    return {"family": str(getattr(ref, "label", ref.family)), "split": str(ref.split),
-            "world": int(ref.world)}
-
-
-def row_from_record(record: Mapping[str, Any]) -> dict[str, Any]:
-    """The ``runs.csv`` row of a run record (the content of ``run.json``)."""
-    m = record["metrics"]
-    events = record.get("kidnap_events", [])
-    recovered = [e["steps_to_recover"] for e in events if e["recovered"]]
-    nan = float("nan")
-
-    def num(v):
-        return nan if v is None else float(v)  # "inf" / "-inf" as written by _plain
-
-    return {
-        "run_id": record["run_id"],
-        "estimator": record["estimator"]["label"],
-        "scenario": record["scenario"],
-        "seed": int(record["seed"]),
-        "ate_m": num(m["ate_m"]),
-        "heading_rmse_deg": num(m["heading_rmse_deg"]),
-        "final_error_m": num(m["final_error_m"]),
-        "rpe_m": num(m["rpe_m"]),
-        "kidnaps": len(events),
-        "kidnaps_recovered": len(recovered),
-        "steps_to_recover": float(np.mean(recovered)) if recovered else nan,
-        "kidnaps_map_form": sum(bool(e.get("map_form", False)) for e in events if e["recovered"]),
-        **_landing_columns(events),
-        "ms_per_step": num(m["ms_per_step"]),
-        "n_steps": int(m["n_steps"]),
-        "spec_hash": record["spec_hash"],
-        "git_commit": record["provenance"]["git_commit"],
-        "false_jumps": num(m.get("false_jumps")),
-        "false_relocalisations": num(m.get("false_relocalisations")),
-        "relocalisations": num(m.get("relocalisations")),
-        "divergences": num(m.get("divergences")),
-        "association_correct": num(m.get("association_correct")),
-        **world_fields(record["scenario"]),
-        # the estimator's uses joined by "+" (analysis.evaluate.groups); "" for runs recorded without them
-        "sensors": "+".join(sorted(map(str, record["estimator"].get("uses") or []))),
-    }
-
-
-def _landing_columns(events: list) -> dict[str, float]:
-    """The kidnap columns by landing kind (:mod:`analysis.evaluate.kidnaps`) of a run's events: counts,
-    recoveries from the first familiar step, the mean of ``steps_after_familiar`` over the
-    kidnaps recovered so (of both kinds, and of the visited landings alone), and the
-    relocalisation flags and false jumps in unvisited ground (NaN where an event was scored
-    without them, as in a record made before they were)."""
-    nan = float("nan")
-    kinds = [e.get("landing") for e in events]
-    if any(kind is None for kind in kinds):
-        return {"kidnaps_visited": nan, "kidnaps_visited_recovered": nan, "kidnaps_unvisited": nan,
-                "kidnaps_unvisited_recovered": nan, "steps_after_familiar": nan,
-                "steps_after_familiar_visited": nan,
-                "unvisited_relocalisations": nan, "unvisited_false_jumps": nan}
-    after = [e.get("steps_after_familiar") for e in events]
-    out: dict[str, float] = {}
-    for kind in ("visited", "unvisited"):
-        out[f"kidnaps_{kind}"] = sum(k == kind for k in kinds)
-        out[f"kidnaps_{kind}_recovered"] = sum(k == kind and a is not None for k, a in zip(kinds, after))
-    done = [a for a in after if a is not None]
-    out["steps_after_familiar"] = float(np.mean(done)) if done else nan
-    visited = [a for k, a in zip(kinds, after) if a is not None and k == "visited"]
-    out["steps_after_familiar_visited"] = float(np.mean(visited)) if visited else nan
-    for key in ("unvisited_relocalisations", "unvisited_false_jumps"):
-        values = [e.get(key) for e in events]
-        out[key] = nan if any(v is None for v in values) else float(sum(values))
-    return out
 
 
 def _tmp_prefix(run_id: str) -> str:
@@ -433,12 +233,14 @@ def finished_record(out_dir: str | os.PathLike, run_id: str, config_key: str,
 
 
 def write_runs_csv(out_dir: str | os.PathLike, rows: Iterable[Mapping[str, Any]]) -> Path:
-    """Rewrite ``OUT/runs.csv`` atomically with ``rows`` (RUNS_COLUMNS first, extras after)."""
+    """Rewrite ``OUT/runs.csv`` atomically with ``rows`` (the named columns of
+    :func:`analysis.run.rows.runs_columns` first, in order; other columns after)."""
+    named = list(runs_columns())
     df = pd.DataFrame(list(rows))
     if df.empty:
-        df = pd.DataFrame(columns=list(RUNS_COLUMNS))
-    extra = [c for c in df.columns if c not in RUNS_COLUMNS]
-    df = df.reindex(columns=list(RUNS_COLUMNS) + extra)
+        df = pd.DataFrame(columns=named)
+    extra = [c for c in df.columns if c not in named]
+    df = df.reindex(columns=named + extra)
     return atomic_write_text(Path(out_dir) / "runs.csv", df.to_csv(index=False))
 
 
@@ -483,7 +285,7 @@ def load_runs(out_dir: str | os.PathLike) -> pd.DataFrame:
         raise ValueError(f"{path}: not a readable runs table ({' '.join(str(exc).split())})") from None
     missing = [c for c in _REQUIRED_COLUMNS if c not in frame.columns]
     if missing and len(frame.columns):
-        raise ValueError(f"{path}: missing column {missing[0]!r} (expected {', '.join(RUNS_COLUMNS)})")
+        raise ValueError(f"{path}: missing column {missing[0]!r} (expected {', '.join(runs_columns())})")
     check_table(path, frame, _STRING_COLUMNS)
     for column in ("family", "split", "sensors"):
         if column in frame:

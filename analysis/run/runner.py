@@ -30,7 +30,7 @@ import numpy as np
 import pandas as pd
 
 from analysis.evaluate.scoring import METRIC_SETTINGS, score_run
-from analysis.run.beliefs import BELIEF_FILE, BeliefRecorder
+from analysis.run.belief_recording import BELIEF_FILE, BeliefRecorder
 from analysis.run.code_key import code_key
 from analysis.run.estimators import EstimatorSpec
 from analysis.run.pool import imap_calls, map_calls, progress_bar
@@ -121,7 +121,7 @@ def run_one(spec: RunSpec, out_dir: Path, cache_dir: Path | None = None,
     """Replay one scenario to one estimator, score it, and write ``OUT/runs/<run_id>/``.
 
     With ``record_belief`` the belief of every step is written beside the trajectory
-    (``belief.npz``, :mod:`analysis.run.beliefs`), read after each timed ``step``; the run's record
+    (``belief.npz``, :mod:`analysis.run.belief_recording`), read after each timed ``step``; the run's record
     and metrics are the same either way.
 
     Returns the run's ``runs.csv`` row. Any failure raises ``ValueError`` (one line, naming the run

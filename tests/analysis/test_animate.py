@@ -10,7 +10,7 @@ from PIL import Image
 
 from analysis.cli import main
 from analysis.report.plots.animation import frame_steps
-from analysis.run.beliefs import (
+from analysis.run.belief_recording import (
     BELIEF_FILE,
     MAX_PARTICLES,
     BeliefRecorder,

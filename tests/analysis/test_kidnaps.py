@@ -7,7 +7,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from analysis.evaluate import kidnaps, metrics
+from analysis.evaluate import kidnaps, metrics, robustness
 from analysis.report.family_tables import LANDING_HEADERS, family_display_table, summarise_families
 from analysis.run.results import RUNS_COLUMNS, load_runs, row_from_record, write_runs_csv
 
@@ -143,8 +143,8 @@ def test_worsening_jumps_are_the_robustness_false_jumps_without_a_kidnap():
     odo = np.c_[np.full(n, 0.1), np.zeros(n), rng.normal(0, 0.05, n)]
     truth = np.cumsum(odo, axis=0)  # near enough for the test: a reference trajectory
     est = truth + np.where(rng.random((n, 1)) < 0.1, rng.normal(0, 1.0, (n, 3)), 0.0)
-    jumps = metrics.worsening_jumps(est, truth, odo, np.zeros(3))
-    rob = metrics.robustness(est, truth, odo, np.zeros(3), [])
+    jumps = robustness.worsening_jumps(est, truth, odo, np.zeros(3))
+    rob = robustness.robustness(est, truth, odo, np.zeros(3), [])
     assert jumps.any() and rob.false_jumps == int(jumps.sum())
 
 

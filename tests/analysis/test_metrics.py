@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from analysis.evaluate import metrics
-from analysis.run.results import read_tum, tum_text
+from analysis.evaluate import metrics, robustness
+from analysis.run.tum import read_tum, tum_text
 from ratslam2.core.se2 import between, compose
 
 
@@ -264,21 +264,21 @@ def test_a_deliberately_jumping_estimator_is_caught_and_a_correct_one_is_not():
     rng = np.random.default_rng(0)
     odo = inc + rng.normal(0.0, [0.005, 0.005, 0.005], inc.shape)
     correct = _dead_reckoning(start, odo)  # follows its odometry: never jumps
-    r = metrics.robustness(correct, truth, odo, start, [])
+    r = robustness.robustness(correct, truth, odo, start, [])
     assert (r.false_jumps, r.divergences) == (0, 0)
     assert math.isnan(r.false_relocalisations)  # no flag reported
     # Jump 3 m sideways at steps 40 and 80 (each time then following the odometry again).
     jumping = correct.copy()
     jumping[40:, 1] += 3.0
     jumping[80:, 0] += 3.0
-    r = metrics.robustness(jumping, truth, odo, start, [])
+    r = robustness.robustness(jumping, truth, odo, start, [])
     assert r.false_jumps == 2
     # A jump back onto the truth (a loop closure that corrects drift) is not false.
     drifted = _dead_reckoning(start, inc + np.array([0.0, 0.01, 0.0]))
     corrected = drifted.copy()
     corrected[60:] = truth[60:]
-    assert metrics.unexplained_motion(corrected, inc, start)[60] > metrics.JUMP_M
-    assert metrics.robustness(corrected, truth, inc, start, []).false_jumps == 0
+    assert robustness.unexplained_motion(corrected, inc, start)[60] > robustness.JUMP_M
+    assert robustness.robustness(corrected, truth, inc, start, []).false_jumps == 0
 
 
 def test_a_kidnap_does_not_count_as_a_false_jump():
@@ -292,13 +292,13 @@ def test_a_kidnap_does_not_count_as_a_false_jump():
     wrong_way = dead.copy()
     wrong_way[k + 3:, 0] -= 3.0  # jumps the wrong way, three steps after the kidnap
     for est in (dead, relocalising, wrong_way):
-        assert metrics.robustness(est, kidnapped, inc, start, [k]).false_jumps == 0
+        assert robustness.robustness(est, kidnapped, inc, start, [k]).false_jumps == 0
     # Without the kidnap in the record the same wrong-way jump is false.
-    assert metrics.robustness(wrong_way, truth, inc, start, []).false_jumps == 1
+    assert robustness.robustness(wrong_way, truth, inc, start, []).false_jumps == 1
     # ... and after the window it is false too.
     late = dead.copy()
-    late[k + metrics.KIDNAP_WINDOW_STEPS:, 0] -= 3.0
-    assert metrics.robustness(late, kidnapped, inc, start, [k]).false_jumps == 1
+    late[k + robustness.KIDNAP_WINDOW_STEPS:, 0] -= 3.0
+    assert robustness.robustness(late, kidnapped, inc, start, [k]).false_jumps == 1
 
 
 def test_false_relocalisations_are_flags_outside_the_kidnap_window():
@@ -306,40 +306,40 @@ def test_false_relocalisations_are_flags_outside_the_kidnap_window():
     flags = np.zeros(len(truth))
     flags[[55, 100]] = 1.0  # 5 steps after the kidnap at 50, and 50 steps after it
     flags[10] = np.nan  # a step without the flag
-    r = metrics.robustness(truth, truth, inc, start, [50], flags)
+    r = robustness.robustness(truth, truth, inc, start, [50], flags)
     assert (r.relocalisations, r.false_relocalisations) == (2.0, 1.0)
     assert r.to_dict()["false_relocalisations"] == 1
-    assert "false_relocalisations" not in metrics.robustness(truth, truth, inc, start, []).to_dict()
+    assert "false_relocalisations" not in robustness.robustness(truth, truth, inc, start, []).to_dict()
 
 
 def test_divergences_are_sustained_stretches_not_started_by_a_kidnap():
     start, truth, inc = _tour(n=200)
     est = truth.copy()
-    hold = metrics.DIVERGENCE_STEPS
+    hold = robustness.DIVERGENCE_STEPS
     est[20:20 + hold, 0] += 5.0          # lost for exactly `hold` steps: one divergence
     est[60:60 + hold - 1, 0] += 5.0      # one step short: none
     est[100:100 + 3 * hold, 0] += 5.0    # lost, starting 2 steps after a kidnap at 98: explained
-    r = metrics.robustness(est, truth, inc, start, [98])
+    r = robustness.robustness(est, truth, inc, start, [98])
     assert r.divergences == 1
-    assert metrics.robustness(est, truth, inc, start, []).divergences == 2
+    assert robustness.robustness(est, truth, inc, start, []).divergences == 2
     # An error hovering about the threshold is one divergence until it stays under for `hold` steps.
     hover = truth.copy()
     hover[10:10 + hold, 0] += 5.0
     hover[10 + hold + 3:10 + 3 * hold, 0] += 5.0  # back under for 3 steps only: the same divergence
     hover[10 + 4 * hold:10 + 5 * hold, 0] += 5.0  # under for `hold` steps first: a new one
-    assert metrics.robustness(hover, truth, inc, start, []).divergences == 2
+    assert robustness.robustness(hover, truth, inc, start, []).divergences == 2
 
 
 def test_after_kidnap_window_and_bad_input():
-    mask = metrics.after_kidnap(10, [2, 8], window=3)
+    mask = robustness.after_kidnap(10, [2, 8], window=3)
     np.testing.assert_array_equal(np.flatnonzero(mask), [2, 3, 4, 8, 9])
     with pytest.raises(ValueError, match="kidnap step"):
-        metrics.after_kidnap(10, [10])
+        robustness.after_kidnap(10, [10])
     start, truth, inc = _tour(n=10)
     with pytest.raises(ValueError, match="odometry"):
-        metrics.robustness(truth, truth, inc[:5], start, [])
+        robustness.robustness(truth, truth, inc[:5], start, [])
     with pytest.raises(ValueError, match="jump_m"):
-        metrics.robustness(truth, truth, inc, start, [], jump_m=0.0)
+        robustness.robustness(truth, truth, inc, start, [], jump_m=0.0)
 
 
 class JumpingEstimator:

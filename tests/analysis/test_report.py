@@ -8,7 +8,7 @@ import re
 import numpy as np
 
 from analysis.cli import main
-from analysis.run.beliefs import BeliefRecorder
+from analysis.run.belief_recording import BeliefRecorder
 from ratslam2.core.interface import Estimate, Pose2
 from ratslam2.core.readouts import GridBelief2D
 

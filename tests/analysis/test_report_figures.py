@@ -160,7 +160,7 @@ def test_trajectory_panels_one_per_estimator_and_for_no_runs():
 
 
 def test_error_figure_has_a_column_per_sensing_group_with_the_floor_in_each():
-    from analysis.report.figures import error_columns
+    from analysis.report.scenario_figures import error_columns
 
     groups = {"odometry": "odometry", "ekf": "odometry + landmarks (ids)",
               "ratslam2": "odometry + camera", "mcl": "odometry + landmarks (ids)"}

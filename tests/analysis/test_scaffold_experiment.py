@@ -15,7 +15,7 @@ from analysis.experiments.scaffold import (
     run_modules,
     vectorhash_config,
 )
-from analysis.report.plots.scaffold import nh_needed_table
+from analysis.report.plots.scaffold_capacity import nh_needed_table
 from ratslam2.model.grid import GridModules
 from ratslam2.model.scaffold import Scaffold, ScaffoldConfig, init_w_hg, sparse_active_fraction
 

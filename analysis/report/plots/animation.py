@@ -13,7 +13,7 @@ Panels:
 - **arena**: walls, landmarks, the true path (grey), the true and estimated paths up to the
   step, the kidnaps (dashed arrows); the axes cover the arena and every estimate;
 - **camera**: the episode's image of the step (or a note that the episode has none);
-- **belief**: the recorded belief of the step (:mod:`analysis.run.beliefs`): a grid as log10 of its
+- **belief**: the recorded belief of the step (:mod:`analysis.run.belief_recording`): a grid as log10 of its
   mass relative to its peak (four decades), particles as dots, a Gaussian as its 95 % ellipse;
   with the true and estimated positions; or a note that the estimator has no read-out;
 - **error**: the position error over the run (log axis when it spans more than a decade),
@@ -38,7 +38,7 @@ from matplotlib.patches import Ellipse
 
 from analysis.report.plots.arena import kidnap_artists, plot_arena, plot_trajectory
 from analysis.report.plots.styles import KIDNAP_COLOR, estimator_style
-from analysis.run.beliefs import RecordedBelief
+from analysis.run.belief_recording import RecordedBelief
 from scenarios.episode import Episode
 from scenarios.spec_io import parse_spec
 

@@ -17,18 +17,17 @@ import numpy as np
 import pandas as pd
 from matplotlib.ticker import NullFormatter
 
+from analysis.evaluate import registry
 from analysis.report.plots.styles import estimator_style
 
-__all__ = ["METRIC_LABELS", "plot_metric_bars", "plot_metric_strip", "plot_belief"]
+__all__ = ["metric_label", "plot_metric_bars", "plot_metric_strip", "plot_belief"]
 
-#: metric column -> axis label with its unit
-METRIC_LABELS = {
-    "ate_m": "ATE (m)",
-    "heading_rmse_deg": "heading RMSE (°)",
-    "final_error_m": "final error (m)",
-    "rpe_m": "RPE (m)",
-    "ms_per_step": "time (ms/step)",
-}
+
+def metric_label(metric: str) -> str:
+    """The axis label of a runs.csv metric, with its unit (:mod:`analysis.evaluate.registry`);
+    the column name for a column the registry does not know."""
+    known = registry.by_column()
+    return known[metric].axis if metric in known else metric
 
 
 def plot_metric_bars(
@@ -52,7 +51,8 @@ def plot_metric_bars(
         From :func:`analysis.report.tables.summarise` (columns ``scenario, estimator, n_seeds,
         <metric>_mean, <metric>_std``).
     metric : str
-        A metric of :data:`analysis.report.tables.MEAN_METRICS`.
+        A metric the registry averages over seeds (``summary="mean"``,
+        :mod:`analysis.evaluate.registry`).
     log : bool
         Logarithmic value axis (for errors spanning decades).
     colors : Mapping, optional
@@ -90,7 +90,7 @@ def plot_metric_bars(
         )
     ax.set_xticks(x)
     ax.set_xticklabels(scenarios, rotation=15 if len(scenarios) > 3 else 0)
-    ax.set_ylabel(METRIC_LABELS.get(metric, metric) + " — mean ± std over seeds")
+    ax.set_ylabel(metric_label(metric) + " — mean ± std over seeds")
     if log:
         ax.set_yscale("log")
     if title:
