@@ -9,7 +9,9 @@ value in the run record's ``metrics``, from :func:`analysis.evaluate.scoring.sco
 
 Where a metric is shown (:attr:`Metric.shown`):
 
-- ``"table"``: a column of the per-scenario table (mean ± std over seeds);
+- ``"table"``: a column of the per-scenario table (mean ± std over seeds), of every sensing
+  group's or only of those in :attr:`Metric.groups` (the camera group's loop closures and
+  relocalisations per run, which tell why a camera estimator equals dead reckoning);
 - ``"family"``: a column of the family table, with a 95 % nested bootstrap interval over worlds;
 - ``"count"``: a robustness count of the family table (total, runs with one or more);
 - ``"paired"``: compared per world in the paired table (a ratio metric only where there are
@@ -91,6 +93,9 @@ class Metric:
     ratio_of : tuple of str, optional
         ``(numerator, denominator)`` count columns: a ``ratio`` metric's value, and for a count
         shown in the per-scenario table, its ``k/n`` cell and the rate it is ranked by.
+    groups : frozenset of str
+        The sensing groups (:mod:`analysis.evaluate.groups`) whose per-scenario tables show it;
+        empty: every group's.
     integer : bool
         Written to ``runs.csv`` as a whole number.
     block : str
@@ -109,11 +114,13 @@ class Metric:
     shown: frozenset[str] = frozenset()
     source: str = "metrics"
     ratio_of: tuple[str, str] | None = None
+    groups: frozenset[str] = frozenset()
     integer: bool = False
     block: str = "extra"
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "shown", frozenset(self.shown))
+        object.__setattr__(self, "groups", frozenset(self.groups))
         if not self.column or not self.column.isidentifier():
             raise ValueError(f"Metric.column must be a Python identifier, got {self.column!r}")
         if self.better is not None and self.better not in BETTER:
@@ -146,6 +153,7 @@ class Metric:
 
 
 _KIDNAP = ("kidnaps_recovered", "kidnaps")
+_CAMERA = frozenset({"odometry + camera"})  # analysis.evaluate.groups.GROUP_ORDER
 
 #: The kidnap recovery rate: kidnaps recovered / kidnaps (a ratio metric, no runs.csv column).
 RECOVERY_RATE = "recovery_rate"
@@ -194,9 +202,12 @@ METRICS: tuple[Metric, ...] = (
     Metric("false_jumps", "False jumps", "jumps", shown={"count"}, block="robustness"),
     Metric("false_relocalisations", "False relocalisations", "flags", shown={"count"},
            block="robustness"),
-    Metric("relocalisations", "Relocalisations", "flags", better=None, block="robustness"),
+    Metric("relocalisations", "Relocalisations (per run)", "flags", better=None, summary="mean",
+           shown={"table"}, groups=_CAMERA, block="robustness"),
     Metric("divergences", "Divergences", "divergences", shown={"count"}, block="robustness"),
     Metric("association_correct", "Associations correct", "fraction", better="higher"),
+    Metric("loop_closures", "Loop closures (per run)", "closures", better=None, summary="mean",
+           shown={"table"}, groups=_CAMERA),
 )
 
 

@@ -18,7 +18,7 @@ import pandas as pd
 from analysis.evaluate import metrics, robustness
 from analysis.run.provenance import provenance
 
-__all__ = ["METRIC_SETTINGS", "score_kidnaps", "score_run"]
+__all__ = ["CLOSURE_KEYS", "METRIC_SETTINGS", "closure_count", "score_kidnaps", "score_run"]
 
 #: Settings of the scoring; part of every run's configuration key, so changing them redoes runs.
 METRIC_SETTINGS: dict[str, Any] = {
@@ -35,8 +35,14 @@ METRIC_SETTINGS: dict[str, Any] = {
     "kidnap_window_steps": robustness.KIDNAP_WINDOW_STEPS,
     "divergence_m": robustness.DIVERGENCE_M,
     "divergence_steps": robustness.DIVERGENCE_STEPS,
-    "version": 5,
+    "version": 6,
 }
+
+#: The ``Estimate.info`` keys that flag a step that closed a loop (1) or not (0): RatSLAM 2.0's
+#: ``loop_closure`` (:mod:`ratslam2.model.slam`), the visual pose graph's ``closure``
+#: (:mod:`baselines.visual_graph`). ``loop_closures`` counts the flagged steps of a run; NaN for
+#: an estimator that flags none of them.
+CLOSURE_KEYS = ("loop_closure", "closure")
 
 
 def score_kidnaps(episode, poses, relocalised=None) -> list:
@@ -61,6 +67,13 @@ def score_kidnaps(episode, poses, relocalised=None) -> list:
         jumps=robustness.worsening_jumps(poses, truth, episode.odometry, episode.initial_pose.as_array(),
                                       s["jump_m"]),
     )
+
+
+def closure_count(infos) -> float:
+    """Steps whose ``info`` flags a loop closure (:data:`CLOSURE_KEYS`); NaN where none has a flag."""
+    flags = [max(float(info[k]) for k in CLOSURE_KEYS if k in info)
+             for info in infos if any(k in info for k in CLOSURE_KEYS)]
+    return float(np.count_nonzero(np.nan_to_num(flags, nan=0.0))) if flags else math.nan
 
 
 def score_run(spec, episode, poses, truth, durations, infos, uses=(), associations=None, *,
@@ -100,6 +113,7 @@ def score_run(spec, episode, poses, truth, durations, infos, uses=(), associatio
         jump_m=s["jump_m"], window=s["kidnap_window_steps"],
         divergence_m=s["divergence_m"], divergence_steps=s["divergence_steps"],
     ).to_dict())
+    m["loop_closures"] = closure_count(infos)
     record = {
         "run_id": spec.run_id,
         # uses: what the built estimator consumed (sorted values); not part of the config key

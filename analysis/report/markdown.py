@@ -273,7 +273,7 @@ def _comparison_blocks(summary: Mapping[str, Any]) -> list[tuple[str, Any]]:
             blocks += [
                 ("h4", f"{group}: fixed scenarios"),
                 ("note", _TABLE_NOTE),
-                ("cells", (*tables.display_table(rows.reset_index(drop=True)), "Scenario")),
+                ("cells", (*tables.display_table(rows.reset_index(drop=True), group), "Scenario")),
                 ("p", sentence),
             ]
         if families is not None and (families["group"] == group).any():

@@ -36,6 +36,8 @@ from analysis.report.render import (
     grouped_markdown,
     html_table,
     latex_table,
+    markdown_escape,
+    markdown_table,
     merge_group,
     row_label,
 )
@@ -44,6 +46,7 @@ from analysis.run.io import atomic_write_text
 __all__ = [
     "summarise",
     "group_summary",
+    "table_metrics",
     "display_table",
     "to_markdown",
     "to_latex",
@@ -141,8 +144,22 @@ def _score(summary: pd.DataFrame, metric: registry.Metric) -> np.ndarray:
     return summary[f"{metric.column}_mean"].to_numpy(dtype=float)
 
 
-def display_table(summary: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:
+def table_metrics(summary: pd.DataFrame, group: str | None = None) -> tuple:
+    """The metrics shown as columns of the per-scenario table of ``summary``: the registry's
+    ``table`` metrics, those kept to some sensing groups (:attr:`~analysis.evaluate.registry.Metric.groups`)
+    only where ``summary`` holds rows of one of them (its ``group`` column, or ``group``)."""
+    present = set(map(str, summary["group"])) if "group" in summary.columns else set()
+    if group is not None:
+        present.add(str(group))
+    return tuple(m for m in registry.shown("table") if not m.groups or m.groups & present)
+
+
+def display_table(summary: pd.DataFrame, group: str | None = None) -> tuple[pd.DataFrame, pd.DataFrame]:
     """Formatted cells and the 'best' marks.
+
+    ``group`` names the sensing group of the rows of a ``summary`` without a ``group`` column
+    (one group's rows, as the report lays them out), so its own columns are shown
+    (:func:`table_metrics`).
 
     Returns
     -------
@@ -157,7 +174,7 @@ def display_table(summary: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:
         not). Each cell shows three significant figures of its mean, the std to the same decimals.
     """
     grouped = "group" in summary.columns
-    shown = registry.shown("table")
+    shown = table_metrics(summary, group)
     headers = ["Group"] * grouped + ["Scenario", "Estimator", "Seeds"] + [m.label for m in shown]
     cells = pd.DataFrame("", index=summary.index, columns=headers)
     best = pd.DataFrame(False, index=summary.index, columns=headers)
@@ -196,6 +213,8 @@ def display_table(summary: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:
                     text += f" (n={n})"
                 texts.append(text)
             cells[metric.label] = texts
+        if metric.better is None:
+            continue  # a count with no better direction: nothing to mark
         score = _score(summary, metric)
         for idx in _blocks(summary):
             values = score[summary.index.get_indexer(idx)]
@@ -212,10 +231,17 @@ def to_markdown(summary: pd.DataFrame) -> str:
     """A GitHub-flavoured Markdown table; best values in bold, the scenario on its first row.
 
     Grouped (a ``group`` column): one table per sensing group under a bold line naming it (no
-    line where every row's group is unknown).
+    line where every row's group is unknown), each with the columns of its group
+    (:func:`table_metrics`).
     """
-    cells, best = display_table(summary)
-    return grouped_markdown(cells, best, "Scenario")
+    if "group" not in summary.columns or set(summary["group"]) <= {sensing.UNKNOWN}:
+        return grouped_markdown(*display_table(summary), "Scenario")
+    parts = []
+    for name in dict.fromkeys(map(str, summary["group"])):  # each group with its own columns
+        cells, best = display_table(summary[summary["group"] == name].reset_index(drop=True))
+        table = markdown_table(cells.drop(columns="Group"), best.drop(columns="Group"), "Scenario")
+        parts.append(f"**{markdown_escape(name)}**\n\n{table}")
+    return "\n".join(parts)
 
 
 def to_latex(summary: pd.DataFrame, caption: str | None = None, label: str | None = None) -> str:
@@ -233,7 +259,7 @@ def to_csv(summary: pd.DataFrame) -> str:
     frame = summary.copy()
     if "group" in frame.columns:  # the group first: a reader filters on it
         frame = frame[["group", "floor"] + [c for c in frame.columns if c not in ("group", "floor")]]
-    for metric in registry.shown("table"):
+    for metric in table_metrics(summary):
         frame[f"best_{metric.column}"] = best[metric.label].to_numpy(dtype=bool)
     return frame.to_csv(index=False, float_format="%.10g")
 

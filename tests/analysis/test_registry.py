@@ -35,9 +35,12 @@ def test_the_shipped_layouts_are_the_documented_ones():
         "ate_m": 1e-3, "heading_rmse_deg": 0.05, "final_error_m": 2e-3, "rpe_m": 1e-4,
         "recovery_rate": 1e-9, "steps_to_recover": 0.5}
     assert registry.always_finite() == ("ate_m", "heading_rmse_deg", "final_error_m", "rpe_m")
-    assert [m.label for m in registry.shown("table")] == [
+    assert [m.label for m in registry.shown("table") if not m.groups] == [
         "ATE (m)", "Heading RMSE (°)", "Final error (m)", "Kidnaps recovered (k/n)",
         "Steps to recover", "Time (ms/step)"]
+    assert [(m.label, set(m.groups)) for m in registry.shown("table") if m.groups] == [
+        ("Relocalisations (per run)", {"odometry + camera"}),
+        ("Loop closures (per run)", {"odometry + camera"})]
     assert [m.column for m in registry.shown("family")] == ["ate_m", "heading_rmse_deg", "final_error_m"]
     assert [m.label for m in registry.shown("count")] == [
         "False jumps", "False relocalisations", "Divergences"]
@@ -155,3 +158,49 @@ def test_without_the_entry_nothing_carries_the_column(tmp_path):
     runs = _runs(tmp_path, [_record("a", "square", 0, ate=1.0, score=3.0)])
     assert "toy_score" not in runs.columns
     assert "toy_score" not in set(regress.baseline_frame(runs).metric)
+
+
+# ------------------------------------------------- the camera group's loop closures and relocalisations
+
+
+def test_closures_are_counted_from_either_estimators_flag():
+    from analysis.evaluate.scoring import closure_count
+
+    assert closure_count([{"loop_closure": 0.0}, {"loop_closure": 1.0}, {"loop_closure": 1.0}, {}]) == 2.0
+    assert closure_count([{"closure": 1.0, "n_poses": 3.0}, {"closure": 0.0}]) == 1.0
+    assert np.isnan(closure_count([{"n_poses": 1.0}, {}]))
+
+
+def _sensing_runs(tmp_path) -> pd.DataFrame:
+    records = []
+    for estimator, uses, closures, relocs in (("vg", ["camera", "odometry"], (3.0, 5.0), (1.0, 0.0)),
+                                              ("ekf", ["landmarks", "odometry"], (None, None), (None, None)),
+                                              ("odo", ["odometry"], (None, None), (None, None))):
+        for seed in range(2):
+            r = _record(estimator, "square", seed, ate=1.0 + seed, score=0.0)
+            r["estimator"]["uses"] = uses
+            r["metrics"]["loop_closures"] = closures[seed]
+            r["metrics"]["relocalisations"] = relocs[seed]
+            records.append(r)
+    return _runs(tmp_path, records)
+
+
+def test_only_the_camera_groups_table_shows_closures_and_relocalisations(tmp_path):
+    runs = _sensing_runs(tmp_path)
+    assert list(pd.read_csv(tmp_path / "runs.csv").columns)[-1] == "loop_closures"
+    md = tables.to_markdown(tables.group_summary(runs))
+    camera, landmarks = md.split("**odometry + landmarks (ids)**")
+    assert "| Relocalisations (per run) | Loop closures (per run) |" in camera  # registry order
+    vg = next(line for line in camera.splitlines() if "| vg |" in line)
+    assert "4.00 ± 1.41" in vg and "0.500 ± 0.707" in vg and "**4.00" not in vg  # no better: no bold
+    assert "Loop closures" not in landmarks and "Relocalisations" not in landmarks
+
+
+def test_the_report_layout_gives_one_groups_rows_their_columns(tmp_path):
+    summary = tables.group_summary(_sensing_runs(tmp_path))
+    rows = summary[summary["group"] == "odometry + camera"].drop(columns="group")
+    cells, _ = tables.display_table(rows.reset_index(drop=True), "odometry + camera")
+    assert "Loop closures (per run)" in cells.columns
+    other = summary[summary["group"] == "odometry + landmarks (ids)"].drop(columns="group")
+    cells, _ = tables.display_table(other.reset_index(drop=True), "odometry + landmarks (ids)")
+    assert "Loop closures (per run)" not in cells.columns
