@@ -40,8 +40,8 @@ METRIC_SETTINGS: dict[str, Any] = {
 
 #: The ``Estimate.info`` keys that flag a step that closed a loop (1) or not (0): RatSLAM 2.0's
 #: ``loop_closure`` (:mod:`ratslam2.model.slam`), the visual pose graph's ``closure``
-#: (:mod:`baselines.visual_graph`). ``loop_closures`` counts the flagged steps of a run; NaN for
-#: an estimator that flags none of them.
+#: (:mod:`baselines.visual_graph`). ``loop_closures`` counts the flagged steps of a run; a run
+#: of an estimator that flags neither has none (NaN in ``runs.csv``).
 CLOSURE_KEYS = ("loop_closure", "closure")
 
 
@@ -69,11 +69,12 @@ def score_kidnaps(episode, poses, relocalised=None) -> list:
     )
 
 
-def closure_count(infos) -> float:
-    """Steps whose ``info`` flags a loop closure (:data:`CLOSURE_KEYS`); NaN where none has a flag."""
+def closure_count(infos) -> float | None:
+    """Steps whose ``info`` flags a loop closure (:data:`CLOSURE_KEYS`); None where no step
+    carries a flag (an estimator that does not report closures)."""
     flags = [max(float(info[k]) for k in CLOSURE_KEYS if k in info)
              for info in infos if any(k in info for k in CLOSURE_KEYS)]
-    return float(np.count_nonzero(np.nan_to_num(flags, nan=0.0))) if flags else math.nan
+    return float(np.count_nonzero(np.nan_to_num(flags, nan=0.0))) if flags else None
 
 
 def score_run(spec, episode, poses, truth, durations, infos, uses=(), associations=None, *,
@@ -113,7 +114,9 @@ def score_run(spec, episode, poses, truth, durations, infos, uses=(), associatio
         jump_m=s["jump_m"], window=s["kidnap_window_steps"],
         divergence_m=s["divergence_m"], divergence_steps=s["divergence_steps"],
     ).to_dict())
-    m["loop_closures"] = closure_count(infos)
+    closures = closure_count(infos)
+    if closures is not None:  # as the robustness counts: a metric not reported is left out
+        m["loop_closures"] = closures
     record = {
         "run_id": spec.run_id,
         # uses: what the built estimator consumed (sorted values); not part of the config key

@@ -168,7 +168,7 @@ def test_closures_are_counted_from_either_estimators_flag():
 
     assert closure_count([{"loop_closure": 0.0}, {"loop_closure": 1.0}, {"loop_closure": 1.0}, {}]) == 2.0
     assert closure_count([{"closure": 1.0, "n_poses": 3.0}, {"closure": 0.0}]) == 1.0
-    assert np.isnan(closure_count([{"n_poses": 1.0}, {}]))
+    assert closure_count([{"n_poses": 1.0}, {}]) is None
 
 
 def _sensing_runs(tmp_path) -> pd.DataFrame:
