@@ -12,11 +12,6 @@ from tests.test_layering import NO_PLOTTING, PACKAGES, ROOT, RULES
 
 DESIGN = (ROOT / "docs" / "design.md").read_text()
 
-#: Paths the document names that another lane of the same redesign adds (the metric registry);
-#: the merge that brings them in empties this set.
-PENDING = {"analysis/evaluate/registry.py"}
-
-
 def _rules_table() -> dict[str, tuple[str, str]]:
     block = DESIGN.split("<!-- import-rules -->", 1)[1].split("<!-- /import-rules -->", 1)[0]
     rows = {}
@@ -50,8 +45,8 @@ def _named_paths() -> set[str]:
 
 def test_every_path_it_names_exists():
     paths = {p for p in _named_paths() if "NAME" not in p}  # NAME: a template ("baselines/NAME.py")
-    assert len(paths) > 20 and PENDING <= paths
-    missing = sorted(p for p in paths - PENDING if not (ROOT / p).exists())
+    assert len(paths) > 20
+    missing = sorted(p for p in paths if not (ROOT / p).exists())
     assert not missing, missing
 
 

@@ -140,7 +140,7 @@ def plot_modules(df: pd.DataFrame, out: Path) -> list[Path]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from analysis.report.plots.scaffold import nh_needed_table, plot_nh_needed, plot_recovered_vs_nh
+    from analysis.report.plots.scaffold_capacity import nh_needed_table, plot_nh_needed, plot_recovered_vs_nh
 
     out = Path(out)
     needed = nh_needed_table(df)
