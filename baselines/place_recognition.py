@@ -21,8 +21,8 @@ offset ``i - j``), each with a similarity of at least ``threshold``; views of th
 (``j > i - exclude_recent``, the robot's own wake) are never candidates. Among the candidates the
 one with the highest mean similarity along its run wins.
 
-Every view is compared with every stored view once, when it arrives (a vectorised product over
-the stored descriptors); the similarities of the last ``sequence_length`` views are kept for the
+Every view is compared with every stored view once, when it arrives (one matrix product over
+the stored descriptors for all shifts at once); the similarities of the last ``sequence_length`` views are kept for the
 sequence test.
 
 References
@@ -115,6 +115,21 @@ class PlaceMatch:
     heading_offset: float
 
 
+def shift_operators(cols: int, f: int, max_shift: int) -> tuple[np.ndarray, np.ndarray]:
+    """Index and mask of the sideways shifts ``-max_shift .. max_shift`` as matrix products.
+
+    Returns ``take`` of shape ``(2 * max_shift + 1, cols)`` (for shift ``s``, stored column ``b``
+    is compared with query column ``b + s``; clipped where that column does not exist) and
+    ``overlap`` of shape ``(cols, 2 * max_shift + 1)``, 1 where stored column ``b`` takes part in
+    shift ``s`` (the columns both descriptors share), else 0.
+    """
+    shifts = np.arange(-max_shift, max_shift + 1)
+    b = np.arange(cols)
+    partner = b[None, :] + shifts[:, None]  # (shifts, cols): the query column of stored column b
+    overlap = ((partner >= 0) & (partner < cols)).T.astype(float)
+    return np.clip(partner, 0, cols - 1), overlap
+
+
 def shifted_similarities(stored: np.ndarray, stored_sq: np.ndarray, query: np.ndarray, max_shift: int):
     """Cosine similarity of ``query`` with each stored descriptor, best over sideways shifts.
 
@@ -133,21 +148,26 @@ def shifted_similarities(stored: np.ndarray, stored_sq: np.ndarray, query: np.nd
     -------
     similarity : numpy.ndarray, shape (n,)
     shift : numpy.ndarray of int, shape (n,)
+        The best shift; the smallest of equally good ones.
+
+    Notes
+    -----
+    Every shift is one column of a single matrix product: the query, shifted and zero outside
+    the shared columns, against the stored descriptors flattened to ``(n, cols * f)``; the
+    norms over the shared columns are another product, of the column norms with a 0/1 mask.
     """
     n, cols = stored_sq.shape
+    query = np.asarray(query, dtype=float)
+    f = query.shape[1]
+    take, overlap = shift_operators(cols, f, max_shift)
+    shifted = query[take] * overlap.T[:, :, None]  # (shifts, cols, f): zero outside the overlap
+    dots = np.asarray(stored, dtype=float).reshape(n, cols * f) @ shifted.reshape(len(take), cols * f).T
     q_sq = np.sum(query * query, axis=1)
-    best = np.full(n, -np.inf)
-    best_shift = np.zeros(n, dtype=int)
-    for s in range(-max_shift, max_shift + 1):  # a handful of shifts, each vectorised over views
-        a0, a1 = max(0, s), cols + min(0, s)
-        b0, b1 = a0 - s, a1 - s
-        dot = np.einsum("ncf,cf->n", stored[:, b0:b1], query[a0:a1])
-        norm = np.sqrt(stored_sq[:, b0:b1].sum(axis=1) * q_sq[a0:a1].sum())
-        sim = np.where(norm > 1e-12, dot / np.where(norm > 1e-12, norm, 1.0), 0.0)
-        better = sim > best
-        best = np.where(better, sim, best)
-        best_shift = np.where(better, s, best_shift)
-    return best, best_shift
+    q_norm = q_sq[take] * overlap.T  # the query's columns that take part in each shift
+    norm = np.sqrt((stored_sq @ overlap) * q_norm.sum(axis=1))
+    sim = np.where(norm > 1e-12, dots / np.where(norm > 1e-12, norm, 1.0), 0.0)
+    best = np.argmax(sim, axis=1)
+    return sim[np.arange(n), best], best - max_shift
 
 
 class PlaceRecognizer:
@@ -190,10 +210,11 @@ class PlaceRecognizer:
             raise ValueError(f"image must have shape {self._image_shape + (3,)}, got {img.shape}")
         band = img[self._r0:self._r1]
         band = band.astype(float) / 255.0 if self.config.colour else grey(band)[:, :, None]
-        # (rows, cols, channels): area averages of the band
-        small = np.einsum("rh,hwc,kw->rkc", self._A_r, band, self._A_c)
-        small = small - small.mean(axis=1, keepdims=True)  # each row of each channel zero-mean
-        v = small.transpose(1, 2, 0).reshape(self.config.cols, self._feat)
+        # (rows, channels, cols): area averages of the band
+        rows = np.tensordot(self._A_r, band, axes=(1, 0))  # (rows, width, channels)
+        small = rows.transpose(0, 2, 1) @ self._A_c.T  # (rows, channels, cols)
+        small = small - small.mean(axis=2, keepdims=True)  # each row of each channel zero-mean
+        v = small.transpose(2, 1, 0).reshape(self.config.cols, self._feat)
         norm = np.linalg.norm(v)
         return v / norm if norm > 1e-12 else np.zeros_like(v)
 
