@@ -3,7 +3,9 @@
 :func:`imap_calls` computes ``fn(*args)`` for each tuple on a ``concurrent.futures.Executor`` (a
 Dask ``Client.get_executor()`` included), on a process pool of its own, or in this process for one
 worker, and yields each result as it finishes; the first failure cancels the rest and raises the
-caller's one-line error. :func:`map_calls` gathers the results in order. The pool's workers end
+caller's one-line error. :func:`map_calls` gathers the results in order. :func:`drain` runs the
+calls a queue hands out one at a time, as workers come free, so what runs next can depend on
+what has finished (the queue may add calls as others finish). The pool's workers end
 with their parent (:func:`exit_with_parent`, the pool initializer); :func:`progress_bar` is the
 tqdm bar on stderr.
 """
@@ -19,7 +21,7 @@ import time
 from collections.abc import Sequence
 from typing import Any
 
-__all__ = ["progress_bar", "map_calls", "imap_calls", "exit_with_parent"]
+__all__ = ["progress_bar", "map_calls", "imap_calls", "drain", "exit_with_parent"]
 
 
 def progress_bar(total: int | None, enabled: bool, desc: str, unit: str = "run"):
@@ -78,6 +80,54 @@ def imap_calls(fn, arg_tuples, executor, workers, indexed: bool = False, *, fail
                     other.cancel()
                 raise failure(fn, unpack(it), exc) from exc
             yield label(it), value
+    finally:
+        if own:
+            pool.shutdown(wait=True, cancel_futures=True)
+
+
+def drain(queue, executor, workers, *, failure):
+    """Run the calls ``queue`` hands out, at most ``workers`` at once; yield each as it finishes.
+
+    ``queue.take()`` is asked for the next call, ``(fn, args)``, whenever a worker is free (None:
+    nothing to hand out now); ``queue.finished(fn, args, result)`` is told of each finished call
+    before it is yielded as ``(fn, args, result)``, so the queue can hand out calls that depend on
+    it. The run ends when nothing is in flight and the queue hands out nothing. The first
+    failure cancels the calls in flight and raises ``failure(fn, args, exc)``.
+
+    ``workers`` defaults to one per core; with one worker and no executor the calls run in this
+    process, in the order the queue hands them out. On an executor (a Dask one included),
+    ``workers`` bounds the calls submitted at once.
+    """
+    n_workers = workers if workers is not None else (os.cpu_count() or 1)
+    if executor is None and n_workers == 1:
+        while (call := queue.take()) is not None:
+            fn, args = call
+            result = _call(fn, args, failure)
+            queue.finished(fn, args, result)
+            yield fn, args, result
+        return
+    own = executor is None
+    pool = cf.ProcessPoolExecutor(max_workers=n_workers, initializer=exit_with_parent,
+                                  initargs=(os.getpid(),)) if own else executor
+    futures: dict = {}
+    try:
+        while True:
+            while len(futures) < n_workers and (call := queue.take()) is not None:
+                fn, args = call
+                futures[pool.submit(fn, *args)] = call
+            if not futures:
+                return
+            done, _ = cf.wait(futures, return_when=cf.FIRST_COMPLETED)
+            for fut in done:
+                fn, args = futures.pop(fut)
+                try:
+                    result = fut.result()
+                except Exception as exc:
+                    for other in futures:
+                        other.cancel()
+                    raise failure(fn, args, exc) from exc
+                queue.finished(fn, args, result)
+                yield fn, args, result
     finally:
         if own:
             pool.shutdown(wait=True, cancel_futures=True)

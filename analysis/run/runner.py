@@ -1,13 +1,15 @@
 """Running estimators on recorded scenarios: one run, or many in a pool, resumable.
 
 A run is (estimator configuration, scenario, seed), a :class:`RunSpec`. :func:`run_one` replays the
-scenario's recorded episode to a fresh estimator (each step validated once and restricted to the
-sensors in the estimator's ``uses``), times each ``step``, scores the trajectory
-(:mod:`analysis.evaluate.scoring`) and writes the run folder (:mod:`analysis.run.results`). :func:`run_many`
-records every needed episode once, skips runs already finished with the same configuration and
-made by the same code (:mod:`analysis.run.code_key`), and runs the rest in a process pool (or any ``concurrent.futures.Executor``, a Dask
-``Client.get_executor()`` included; :mod:`analysis.run.pool`) with a progress bar, rewriting
-``runs.csv`` after each run.
+scenario's recorded episode to a fresh estimator (each step restricted to the sensors in the
+estimator's ``uses``), times each ``step``, scores the trajectory
+(:mod:`analysis.evaluate.scoring`) and writes the run folder (:mod:`analysis.run.results`).
+:func:`run_many` records every needed episode once, beside the runs on episodes already recorded,
+skips runs already finished with the same configuration and made by the same code
+(:mod:`analysis.run.code_key`), and makes the rest, the costliest first
+(:mod:`analysis.run.schedule`), in a process pool (or any ``concurrent.futures.Executor``, a Dask
+``Client.get_executor()`` included; :mod:`analysis.run.pool`) with a progress bar, adding each
+run to ``runs.csv`` as it finishes.
 
 Seeding: the run seed is split by :func:`ratslam2.core.seeds.split_run_seed`; the estimator gets its
 ``estimator`` stream (the ``world`` and ``sensors`` streams drove the recording of the episode).
@@ -20,7 +22,6 @@ import hashlib
 import json
 import os
 import shutil
-import time
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
@@ -33,7 +34,8 @@ from analysis.evaluate.scoring import METRIC_SETTINGS, score_run
 from analysis.run.beliefs import BELIEF_FILE, BeliefRecorder
 from analysis.run.code_key import code_key
 from analysis.run.estimators import EstimatorSpec
-from analysis.run.pool import imap_calls, map_calls, progress_bar
+from analysis.run.pool import drain, progress_bar
+from analysis.run.replay import load_episode, one_line, replay, replay_gathered
 from analysis.run.results import (
     finished_record,
     folder_lock,
@@ -43,11 +45,10 @@ from analysis.run.results import (
     tum_text,
     update_runs_csv,
     write_run,
+    write_runs_csv,
 )
-from analysis.run.threads import single_blas_thread
-from ratslam2.core.interface import Estimate, restrict_step, validate_step
+from analysis.run.schedule import RunQueue
 from ratslam2.core.paths import slug
-from ratslam2.core.seeds import split_run_seed
 
 __all__ = ["RunSpec", "config_key", "run_one", "run_many", "replay", "load_episode"]
 
@@ -95,25 +96,10 @@ def config_key(spec: RunSpec, spec_hash: str) -> str:
     return hashlib.sha256(json.dumps(payload, sort_keys=True, default=str).encode()).hexdigest()[:20]
 
 
-def load_episode(scenario: str, seed: int, cache_dir: Path | None = None):
-    """The recorded episode of ``scenario`` (name, spec path, or saved ``.npz``) for ``seed``.
-
-    :func:`scenarios.record.episode_for` does the work (it loads a saved ``.npz`` as it is).
-    """
-    from scenarios.record import episode_for
-
-    if scenario.endswith(".npz"):
-        scenario = str(Path(scenario).expanduser())
-    return episode_for(scenario, seed, cache_dir=cache_dir)
-
-
-def _prepare(scenario: str, seed: int, cache_dir: Path | None) -> str:
-    """Record (or load) one episode so it is cached; return its spec hash."""
-    return str(load_episode(scenario, seed, cache_dir).spec_hash)
-
-
-def _one_line(exc: BaseException) -> str:
-    return " ".join(f"{type(exc).__name__}: {exc}".split())
+def _prepare(scenario: str, seed: int, cache_dir: Path | None) -> tuple[str, int]:
+    """Record (or load) one episode so it is cached; return its spec hash and its steps."""
+    episode = load_episode(scenario, seed, cache_dir)
+    return str(episode.spec_hash), len(episode)
 
 
 def run_one(spec: RunSpec, out_dir: Path, cache_dir: Path | None = None,
@@ -132,12 +118,12 @@ def run_one(spec: RunSpec, out_dir: Path, cache_dir: Path | None = None,
     try:
         episode = load_episode(spec.scenario, spec.seed, cache_dir)
     except Exception as exc:
-        raise ValueError(f"run {run_id}: scenario {spec.scenario!r}: {_one_line(exc)}") from exc
+        raise ValueError(f"run {run_id}: scenario {spec.scenario!r}: {one_line(exc)}") from exc
     n = len(episode)
     if n == 0:
         raise ValueError(f"run {run_id}: the episode has no steps")
     recorder = BeliefRecorder(n, episode.setup.bounds) if record_belief else None
-    poses, durations, infos, uses, associations = _replay_blas(
+    poses, durations, infos, uses, associations = replay_gathered(
         spec.estimator, episode, spec.seed, run_id, recorder)
     truth = np.asarray(episode.truth, dtype=float)
     key = config_key(spec, str(episode.spec_hash))
@@ -158,97 +144,6 @@ def run_one(spec: RunSpec, out_dir: Path, cache_dir: Path | None = None,
         extra,
     )
     return row_from_record(record)
-
-
-def replay(estimator: EstimatorSpec, episode, seed: int, run_id: str = "replay", *,
-           associations: bool = False):
-    """Build the estimator, reset it at the episode's start and feed it every step, timing each.
-
-    Each step is checked once (:func:`ratslam2.core.interface.validate_step`) and handed over with only
-    the sensors in the estimator's ``uses`` (:func:`ratslam2.core.interface.restrict_step`); the time
-    of ``step`` alone is measured.
-
-    Returns
-    -------
-    poses : numpy.ndarray, shape (n, 3)
-        The estimate after each step.
-    durations : numpy.ndarray, shape (n,)
-        Wall time of each ``step`` call (s, ``time.perf_counter``).
-    infos : list of dict
-        ``Estimate.info`` of each step.
-    associations : tuple (assigned, labels) or None
-        Only with ``associations=True``: for an estimator that reported
-        ``Estimate.associations``, its association of every landmark reading of the episode
-        (float array aligned with ``episode.landmarks``' rows, NaN where dropped or not given)
-        and what its labels are (the estimator's ``association_ids``, ``"own"`` unless it says
-        ``"map"``); None for one that never did.
-
-    Raises
-    ------
-    ValueError
-        One line naming ``run_id`` and the failing step, whatever the estimator raised.
-
-    Notes
-    -----
-    BLAS runs on one thread here (:func:`analysis.run.threads.single_blas_thread`): runs are
-    parallelised across processes, and the estimators' small matrix products only slow down
-    with more threads.
-    """
-    poses, durations, infos, _, assigned = _replay_blas(estimator, episode, seed, run_id)
-    return (poses, durations, infos, assigned) if associations else (poses, durations, infos)
-
-
-def _replay_blas(estimator: EstimatorSpec, episode, seed: int, run_id: str, recorder=None):
-    """:func:`_replay` on one BLAS thread."""
-    with single_blas_thread():
-        return _replay(estimator, episode, seed, run_id, recorder)
-
-
-def _replay(estimator: EstimatorSpec, episode, seed: int, run_id: str, recorder=None):
-    n = len(episode)
-    try:
-        est = estimator.build()
-        est.reset(episode.initial_pose, split_run_seed(seed).estimator, episode.setup)
-        uses = est.uses
-    except (Exception, SystemExit, GeneratorExit) as exc:  # an estimator's sys.exit() is its failure too
-        raise ValueError(f"run {run_id}: building the estimator: {_one_line(exc)}") from exc
-    poses = np.empty((n, 3))
-    durations = np.empty(n)
-    infos: list[dict[str, float]] = []
-    bounds = np.searchsorted(np.asarray(episode.landmarks[:, 0], dtype=np.int64), np.arange(n + 1))
-    assigned = np.full(len(episode.landmarks), np.nan)
-    associates = False
-    clock = time.perf_counter
-    i = -1
-    try:
-        for i in range(n):
-            step = restrict_step(validate_step(episode.step(i)), uses)
-            t0 = clock()
-            estimate = est.step(step)
-            durations[i] = clock() - t0
-            if not isinstance(estimate, Estimate):
-                raise ValueError(f"step returned {type(estimate).__name__}, not an Estimate")
-            if estimate.associations is not None:
-                given = len(step.landmarks)
-                if len(estimate.associations) != given:
-                    raise ValueError(f"Estimate.associations has {len(estimate.associations)} entries "
-                                     f"for the step's {given} landmark readings")
-                if given:  # readings are handed over in the episode's order
-                    assigned[bounds[i]:bounds[i] + given] = [
-                        np.nan if a is None else a for a in estimate.associations]
-                associates = True
-            for key, value in estimate.info.items():
-                if not isinstance(value, (int, float, np.number)):
-                    raise ValueError(f"Estimate.info[{key!r}] must be a number, got {type(value).__name__}")
-            poses[i] = (estimate.pose.x, estimate.pose.y, estimate.pose.theta)
-            infos.append(estimate.info)
-            if recorder is not None:
-                recorder.add(i, est, estimate)
-    except (Exception, SystemExit, GeneratorExit) as exc:
-        where = f"estimator {estimator.label!r}, scenario {episode.scenario!r}, seed {seed}"
-        raise ValueError(f"run {run_id} ({where}): step {i}: {_one_line(exc)}") from exc
-    labels = "map" if getattr(est, "association_ids", "own") == "map" else "own"
-    return poses, durations, infos, uses, ((assigned, labels) if associates else None)
 
 
 def run_many(
@@ -286,15 +181,17 @@ def run_many(
     rerun : bool
         Run every spec again, finished or not.
     report : callable, optional
-        Called once with a line saying how many runs are reused and why the others run
-        (``compare`` prints it).
+        Called once, when every episode is recorded, with a line saying how many runs are
+        reused and why the others run (``compare`` prints it).
 
     Notes
     -----
     A finished run is reused when its configuration key (:func:`config_key`) and its code key
     (:func:`analysis.run.code_key.code_key`: the package version and the estimator's source) are
     those of the spec. A run recorded before runs carried a code key is run again: which code
-    made it cannot be told.
+    made it cannot be told. Runs are made in the order of :class:`analysis.run.schedule.RunQueue`
+    (the first guess of each estimator's cost is its mean ms per step in ``runs.csv``); the
+    runs this call made are listed in ``runs.csv`` after the others, in request order.
 
     Returns
     -------
@@ -323,50 +220,57 @@ def run_many(
         raise ValueError("no runs requested")
     order = list(unique)
 
-    # 1. Record every needed episode once (in parallel over distinct episodes), so runs never race.
+    # Episodes are recorded (or loaded) beside the runs on those already recorded, the costliest
+    # runs first (analysis.run.schedule); a finished run with the same configuration and code
+    # keys is kept. The results folder is checked first, so a run never starts on one that
+    # cannot be written.
     pairs = sorted({(s.scenario, s.seed) for s in unique.values()})
-    bar = progress_bar(len(pairs), progress, "episodes (recorded once, then read from the cache)")
-    try:
-        hashes = map_calls(_prepare, [(sc, sd, cache_dir) for sc, sd in pairs], executor, workers,
-                           bar.update, failure=_failure)
-    finally:
-        bar.close()
-    spec_hash = dict(zip(pairs, hashes))
-
-    # 2. Resume: a finished run with the same configuration and code keys is kept.
-    rows: dict[str, dict] = {}
-    todo: list[RunSpec] = []
-    codes = {path: code_key(path) for path in {s.estimator.class_path for s in unique.values()}}
-    other_code = 0
+    by_pair: dict[tuple, list[str]] = {}
     for run_id in order:
-        spec = unique[run_id]
-        record = None if rerun else finished_record(
-            out_dir, run_id, config_key(spec, spec_hash[(spec.scenario, spec.seed)]),
-            (BELIEF_FILE,) if record_belief else ())
-        if record is not None and record.get("code_key") != codes[spec.estimator.class_path]:
-            record, other_code = None, other_code + 1
-        if record is None:
-            todo.append(spec)
-        else:
-            rows[run_id] = row_from_record(record)
-    if report is not None:
-        report(_reuse_line(len(order), len(rows), other_code, rerun))
-    remove_stale_temporaries(out_dir, [s.run_id for s in todo])
-    if rows:
-        # runs.csv may be missing or stale even though these run folders are finished
-        update_runs_csv(out_dir, [rows[r] for r in order if r in rows])
-
-    # 3. Run the rest, once we know the results folder can be written (else no run is made).
+        by_pair.setdefault((unique[run_id].scenario, unique[run_id].seed), []).append(run_id)
+    rows: dict[str, dict] = {}
+    codes = {path: code_key(path) for path in {s.estimator.class_path for s in unique.values()}}
+    counts = {"other_code": 0, "todo": 0, "prepared": 0}
+    made: set[str] = set()
     created = not out_dir.exists()
-    if todo:
-        _check_writable(out_dir)
-    bar = progress_bar(len(todo), progress, f"runs ({len(rows)} already done)" if rows else "runs")
+    _check_writable(out_dir)
+
+    def runs_of(pair: tuple, spec_hash: str) -> list[tuple[str, tuple]]:
+        todo, reused = [], []
+        for run_id in by_pair[pair]:
+            spec = unique[run_id]
+            record = None if rerun else finished_record(
+                out_dir, run_id, config_key(spec, spec_hash), (BELIEF_FILE,) if record_belief else ())
+            if record is not None and record.get("code_key") != codes[spec.estimator.class_path]:
+                record = None
+                counts["other_code"] += 1
+            if record is None:
+                todo.append(spec)
+            else:
+                rows[run_id] = row_from_record(record)
+                reused.append(rows[run_id])
+        remove_stale_temporaries(out_dir, [s.run_id for s in todo])
+        if reused:  # runs.csv may be missing or stale even though these run folders are finished
+            update_runs_csv(out_dir, reused)
+        counts["todo"] += len(todo)
+        counts["prepared"] += 1
+        if counts["prepared"] == len(pairs) and report is not None:
+            report(_reuse_line(len(order), len(rows), counts["other_code"], rerun))
+        return [(s.estimator.label, (s, out_dir, cache_dir, record_belief)) for s in todo]
+
+    queue = RunQueue([(sc, sd, cache_dir) for sc, sd in pairs], _prepare, run_one, runs_of,
+                     _worker_count(executor, workers), _measured_costs(out_dir))
+    bar = progress_bar(len(pairs) + len(order), progress,
+                       "episodes recorded or loaded, and runs made or reused", unit="task")
     try:
-        jobs = [(s, out_dir, cache_dir, record_belief) for s in todo]
-        for args, row in imap_calls(run_one, jobs, executor, workers, failure=_failure):
-            rows[args[0].run_id] = row
-            update_runs_csv(out_dir, [row])
-            bar.update(1)
+        for fn, args, result in drain(queue, executor, workers, failure=_failure):
+            if fn is run_one:
+                rows[args[0].run_id] = result
+                made.add(args[0].run_id)
+                update_runs_csv(out_dir, [result])
+                bar.update(1)
+            else:  # an episode, and its runs finished before (none of its runs has run yet)
+                bar.update(1 + sum(r in rows for r in by_pair[(args[0], args[1])]))
     except BaseException as exc:
         # A folder this call made is removed when a run fails (bad input leaves nothing), or
         # when it is interrupted before any run finished; an interrupted one keeps what finished.
@@ -375,9 +279,39 @@ def run_many(
         raise
     finally:
         bar.close()
+    _list_in_request_order(out_dir, [r for r in order if r in made], rows)
     table = load_runs(out_dir)
     table = table.set_index("run_id", drop=False).loc[order].reset_index(drop=True)
     return table
+
+
+def _list_in_request_order(out_dir: Path, made: list[str], rows: dict[str, dict]) -> None:
+    """Rewrite ``runs.csv`` with the runs ``made`` by this call after the others, in request
+    order (they were added as they finished), as if they had run one after another."""
+    if not made:
+        return
+    ids = set(made)
+    with folder_lock(out_dir):
+        kept = [r for r in load_runs(out_dir).to_dict("records") if str(r["run_id"]) not in ids]
+        write_runs_csv(out_dir, kept + [rows[r] for r in made])
+
+
+def _worker_count(executor, workers: int | None) -> int:
+    """The workers :func:`analysis.run.pool.drain` will use (one per core by default)."""
+    return int(workers) if workers is not None else (os.cpu_count() or 1)
+
+
+def _measured_costs(out_dir: Path) -> dict[str, float]:
+    """Mean ms per step of each estimator label over the runs in ``out_dir``'s ``runs.csv``
+    (none when there is none or it cannot be read): the batch's first guess of each cost."""
+    try:
+        table = load_runs(out_dir)
+    except Exception:  # no runs yet, or a file this call will rewrite
+        return {}
+    if not len(table) or "ms_per_step" not in table.columns:
+        return {}
+    costs = table.groupby("estimator")["ms_per_step"].mean()
+    return {str(k): float(v) for k, v in costs.items()}
 
 
 def _reuse_line(total: int, reused: int, other_code: int, rerun: bool) -> str:
@@ -410,7 +344,7 @@ def _failure(fn, args, exc: BaseException) -> ValueError:
     if isinstance(exc, ValueError) and str(exc).startswith("run "):
         return ValueError(" ".join(str(exc).split()))
     if fn is _prepare:
-        return ValueError(f"scenario {args[0]!r} (seed {args[1]}): {_one_line(exc)}")
+        return ValueError(f"scenario {args[0]!r} (seed {args[1]}): {one_line(exc)}")
     if fn is run_one:
-        return ValueError(f"run {args[0].run_id}: {_one_line(exc)}")
-    return ValueError(_one_line(exc))
+        return ValueError(f"run {args[0].run_id}: {one_line(exc)}")
+    return ValueError(one_line(exc))

@@ -230,20 +230,17 @@ def test_a_users_class_name_labels_its_rows(tmp_path, episode_path):
     assert list(load_runs(tmp_path / "out")["estimator"]) == ["seeing"]
 
 
-def test_each_step_is_validated_once_by_the_runner(monkeypatch):
-    import analysis.run.runner as runner
+def test_the_runner_does_not_validate_steps_again(monkeypatch):
+    """A Step is validated once, in its constructor; the runner hands episode steps on as built."""
+    import ratslam2.core.interface as interface
 
-    calls = []
-    original = runner.validate_step
+    def refuse(step):
+        raise AssertionError("validate_step called by the runner")
 
-    def counting(step):
-        calls.append(step.t)
-        return original(step)
-
-    monkeypatch.setattr(runner, "validate_step", counting)
+    monkeypatch.setattr(interface, "validate_step", refuse)
     ep = make_episode(n=9, kidnap_step=None)
-    replay(ODO, ep, 0)
-    assert calls == list(ep.times)
+    poses, _, _ = replay(ODO, ep, 0)
+    assert poses.shape == (9, 3)
 
 
 def test_estimator_gets_the_third_spawned_seed(tmp_path, episode_path, monkeypatch):
