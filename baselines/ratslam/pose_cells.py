@@ -153,13 +153,12 @@ def shift_xy(activity: np.ndarray, sx: np.ndarray, sy: np.ndarray) -> np.ndarray
     ax, ay = sx - fx, sy - fy
     ix = (np.arange(nx)[:, None] - fx.astype(np.int64)[None, :]) % nx  # (nx, nth): source of x
     iy = (np.arange(ny)[:, None] - fy.astype(np.int64)[None, :]) % ny
-    k = np.arange(nth)[None, None, :]
-
-    def take(xi, yi):
-        return activity[xi[:, None, :], yi[None, :, :], k]
-
-    return ((1 - ax) * (1 - ay) * take(ix, iy) + ax * (1 - ay) * take((ix - 1) % nx, iy)
-            + (1 - ax) * ay * take(ix, (iy - 1) % ny) + ax * ay * take((ix - 1) % nx, (iy - 1) % ny))
+    flat = (ix[:, None, :] * ny + iy[None, :, :]) * nth + np.arange(nth)[None, None, :]
+    whole = np.take(activity.ravel(), flat)  # each layer moved by its whole shift
+    # one cell further along x, along y, along both: the same layers rolled by one cell
+    on_x = np.roll(whole, 1, axis=0)
+    return ((1 - ax) * (1 - ay) * whole + ax * (1 - ay) * on_x
+            + (1 - ax) * ay * np.roll(whole, 1, axis=1) + ax * ay * np.roll(on_x, 1, axis=1))
 
 
 def shift_theta(activity: np.ndarray, s: float) -> np.ndarray:
