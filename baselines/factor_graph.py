@@ -167,28 +167,33 @@ def pose_from_landmarks(landmarks, measurements, guess, iterations: int = 10) ->
     """
     m = np.asarray(landmarks, dtype=float)
     z = np.asarray(measurements, dtype=float)
-    best, best_cost = None, np.inf
     # With one reading the pose is not determined; try headings around the circle and keep the
-    # best fit, so a guess that is pi off cannot trap the search.
-    for th0 in wrap_angle(float(guess[2]) + np.linspace(0, 2 * np.pi, 8, endpoint=False)):
-        a = th0 + z[0, 1]
-        x = np.array([m[0, 0] - z[0, 0] * np.cos(a), m[0, 1] - z[0, 0] * np.sin(a), th0])
-        for _ in range(iterations):
-            zhat = observation_model(x, m)
-            r = np.column_stack([z[:, 0] - zhat[:, 0], angle_diff(z[:, 1], zhat[:, 1])]).reshape(-1)
-            d = m - x[:2]
-            q = np.sum(d * d, axis=1)
-            rr = np.sqrt(q)
-            J = np.zeros((2 * len(m), 3))
-            J[0::2, 0], J[0::2, 1] = -d[:, 0] / rr, -d[:, 1] / rr
-            J[1::2, 0], J[1::2, 1], J[1::2, 2] = d[:, 1] / q, -d[:, 0] / q, -1.0
-            dx = np.linalg.lstsq(J, r, rcond=None)[0]
-            x = x + dx
-            x[2] = wrap_angle(x[2])
-        zhat = observation_model(x, m)
-        cost = float(np.sum((z[:, 0] - zhat[:, 0]) ** 2 + angle_diff(z[:, 1], zhat[:, 1]) ** 2))
+    # best fit, so a guess that is pi off cannot trap the search. The starts are iterated side
+    # by side (one Gauss-Newton step of each per pass; each its own least-squares solve).
+    th0 = wrap_angle(float(guess[2]) + np.linspace(0, 2 * np.pi, 8, endpoint=False))
+    a = th0 + z[0, 1]
+    x = np.column_stack([m[0, 0] - z[0, 0] * np.cos(a), m[0, 1] - z[0, 0] * np.sin(a), th0])
+    n, k = len(x), len(m)
+    r = np.empty((n, 2 * k))
+    J = np.zeros((n, 2 * k, 3))
+    J[:, 1::2, 2] = -1.0
+    for _ in range(iterations):
+        zhat = observation_model(x[:, None, :], m)  # (starts, readings, 2)
+        r[:, 0::2] = z[:, 0] - zhat[..., 0]
+        r[:, 1::2] = angle_diff(z[:, 1], zhat[..., 1])
+        d = m - x[:, None, :2]
+        q = np.sum(d * d, axis=2)
+        rr = np.sqrt(q)
+        J[:, 0::2, 0], J[:, 0::2, 1] = -d[..., 0] / rr, -d[..., 1] / rr
+        J[:, 1::2, 0], J[:, 1::2, 1] = d[..., 1] / q, -d[..., 0] / q
+        x = x + np.stack([np.linalg.lstsq(J[i], r[i], rcond=None)[0] for i in range(n)])
+        x[:, 2] = wrap_angle(x[:, 2])
+    zhat = observation_model(x[:, None, :], m)
+    costs = np.sum((z[:, 0] - zhat[..., 0]) ** 2 + angle_diff(z[:, 1], zhat[..., 1]) ** 2, axis=1)
+    best, best_cost = None, np.inf
+    for pose, cost in zip(x, costs):
         if cost < best_cost:
-            best, best_cost = x, cost
+            best, best_cost = pose, float(cost)
     return best
 
 
