@@ -5,8 +5,9 @@
   steps; quick mode ``square-loop``), its ms per step in five consecutive windows of the run
   (wall time of ``step``, what ``runs.csv`` reports) and the whole replay's CPU time per step
   (``time.process_time``: the runner's own work included, and less sensitive to a busy machine
-  than the wall time), and how the last window compares with the first (cost growth with the
-  length of the episode).
+  than the wall time), the wall time spent outside ``step`` (building and resetting the
+  estimator, and the runner's own work on each step), and how the last window compares with the
+  first (cost growth with the length of the episode).
 - ``place-recognition``: the camera place recognizer of ``visual-graph`` alone
   (:class:`baselines.place_recognition.PlaceRecognizer`, describing each view and comparing it
   with every stored one), ms per view (CPU time) in the same windows, BLAS on one thread as in
@@ -55,9 +56,9 @@ def run_replay_growth(quick: bool) -> list[BenchResult]:
                                 1e3 * float(np.median(durations)), "ms", note))
         rows.append(BenchResult("replay-growth", f"{label}: CPU ms/step (whole replay)",
                                 1e3 * cpu / len(episode), "ms", "runner's work included"))
-        rows.append(BenchResult("replay-growth", f"{label}: runner's own ms/step (wall)",
+        rows.append(BenchResult("replay-growth", f"{label}: ms/step outside step (wall)",
                                 1e3 * (wall - float(durations.sum())) / len(episode), "ms",
-                                "replay's wall time less the steps'"))
+                                "build, reset and the runner's own work"))
         for i, value in enumerate(windows):
             rows.append(BenchResult("replay-growth", f"{label}: window {i + 1}/{WINDOWS} ms/step",
                                     value, "ms"))
@@ -93,7 +94,7 @@ def run_place_recognition(quick: bool) -> list[BenchResult]:
 
 BENCHMARKS = (
     Benchmark("replay-growth", "ms/step of the slowest estimators in windows of a long run, "
-              "and the runner's own cost", run_replay_growth),
+              "and the time outside step", run_replay_growth),
     Benchmark("place-recognition", "the camera place recognizer's ms per view in windows of a "
               "long run (descriptor and comparison with every stored view)", run_place_recognition),
 )
