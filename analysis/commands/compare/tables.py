@@ -102,14 +102,14 @@ def format_tables(table: pd.DataFrame, scenarios: list[str] | None = None, estim
 
     summary = group_summary(table, estimators)
     scenarios = list(dict.fromkeys(scenarios or table["scenario"]))
-    cells, _ = display_table(summary)
     blocks = []
-    for group in dict.fromkeys(cells["Group"]):
-        in_group = cells["Group"] == group
-        floor = summary.loc[in_group & summary["floor"].to_numpy(dtype=bool), "estimator"]
+    for group in dict.fromkeys(summary["group"].astype(str)):
+        rows = summary[summary["group"].astype(str) == group]
+        cells, _ = display_table(rows.drop(columns="group"), group)  # the group's own columns
+        floor = rows.loc[rows["floor"].to_numpy(dtype=bool), "estimator"]
         texts = []
         for scenario in scenarios:
-            block = cells[in_group & (cells["Scenario"] == scenario)].drop(columns=["Group", "Scenario"])
+            block = cells[cells["Scenario"] == scenario].drop(columns=["Scenario"])
             if not block.empty:
                 texts.append(f"{scenario}\n{block.to_string(index=False)}")
         if texts:
