@@ -17,14 +17,14 @@ import numpy as np
 from analysis.benchmarks import Benchmark, BenchResult
 from analysis.run.threads import single_blas_thread
 from ratslam2.model.grid import GridModules
-from ratslam2.model.scaffold import (
+from ratslam2.model.grid_scaffold import (
     ScaffoldConfig,
     dense_pinv_w_gh,
     init_w_hg,
     pinv_from_statistics,
-    recall,
     scaffold_statistics,
 )
+from ratslam2.model.scaffold_recall import recall
 
 __all__ = ["BENCHMARKS", "run_build"]
 

@@ -9,7 +9,7 @@ import os
 import numpy as np
 
 from ratslam2.model.grid import parse_modules
-from ratslam2.model.scaffold import Scaffold, ScaffoldConfig
+from ratslam2.model.grid_scaffold import Scaffold, ScaffoldConfig
 
 
 def register(sub: argparse._SubParsersAction) -> None:

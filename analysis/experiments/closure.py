@@ -4,13 +4,13 @@
 :mod:`ratslam2.core.experience_map` with *perfect* place recognition: every ``spacing`` steps the robot
 closes a loop to the oldest node made more than ``wake`` steps ago whose *true* pose is within
 ``radius`` m and ``heading`` rad of its own, and otherwise makes a node. The map, the drift model,
-the solve and the bookkeeping of the robot's place on the map (:class:`ratslam2.model.tracking.MapTracker`)
+the solve and the bookkeeping of the robot's place on the map (:class:`ratslam2.model.map_tracker.MapTracker`)
 are those of the ``ratslam2`` estimator; only recognition is replaced by the truth. Its
 ATE bounds from below what any estimator that learns places from its own odometry can reach, and
 it is set beside dead reckoning and the ``ratslam2`` preset itself.
 
 A kidnap is handled as a perfect recogniser would: where the node it recognises lies farther from
-the map pose than a closure bridges (the preset's rule: :func:`ratslam2.model.relocalise.contradiction`
+the map pose than a closure bridges (the preset's rule: :meth:`ratslam2.model.sections.ContradictionConfig.contradiction`
 of the node's pose less the map pose, in units of ``relocalisation.distance`` and
 ``relocalisation.heading``, above ``experience_map.closure_contradiction``), it *relocalises*:
 it arrives at the node with the node's covariance and adds no link. Each row's kidnaps are scored
@@ -46,7 +46,7 @@ def oracle_closures(episode, config, *, relocalisation=None, relocalise: str = "
     recognised, ``relocalise`` (one of :data:`RELOCALISE`) says whether the robot relocalises
     to it (arrives, no link) instead of closing a loop: ``"rule"``, where the node is farther
     from the map pose than a closure bridges by ``relocalisation`` (a
-    :class:`ratslam2.model.slam_config.RelocalisationConfig`; see the module docstring); ``"kidnaps"``,
+    :class:`ratslam2.model.sections.ContradictionConfig`; see the module docstring); ``"kidnaps"``,
     at the first recognition after each of the episode's kidnaps (a perfect kidnap detector:
     nothing changes on a world without kidnaps); ``"off"``, never. Without ``relocalisation``
     the rule never fires.
@@ -59,8 +59,7 @@ def oracle_closures(episode, config, *, relocalisation=None, relocalise: str = "
                          f"got {relocalise!r}")
     from ratslam2.core.angles import wrap_angle
     from ratslam2.core.experience_map import ExperienceMap
-    from ratslam2.model.relocalise import contradiction
-    from ratslam2.model.tracking import MapTracker
+    from ratslam2.model.map_tracker import MapTracker
 
     truth = np.asarray(episode.truth, dtype=float)
     n = len(episode)
@@ -89,7 +88,7 @@ def oracle_closures(episode, config, *, relocalisation=None, relocalise: str = "
             if hit is not None and relocalise == "rule" and relocalisation is not None:
                 offset = track.map.poses[hit] - track.pose()
                 offset[2] = wrap_angle(offset[2])
-                far = (contradiction(offset, relocalisation.distance, relocalisation.heading)
+                far = (relocalisation.contradiction(offset)
                        > config.closure_contradiction)  # farther than a closure bridges
             if far:  # a kidnap detected: arrive at the node, no link
                 track.arrive(hit)

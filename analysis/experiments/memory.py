@@ -1,7 +1,7 @@
 """Hippocampal-sensory memory experiments: the report's figures 6-12 (sections 3.3-3.4).
 
 Protocol, per run (10 by default): build a scaffold with Table 2's hyperparameters
-(``ratslam2.model.scaffold``, a fresh random ``W_hg`` each run); draw ``n_max`` distinct places (grid
+(``ratslam2.model.grid_scaffold``, a fresh random ``W_hg`` each run); draw ``n_max`` distinct places (grid
 fixed points, without replacement) and ``n_max`` distinct images from the whitened pool; learn the
 pairs ``(s_i, h_i)`` one by one; after ``n`` pairs, for ``n`` on a log-spaced schedule (which
 always includes ``N_h``), measure with ``s_hat_i = recall_s(h_i)``:
@@ -90,7 +90,7 @@ def log_schedule(n_max: int, points: int = 40, extra=()) -> tuple[int, ...]:
 
 def h_mean_closed_form(scaffold) -> float:
     """h-bar of ERRATA 4 for a built scaffold (:func:`ratslam2.model.memory.hippocampal_mean`)."""
-    from ratslam2.model.scaffold import mu_mean
+    from ratslam2.model.scaffold_threshold import mu_mean
 
     cfg = scaffold.config
     m = scaffold.modules.n_modules
@@ -137,7 +137,7 @@ def memory_curves(
         Whitened sensory vectors to draw from (``n_images >= n_max``).
     learners : mapping label -> MemoryConfig
         Centred kinds get their ``h_mean`` per run (``h_mean_source``).
-    scaffold_config : ratslam2.model.scaffold.ScaffoldConfig
+    scaffold_config : ratslam2.model.grid_scaffold.ScaffoldConfig
     n_max : int
         Pairs learned per run (<= the scaffold's number of fixed points).
     schedule : iterable of int
@@ -165,7 +165,7 @@ def memory_curves(
 def _curves(rows, pool, s_mean, learners, scaffold_config, n_max, schedule, runs, seed,
             h_mean_source, progress):
     from ratslam2.core.seeds import split_run_seed
-    from ratslam2.model.scaffold import Scaffold
+    from ratslam2.model.grid_scaffold import Scaffold
 
     for r, child in enumerate(np.random.SeedSequence(seed).spawn(runs)):
         streams = split_run_seed(child)
@@ -270,7 +270,7 @@ def _options(args: ExperimentArgs) -> dict:
 
 def _prepare(args: ExperimentArgs):
     from analysis.experiments.datasets import load_sensory, whiten
-    from ratslam2.model.scaffold import ScaffoldConfig
+    from ratslam2.model.grid_scaffold import ScaffoldConfig
 
     opts = _options(args)
     n_h = int(opts.get("n_h", 50 if args.quick else 400))

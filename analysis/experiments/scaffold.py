@@ -1,7 +1,7 @@
 """Scaffold experiments: the report's figures 1-5 (sections 3.1-3.2).
 
 Protocol of one point (one configuration, init, ``W_gh`` rule, number of patterns ``n``, ``N_h``
-and run): draw a scaffold (:class:`ratslam2.model.scaffold.Scaffold`), learn ``W_gh`` over ``n``
+and run): draw a scaffold (:class:`ratslam2.model.grid_scaffold.Scaffold`), learn ``W_gh`` over ``n``
 patterns drawn without replacement from all ``N_patts`` grid codes (all of them when
 ``n = N_patts``), and run one recall ``g -> h -> W_gh h -> denoise -> h'`` for each learned
 pattern. Recorded (columns of the CSV):
@@ -74,7 +74,7 @@ from scipy import stats
 from analysis.experiments import Experiment, ExperimentArgs
 from analysis.run.io import atomic_write_text, save_figure
 from ratslam2.model.grid import GridModules
-from ratslam2.model.scaffold import Scaffold, ScaffoldConfig
+from ratslam2.model.grid_scaffold import Scaffold, ScaffoldConfig
 
 __all__ = [
     "EXPERIMENTS", "sweep", "run_init", "run_shape", "run_modules", "plot_shape", "plot_modules",

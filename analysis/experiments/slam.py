@@ -39,11 +39,15 @@ GRID_FILE = Path(__file__).resolve().parent.parent / "sweeps" / "report-grid.tom
 
 
 def _columns(cfg) -> dict:
-    smoothing = cfg.belief.smoothing
+    from ratslam2.model.loop_configs import GridLoopConfig
+
+    grid_loop = isinstance(cfg, GridLoopConfig)  # the map loop neither smooths nor merges
+    smoothing = cfg.belief.smoothing if grid_loop else "none"
     parameter = {"softmax": cfg.belief.temperature, "polynomial": cfg.belief.exponent}.get(smoothing, np.nan)
-    return {"smoothing": smoothing, "parameter": float(parameter), "merge": cfg.policy.merge,
+    return {"smoothing": smoothing, "parameter": float(parameter),
+            "merge": cfg.policy.merge if grid_loop else "none",
             "store": cfg.policy.store, "psi": cfg.scaffold.psi, "store_policy": cfg.policy.store_policy,
-            "relocalisation": cfg.relocalisation.enabled, "experience_map": cfg.experience_map.enabled}
+            "relocalisation": cfg.relocalisation.enabled, "experience_map": not grid_loop}
 
 
 def _reference(cols: dict) -> bool:
@@ -54,8 +58,8 @@ def _reference(cols: dict) -> bool:
 def grid(quick: bool = False):
     """``(label, columns, config)`` for every configuration of the experiment."""
     from analysis.run.sweep import load_grid
+    from ratslam2.model.sections import ContradictionConfig
     from ratslam2.model.slam import RatSLAM2
-    from ratslam2.model.slam_config import RelocalisationConfig
 
     out = []
     for spec in load_grid(GRID_FILE).estimators:
@@ -66,7 +70,7 @@ def grid(quick: bool = False):
         out.append((spec.label, cols, cfg))
     ours = RatSLAM2.presets["default"]
     for label, cfg in (("ratslam2 preset", ours),
-                       ("ratslam2 preset, no relocalisation", replace(ours, relocalisation=RelocalisationConfig()))):
+                       ("ratslam2 preset, no relocalisation", replace(ours, relocalisation=ContradictionConfig()))):
         out.append((label, _columns(cfg), cfg))
     return out
 
@@ -82,6 +86,7 @@ def _mass_at_truth(est, truth_xy) -> float:
 def _replay(config, episode, seed: int):
     from analysis.evaluate import metrics
     from ratslam2.core.seeds import split_run_seed
+    from ratslam2.model.loop_configs import GridLoopConfig
     from ratslam2.model.slam import RatSLAM2
 
     est = RatSLAM2(config)
@@ -91,7 +96,7 @@ def _replay(config, episode, seed: int):
     mass = np.empty(n)
     rel = np.empty(n)
     fam = np.full(n, np.nan)
-    grid_loop = not config.experience_map.enabled  # only the grid loop reads out a familiarity
+    grid_loop = isinstance(config, GridLoopConfig)  # only the grid loop reads out a familiarity
     for i in range(n):
         e = est.step(episode.step(i))
         poses[i] = e.pose.as_array()

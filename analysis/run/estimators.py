@@ -63,7 +63,7 @@ BUILTIN: dict[str, str] = {
     "ekf-ranges": "baselines.range_ekf:RangeEKF",
     "mcl-ranges": "baselines.range_mcl:RangeMCL",
     "range-graph": "baselines.range_graph:RangeGraph",
-    "ratslam2-ranges": "ratslam2.model.range_senses:RangeRatSLAM2",
+    "ratslam2-ranges": "ratslam2.model.range_slam:RangeRatSLAM2",
 }
 
 #: What ``ratslam2 compare`` runs when no ``--estimators`` are given (on a scenario with the
@@ -230,6 +230,10 @@ class EstimatorSpec:
         base = presets.get(self.preset or "default", None)
         if base is None:
             base = config_class()
+        config_class = type(base)  # a preset may be of a subclass (RatSLAM 2.0's loops)
+        check_keys = getattr(config_class, "check_keys", None)
+        if check_keys is not None:  # a key the class knows moved, or does nothing in it
+            check_keys(self.params, path="params")
         return from_mapping(config_class, self.params, base=base, path="params")
 
     def build(self) -> Estimator:

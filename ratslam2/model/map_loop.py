@@ -1,12 +1,16 @@
-"""The experience-map loop (ours; ``experience_map.enabled``): recognise, close the loop,
-relocalise between competing hypotheses, store.
+"""The experience-map loop (ours; the ``default`` preset): recognise, close the loop, relocalise
+between competing hypotheses, store. One estimator with its own state.
 
 Every stored view is a node of a pose graph (:mod:`ratslam2.core.experience_map`), linked to the previous
 node by the odometry between them; the estimate is the current node's pose composed with the
-odometry since (:class:`ratslam2.model.tracking.MapTracker`). The grid modules path-integrate the same
-odometry; with the map their belief is never spread (no smoothing acts on a point), so the loop
-keeps it as its position in cells (``RunState.cells``, the labels' frame) and forms the module
-states only where they are used: to label a stored view, and for read-outs. One step:
+odometry since (:class:`ratslam2.model.map_tracker.MapTracker`, part of the loop's state). The
+grid modules path-integrate the same odometry; with the map their belief is never spread (no
+smoothing acts on a point), so the loop keeps it as its position in cells
+(:attr:`MapLoopState.cells`, the labels' frame, :class:`ratslam2.model.grid_frame.GridFrame`)
+and forms the module states only where they are used: to label a stored view, and for
+read-outs. With a panoramic camera the map compares views at their best circular column shift
+(a change of heading rolls the columns); the memory's recall is unchanged. The estimate is the
+map pose, its covariance the drift accumulated since the last closure. One step:
 
 *Recognition near the belief.* The nodes made before the robot's wake that the drift model
 allows (squared Mahalanobis distance ``nu^T (P + P_node + R)^-1 nu <= gate`` of the node's pose
@@ -21,7 +25,7 @@ belief is contradicted.
 *Recall, only when the belief explains nothing.* The hippocampal-sensory memory recalls a grid
 code for the view (Algorithm 3); the ``proposals`` nodes whose labels it supports most
 (:meth:`ratslam2.core.experience_map.ExperienceMap.recalled_nodes`) are compared with it, and the best, if
-it matches, is a candidate place (:mod:`ratslam2.model.hypotheses`): local recognition found no match
+it matches, is a candidate place (:mod:`ratslam2.model.kidnap_hypotheses`): local recognition found no match
 among the nodes the gate *and* the heading window allow, so a recalled node inside the gate but
 beyond the heading window (a belief whose heading is uncertain) is a candidate too. Every
 candidate is tested on the view; the robot relocalises (a kidnap detected) only when one
@@ -34,21 +38,61 @@ moved ``policy.limits`` cells since the last store, never while the belief is in
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
 from ratslam2.core.angles import wrap_angle
-from ratslam2.core.se2 import between, compose
-from ratslam2.model.hypotheses import near_nodes
-from ratslam2.model.relocalise import contradiction as contradiction_of
-from ratslam2.model.run_state import PendingClosure, RunState
-from ratslam2.model.tracking import squared_mahalanobis
+from ratslam2.core.experience_map import ExperienceMap
+from ratslam2.core.interface import Pose2, Sensor, Step
+from ratslam2.core.readouts import GaussianBelief
+from ratslam2.core.se2 import between
+from ratslam2.core.setup import SensorSetup
+from ratslam2.model.grid_frame import GridFrame
+from ratslam2.model.kidnap_hypotheses import Hypotheses, near_nodes
+from ratslam2.model.loop_configs import MapLoopConfig
+from ratslam2.model.map_tracker import MapTracker, squared_mahalanobis
+from ratslam2.model.presets import OURS
+from ratslam2.model.recall import Recall
+from ratslam2.model.sense import Sense
+from ratslam2.model.slam import LoopStep, RatSLAM2
 
-__all__ = ["MapStep", "map_update"]
+__all__ = ["MapLoopSLAM", "MapLoopState", "PendingClosure", "map_update"]
 
 
-class MapStep:
-    """What one step of the loop did (the estimator's ``info``)."""
+@dataclass(frozen=True)
+class PendingClosure:
+    """A loop closure waiting for the peak of its view match."""
+
+    node: int  #: the recognised node
+    match: float  #: its view similarity when recognised
+    delta: np.ndarray  #: the odometry since the current node then (its frame)
+    path: float  #: metres of it
+    turn: float  #: radians of it
+    var: np.ndarray  #: its variances (m^2, rad^2; :attr:`ratslam2.model.map_tracker.MapTracker.var`)
+
+
+@dataclass
+class MapLoopState:
+    """One map-loop run's parts and step-to-step variables (made by :meth:`MapLoopSLAM.reset`)."""
+
+    frame: GridFrame  #: metres <-> cells of the grid
+    recall: Recall | None  #: the memory (None without a sense)
+    sense: Sense | None  #: where the views come from (None: the robot has no such sensor)
+    tracker: MapTracker  #: the experience map and the robot's place on it
+    hypotheses: Hypotheses  #: the competing places
+    #: the grid's position (continuous cells per axis, the labels' frame), the point its module
+    #: states would concentrate on
+    cells: np.ndarray
+    pose: Pose2  #: the map pose
+    t: int = 0  #: steps taken
+    last_store: np.ndarray | None = None  #: the grid's position at the last store
+    pending: PendingClosure | None = None
+    n_relocalisations: int = 0
+
+
+class _Done:
+    """What one step of the loop did."""
 
     __slots__ = ("closure", "reset", "relocalised", "contradiction", "view_match", "stored")
 
@@ -57,34 +101,98 @@ class MapStep:
         self.view_match = self.stored = 0.0
 
 
-def _arrive(run: RunState, node: int, delta: np.ndarray | None = None) -> None:
-    """Put the robot at ``node`` (then ``delta`` on, in its frame) and the grid at its label."""
-    tr = run.tracker
-    tr.arrive(node)
-    tr.cov = tr.map.covs[node].copy()  # as uncertain as the robot was there
-    run.cells = tr.map.labels[node].astype(float).copy()
-    if delta is not None and np.any(delta):
-        tr.delta = np.asarray(delta, dtype=float).copy()
-        run.cells = run.shift_cells(run.cells, delta)
+class MapLoopSLAM(RatSLAM2):
+    """The experience-map loop (module docstring); :class:`ratslam2.model.slam.RatSLAM2` builds it
+    for a :class:`~ratslam2.model.loop_configs.MapLoopConfig`."""
+
+    config_class = MapLoopConfig
+    uses = frozenset({Sensor.ODOMETRY, Sensor.CAMERA})
+    presets = {"default": OURS}
+
+    def reset(self, initial_pose: Pose2, seed, setup: SensorSetup) -> None:
+        cfg = self.config
+        mc = cfg.experience_map
+        frame, sense, recall = self._parts(seed, setup, lambda modules: GridFrame(modules, setup.bounds, cfg.belief))
+        columns = None if sense is None else sense.columns  # views that roll with the heading
+        map_ = ExperienceMap(mc, cfg.senses.size, keep_views=True, columns=columns)
+        noise = setup.odometry_noise if mc.drift_from_setup else None
+        self._run = MapLoopState(
+            frame=frame, recall=recall, sense=sense,
+            tracker=MapTracker(map_, initial_pose.as_array(), noise=noise),
+            hypotheses=Hypotheses(cfg.hypotheses, mc.view_match),
+            cells=frame.cells(initial_pose.as_array()), pose=initial_pose)
+
+    def advance(self, step: Step) -> LoopStep:
+        run: MapLoopState = self._require("step")
+        odo = step.odometry
+        o = odo.as_array()
+        run.tracker.propagate(o, self.config.experience_map)
+        run.tracker.advance(o)
+        run.cells = run.frame.shift_cells(run.cells, o)
+        done = map_update(self.config, run, self._view(run, step), odo)
+        run.t += 1
+        m = run.tracker.pose()
+        run.pose = Pose2(m[0], m[1], m[2])
+        return LoopStep(
+            run.pose, run.tracker.cov.copy(), run.recall.n_memories if run.recall else 0,
+            stored=done.stored, reset=done.reset, relocalised=done.relocalised,
+            contradiction=done.contradiction, loop_closure=done.closure, view_match=done.view_match,
+            extra={"candidates": float(len(run.hypotheses.candidates))})
+
+    # -- read-outs for plots and tests -----------------------------------------------------------
+    @property
+    def map(self) -> ExperienceMap:
+        """The run's experience map."""
+        return self._require("map").tracker.map
+
+    def module_states(self) -> list[np.ndarray]:
+        """The module states formed at the grid's position, each (lambda_x, lambda_y, lambda_theta)."""
+        run = self._require("module_states")
+        return run.frame.place(run.cells)
+
+    def belief_xy(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The x-y belief of the module states at the grid's position over the coded range
+        (:meth:`ratslam2.model.grid_frame.GridFrame.belief_xy`)."""
+        run = self._require("belief_xy")
+        return run.frame.belief_xy(run.frame.place(run.cells))
+
+    def belief(self) -> GaussianBelief:
+        """The map pose and the covariance of the drift since the last closure (the grid is a
+        point here)."""
+        run = self._require("belief")
+        return GaussianBelief(run.tracker.pose()[:2], run.tracker.cov[:2, :2].copy())
+
+
+def _label(run: MapLoopState, node: int) -> np.ndarray:
+    """The grid position (cells) of ``node``'s label."""
+    return run.tracker.map.labels[node].astype(float).copy()
+
+
+def _relocate(run: MapLoopState, node: int, delta: np.ndarray) -> None:
+    """Put the robot at ``node`` then ``delta`` on (its frame), and the grid with it."""
+    run.tracker.relocate(node, delta)
+    run.cells = _label(run, node)
+    if np.any(delta):
+        run.cells = run.frame.shift_cells(run.cells, delta)
     run.pending = None
 
 
-def _close(run: RunState, pending: PendingClosure) -> None:
-    """Close the loop to a node recognised some steps ago (``pending``, as of then)."""
-    tr = run.tracker
-    since = between(pending.delta, tr.delta)  # the motion since then, in the frame of then
-    path_since, turn_since = tr.path - pending.path, tr.turn - pending.turn
-    var_since = tr.var - pending.var
-    heading = tr.close(pending.node, pending.delta, pending.path, pending.turn, pending.var)
-    _arrive(run, pending.node)
-    # the robot was at the node's place then; its heading is the chain's (a label's heading is a
-    # 9 degree cell, and views recognise a place over a range of headings)
-    tr.delta = compose(tr.heading_offset(pending.node, heading), since)
-    run.cells = run.shift_cells(run.cells, tr.delta)
-    tr.path, tr.turn, tr.var = path_since, turn_since, var_since
+def _store(run: MapLoopState, s: np.ndarray) -> None:
+    """Store the view ``s`` at the grid's position (Algorithm 5) and make it a node linked to the
+    last one by the odometry since."""
+    states = run.frame.place(run.cells)
+    run.recall.store(states, s)
+    run.tracker.new_node(run.frame.label(states), run.t, s)
+    run.last_store = run.cells.copy()
 
 
-def _gated(run: RunState, mc, usable: np.ndarray, heading_window: float) -> tuple[np.ndarray, np.ndarray]:
+def _moved_since_store(run: MapLoopState, limits) -> bool:
+    """Whether the grid's position is farther than ``limits`` (cells per axis) from the last store."""
+    return run.last_store is None or bool(np.any(
+        np.abs(run.frame.wrapped(run.cells, run.last_store)) > np.asarray(limits)))
+
+
+def _gated(run: MapLoopState, mc, usable: np.ndarray, heading_window: float) -> tuple[np.ndarray, np.ndarray]:
     """The usable nodes the drift model allows from the map pose (and within the heading
     window), with their innovations (node pose less map pose)."""
     tr, m = run.tracker, run.tracker.map
@@ -105,14 +213,13 @@ def _gated(run: RunState, mc, usable: np.ndarray, heading_window: float) -> tupl
     return idx[ok], nu[idx[ok]]
 
 
-def map_update(config, run: RunState, s: np.ndarray | None, odometry) -> MapStep:
-    """One step of the experience-map loop, after the tracker and ``run.cells`` have moved by
-    ``odometry`` (:class:`ratslam2.core.interface.Odometry`); ``s`` is the view's sensory vector or
-    None."""
+def map_update(config: MapLoopConfig, run: MapLoopState, s: np.ndarray | None, odometry) -> _Done:
+    """One step of the loop, after the tracker and ``run.cells`` have moved by ``odometry``
+    (:class:`ratslam2.core.interface.Odometry`); ``s`` is the view's sensory vector or None."""
     mc, hc, rc, pc = config.experience_map, config.hypotheses, config.relocalisation, config.policy
     tr, hyp = run.tracker, run.hypotheses
     m = tr.map
-    out = MapStep()
+    out = _Done()
     hyp.move(odometry.as_array())
     closing = None
     node = None
@@ -126,7 +233,7 @@ def map_update(config, run: RunState, s: np.ndarray | None, odometry) -> MapStep
         far = False
         if explained:
             k = int(np.flatnonzero(local == node)[0])
-            out.contradiction = contradiction_of(nu[k], rc.distance, rc.heading)
+            out.contradiction = rc.contradiction(nu[k])
             far = out.contradiction > mc.closure_contradiction
             if not far and node != tr.node and tr.node is not None:
                 closing = node
@@ -155,7 +262,7 @@ def map_update(config, run: RunState, s: np.ndarray | None, odometry) -> MapStep
                 if chosen is not None:
                     there = m.poses[chosen.node]
                     kidnap = not gated(there)  # no drift the model allows explains the reset
-                    _arrive(run, chosen.node, between(there, chosen.pose))
+                    _relocate(run, chosen.node, between(there, chosen.pose))
                     hyp.clear()
                     out.reset = 1.0
                     out.relocalised = float(kidnap)
@@ -167,19 +274,20 @@ def map_update(config, run: RunState, s: np.ndarray | None, odometry) -> MapStep
     if pending is not None and closing == pending.node and match > pending.match:
         pending = None  # still rising: replaced below
     elif pending is not None and not out.reset:
-        _close(run, pending)
+        tr.close_to(pending.node, pending.delta, pending.path, pending.turn, pending.var)
+        run.cells = run.frame.shift_cells(_label(run, pending.node), tr.delta)
         out.closure = 1.0
     run.pending = None
     if closing is not None and closing != tr.node and not out.reset:
         run.pending = PendingClosure(closing, match, tr.delta.copy(), tr.path, tr.turn, tr.var.copy())
     if s is not None and node is None and not hyp.doubt and not out.reset:
-        if pc.store_policy == "always" or run.moved_since_store(run.cells, pc.limits):
-            run.store(s)
+        if pc.store_policy == "always" or _moved_since_store(run, pc.limits):
+            _store(run, s)
             out.stored = 1.0
     return out
 
 
-def _m2(run: RunState, mc, pose: np.ndarray, node: int | None = None) -> float:
+def _m2(run: MapLoopState, mc, pose: np.ndarray, node: int | None = None) -> float:
     """Squared Mahalanobis distance of ``pose`` from the map pose (with ``node``'s covariance)."""
     tr = run.tracker
     nu = np.asarray(pose, dtype=float) - tr.pose()
@@ -189,7 +297,7 @@ def _m2(run: RunState, mc, pose: np.ndarray, node: int | None = None) -> float:
     return float(squared_mahalanobis(nu[None], cov[None])[0])
 
 
-def _propose(config, run: RunState, s: np.ndarray, usable: np.ndarray, mean) -> None:
+def _propose(config: MapLoopConfig, run: MapLoopState, s: np.ndarray, usable: np.ndarray, mean) -> None:
     """Recall where the view was stored (Algorithm 3) and propose the best-matching recalled node
     as a candidate place (called when no node near the belief matches)."""
     mc = config.experience_map
@@ -200,10 +308,10 @@ def _propose(config, run: RunState, s: np.ndarray, usable: np.ndarray, mean) -> 
         cand = np.flatnonzero(usable)
     else:  # the recalled code is needed only at the cells of those nodes' labels
         modules = run.recall.scaffold.modules
-        cells = np.unique(m.label_rows(m.made_before(run.t - wake), run.belief.sizes, modules.offsets))
+        cells = np.unique(m.label_rows(m.made_before(run.t - wake), run.frame.sizes, modules.offsets))
         g = np.zeros(modules.n_g)
         g[cells] = run.recall.grid_at(s, cells)
-        cand = m.recalled_nodes(modules.split(g), run.belief.sizes, run.t - wake, mc.proposals)
+        cand = m.recalled_nodes(modules.split(g), run.frame.sizes, run.t - wake, mc.proposals)
     node, match = m.best_view(cand, s, mean=mean)
     if node is not None and match >= mc.view_match:
         run.hypotheses.propose(m.poses[node], node)

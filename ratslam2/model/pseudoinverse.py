@@ -3,7 +3,7 @@
 Section 2.6 of the report. The two kinds of :class:`ratslam2.model.memory.MemoryConfig` that learn
 the least-squares minimum-norm maps, :math:`W_{hs} = H S^+` and :math:`W_{sh} = S H^+`, rather
 than summing Hebbian outer products. They share the interface, validation and batched recall of
-every learner (:class:`ratslam2.model.memory.Learner`) and are built by
+every learner (:class:`ratslam2.model.learner_base.Learner`) and are built by
 :func:`ratslam2.model.memory.make_learner`; the kernels :func:`pinv_weights` (the SVD solve) and
 :func:`greville_update` (one step of the recursion) are pure functions of arrays.
 
@@ -38,7 +38,7 @@ import math
 import numpy as np
 from scipy.linalg import blas as _blas
 
-from ratslam2.model.memory import MemoryConfig, _LearnerBase
+from ratslam2.model.learner_base import LearnerBase
 
 __all__ = [
     "AnalyticPinvLearner",
@@ -155,10 +155,10 @@ def pinv_weights(inputs, outputs, rcond=None):
 # --------------------------------------------------------------------------------------------
 
 
-class AnalyticPinvLearner(_LearnerBase):
+class AnalyticPinvLearner(LearnerBase):
     """``analytic-pinv``: W_hs = H S^+, W_sh = S H^+ over the pairs seen so far (lazy SVD)."""
 
-    def __init__(self, config: MemoryConfig, n_s: int, n_h: int, fixed_points=None):
+    def __init__(self, config, n_s: int, n_h: int, fixed_points=None):
         super().__init__(config, n_s, n_h)
         self._s = np.zeros((self.n_s, 16), dtype=self.dtype)
         self._h = np.zeros((self.n_h, 16), dtype=self.dtype)
@@ -225,7 +225,7 @@ class AnalyticPinvLearner(_LearnerBase):
         return super().weights_sh
 
 
-class IterativePinvLearner(_LearnerBase):
+class IterativePinvLearner(LearnerBase):
     """``iterative-pinv``: Greville/OPIUM (Algorithm 1, or Algorithm 4 with ``forgetting``).
 
     State: ``W_hs`` (n_h, n_s) and ``W_sh`` (n_s, n_h) start at zero, the inhibitions
@@ -233,7 +233,7 @@ class IterativePinvLearner(_LearnerBase):
     O(n_s^2 + n_h^2 + n_s n_h) and is done in place with BLAS rank-1 routines.
     """
 
-    def __init__(self, config: MemoryConfig, n_s: int, n_h: int):
+    def __init__(self, config, n_s: int, n_h: int):
         super().__init__(config, n_s, n_h)
         dt = self.dtype
         self._w_hs = np.zeros((self.n_h, self.n_s), dtype=dt, order="F")

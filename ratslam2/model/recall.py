@@ -1,6 +1,6 @@
-"""Senses -> memory -> place: recalling where a view was stored, and storing views.
+"""Sensory vector -> memory -> place: recalling where a view was stored, and storing views.
 
-A camera image becomes a sensory vector ``s`` (:mod:`ratslam2.model.senses`). Recall (Algorithm 3):
+A step's readings become a sensory vector ``s`` (a sense: :mod:`ratslam2.model.sense`). Recall (Algorithm 3):
 the hippocampal-sensory memory gives ``h_bar = W_hs s`` and the scaffold the grid state
 ``g_bar = ReLU(W_gh h_bar)``. Its *place* is, by ``recall.place``, the module-wise
 winner-take-all with the Chinese remainder (Algorithm 3's DENOISE) or the peak of each axis's
@@ -13,7 +13,8 @@ Storing (Algorithm 5): the grid state ``g`` of the belief, hard (module-wise arg
 scaffold's DENOISE) or soft (the belief itself), gives ``h = ReLU(W_hg g - theta)``, which the
 learner associates with ``s``.
 
-The scaffold is drawn once per (configuration, seed) and shared read-only between estimators
+The grid loop ignores a recalled place that is the robot's own wake (:class:`WakeLabels`). The
+scaffold is drawn once per (configuration, seed) and shared read-only between estimators
 (:func:`scaffold_for`).
 """
 
@@ -23,13 +24,11 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ratslam2.core.experience_map import ExperienceMap
-from ratslam2.model.belief import GridBelief
-from ratslam2.model.memory import make_learner
-from ratslam2.model.scaffold import Scaffold, ScaffoldConfig
-from ratslam2.model.senses import Senses
+from ratslam2.model.grid_frame import GridFrame
+from ratslam2.model.grid_scaffold import Scaffold, ScaffoldConfig
+from ratslam2.model.memory import MemoryConfig, make_learner
 
-__all__ = ["Recollection", "Recall", "scaffold_for"]
+__all__ = ["Recollection", "Recall", "WakeLabels", "scaffold_for"]
 
 _SCAFFOLDS: dict = {}
 _SCAFFOLDS_KEPT = 4
@@ -65,35 +64,40 @@ class Recollection(NamedTuple):
 
 
 class Recall:
-    """The senses, the learner and the running mean view of one run.
+    """The learner and the running mean view of one run.
 
     Parameters
     ----------
-    config : ratslam2.model.slam_config.RatSLAM2Config
     scaffold : Scaffold
-    belief : GridBelief
-    image_shape : tuple of int
-        (height, width) of the camera images.
+    frame : GridFrame
+        The run's grid frame (the grid loop's belief).
+    memory : MemoryConfig
+    n_s : int
+        Length of the sensory vector.
+    store : str
+        Algorithm 5: "hard" or "soft" (``policy.store``).
+    place : str or None
+        How a recalled grid state becomes a place (``recall.place``); None where the loop never
+        asks for the place of a view (:meth:`recall` then refuses).
     """
 
-    def __init__(self, config, scaffold: Scaffold, belief: GridBelief, image_shape) -> None:
+    def __init__(self, scaffold: Scaffold, frame: GridFrame, memory: MemoryConfig, n_s: int, store: str,
+                 place: str | None = None) -> None:
         self.scaffold = scaffold
-        self.belief = belief
-        self.place_mode = config.recall.place
-        self.store_mode = config.policy.store
-        self.senses = Senses(config.senses, image_shape)
-        self.learner = make_learner(config.memory, config.senses.size, scaffold.n_h)
+        self.belief = frame
+        self.place_mode = place
+        self.store_mode = store
+        self.learner = make_learner(memory, n_s, scaffold.n_h)
         self._w_hg_t = np.ascontiguousarray(scaffold.W_hg.T)  # rows: grid cells
         self._offsets = [int(o) for o in scaffold.modules.offsets]
-        self.mean_view = np.zeros(config.senses.size)
+        self.mean_view = np.zeros(n_s)
         self.n_views = 0
         self.n_memories = 0
         self._rows: np.ndarray | None = None  # the grid cells grid_at was last asked for
         self._w_gh_rows: np.ndarray | None = None  # and those rows of W_gh
 
-    def see(self, image) -> np.ndarray:
-        """The sensory vector of ``image``; it joins the running mean view."""
-        s = self.senses.vector(image)
+    def see(self, s: np.ndarray) -> np.ndarray:
+        """The sensory vector ``s`` joins the running mean view; returns it."""
         self.n_views += 1
         self.mean_view += (s - self.mean_view) / self.n_views
         return s
@@ -111,6 +115,8 @@ class Recall:
         states = self.scaffold.modules.split(g_raw)
         if not place:
             return Recollection(states, None, 0.0)
+        if self.place_mode is None:
+            raise ValueError("Recall was built without a place mode (recall.place)")
         if self.place_mode == "marginal":
             fulls = [b.full_marginal(axis, m) for axis, m in enumerate(b.marginals(states, safe=True))]
             place = np.array([float(np.argmax(p)) for p in fulls])
@@ -150,8 +156,40 @@ class Recall:
         self.n_memories += 1
 
 
-def in_wake(map_: ExperienceMap, belief: GridBelief, place: np.ndarray, now: int, wake: int) -> bool:
-    """Whether ``place`` (cells) is the label of a view stored in the last ``wake`` steps and of
-    none stored before: the robot's own wake, no evidence of where it is (``docs/findings.md``)."""
-    return (map_.in_wake(place, belief.wrapped, now, wake)
-            and map_.candidates(place, belief.wrapped, now - wake).size == 0)
+class WakeLabels:
+    """The labels (cells per axis) and steps of the views a run stored, for the wake test.
+
+    A recalled place is the robot's own wake, no evidence of where it is (``docs/findings.md``),
+    when a view stored in the last ``wake`` steps has its label (within ``tolerance`` cells per
+    axis) and none stored before does.
+    """
+
+    def __init__(self, tolerance: float) -> None:
+        self.tolerance = float(tolerance)
+        self.n = 0
+        self.labels = np.empty((64, 3))
+        self.steps = np.empty(64, dtype=np.int64)
+
+    def add(self, label: np.ndarray, step: int) -> None:
+        """A view stored with ``label`` (cells) at ``step``."""
+        if self.n == len(self.steps):
+            self.labels = np.concatenate([self.labels, np.empty_like(self.labels)])
+            self.steps = np.concatenate([self.steps, np.empty_like(self.steps)])
+        self.labels[self.n] = label
+        self.steps[self.n] = step
+        self.n += 1
+
+    def in_wake(self, place: np.ndarray, wrapped, now: int, wake: int) -> bool:
+        """Whether ``place`` (cells) is the label of a view stored in the last ``wake`` steps
+        before ``now`` and of none stored before; ``wrapped(a, b)`` is the wrapped difference of
+        cell positions."""
+        if self.n == 0:
+            return False
+        labels, steps = self.labels[: self.n], self.steps[: self.n]
+        recent = np.flatnonzero(steps >= now - wake)
+        if recent.size == 0:
+            return False
+        if not np.any(np.all(np.abs(wrapped(labels[recent], place)) <= self.tolerance, axis=1)):
+            return False
+        ok = np.all(np.abs(wrapped(labels, place)) <= self.tolerance, axis=1) & (steps < now - wake)
+        return not np.any(ok)

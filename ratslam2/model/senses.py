@@ -1,4 +1,4 @@
-"""From a camera image to a sensory vector: grey, area-downsample, normalise, optionally whiten.
+"""From a camera image to a sensory vector: grey, area-downsample, normalise.
 
 The sensory layer of RatSLAM 2.0 (report section 2.6) learns associations between hippocampal
 states and sensory vectors ``s``. Here ``s`` is made from a camera image of shape
@@ -10,10 +10,11 @@ states and sensory vectors ``s``. Here ``s`` is made from a camera image of shap
 2. area downsampling to ``(rows, cols)``: each output pixel is the mean of the input area it
    covers (fractional overlaps weighted), done as ``A_r @ grey @ A_c.T`` with precomputed
    averaging matrices, so any input and output size work;
-3. optional whitening (ZCA, fitted on given vectors; see :class:`Whitening`), as the report
-   whitens its MNIST inputs (section 3.4);
-4. normalisation: ``"unit"`` zero-mean unit-norm (default), ``"zscore"`` zero-mean unit standard
+3. normalisation: ``"unit"`` zero-mean unit-norm (default), ``"zscore"`` zero-mean unit standard
    deviation, or ``"none"``.
+
+The ZCA whitening the report applies to its MNIST inputs (section 3.4) is
+:func:`fit_whitening` (a kernel of the memory experiments: the loops fit none).
 
 Zero-mean unit-norm vectors make the memory's reconstruction error comparable across views:
 ``||s - s_hat||`` of a reconstruction ``s_hat`` is then a fraction of the view's own size.
@@ -56,18 +57,12 @@ class SensesConfig:
         One of :data:`NORMALISATIONS`.
     colour : bool
         Keep the R, G, B channels (vector length ``3 * rows * cols``) instead of the grey level.
-    whiten : bool
-        Whiten with a ZCA transform fitted on the images given to :meth:`Senses.fit_whitening`.
-    whiten_eps : float
-        Regulariser added to the covariance's eigenvalues before whitening, > 0.
     """
 
     rows: int = 8
     cols: int = 12
     normalisation: str = "unit"
     colour: bool = False
-    whiten: bool = False
-    whiten_eps: float = 1e-2
 
     def __post_init__(self) -> None:
         for name in ("rows", "cols"):
@@ -79,8 +74,6 @@ class SensesConfig:
             )
         if not isinstance(self.colour, bool):
             raise ValueError(f"SensesConfig.colour must be true or false, got {self.colour!r}")
-        if not (self.whiten_eps > 0 and math.isfinite(self.whiten_eps)):
-            raise ValueError(f"SensesConfig.whiten_eps must be a finite number > 0, got {self.whiten_eps!r}")
 
     @property
     def size(self) -> int:
@@ -151,7 +144,7 @@ def fit_whitening(vectors: np.ndarray, eps: float = 1e-2) -> Whitening:
 
 
 class Senses:
-    """The sensory pathway for one camera size: precomputed averaging matrices, optional whitening.
+    """The sensory pathway for one camera size: precomputed averaging matrices.
 
     Parameters
     ----------
@@ -170,7 +163,6 @@ class Senses:
         self._cols_t = area_matrix(w, config.cols).T
         # luma weights folded in: (h, w, 3) @ luma / 255
         self._luma = LUMA / 255.0
-        self.whitening: Whitening | None = None
 
     @property
     def size(self) -> int:
@@ -190,17 +182,6 @@ class Senses:
         g = img.astype(float) @ self._luma
         return (self._rows @ g @ self._cols_t).reshape(-1)
 
-    def fit_whitening(self, images) -> Whitening:
-        """Fit the whitening transform on a sequence of images (used when ``config.whiten``)."""
-        vectors = np.stack([self._raw(im) for im in images])
-        self.whitening = fit_whitening(vectors, self.config.whiten_eps)
-        return self.whitening
-
     def vector(self, image: np.ndarray) -> np.ndarray:
         """The sensory vector of one image, shape ``(rows * cols,)``."""
-        v = self._raw(image)
-        if self.config.whiten:
-            if self.whitening is None:
-                raise ValueError("SensesConfig.whiten is on but no whitening was fitted (call fit_whitening)")
-            v = self.whitening.apply(v)
-        return normalise(v, self.config.normalisation)
+        return normalise(self._raw(image), self.config.normalisation)

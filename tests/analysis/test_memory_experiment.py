@@ -8,8 +8,8 @@ import pytest
 
 from analysis.experiments import ExperimentArgs, all_experiments
 from analysis.experiments.memory import COLUMNS, log_schedule, memory_curves
+from ratslam2.model.grid_scaffold import ScaffoldConfig
 from ratslam2.model.memory import MemoryConfig
-from ratslam2.model.scaffold import ScaffoldConfig
 
 
 def test_log_schedule_is_increasing_and_contains_the_ends_and_extras():

@@ -17,7 +17,8 @@ from analysis.experiments.scaffold import (
 )
 from analysis.report.plots.scaffold import nh_needed_table
 from ratslam2.model.grid import GridModules
-from ratslam2.model.scaffold import Scaffold, ScaffoldConfig, init_w_hg, sparse_active_fraction
+from ratslam2.model.grid_scaffold import Scaffold, ScaffoldConfig, init_w_hg
+from ratslam2.model.scaffold_threshold import sparse_active_fraction
 
 REQUIRED = {"modules", "init", "n_h", "n_patterns", "frac_recovered", "mean_abs_h_error",
             "active_fraction", "run"}

@@ -171,7 +171,7 @@ def test_recalled_nodes_reads_a_blended_code_at_the_labels_it_came_from():
     assert sorted(m.recalled_nodes(blend, sizes, before=10, k=2).tolist()) == [0, 1]
     # the peak of the blend's full-range marginal (erratum 7), axis by axis, is a ghost: module 0's
     # phase of one place with module 1's of the other, no node's label
-    from ratslam2.model.grid import full_range_marginal
+    from ratslam2.model.grid_marginals import full_range_marginal
     peak = [int(np.argmax(full_range_marginal([g.sum(axis=tuple(a for a in range(3) if a != axis)) for g in blend])))
             for axis in range(3)]
     assert not any(np.array_equal(peak, lab) for lab in labels)

@@ -81,4 +81,4 @@ def test_ratslam2_compares_views_over_rolls_only_with_a_panorama():
         est = RatSLAM2(cfg)
         est.reset(Pose2(1.0, 1.0, 0.0), 0, SensorSetup(dt=0.1, bounds=(0, 0, 5, 5),
                                                        camera=CameraSetup(48, 8, fov)))
-        assert est._run.tracker.map.columns == columns
+        assert est.map.columns == columns

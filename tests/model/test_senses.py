@@ -69,11 +69,6 @@ def test_senses_vector_shape_and_validation():
         senses.vector(images[0][:10])
     with pytest.raises(ValueError, match="rows"):
         SensesConfig(rows=0)
-    white = Senses(SensesConfig(rows=3, cols=4, whiten=True), (48, 64))
-    with pytest.raises(ValueError, match="whiten"):
-        white.vector(images[0])
-    white.fit_whitening(images)
-    assert white.vector(images[1]).shape == (12,)
 
 
 def test_colour_keeps_the_channels():

@@ -7,17 +7,18 @@ import pytest
 from scipy import special
 
 from ratslam2.model.grid import GridModules
-from ratslam2.model.scaffold import (
+from ratslam2.model.grid_scaffold import (
     Scaffold,
     ScaffoldConfig,
-    denoise,
     dense_pinv_w_gh,
-    hippocampal_state,
     init_w_hg,
-    mean_active_fraction,
-    mu_mean,
     pinv_from_statistics,
     scaffold_statistics,
+)
+from ratslam2.model.scaffold_recall import denoise, hippocampal_state
+from ratslam2.model.scaffold_threshold import (
+    mean_active_fraction,
+    mu_mean,
     sparse_active_fraction,
     theta_sparse,
     theta_sparse_exact,

@@ -1,18 +1,7 @@
-"""Grid-module dynamics: velocity shifts and the smoothers that keep a module's belief sharp.
+"""The smoothers that keep a grid module's belief sharp after each shift (report section 2.5).
 
-A grid module's state is a non-negative array of shape ``(lambda_x, lambda_y, lambda_theta)``
-that sums to one: a categorical belief over the module's cells (report section 2.2). Every axis
-is a circle (index arithmetic modulo the module's size on that axis).
-
-Shifts (report section 2.4, Algorithm 6):
-
-- :func:`integer_shift` is VectorHaSH's shift: ``new(n) = old(n - v)`` for integer ``v``.
-- :func:`ratshift` is RatSLAM's shift with a fractional part (Algorithm 6, read as erratum 5):
-  ``new(n) = old(n - v)`` with ``old`` linearly interpolated between its two neighbouring cells on
-  every axis (trilinear over x, y, theta), wrapping around each axis. Mass is preserved.
-
-Smoothers (report section 2.5), applied after each shift, each optional and combinable through
-:func:`smooth` (attractor dynamics first, then one of argmax / softmax / polynomial):
+Each optional and combinable through :func:`smooth` (attractor dynamics first, then one of
+argmax / softmax / polynomial):
 
 - :func:`argmax_smooth` (eqs. 2-3), :func:`softmax_smooth` (eq. 4), :func:`polynomial_smooth`
   (eq. 5), :func:`subcell_argmax_smooth` (our addition: argmax that keeps the sub-cell position)
@@ -30,11 +19,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ratslam2.model.grid_shift import AXES, check_state
+
 __all__ = [
     "SMOOTHINGS",
-    "integer_shift",
-    "ratshift",
-    "ratshift_weights",
     "argmax_smooth",
     "subcell_argmax_smooth",
     "peak_mean",
@@ -50,106 +38,6 @@ __all__ = [
 #: The point smoothers :func:`smooth` knows (``"none"`` leaves the state as it is).
 SMOOTHINGS = ("argmax", "softmax", "polynomial", "subcell-argmax", "none")
 
-_AXES = (-3, -2, -1)
-
-
-def _check_state(state: np.ndarray) -> np.ndarray:
-    state = np.asarray(state, dtype=float)
-    if state.ndim < 3:
-        raise ValueError(f"state must have at least 3 axes (x, y, theta), got shape {state.shape}")
-    return state
-
-
-def _check_shift(shift, owner: str = "shift") -> np.ndarray:
-    v = np.asarray(shift, dtype=float).reshape(-1)
-    if v.shape != (3,):
-        raise ValueError(f"{owner} must have 3 components (x, y, theta cells), got {np.shape(shift)}")
-    if not np.all(np.isfinite(v)):
-        raise ValueError(f"{owner} must be finite, got {v.tolist()}")
-    return v
-
-
-def integer_shift(state: np.ndarray, shift) -> np.ndarray:
-    """VectorHaSH's velocity shift: translate the activity by a whole number of cells.
-
-    Parameters
-    ----------
-    state : numpy.ndarray, shape (..., lambda_x, lambda_y, lambda_theta)
-        Module state(s).
-    shift : array_like of 3 numbers
-        Shift ``v`` in cells along (x, y, theta); rounded to the nearest integer.
-
-    Returns
-    -------
-    numpy.ndarray
-        ``new[n] = old[(n - v) mod lambda]`` on every axis (same shape as ``state``).
-    """
-    state = _check_state(state)
-    v = np.rint(_check_shift(shift)).astype(int)
-    out = state
-    for axis, k in zip(_AXES, v):
-        n = out.shape[axis]
-        out = out.take((np.arange(n) - k) % n, axis=axis)
-    return out
-
-
-def ratshift_weights(shift) -> tuple[np.ndarray, np.ndarray]:
-    """The integer and fractional parts of a shift, as Algorithm 6 splits it.
-
-    Returns ``(d, f)`` with ``d = floor(v)`` (int array of 3) and ``f = v - d`` in ``[0, 1)``.
-    """
-    v = _check_shift(shift)
-    d = np.floor(v)
-    return d.astype(int), v - d
-
-
-def ratshift(state: np.ndarray, shift) -> np.ndarray:
-    """RatSLAM's velocity shift with trilinear interpolation (Algorithm 6, erratum 5).
-
-    .. math::
-
-        s'(n) = \\sum_{i,j,k \\in \\{0,1\\}} \\alpha_{ijk}\\,
-                 s\\big((n_x - d_x - i), (n_y - d_y - j), (n_\\theta - d_\\theta - k)\\big),
-        \\qquad \\alpha_{ijk} = g(f_x, i)\\, g(f_y, j)\\, g(f_\\theta, k)
-
-    with ``d = floor(v)``, ``f = v - d``, ``g(a, 0) = 1 - a``, ``g(a, 1) = a`` and every index
-    taken modulo the module's size on its axis. This is ``new(n) = old(n - v)`` with ``old``
-    linearly interpolated between neighbouring cells. Erratum 5: section 2.4's summation (with
-    ``k'`` built from ``i``, and ``+ i`` instead of ``- i``) moves the fractional part the wrong
-    way; Algorithm 6 is followed here. Mass is preserved exactly; the (linear) mean of a
-    distribution away from the wrap point moves by exactly ``v``.
-
-    The interpolation is separable, so it is applied one axis at a time: six shifted copies
-    (gathers with modular indices, much cheaper than ``np.roll``) instead of the eight of the
-    direct form, and two fewer per axis whose fraction is zero.
-
-    Parameters
-    ----------
-    state : numpy.ndarray, shape (..., lambda_x, lambda_y, lambda_theta)
-        Module state(s).
-    shift : array_like of 3 floats
-        Shift ``v`` in cells along (x, y, theta), any real numbers.
-
-    Returns
-    -------
-    numpy.ndarray
-        The shifted state, same shape.
-    """
-    state = _check_state(state)
-    d, f = ratshift_weights(shift)
-    out = state
-    for axis, di, fi in zip(_AXES, d, f):
-        n = out.shape[axis]
-        idx = np.arange(n)
-        if fi == 0.0:
-            if di % n:
-                out = out.take((idx - di) % n, axis=axis)
-            continue
-        lo = out.take((idx - di) % n, axis=axis)  # old(n - d)
-        hi = out.take((idx - di - 1) % n, axis=axis)  # old(n - d - 1)
-        out = (1.0 - fi) * lo + fi * hi
-    return out if out is not state else state.copy()
-
 
 def argmax_smooth(state: np.ndarray) -> np.ndarray:
     """Argmax smoothing (eqs. 2-3): a one-hot state at the most active cell (first on ties).
@@ -158,7 +46,7 @@ def argmax_smooth(state: np.ndarray) -> np.ndarray:
     ----------
     state : numpy.ndarray, shape (..., lambda_x, lambda_y, lambda_theta)
     """
-    state = _check_state(state)
+    state = check_state(state)
     lead, cells = state.shape[:-3], state.shape[-3:]
     flat = state.reshape(lead + (-1,))
     out = np.zeros_like(flat)
@@ -202,10 +90,10 @@ def subcell_argmax_smooth(state: np.ndarray, window: int = 2) -> np.ndarray:
 
     For each axis the module's marginal is reduced to its mean ``mu`` around the marginal's peak
     (:func:`peak_mean`; offsets from the peak weighted linearly: the linear mean is what
-    :func:`ratshift` moves by exactly ``v``; a circular mean on a 5-cell circle would be biased by
+    :func:`ratslam2.model.grid_shift.ratshift` moves by exactly ``v``; a circular mean on a 5-cell circle would be biased by
     a few hundredths of a cell per step, which accumulates); the state becomes the outer product
     over the axes of the two-cell distributions ``(1 - frac(mu), frac(mu))`` on ``floor(mu),
-    floor(mu) + 1``: a one-hot state moved to ``mu`` by :func:`ratshift`. Like argmax it removes
+    floor(mu) + 1``: a one-hot state moved to ``mu`` by :func:`ratslam2.model.grid_shift.ratshift`. Like argmax it removes
     the spread that repeated shifts cause, but it does not lose odometry smaller than a cell (the
     report's complaint about argmax, section 2.5): a state that is already such a two-cell product
     is a fixed point, and one shift of it followed by this smoother moves its mean by exactly the
@@ -218,7 +106,7 @@ def subcell_argmax_smooth(state: np.ndarray, window: int = 2) -> np.ndarray:
     window : int
         Half-width (cells, >= 0) of the neighbourhood of the peak whose mean is kept.
     """
-    state = _check_state(state)
+    state = check_state(state)
     if state.ndim != 3:
         raise ValueError(f"subcell-argmax works on one module state (3 axes), got shape {state.shape}")
     axes_1d = []
@@ -247,7 +135,7 @@ def softmax_smooth(state: np.ndarray, temperature: float) -> np.ndarray:
     """
     if not (temperature > 0 and math.isfinite(temperature)):
         raise ValueError(f"temperature must be a finite number > 0, got {temperature!r}")
-    state = _check_state(state)
+    state = check_state(state)
     lead, cells = state.shape[:-3], state.shape[-3:]
     flat = state.reshape(lead + (-1,))
     z = (flat - flat.max(axis=-1, keepdims=True)) / temperature
@@ -263,7 +151,7 @@ def polynomial_smooth(state: np.ndarray, exponent: float) -> np.ndarray:
     """
     if not (exponent > 0 and math.isfinite(exponent)):
         raise ValueError(f"exponent must be a finite number > 0, got {exponent!r}")
-    state = _check_state(state)
+    state = check_state(state)
     if np.any(state < 0):
         raise ValueError("polynomial smoothing needs a non-negative state")
     lead, cells = state.shape[:-3], state.shape[-3:]
@@ -389,14 +277,14 @@ def attractor_smooth(state: np.ndarray, kernels: AttractorKernels) -> np.ndarray
     kernels : AttractorKernels
         From :func:`attractor_kernels` for this module's shape.
     """
-    state = _check_state(state)
+    state = check_state(state)
     spatial = _apply_along(kernels.spatial_x, state, -3)
     spatial = _apply_along(kernels.spatial_y, spatial, -2)
     s = state + spatial
     s = s + _apply_along(kernels.orientation, s, -1)
-    peak = s.max(axis=_AXES, keepdims=True)
+    peak = s.max(axis=AXES, keepdims=True)
     s = np.maximum(0.0, s + kernels.inhibition * (s - peak))
-    total = s.sum(axis=_AXES, keepdims=True)
+    total = s.sum(axis=AXES, keepdims=True)
     n = math.prod(state.shape[-3:])
     return np.where(total > 0, s / np.where(total > 0, total, 1.0), 1.0 / n)
 
@@ -418,7 +306,7 @@ def smooth(
     """
     if method not in SMOOTHINGS:
         raise ValueError(f"smoothing must be one of {', '.join(SMOOTHINGS)}, got {method!r}")
-    s = _check_state(state)
+    s = check_state(state)
     if kernels is not None:
         s = attractor_smooth(s, kernels)
     if method == "argmax":
@@ -432,6 +320,6 @@ def smooth(
             return subcell_argmax_smooth(s, window)
         flat = s.reshape((-1,) + s.shape[-3:])
         return np.stack([subcell_argmax_smooth(x, window) for x in flat]).reshape(s.shape)
-    total = s.sum(axis=_AXES, keepdims=True)
+    total = s.sum(axis=AXES, keepdims=True)
     n = math.prod(s.shape[-3:])
     return np.where(total > 0, s / np.where(total > 0, total, 1.0), 1.0 / n)

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from ratslam2.core.interface import Pose2
-from ratslam2.model.hypotheses import Hypotheses, HypothesesConfig, near_nodes
+from ratslam2.model.kidnap_hypotheses import Hypotheses, HypothesesConfig, near_nodes
 from ratslam2.model.slam import RatSLAM2
-from tests.ratslam2 import synthetic_views as world
+from tests.model import synthetic_views as world
 
 LAP = int(round(4 * world.SIDE / world.SPEED))
 
@@ -122,13 +122,13 @@ def test_a_node_the_gate_allows_but_the_heading_window_excludes_is_proposed():
     from ratslam2.core.interface import Odometry
     from ratslam2.model.map_loop import map_update
 
-    run = est._run
+    run = est.state
     m = run.tracker.map
     node = int(np.flatnonzero(m.steps[: m.n] < LAP // 2)[-1])
     run.tracker.arrive(node)
     run.tracker.delta = np.array([0.0, 0.0, 1.2])
     run.tracker.cov = np.diag([0.5 ** 2, 0.5 ** 2, 1.0 ** 2])
     run.hypotheses.clear()
-    s = run.recall.see(world.view(truth[m.steps[node]], {}))
+    s = run.recall.see(run.sense.senses.vector(world.view(truth[m.steps[node]], {})))
     map_update(est.config, run, s, Odometry(0.0, 0.0, 0.0))
     assert [c.node for c in run.hypotheses.candidates] == [node]

@@ -1,5 +1,6 @@
-"""Competing place hypotheses: relocalise only when a sequence of views and the odometry between
-them explain one other place, and the current belief does not (ours; issue 13, ``docs/design.md``).
+"""The map loop's kidnap logic: competing place hypotheses. The loop relocalises only when a
+sequence of views and the odometry between them explain one other place, and the current belief
+does not (ours; ``docs/design.md``).
 
 A recognition of a far node on one view, or on a short streak of views, is not evidence of a
 kidnap in a world with look-alike places. :class:`Hypotheses` keeps the current belief (``H0``:
@@ -22,7 +23,7 @@ no rival has at least ``rival`` times its support (two places explaining the vie
 a view that tells them apart). A candidate the drift model allows is a correction, not a kidnap; it
 needs its support to extend over ``correction_path`` m driven (a short burst of matches would
 otherwise pull the map pose to a look-alike, or to a node mapped far from its place:
-``docs/findings.md``, third pass). Any other candidate is a kidnap, and needs its support to extend
+``docs/findings.md``). Any other candidate is a kidnap, and needs its support to extend
 over ``min_path`` m driven and either ``H0`` contradicted at least ``min_misses`` times since it
 was proposed (the belief is in mapped ground and does not see what the map says it should) or its
 evidence to run over ``long_path`` m (the belief is in unmapped ground, where only a long
@@ -69,7 +70,7 @@ class HypothesesConfig:
         correction) must extend.
     long_path : float
         Metres (> 0) of support that relocalise without the belief being contradicted (the
-        relocalisation knob of the map loop: ``RatSLAM2Config.relocalisation_knob``).
+        relocalisation knob of the map loop: ``MapLoopConfig.relocalisation_knob``).
     min_misses : int
         Contradictions of the belief that, with a candidate's support, mean a kidnap, and of a
         candidate (without support in between) that drop it (>= 1).

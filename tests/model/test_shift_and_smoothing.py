@@ -1,18 +1,18 @@
-"""Velocity shifts and smoothers of ratslam2.model.dynamics against direct loops and their properties."""
+"""Velocity shifts (ratslam2.model.grid_shift) and smoothers (ratslam2.model.smoothing) against direct
+loops and their properties."""
 
 import math
 
 import numpy as np
 import pytest
 
-from ratslam2.model.dynamics import (
+from ratslam2.model.grid_shift import integer_shift, ratshift
+from ratslam2.model.smoothing import (
     argmax_smooth,
     attractor_kernels,
     attractor_smooth,
     gaussian_circulant,
-    integer_shift,
     polynomial_smooth,
-    ratshift,
     smooth,
     softmax_smooth,
 )
@@ -275,7 +275,7 @@ def test_smooth_combines_attractor_and_point_smoother():
 
 
 def test_peak_mean_is_exact_for_compact_distributions_on_small_circles():
-    from ratslam2.model.dynamics import peak_mean
+    from ratslam2.model.smoothing import peak_mean
 
     for n in (3, 4, 5, 8, 11):
         for lo in range(n):
@@ -293,7 +293,7 @@ def test_peak_mean_is_exact_for_compact_distributions_on_small_circles():
 
 
 def test_subcell_argmax_keeps_the_sub_cell_position_through_shifts():
-    from ratslam2.model.dynamics import subcell_argmax_smooth
+    from ratslam2.model.smoothing import subcell_argmax_smooth
 
     s = np.zeros((4, 5, 7))
     s[0, 0, 0] = 1.0

@@ -1,19 +1,19 @@
-"""The kidnap detector both loops of RatSLAM 2.0 use."""
+"""The grid loop's kidnap detector, and the contradiction both loops use."""
 
 import math
 
 import numpy as np
 
 from ratslam2.core.interface import Odometry
-from ratslam2.model.relocalise import KidnapDetector, contradiction
-from ratslam2.model.slam_config import RelocalisationConfig
+from ratslam2.model.kidnap_streak import KidnapDetector
+from ratslam2.model.sections import ContradictionConfig, RelocalisationConfig
 
 CFG = RelocalisationConfig(enabled=True, steps=3, patience=2, consistency=0.5, consistency_heading=0.6)
 
 
 def test_contradiction_is_the_larger_of_the_scaled_position_and_heading_offsets():
-    assert contradiction(np.array([3.0, 4.0, 0.0]), 2.5, 1.0) == 2.0
-    assert contradiction(np.array([0.3, 0.4, -1.6]), 2.5, 0.8) == 2.0
+    assert ContradictionConfig(distance=2.5, heading=1.0).contradiction(np.array([3.0, 4.0, 0.0])) == 2.0
+    assert ContradictionConfig(distance=2.5, heading=0.8).contradiction(np.array([0.3, 0.4, -1.6])) == 2.0
 
 
 def test_a_streak_of_consistent_places_moving_with_the_odometry_triggers():

@@ -1,4 +1,4 @@
-"""The RatSLAM 2.0 estimator on cheap synthetic streams (no simulator)."""
+"""The RatSLAM 2.0 estimators (the grid loop and the map loop) on cheap synthetic streams (no simulator)."""
 
 import math
 from dataclasses import replace
@@ -11,17 +11,18 @@ from ratslam2.core.contract import check_estimator
 from ratslam2.core.experience_map import ExperienceMapConfig
 from ratslam2.core.interface import NotResetError, Odometry, Pose2, Step
 from ratslam2.core.setup import CameraSetup, OdometryNoise, SensorSetup
-from ratslam2.model.policy import merge_beliefs
-from ratslam2.model.senses import SensesConfig
-from ratslam2.model.slam import RatSLAM2
-from ratslam2.model.slam_config import (
+from ratslam2.model.grid_loop import GridLoopSLAM, merge_beliefs
+from ratslam2.model.loop_configs import GridLoopConfig, MapLoopConfig
+from ratslam2.model.map_loop import MapLoopSLAM
+from ratslam2.model.sections import (
     AttractorConfig,
     BeliefConfig,
     PolicyConfig,
-    RatSLAM2Config,
     RecallConfig,
     RelocalisationConfig,
 )
+from ratslam2.model.senses import SensesConfig
+from ratslam2.model.slam import RatSLAM2
 
 
 def _small(base, **kw):
@@ -43,11 +44,15 @@ def _ours(**kw):
 
 
 def _grid(**kw):
-    """The preset without the experience map: the grid loop with relocalisation (which recalls
-    views, so the memory learns both directions)."""
-    memory = replace(RatSLAM2.presets["default"].memory, learn_views=True)
-    return _ours(experience_map=ExperienceMapConfig(enabled=False), recall=RecallConfig(place="marginal"),
-                 memory=memory, **kw)
+    """Our settings in the grid loop, with relocalisation (which recalls views, so the memory
+    learns both directions)."""
+    ours = RatSLAM2.presets["default"]
+    return _small(GridLoopConfig(
+        scaffold=ours.scaffold, memory=replace(ours.memory, learn_views=True), senses=ours.senses,
+        attractor=AttractorConfig(enabled=False),
+        belief=BeliefConfig(smoothing="subcell-argmax", subcell_window=2, decode="crt-mean"),
+        recall=RecallConfig(place="marginal"), policy=PolicyConfig(store_policy="on-change"),
+        relocalisation=RelocalisationConfig(enabled=True, distance=1.5)), **kw)
 
 
 def _report(**kw):
@@ -123,7 +128,7 @@ def _pos_err(estimates, truth):
 
 
 def test_config_loads_nested_sections_from_a_mapping_and_validates():
-    cfg = from_mapping(RatSLAM2Config, {"belief": {"smoothing": "polynomial", "exponent": 3.0},
+    cfg = from_mapping(GridLoopConfig, {"belief": {"smoothing": "polynomial", "exponent": 3.0},
                                         "attractor": {"sigma_xy": 0.5},
                                         "scaffold": {"modules": "3x3x3,4x4x4"},
                                         "relocalisation": {"enabled": True, "steps": 2}})
@@ -131,21 +136,25 @@ def test_config_loads_nested_sections_from_a_mapping_and_validates():
     assert cfg.scaffold.modules == ((3, 3, 3), (4, 4, 4)) and cfg.relocalisation.steps == 2
     # a section left out keeps the base's values
     base = RatSLAM2.presets["default"]
-    over = from_mapping(RatSLAM2Config, {"belief": {"decode_window": 3}}, base=base)
-    assert over.belief.decode_window == 3 and over.belief.smoothing == base.belief.smoothing
+    over = from_mapping(MapLoopConfig, {"hypotheses": {"long_path": 3.0}}, base=base)
+    assert over.hypotheses.long_path == 3.0 and over.belief == base.belief
     assert over.experience_map == base.experience_map
+    with pytest.raises(ValueError, match="unknown key belief.smoothing for GridFrameConfig"):
+        from_mapping(MapLoopConfig, {"belief": {"smoothing": "argmax"}}, base=base)
+    with pytest.raises(ValueError, match="experience_map.enabled must be true"):
+        from_mapping(MapLoopConfig, {"experience_map": {"enabled": False}}, base=base)
     with pytest.raises(ValueError, match="belief.smoothing"):
         BeliefConfig(smoothing="median")
     with pytest.raises(ValueError, match="belief.temperature"):
         BeliefConfig(temperature=-1.0)
     with pytest.raises(ValueError, match="coprime"):
-        from_mapping(RatSLAM2Config, {"scaffold": {"modules": "4x4x4,6x5x5"}})
+        from_mapping(GridLoopConfig, {"scaffold": {"modules": "4x4x4,6x5x5"}})
     with pytest.raises(ValueError, match="scaffold.modules must be 3-D"):
-        from_mapping(RatSLAM2Config, {"scaffold": {"modules": "3x3,4x4"}})
+        from_mapping(GridLoopConfig, {"scaffold": {"modules": "3x3,4x4"}})
     with pytest.raises(ValueError, match="unknown key belief.smothing"):
-        from_mapping(RatSLAM2Config, {"belief": {"smothing": "argmax"}})
+        from_mapping(GridLoopConfig, {"belief": {"smothing": "argmax"}})
     with pytest.raises(ValueError, match="unknown key smoothing"):  # no flattened copies
-        from_mapping(RatSLAM2Config, {"smoothing": "argmax"})
+        from_mapping(GridLoopConfig, {"smoothing": "argmax"})
     with pytest.raises(ValueError, match="relocalisation.steps"):
         RelocalisationConfig(steps=0)
     with pytest.raises(ValueError, match="recall.wake_steps"):
@@ -153,29 +162,37 @@ def test_config_loads_nested_sections_from_a_mapping_and_validates():
     with pytest.raises(ValueError, match="policy.merge"):
         PolicyConfig(merge="pull")
     with pytest.raises(ValueError, match="experience_map.gate"):
-        from_mapping(RatSLAM2Config, {"experience_map": {"gate": 0}})
-    with pytest.raises(ValueError, match="RatSLAM2Config.belief must be a BeliefConfig"):
-        RatSLAM2Config(belief={"smoothing": "argmax"})
+        from_mapping(MapLoopConfig, {"experience_map": {"gate": 0}})
+    with pytest.raises(ValueError, match="GridLoopConfig.belief must be a BeliefConfig"):
+        GridLoopConfig(belief={"smoothing": "argmax"})
+    # a grid loop's section carries fields the map loop does not read: refused
+    with pytest.raises(ValueError, match="MapLoopConfig.belief must be a GridFrameConfig"):
+        MapLoopConfig(belief=BeliefConfig())
 
 
 def test_presets_are_table_3_and_ours():
     assert set(RatSLAM2.presets) == {"default", "report"}
     rep, ours = RatSLAM2.presets["report"], RatSLAM2.presets["default"]
     assert rep.relocalisation.enabled is False and ours.relocalisation.enabled is True
-    assert rep.experience_map.enabled is False and ours.experience_map.enabled is True
+    assert isinstance(rep, GridLoopConfig) and isinstance(ours, MapLoopConfig)
     # Table 3
     assert rep.scaffold.modules == ((5, 5, 5), (8, 8, 8)) and rep.scaffold.n_h == 600
     assert rep.scaffold.psi == 0.1 and ours.scaffold.psi == 0.9
     assert rep.attractor == AttractorConfig(True, 0.3, 0.3, 0.004, 1)
     assert RatSLAM2().config == ours
+    assert type(RatSLAM2()) is MapLoopSLAM and type(RatSLAM2(rep)) is GridLoopSLAM
+    with pytest.raises(ValueError, match="GridLoopConfig or a MapLoopConfig"):
+        RatSLAM2(SensesConfig())
 
 
 def test_step_before_reset_raises_not_reset_error():
     est = RatSLAM2(_ours())
-    with pytest.raises(NotResetError, match="RatSLAM2.step called before reset"):
+    with pytest.raises(NotResetError, match="MapLoopSLAM.step called before reset"):
         est.step(Step(1.0, Odometry(0.1, 0.0, 0.0)))
-    with pytest.raises(NotResetError, match="RatSLAM2.belief_xy called before reset"):
+    with pytest.raises(NotResetError, match="MapLoopSLAM.belief_xy called before reset"):
         est.belief_xy()
+    with pytest.raises(NotResetError, match="GridLoopSLAM.step called before reset"):
+        RatSLAM2(_report()).step(Step(1.0, Odometry(0.1, 0.0, 0.0)))
 
 
 def test_decoding_round_trip_at_the_initial_pose():
@@ -332,7 +349,8 @@ def test_multiplicative_merge_keeps_the_prediction_tail_where_the_recall_is_zero
     # zero on about half the cells, and a recall that is zero at the new cell but not at the old
     # one (the place the last view was stored at) moves the belief back there. With argmax
     # (exact zeros) the product has no mass and the prediction is kept.
-    from ratslam2.model.dynamics import ratshift, smooth
+    from ratslam2.model.grid_shift import ratshift
+    from ratslam2.model.smoothing import smooth
 
     one_hot = np.zeros((5, 5, 5))
     one_hot[2, 0, 0] = 1.0
@@ -349,11 +367,13 @@ def test_multiplicative_merge_keeps_the_prediction_tail_where_the_recall_is_zero
 
 
 def test_the_recall_read_at_some_cells_is_the_full_recall_there():
+    from ratslam2.model.sense import camera_sense
+
     setup, start, steps, _ = _world(40)
     est = RatSLAM2(_ours())
     _run(est, setup, start, steps)
-    recall = est._run.recall
-    s = recall.senses.vector(steps[-1].image)
+    recall = est.state.recall
+    s = camera_sense(est.config.senses, setup).vector(steps[-1])
     full = np.maximum(recall.scaffold.grid_from_hippocampal(recall.learner.recall_h(s)), 0.0)
     assert full.max() > 0
     for cells in (np.array([0, 3, 7, 100]), np.array([0, 3, 7, 100]), np.arange(5, 60, 4)):

@@ -9,7 +9,7 @@ import numpy as np
 
 from ratslam2.core.experience_map import ExperienceMap, ExperienceMapConfig
 from ratslam2.core.setup import OdometryNoise
-from ratslam2.model.tracking import MapTracker, squared_mahalanobis
+from ratslam2.model.map_tracker import MapTracker, squared_mahalanobis
 
 NOISE = OdometryNoise(translation_floor=0.01, translation_fraction=0.05, rotation_floor=0.002,
                       rotation_fraction=0.1, rotation_per_metre=0.02)

@@ -48,92 +48,36 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse
-from scipy import optimize, stats
 
 from ratslam2.model.grid import GridModules, parse_modules
+from ratslam2.model.scaffold_recall import (
+    basin_fraction,
+    chunk_cells,
+    chunk_hidden,
+    denoise,
+    hippocampal_state,
+    iterate,
+    recall,
+)
+from ratslam2.model.scaffold_threshold import (
+    mean_active_fraction,
+    mu_mean,
+    sparse_active_fraction,
+    theta_sparse,
+    theta_sparse_exact,
+)
 
 __all__ = [
     "ScaffoldConfig",
     "Scaffold",
     "ScaffoldStatistics",
-    "theta_sparse",
-    "mu_mean",
-    "theta_sparse_exact",
-    "sparse_active_fraction",
-    "mean_active_fraction",
     "init_w_hg",
-    "hippocampal_state",
-    "denoise",
     "scaffold_statistics",
     "pinv_from_statistics",
     "dense_pinv_w_gh",
-    "recall",
-    "basin_fraction",
 ]
 
 
-# --- closed forms of Appendix 5.1 ---------------------------------------------------------------
-def theta_sparse(n_modules: int, gamma: float, psi: float) -> float:
-    """Threshold for inactive fraction ``psi`` under the normal approximation (eq. 15).
-
-    erratum 1: ``theta = sqrt(M gamma) Phi^-1(psi)``; the report's "or" form with Erf is
-    ``Phi(psi)``, not its inverse.
-    """
-    return float(math.sqrt(n_modules * gamma) * stats.norm.ppf(psi))
-
-
-def mu_mean(n_modules: int, sigma: float, psi: float) -> float:
-    """Mean of ``W_hg`` entries for inactive fraction ``psi`` with ``theta = 0`` (eq. 19).
-
-    erratum 3: ``mu = -sigma / sqrt(M) Phi^-1(psi)``; the report's Erf form is wrong like eq. 15's.
-    """
-    return float(-sigma / math.sqrt(n_modules) * stats.norm.ppf(psi))
-
-
-def _sparse_cdf(theta: float, n_modules: int, gamma: float) -> float:
-    """``P(a <= theta)`` for ``a`` a sum of ``M`` iid ``N(0,1) Bern(gamma)`` (erratum 2)."""
-    k = np.arange(n_modules + 1)
-    w = stats.binom.pmf(k, n_modules, gamma)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        cont = stats.norm.cdf(theta / np.sqrt(k[1:]))
-    return float(w[0] * (theta >= 0) + np.sum(w[1:] * cont))
-
-
-def sparse_active_fraction(theta: float, n_modules: int, gamma: float) -> float:
-    """Expected fraction of active h cells, ``P(a > theta)``, for the sparse init (exact)."""
-    return 1.0 - _sparse_cdf(theta, n_modules, gamma)
-
-
-def mean_active_fraction(mu: float, sigma: float, n_modules: int) -> float:
-    """Expected fraction of active h cells for the nonzero-mean init (exact, eq. 17)."""
-    return float(stats.norm.sf(0.0, loc=n_modules * mu, scale=math.sqrt(n_modules) * sigma))
-
-
-def theta_sparse_exact(n_modules: int, gamma: float, psi: float) -> float:
-    """Threshold from the ``psi``-quantile of the true pre-activation distribution (erratum 2).
-
-    The pre-activation ``a = sum_m W_{i j_m}`` is a binomial mixture of ``N(0, k)``, ``k = 0..M``,
-    with an atom of mass ``(1-gamma)^M`` at 0. Returns the smallest ``theta`` with
-    ``P(a <= theta) >= psi``; when ``psi`` falls inside the atom this is ``theta = 0``, and the
-    realised inactive fraction is then ``P(a <= 0) >= psi`` (the closest attainable).
-    """
-    below0 = _sparse_cdf(-1e-300, n_modules, gamma)  # P(a < 0)
-    at0 = _sparse_cdf(0.0, n_modules, gamma)  # P(a <= 0)
-    if below0 < psi <= at0:
-        return 0.0
-    f = lambda t: _sparse_cdf(t, n_modules, gamma) - psi  # noqa: E731
-    if psi > at0:
-        hi = 1.0
-        while f(hi) < 0:
-            hi *= 2.0
-        return float(optimize.brentq(f, 0.0, hi, xtol=1e-14, rtol=1e-14))
-    lo = -1.0
-    while f(lo) > 0:
-        lo *= 2.0
-    return float(optimize.brentq(f, lo, -1e-300, xtol=1e-14, rtol=1e-14))
-
-
-# --- configuration ------------------------------------------------------------------------------
 _INITS = ("sparse", "mean")
 _CALIBRATIONS = ("closed-form", "exact")
 _W_GH = ("pinv", "hebbian")
@@ -210,6 +154,8 @@ class ScaffoldConfig:
 
 
 # --- kernels ------------------------------------------------------------------------------------
+
+
 def init_w_hg(config: ScaffoldConfig, rng: np.random.Generator) -> tuple[np.ndarray, float]:
     """Draw ``W_hg`` (N_h, N_g) and the threshold ``theta`` for ``config`` (section 2.3)."""
     modules = GridModules(config.modules)
@@ -224,36 +170,6 @@ def init_w_hg(config: ScaffoldConfig, rng: np.random.Generator) -> tuple[np.ndar
         w = rng.normal(mu_mean(M, config.sigma, config.psi), config.sigma, shape)  # eq. 16, 19
         theta = 0.0
     return w.astype(config.dtype), float(theta)
-
-
-def hippocampal_state(W_hg: np.ndarray, theta: float, g: np.ndarray) -> np.ndarray:
-    """``h = ReLU(W_hg g - theta)`` (eq. 12), batched: g (..., N_g) -> h (..., N_h)."""
-    return np.maximum(np.asarray(g, dtype=W_hg.dtype) @ W_hg.T - theta, 0)
-
-
-def denoise(g: np.ndarray, modules: GridModules) -> np.ndarray:
-    """Module-wise winner-take-all: each module's largest cell set to 1, the rest 0. (..., N_g).
-
-    Ties go to the first cell (``argmax``).
-    """
-    g = np.asarray(g)
-    out = np.zeros(g.shape, dtype=g.dtype if g.dtype.kind == "f" else np.float64)
-    for sl in modules.slices:
-        idx = np.argmax(g[..., sl], axis=-1)[..., None] + sl.start
-        np.put_along_axis(out, idx, 1, axis=-1)
-    return out
-
-
-def _chunk_cells(modules: GridModules, patterns: np.ndarray) -> np.ndarray:
-    return modules.active_cells(modules.pattern_positions(patterns))  # (c, M)
-
-
-def _chunk_hidden(W_hg: np.ndarray, theta: float, cells: np.ndarray) -> np.ndarray:
-    """H chunk (N_h, c) from the active cells (c, M): a sum of M columns of W_hg, no dense G."""
-    pre = W_hg[:, cells[:, 0]].astype(np.float64)
-    for m in range(1, cells.shape[1]):
-        pre += W_hg[:, cells[:, m]]
-    return np.maximum(pre - theta, 0.0)
 
 
 def _onehot_sparse(cells: np.ndarray, n_g: int) -> scipy.sparse.csr_matrix:
@@ -298,8 +214,8 @@ def scaffold_statistics(modules: GridModules, W_hg: np.ndarray, theta: float, pa
     factor = np.zeros((0, n_h)) if solver == "qr" else np.zeros((n_h, n_h))
     n_active = 0
     for start in range(0, idx_all.size, chunk):
-        cells = _chunk_cells(modules, idx_all[start:start + chunk])
-        H = _chunk_hidden(W_hg, theta, cells)  # (N_h, c)
+        cells = chunk_cells(modules, idx_all[start:start + chunk])
+        H = chunk_hidden(W_hg, theta, cells)  # (N_h, c)
         n_active += int(np.count_nonzero(H))
         GHt += _onehot_sparse(cells, modules.n_g) @ H.T
         if solver == "qr":
@@ -339,93 +255,6 @@ def dense_pinv_w_gh(modules: GridModules, W_hg: np.ndarray, theta: float, patter
     return G @ np.linalg.pinv(H)
 
 
-def recall(modules: GridModules, W_hg: np.ndarray, theta: float, W_gh: np.ndarray, patterns=None,
-           chunk: int = 4096, l1_threshold: float = 0.02) -> dict[str, float]:
-    """One recall step for each pattern: ``g -> h -> g' = W_gh h -> denoise -> h'``.
-
-    Returns a dict with
-
-    - ``frac_recovered``: fraction with ``denoise(g') == g`` (these are exactly the fixed points
-      of ``g -> denoise(W_gh h(g))``);
-    - ``frac_recovered_l1``: fraction with ``||g - g'||_1 < l1_threshold`` (the report's
-      criterion of Figures 3 and 5, no denoising);
-    - ``mean_abs_h_error``: mean over patterns and cells of ``|h - h'|`` (Figure 1);
-    - ``mean_l1_g_error``: mean of ``||g - g'||_1``;
-    - ``mean_abs_h``: mean of ``|h|`` (the scale of the h error);
-    - ``n_patterns``: the number evaluated.
-    """
-    idx_all = np.arange(modules.n_patterns) if patterns is None else np.asarray(patterns, np.int64)
-    n_ok = n_ok_l1 = 0
-    h_err = g_err = h_abs = 0.0
-    W64 = W_hg.astype(np.float64)
-    for start in range(0, idx_all.size, chunk):
-        cells = _chunk_cells(modules, idx_all[start:start + chunk])
-        H = _chunk_hidden(W64, theta, cells).T  # (c, N_h)
-        g_rec = H @ W_gh.T.astype(np.float64)  # (c, N_g)
-        g = np.zeros_like(g_rec)
-        np.put_along_axis(g, cells, 1.0, axis=1)
-        l1 = np.abs(g - g_rec).sum(axis=1)
-        g_err += float(l1.sum())
-        n_ok_l1 += int(np.count_nonzero(l1 < l1_threshold))
-        win = np.stack([np.argmax(g_rec[:, sl], axis=1) + sl.start for sl in modules.slices], axis=1)
-        n_ok += int(np.count_nonzero(np.all(win == cells, axis=1)))
-        h_back = _chunk_hidden(W64, theta, win).T
-        h_err += float(np.abs(H - h_back).mean(axis=1).sum())
-        h_abs += float(H.mean(axis=1).sum())
-    n = idx_all.size
-    return {"frac_recovered": n_ok / n, "frac_recovered_l1": n_ok_l1 / n,
-            "mean_abs_h_error": h_err / n, "mean_l1_g_error": g_err / n, "mean_abs_h": h_abs / n,
-            "n_patterns": float(n)}
-
-
-def _iterate(modules, W_hg, theta, W_gh, g, max_iter):
-    # the first step reads g as given (a noisy or continuous state goes through the scaffold,
-    # not through a winner-take-all of its own)
-    g = np.asarray(g, dtype=W_gh.dtype)
-    converged = np.zeros(g.shape[:-1], dtype=bool)
-    n = 0
-    for n in range(1, max_iter + 1):
-        g_new = denoise(hippocampal_state(W_hg, theta, g) @ W_gh.T, modules)
-        converged = np.all(g_new == g, axis=-1)
-        g = g_new
-        if np.all(converged):
-            break
-    return g, converged, n
-
-
-def basin_fraction(modules: GridModules, W_hg: np.ndarray, theta: float, W_gh: np.ndarray,
-                   noise_levels, n_trials: int, rng: np.random.Generator, space: str = "g",
-                   max_iter: int = 20) -> np.ndarray:
-    """Fraction of perturbed patterns that the scaffold dynamics return to the original.
-
-    For each noise level ``s``, ``n_trials`` random patterns are perturbed by iid Gaussian noise:
-    in ``space="g"`` ``g + s N(0, 1)`` (fed to the scaffold as it is, no winner-take-all first);
-    in ``space="h"`` ``h + s * rms(h) N(0, 1)`` then projected with ``W_gh`` (``s`` relative to
-    the pattern's rms activity) and denoised. The result is iterated with ``g -> denoise(W_gh h(g))`` to a
-    fixed point (at most ``max_iter`` steps). Returns shape (len(noise_levels),).
-
-    The exact pseudoinverse (``rcond`` None) of a sparse-init scaffold keeps tiny singular values
-    of H and amplifies h noise (``||W_gh||_2`` ~ 500 for Table 2); ``rcond = 1e-2`` keeps every
-    fixed point and makes the h basin wide.
-    """
-    if space not in ("g", "h"):
-        raise ValueError(f"space must be 'g' or 'h', got {space!r}")
-    out = []
-    for s in np.asarray(noise_levels, dtype=float):
-        idx = rng.integers(0, modules.n_patterns, n_trials)
-        g0 = modules.grid_state(modules.pattern_positions(idx))
-        if space == "g":
-            g_start = g0 + s * rng.standard_normal(g0.shape)
-        else:
-            h = hippocampal_state(W_hg, theta, g0)
-            rms = np.sqrt(np.mean(h**2, axis=-1, keepdims=True))
-            g_start = denoise((h + s * rms * rng.standard_normal(h.shape)) @ W_gh.T, modules)
-        g_end, _, _ = _iterate(modules, W_hg, theta, W_gh, g_start, max_iter)
-        out.append(float(np.mean(np.all(g_end == g0, axis=-1))))
-    return np.asarray(out)
-
-
-# --- the stateful holder ------------------------------------------------------------------------
 @dataclass(frozen=True, eq=False)
 class Scaffold:
     """A built scaffold. Make one with :meth:`Scaffold.build`.
@@ -503,7 +332,7 @@ class Scaffold:
 
         Returns ``(g, converged, n_iter)``: g (..., N_g), converged bool (...), steps taken.
         """
-        return _iterate(self.modules, self.W_hg, self.theta, self.W_gh, np.asarray(g), max_iter)
+        return iterate(self.modules, self.W_hg, self.theta, self.W_gh, np.asarray(g), max_iter)
 
     def evaluate(self, patterns=None, l1_threshold: float = 0.02) -> dict[str, float]:
         """:func:`recall` statistics over ``patterns`` (default: the learned ones)."""

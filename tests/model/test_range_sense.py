@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from ratslam2.core.interface import Odometry, RangeObservation, Sensor, Step
-from ratslam2.model.range_senses import HOLD_S, RangeRatSLAM2, RangeSenses, population_code
+from ratslam2.model.range_sense import HOLD_S, RangeSenses, population_code
+from ratslam2.model.range_slam import RangeRatSLAM2
 
 
 def test_population_code_is_gaussian_tuning_per_beacon_scaled_to_unit_length():

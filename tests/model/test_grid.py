@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from ratslam2.core.angles import circular_mean as angular_mean
-from ratslam2.model.grid import GridModules, crt_combine, parse_modules
+from ratslam2.model.grid import GridModules, parse_modules
+from ratslam2.model.grid_marginals import crt_combine
 
 CONFIGS = [((5,), (7,), (3,)), ((3, 5), (4, 7)), ((3, 3, 3), (4, 4, 4)), ((5, 7, 3), (8, 9, 4))]
 
@@ -149,7 +150,7 @@ def test_certainty_bound_matches_eq10_loop():
         inside = {i % 13 for i in range(math.ceil(mu - k), math.floor(mu + k) + 1)}
         ref = sum(pn[i] for i in range(13) if i not in inside)
         assert np.isclose(gm.certainty_bound(p, 0, k), ref)
-        assert np.isclose(gm.certainty(p, 0, k), 1 - ref)
+        assert np.isclose(gm.window_mass(p, 0, k), 1 - ref)
 
 
 def test_decode_circular_of_a_peaked_belief():
@@ -165,7 +166,7 @@ def test_crt_mean_ignores_the_ghost_peaks_of_two_cell_states():
     # position 16.5 cells in modules of 5 and 8: the modules' local means are 1.5 and 0.5, and
     # the product marginal of (0.5, 0.5) states has four equal peaks (16, 17, 32, 1); only 16.5
     # is consistent with both phases
-    from ratslam2.model.grid import crt_mean, full_range_marginal
+    from ratslam2.model.grid_marginals import crt_mean, full_range_marginal
 
     m5 = np.zeros(5)
     m5[[1, 2]] = 0.5
@@ -178,7 +179,7 @@ def test_crt_mean_ignores_the_ghost_peaks_of_two_cell_states():
 
 
 def test_full_range_marginal_with_precomputed_indices_is_the_same():
-    from ratslam2.model.grid import full_range_marginal
+    from ratslam2.model.grid_marginals import full_range_marginal
 
     mods = GridModules(((3, 4, 5), (4, 5, 7)))
     rng = np.random.default_rng(2)
@@ -189,7 +190,7 @@ def test_full_range_marginal_with_precomputed_indices_is_the_same():
 
 
 def test_module_marginals_and_certainty_of_a_known_state():
-    from ratslam2.model.grid import certainty, module_marginals
+    from ratslam2.model.grid_marginals import min_window_mass, module_marginals
 
     state = np.zeros((4, 5, 6))
     state[1, 2, 3] = 0.6
@@ -200,5 +201,5 @@ def test_module_marginals_and_certainty_of_a_known_state():
     np.testing.assert_allclose(pt, [0.4, 0, 0, 0.6, 0, 0])
     # x: the mean lies between cells 1 and 2, both within 1 cell of it; theta: cells 3 and 0 are
     # opposite on the circle of 6, the circular mean is cell 3 and within k = 1 only its 0.6 lies
-    assert certainty([px, py], 1.0) == pytest.approx(1.0)
-    assert certainty([px, py, pt], 1.0) == pytest.approx(0.6)
+    assert min_window_mass([px, py], 1.0) == pytest.approx(1.0)
+    assert min_window_mass([px, py, pt], 1.0) == pytest.approx(0.6)

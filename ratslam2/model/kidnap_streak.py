@@ -1,10 +1,11 @@
-"""Kidnap detection: a streak of consistent recognitions that contradict the belief (ours).
+"""The grid loop's kidnap detection: a streak of consistent recognitions that contradict the belief (ours).
 
 The report's section 4 proposes the remedy its experiments lacked (erratum 10): detect a kidnap
 from the disagreement of the odometric belief and the place recalled from the senses, then
 relocalise from the senses. :class:`KidnapDetector` is the grid loop's detector
-(:mod:`ratslam2.model.policy`; the experience-map loop weighs competing places instead:
-:mod:`ratslam2.model.hypotheses`). Each step the loop offers it a place (m, m, rad) that a
+(:mod:`ratslam2.model.grid_loop`; the map loop weighs competing places instead:
+:mod:`ratslam2.model.kidnap_hypotheses`). A place contradicts the belief when
+:meth:`ratslam2.model.sections.ContradictionConfig.contradiction` exceeds 1. Each step the loop offers it a place (m, m, rad) that a
 recognised view puts the robot at and that contradicts the belief; the detector keeps that
 place as the *candidate*, moved with the robot by the odometry, and counts the *streak* of
 offers that agree with it (within ``consistency`` m and ``consistency_heading`` rad). Steps with
@@ -23,13 +24,7 @@ import numpy as np
 from ratslam2.core.angles import wrap_angle
 from ratslam2.core.se2 import compose
 
-__all__ = ["KidnapDetector", "contradiction"]
-
-
-def contradiction(offset: np.ndarray, distance: float, heading: float) -> float:
-    """How far a place is from the belief, in units of the thresholds: ``max(|(dx, dy)| /
-    distance, |dtheta| / heading)`` for the world-frame ``offset`` (m, m, rad); > 1 contradicts."""
-    return max(math.hypot(offset[0], offset[1]) / distance, abs(offset[2]) / heading)
+__all__ = ["KidnapDetector"]
 
 
 class KidnapDetector:
@@ -37,7 +32,7 @@ class KidnapDetector:
 
     Parameters
     ----------
-    config : ratslam2.model.slam_config.RelocalisationConfig
+    config : ratslam2.model.sections.RelocalisationConfig
     """
 
     def __init__(self, config) -> None:

@@ -5,8 +5,8 @@ composed with the odometry since (RatSLAM's experience map; ours, the report has
 :class:`MapTracker` keeps that bookkeeping for one run: the node (or, before the first node, an
 anchor pose), the odometry since it in the node's frame, how far (m) and how much (rad) of it
 was driven, and the covariance of the map pose accumulated since the last loop closure. It is
-shared by :class:`ratslam2.model.slam.RatSLAM2` and the ``closure-ceiling`` experiment
-(:mod:`analysis.experiments.closure`).
+part of the map loop's state (:class:`ratslam2.model.map_loop.MapLoopSLAM`) and used by the
+``closure-ceiling`` experiment (:mod:`analysis.experiments.closure`).
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ import numpy as np
 
 from ratslam2.core.angles import wrap_angle
 from ratslam2.core.experience_map import ExperienceMap, ExperienceMapConfig
-from ratslam2.core.se2 import compose
+from ratslam2.core.se2 import between, compose
 
 __all__ = ["MapTracker", "squared_mahalanobis"]
 
@@ -150,3 +150,26 @@ class MapTracker:
     def heading_offset(self, node: int, heading: float) -> np.ndarray:
         """The increment from ``node``'s pose to the robot's at its place with ``heading``."""
         return np.array([0.0, 0.0, wrap_angle(heading - self.map.poses[node, 2])])
+
+    def relocate(self, node: int, delta: np.ndarray | None = None) -> None:
+        """Put the robot at ``node`` (then ``delta`` on, in its frame), as uncertain as it was
+        there (the node's covariance)."""
+        self.arrive(node)
+        self.cov = self.map.covs[node].copy()
+        if delta is not None and np.any(delta):
+            self.delta = np.asarray(delta, dtype=float).copy()
+
+    def close_to(self, node: int, delta: np.ndarray, path: float, turn: float, var: np.ndarray) -> None:
+        """Close the loop to ``node``, recognised some steps ago when the odometry since the
+        current node was ``delta`` (``path`` m, ``turn`` rad, variances ``var``): link and solve
+        (:meth:`close`), put the robot at ``node`` with the heading the chain gives it there,
+        and carry the motion since then on."""
+        since = between(delta, self.delta)  # the motion since then, in the frame of then
+        path_since, turn_since, var_since = self.path - path, self.turn - turn, self.var - var
+        heading = self.close(node, delta, path, turn, var)
+        self.relocate(node)
+        # the robot was at the node's place then; its heading is the chain's (a label's heading is a
+        # 9 degree cell, and views recognise a place over a range of headings)
+        self.delta = compose(self.heading_offset(node, heading), since)
+        self.path, self.turn, self.var = path_since, turn_since, var_since
+

@@ -16,27 +16,22 @@ a view only when it brought a new reading and at least :data:`MIN_BEACONS` beaco
 there is no view, as a step without an image has none). Beacons take their slots in the order
 they are first read (their positions are never used: this is SLAM).
 
-:class:`RangeRatSLAM2` is :class:`ratslam2.model.slam.RatSLAM2` with this sense in place of the
-camera. Its configuration's ``senses`` section sizes the vector: ``rows`` is the number of
-beacon slots and ``cols`` the units per beacon (``colour`` off).
+:func:`range_sense` builds it for a run (a :data:`ratslam2.model.sense.SenseFactory`): the
+configuration's ``senses`` section sizes the vector, ``rows`` the number of beacon slots and
+``cols`` the units per beacon (``colour`` off); the robot's range sensor gives the tuning's
+range and bias. :class:`ratslam2.model.range_slam.RangeRatSLAM2` is the map loop handed it.
 """
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 import numpy as np
 
 from ratslam2.core.config import check_integer, check_positive
-from ratslam2.core.interface import Sensor, Step
+from ratslam2.core.interface import Step
 from ratslam2.core.setup import SensorSetup
-from ratslam2.model.presets import OURS
-from ratslam2.model.recall import Recall
 from ratslam2.model.senses import SensesConfig
-from ratslam2.model.slam import RatSLAM2
-from ratslam2.model.slam_config import RatSLAM2Config
 
-__all__ = ["HOLD_S", "MIN_BEACONS", "population_code", "RangeSenses", "RangeRatSLAM2", "RANGES"]
+__all__ = ["HOLD_S", "MIN_BEACONS", "population_code", "RangeSenses", "range_sense"]
 
 
 #: How long a beacon's latest reading stays in the view (s; ours, chosen on Plaza1).
@@ -72,6 +67,8 @@ class RangeSenses:
         self.slots: dict[int, int] = {}
         self.latest = np.zeros(n_beacons)
         self.when = np.full(n_beacons, -np.inf)
+        self.size = n_beacons * units  #: length of the view
+        self.columns = None  #: a range view does not roll with the heading
 
     def vector(self, step: Step) -> np.ndarray | None:
         """Take the step's readings; the view, or None where the step has none."""
@@ -93,42 +90,12 @@ class RangeSenses:
         return population_code(self.latest, held, self.centres, self.width)
 
 
-class _Given:
-    """A senses stand-in for :class:`~ratslam2.model.recall.Recall`: the vector is already made."""
-
-    def __init__(self, size: int) -> None:
-        self.size = size
-
-    def vector(self, v: np.ndarray) -> np.ndarray:
-        return v
-
-
-#: The range sense's shipped configuration: ours with four beacon slots of 64 units each (1.6 m
-#: apart over the Plaza sensor's 100 m) and relocalisation off (no kidnaps in a robot log; with
-#: it on, Plaza1's ATE was worse); chosen on Plaza1 (docs/findings.md).
-RANGES = replace(OURS, senses=SensesConfig(rows=4, cols=64, colour=False),
-                 relocalisation=replace(OURS.relocalisation, enabled=False))
-
-
-class RangeRatSLAM2(RatSLAM2):
-    """RatSLAM 2.0 with beacon ranges as its sense (a population code per beacon) instead of a camera."""
-
-    name = "ratslam2-ranges"
-    uses = frozenset({Sensor.ODOMETRY, Sensor.RANGES})
-    presets: dict[str, RatSLAM2Config] = {"default": RANGES}
-
-    def _make_recall(self, scaffold, belief, setup: SensorSetup) -> Recall:
-        cfg = self.config
-        if cfg.senses.colour:
-            raise ValueError("RangeRatSLAM2 needs senses.colour false (rows = beacons, cols = units)")
-        sensor = setup.range_sensor
-        max_range = sensor.max_range if sensor is not None else 100.0
-        bias = sensor.range_bias if sensor is not None else 0.0
-        self._senses = RangeSenses(cfg.senses.rows, cfg.senses.cols, max_range, bias)
-        recall = Recall(cfg, scaffold, belief, (cfg.senses.rows, cfg.senses.cols))
-        recall.senses = _Given(cfg.senses.size)
-        return recall
-
-    def _sensory_vector(self, run, step: Step) -> np.ndarray | None:
-        v = self._senses.vector(step)
-        return None if v is None else run.recall.see(v)
+def range_sense(config: SensesConfig, setup: SensorSetup) -> RangeSenses:
+    """The range sense of a run: ``config.rows`` beacon slots of ``config.cols`` units tuned over
+    the range sensor's ``max_range`` (100 m without one), its bias removed."""
+    if config.colour:
+        raise ValueError("the range sense needs senses.colour false (rows = beacons, cols = units)")
+    sensor = setup.range_sensor
+    max_range = sensor.max_range if sensor is not None else 100.0
+    bias = sensor.range_bias if sensor is not None else 0.0
+    return RangeSenses(config.rows, config.cols, max_range, bias)

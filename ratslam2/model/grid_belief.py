@@ -1,9 +1,9 @@
-"""The grid belief: module states over (x, y, theta) cells, shifted, smoothed and decoded.
+"""The grid loop's belief: module states over (x, y, theta) cells, shifted, smoothed and decoded.
 
 The belief about the pose is held in ``M`` three-dimensional grid modules, each a categorical
-distribution over its cells (report section 2.2). :class:`GridBelief` holds the geometry of one
-run (the modules, the arena's metres <-> cells map) and computes, on
-:mod:`ratslam2.model.grid`'s kernels and :mod:`ratslam2.model.dynamics`' shift and smoothers:
+distribution over its cells (report section 2.2). :class:`GridBelief` extends the run's
+:class:`ratslam2.model.grid_frame.GridFrame` with, on :mod:`ratslam2.model.grid_marginals`' kernels,
+:mod:`ratslam2.model.grid_shift`'s shift and :mod:`ratslam2.model.smoothing`'s smoothers:
 
 - **prediction** (section 2.4, Algorithm 6, erratum 5): the odometry ``(dx, dy)`` is in the robot
   frame of the previous pose; it is rotated into the world frame with the heading the estimator
@@ -12,10 +12,11 @@ run (the modules, the arena's metres <-> cells map) and computes, on
   cells per radian), and every module is shifted by the same number of cells (a cell is the same
   length in every module: module ``m`` holds the phase ``x mod lambda_x^(m)``), then smoothed
   (section 2.5: attractor dynamics, then the configured smoother);
-- **certainty** (eq. 10, erratum 6): :func:`ratslam2.model.grid.certainty` of every module's marginals;
+- **certainty** (eq. 10, erratum 6): :func:`ratslam2.model.grid_marginals.min_window_mass` of
+  every module's marginals;
 - **decode** per axis: the full-range Chinese-remainder marginal (erratum 7), then its local
   circular mean (erratum 6) around its peak, or the per-module means combined by
-  :func:`ratslam2.model.grid.crt_mean`; back to metres and radians.
+  :func:`ratslam2.model.grid_marginals.crt_mean`; back to metres and radians.
 """
 
 from __future__ import annotations
@@ -24,16 +25,16 @@ import math
 
 import numpy as np
 
-from ratslam2.core.angles import wrap_angle
-from ratslam2.model.dynamics import attractor_kernels, peak_mean, ratshift, smooth
-from ratslam2.model.grid import (
-    GridModules,
-    certainty,
-    crt_combine,
+from ratslam2.model.grid import GridModules
+from ratslam2.model.grid_frame import GridFrame
+from ratslam2.model.grid_marginals import (
     crt_mean,
     full_range_marginal,
+    min_window_mass,
     module_marginals,
 )
+from ratslam2.model.grid_shift import ratshift
+from ratslam2.model.smoothing import attractor_kernels, peak_mean, smooth
 
 __all__ = ["GridBelief", "entropy"]
 
@@ -47,8 +48,8 @@ def entropy(states: list[np.ndarray]) -> float:
     return total
 
 
-class GridBelief:
-    """Geometry and kernels of the grid belief for one arena (no run state).
+class GridBelief(GridFrame):
+    """The frame, the smoothers' kernels and the decode of the grid loop's belief (no run state).
 
     Parameters
     ----------
@@ -56,76 +57,19 @@ class GridBelief:
         3-D modules (x, y, theta).
     bounds : tuple of float
         The arena ``(x_min, y_min, x_max, y_max)`` (m).
-    belief : ratslam2.model.slam_config.BeliefConfig
-    attractor : ratslam2.model.slam_config.AttractorConfig
-
-    Attributes
-    ----------
-    ranges : numpy.ndarray, shape (3,)
-        Full range ``R`` per axis (cells).
-    scale : numpy.ndarray, shape (3,)
-        Cells per metre (x, y) and per radian (theta).
-    origin : numpy.ndarray, shape (3,)
-        The world pose of cell 0 (the arena's corner less the margin).
+    belief : ratslam2.model.sections.BeliefConfig
+    attractor : ratslam2.model.sections.AttractorConfig
     """
 
     def __init__(self, modules: GridModules, bounds, belief, attractor) -> None:
-        self.modules = modules
+        super().__init__(modules, bounds, belief)
         self.config = belief
-        self.sizes = [tuple(s) for s in modules.sizes]
-        self.ranges = np.asarray(modules.ranges, dtype=float)
         self._cell_index = [np.arange(int(r), dtype=float) for r in self.ranges]
-        x0, y0, x1, y1 = bounds
-        span = max(x1 - x0, y1 - y0)
-        if belief.cells_per_metre is None:
-            k_xy = min(self.ranges[0], self.ranges[1]) / (span * (1.0 + 2.0 * belief.margin))
-        else:
-            k_xy = float(belief.cells_per_metre)
-        self.scale = np.array([k_xy, k_xy, self.ranges[2] / (2.0 * np.pi)])
-        self.origin = np.array([x0 - belief.margin * span, y0 - belief.margin * span, 0.0])
         self.kernels = (
             [attractor_kernels(s, attractor.sigma_xy, attractor.sigma_theta, attractor.inhibition,
                                attractor.delta_gamma) for s in self.sizes]
             if attractor.enabled else [None] * modules.n_modules
         )
-
-    # -- metres <-> cells ----------------------------------------------------------------------
-    def cells(self, pose: np.ndarray) -> np.ndarray:
-        """World pose (m, m, rad) to continuous cells in ``[0, R)`` per axis."""
-        c = (np.asarray(pose, dtype=float) - self.origin) * self.scale
-        return np.mod(c, self.ranges)
-
-    def pose(self, cells: np.ndarray) -> np.ndarray:
-        """Continuous cells to a world pose (m, m, rad), heading wrapped."""
-        p = np.asarray(cells, dtype=float) / self.scale + self.origin
-        p[2] = wrap_angle(p[2])
-        return p
-
-    def wrapped(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        """``a - b`` in cells, wrapped into ``[-R/2, R/2)`` per axis."""
-        r = self.ranges
-        return (np.asarray(a) - np.asarray(b) + r / 2.0) % r - r / 2.0
-
-    def place(self, cells: np.ndarray) -> list[np.ndarray]:
-        """Module states concentrated at the continuous cell position ``cells``: a one-hot state
-        at the origin shifted there by ratshift, so the linear mean sits exactly at ``cells``."""
-        out = []
-        for size in self.sizes:
-            s = np.zeros(size)
-            s[0, 0, 0] = 1.0
-            out.append(ratshift(s, np.mod(cells, size)))
-        return out
-
-    def label(self, states: list[np.ndarray]) -> np.ndarray:
-        """The cell (per axis, in ``[0, R)``) of every module's largest cell, by the Chinese
-        remainder: the hard label of a belief."""
-        phases = [np.unravel_index(int(np.argmax(s)), size) for s, size in zip(states, self.sizes)]
-        return self.crt_cells(phases)
-
-    def crt_cells(self, phases) -> np.ndarray:
-        """The cell (per axis, float) whose module phases are ``phases`` (one (3,) per module)."""
-        ph = np.array([[int(v) for v in p] for p in phases], dtype=np.int64)  # (M, 3)
-        return np.array([float(crt_combine(ph[:, d], [s[d] for s in self.sizes])) for d in range(3)])
 
     # -- one step --------------------------------------------------------------------------------
     def smooth(self, state: np.ndarray, kernels=None) -> np.ndarray:
@@ -168,7 +112,7 @@ class GridBelief:
     def certainty(self, states: list[np.ndarray], k: float) -> float:
         """Eq. 10: the smallest, over modules and axes, of the mass within ``k`` cells of the
         circular mean."""
-        return certainty([p for per_axis in self.marginals(states) for p in per_axis], k)
+        return min_window_mass([p for per_axis in self.marginals(states) for p in per_axis], k)
 
     def decode(self, states: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
         """Decoded cell position per axis and the variance (cells^2) of each full-range marginal
@@ -188,16 +132,3 @@ class GridBelief:
             cells[axis] = mu
             var[axis] = float(p @ (d * d)) + 1.0 / 12.0
         return cells, var
-
-    def belief_xy(self, states: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The x-y belief over the whole coded range: cell centres ``xs`` (R_x,), ``ys`` (R_y,)
-        in metres and ``p`` (R_x, R_y) with ``p(x, y) ∝ prod_m p_m(x mod lambda_x^(m),
-        y mod lambda_y^(m))`` (the 2-D form of erratum 7), summing to one."""
-        rx, ry = int(self.ranges[0]), int(self.ranges[1])
-        kx, ky = np.arange(rx), np.arange(ry)
-        p = np.ones((rx, ry))
-        for s, (lx, ly, _) in zip(states, self.sizes):
-            p = p * s.sum(axis=2)[np.ix_(kx % lx, ky % ly)]
-        total = p.sum()
-        p = p / total if total > 0 else np.full((rx, ry), 1.0 / (rx * ry))
-        return kx / self.scale[0] + self.origin[0], ky / self.scale[1] + self.origin[1], p

@@ -371,9 +371,10 @@ def test_without_learn_views_w_hs_is_the_same_and_no_view_can_be_recalled(kind):
 
 
 def test_learn_views_off_is_refused_for_the_grid_loop():
-    from ratslam2.model.slam_config import RatSLAM2Config
+    from ratslam2.model.loop_configs import GridLoopConfig, MapLoopConfig
 
     with pytest.raises(ValueError, match="learn_views"):
-        RatSLAM2Config(memory=MemoryConfig(learn_views=False))
+        GridLoopConfig(memory=MemoryConfig(learn_views=False))
+    assert MapLoopConfig(memory=MemoryConfig(learn_views=False)).memory.learn_views is False
     with pytest.raises(ValueError, match="learn_views"):
         MemoryConfig(learn_views="no")
