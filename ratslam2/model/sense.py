@@ -5,9 +5,9 @@ vector comes from is a part handed to a loop. A :class:`Sense` is built for a ru
 configuration's ``senses`` section and the robot's :class:`ratslam2.core.setup.SensorSetup` by a
 :data:`SenseFactory` (None: the robot has no such sensor, and the loop sees no views):
 
-- :func:`camera_sense`: the camera's image, grey or colour, area-downsampled and normalised
-  (:class:`ratslam2.model.senses.Senses`); with a panoramic camera its views roll by column with
-  the heading (:func:`ratslam2.core.panorama.is_panoramic`);
+- :func:`ratslam2.model.senses.camera_sense`: the camera's image, grey or colour,
+  area-downsampled and normalised; with a panoramic camera its views roll by column with the
+  heading (:func:`ratslam2.core.panorama.is_panoramic`);
 - :func:`ratslam2.model.range_sense.range_sense`: beacon ranges as a population code.
 """
 
@@ -19,11 +19,9 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from ratslam2.core.interface import Step
-from ratslam2.core.panorama import is_panoramic
-from ratslam2.core.setup import CameraSetup, SensorSetup
-from ratslam2.model.senses import Senses, SensesConfig
+from ratslam2.core.setup import SensorSetup
 
-__all__ = ["Sense", "SenseFactory", "CameraSense", "camera_sense"]
+__all__ = ["Sense", "SenseFactory"]
 
 
 @runtime_checkable
@@ -42,20 +40,3 @@ class Sense(Protocol):
 
 #: Builds a run's sense from the ``senses`` section and the robot's sensors (None: no sensor).
 SenseFactory = Callable[[object, SensorSetup], "Sense | None"]
-
-
-class CameraSense:
-    """The camera's sensory vector (:class:`ratslam2.model.senses.Senses`) of each step's image."""
-
-    def __init__(self, config: SensesConfig, camera: CameraSetup) -> None:
-        self.senses = Senses(config, (camera.height, camera.width))
-        self.size = config.size
-        self.columns = config.cols if is_panoramic(camera) else None
-
-    def vector(self, step: Step) -> np.ndarray | None:
-        return None if step.image is None else self.senses.vector(step.image)
-
-
-def camera_sense(config: SensesConfig, setup: SensorSetup) -> CameraSense | None:
-    """The camera sense of ``setup``'s camera, or None without a camera."""
-    return None if setup.camera is None else CameraSense(config, setup.camera)

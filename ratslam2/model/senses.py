@@ -1,4 +1,4 @@
-"""From a camera image to a sensory vector: grey, area-downsample, normalise.
+"""The camera sense: from a camera image to a sensory vector (grey, area-downsample, normalise).
 
 The sensory layer of RatSLAM 2.0 (report section 2.6) learns associations between hippocampal
 states and sensory vectors ``s``. Here ``s`` is made from a camera image of shape
@@ -29,6 +29,9 @@ import numpy as np
 
 from ratslam2.core.config import check_integer
 from ratslam2.core.images import LUMA, area_matrix
+from ratslam2.core.interface import Step
+from ratslam2.core.panorama import is_panoramic
+from ratslam2.core.setup import CameraSetup, SensorSetup
 
 __all__ = [
     "NORMALISATIONS",
@@ -38,6 +41,8 @@ __all__ = [
     "Whitening",
     "fit_whitening",
     "Senses",
+    "CameraSense",
+    "camera_sense",
 ]
 
 #: The normalisations :func:`normalise` knows.
@@ -185,3 +190,21 @@ class Senses:
     def vector(self, image: np.ndarray) -> np.ndarray:
         """The sensory vector of one image, shape ``(rows * cols,)``."""
         return normalise(self._raw(image), self.config.normalisation)
+
+
+class CameraSense:
+    """The camera's sense (a :class:`ratslam2.model.sense.Sense`): the sensory vector
+    (:class:`Senses`) of each step's image."""
+
+    def __init__(self, config: SensesConfig, camera: CameraSetup) -> None:
+        self.senses = Senses(config, (camera.height, camera.width))
+        self.size = config.size
+        self.columns = config.cols if is_panoramic(camera) else None
+
+    def vector(self, step: Step) -> np.ndarray | None:
+        return None if step.image is None else self.senses.vector(step.image)
+
+
+def camera_sense(config: SensesConfig, setup: SensorSetup) -> CameraSense | None:
+    """The camera sense of ``setup``'s camera, or None without a camera."""
+    return None if setup.camera is None else CameraSense(config, setup.camera)

@@ -36,7 +36,8 @@ from ratslam2.model.grid_frame import GridFrame
 from ratslam2.model.loop_configs import GridLoopConfig, MapLoopConfig, RatSLAM2Config
 from ratslam2.model.presets import PRESETS
 from ratslam2.model.recall import Recall, scaffold_for
-from ratslam2.model.sense import Sense, SenseFactory, camera_sense
+from ratslam2.model.sense import Sense, SenseFactory
+from ratslam2.model.senses import camera_sense
 
 __all__ = ["RatSLAM2", "LoopStep"]
 

@@ -367,7 +367,7 @@ def test_multiplicative_merge_keeps_the_prediction_tail_where_the_recall_is_zero
 
 
 def test_the_recall_read_at_some_cells_is_the_full_recall_there():
-    from ratslam2.model.sense import camera_sense
+    from ratslam2.model.senses import camera_sense
 
     setup, start, steps, _ = _world(40)
     est = RatSLAM2(_ours())
