@@ -47,11 +47,11 @@ from ratslam2.core.readouts import GridBelief2D
 from ratslam2.core.setup import SensorSetup
 from ratslam2.model.grid_belief import GridBelief, entropy
 from ratslam2.model.kidnap_streak import KidnapDetector
+from ratslam2.model.loop_base import LoopSLAM, LoopStep
 from ratslam2.model.loop_configs import GridLoopConfig
 from ratslam2.model.presets import REPORT
 from ratslam2.model.recall import Recall, WakeLabels
 from ratslam2.model.sense import Sense
-from ratslam2.model.slam import LoopStep, RatSLAM2
 
 __all__ = ["GridLoopSLAM", "GridLoopState", "merge_beliefs"]
 
@@ -106,7 +106,7 @@ def merge_beliefs(predicted: list[np.ndarray], recalled: list[np.ndarray], metho
     return out
 
 
-class GridLoopSLAM(RatSLAM2):
+class GridLoopSLAM(LoopSLAM):
     """The report's grid loop (module docstring); :class:`ratslam2.model.slam.RatSLAM2` builds it
     for a :class:`~ratslam2.model.loop_configs.GridLoopConfig`."""
 

@@ -50,12 +50,12 @@ from ratslam2.core.se2 import between
 from ratslam2.core.setup import SensorSetup
 from ratslam2.model.grid_frame import GridFrame
 from ratslam2.model.kidnap_hypotheses import Hypotheses, near_nodes
+from ratslam2.model.loop_base import LoopSLAM, LoopStep
 from ratslam2.model.loop_configs import MapLoopConfig
 from ratslam2.model.map_tracker import MapTracker, squared_mahalanobis
 from ratslam2.model.presets import OURS
 from ratslam2.model.recall import Recall
 from ratslam2.model.sense import Sense
-from ratslam2.model.slam import LoopStep, RatSLAM2
 
 __all__ = ["MapLoopSLAM", "MapLoopState", "PendingClosure", "map_update"]
 
@@ -101,7 +101,7 @@ class _Done:
         self.view_match = self.stored = 0.0
 
 
-class MapLoopSLAM(RatSLAM2):
+class MapLoopSLAM(LoopSLAM):
     """The experience-map loop (module docstring); :class:`ratslam2.model.slam.RatSLAM2` builds it
     for a :class:`~ratslam2.model.loop_configs.MapLoopConfig`."""
 

@@ -1,7 +1,7 @@
 """RatSLAM 2.0 behind the common interface: the family of its two loops.
 
 RatSLAM 2.0 runs one of two loops, each its own estimator class with its own configuration and
-run state:
+run state (:mod:`ratslam2.model.loop_base` holds what they share):
 
 - *the grid loop* (the report's system, Algorithm 2; the ``report`` preset):
   :class:`ratslam2.model.grid_loop.GridLoopSLAM`, configured by
@@ -11,148 +11,40 @@ run state:
   :class:`ratslam2.model.loop_configs.MapLoopConfig`.
 
 :class:`RatSLAM2` is the family the registry names ``ratslam2``: its presets hold both loops'
-configurations, and ``RatSLAM2(config)`` builds the loop that ``config`` configures. Both loops
-share what this module defines: the sense a run's views come from (a part handed in,
-:mod:`ratslam2.model.sense`; the camera's by default), the scaffold and memory
-(:mod:`ratslam2.model.recall`), and the result of a step (:class:`LoopStep`).
-
-``Estimate.info`` holds ``contradiction``, ``relocalised`` (0/1), ``reset`` (0/1),
-``loop_closure`` (0/1), ``view_match`` (the best view similarity of the step), ``n_memories``
-and ``stored`` (0/1); the grid loop adds ``familiarity``, ``entropy`` (nats, summed over
-modules) and ``certainty``, the map loop ``candidates`` (places held against the belief).
+configurations, and ``RatSLAM2(config)`` builds the loop that ``config`` configures.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass, field
 
-import numpy as np
-
-from ratslam2.core.config import estimator_config
-from ratslam2.core.interface import Estimate, NotResetError, Pose2, Sensor, Step
-from ratslam2.core.setup import SensorSetup
-from ratslam2.model.grid_frame import GridFrame
+from ratslam2.model.grid_loop import GridLoopSLAM
+from ratslam2.model.loop_base import LoopSLAM
 from ratslam2.model.loop_configs import GridLoopConfig, MapLoopConfig, RatSLAM2Config
+from ratslam2.model.map_loop import MapLoopSLAM
 from ratslam2.model.presets import PRESETS
-from ratslam2.model.recall import Recall, scaffold_for
-from ratslam2.model.sense import Sense, SenseFactory
+from ratslam2.model.sense import SenseFactory
 from ratslam2.model.senses import camera_sense
 
-__all__ = ["RatSLAM2", "LoopStep"]
+__all__ = ["RatSLAM2"]
 
 
-@dataclass(frozen=True)
-class LoopStep:
-    """What one step of either loop did: the estimate and its ``info``."""
-
-    pose: Pose2  #: the estimate
-    cov: np.ndarray  #: its covariance (m^2, rad^2)
-    n_memories: int  #: views stored since reset
-    stored: float = 0.0  #: 1 when the step's view was stored
-    reset: float = 0.0  #: 1 when the belief was put at another place
-    relocalised: float = 0.0  #: 1 when that reset was a detected kidnap
-    contradiction: float = 0.0  #: how far a recognised place is from the belief (thresholds)
-    loop_closure: float = 0.0  #: 1 when a loop was closed
-    view_match: float = 0.0  #: the best view similarity of the step
-    extra: Mapping[str, float] = field(default_factory=dict)  #: the loop's own read-outs
-
-    def estimate(self) -> Estimate:
-        """The :class:`ratslam2.core.interface.Estimate` of the step."""
-        info = {"loop_closure": self.loop_closure, "reset": self.reset, "view_match": self.view_match,
-                "contradiction": self.contradiction, "relocalised": self.relocalised,
-                "n_memories": float(self.n_memories), "stored": self.stored, **self.extra}
-        return Estimate(self.pose, self.cov, info)
-
-
-class RatSLAM2:
+class RatSLAM2(LoopSLAM):
     """RatSLAM 2.0 (report section 2.7) behind :class:`ratslam2.core.interface.Estimator`.
 
-    ``RatSLAM2(config)`` builds the loop ``config`` configures: a
-    :class:`ratslam2.model.grid_loop.GridLoopSLAM` for a
-    :class:`~ratslam2.model.loop_configs.GridLoopConfig`, a
-    :class:`ratslam2.model.map_loop.MapLoopSLAM` for a
-    :class:`~ratslam2.model.loop_configs.MapLoopConfig` (the ``default`` preset when None).
-    Every run's state is made by :meth:`reset`. ``sense`` builds a run's sense from the
-    ``senses`` section and the robot's sensors (:mod:`ratslam2.model.sense`; the camera's).
+    ``RatSLAM2(config)`` builds the loop ``config`` configures: a :class:`GridLoopSLAM` for a
+    :class:`~ratslam2.model.loop_configs.GridLoopConfig`, a :class:`MapLoopSLAM` for a
+    :class:`~ratslam2.model.loop_configs.MapLoopConfig` (the ``default`` preset when None);
+    ``sense`` builds a run's sense (:mod:`ratslam2.model.sense`; the camera's).
     """
 
     config_class: type = RatSLAM2Config
-    name = "ratslam2"
-    uses = frozenset({Sensor.ODOMETRY, Sensor.CAMERA})
     presets: Mapping[str, RatSLAM2Config] = PRESETS
 
     def __new__(cls, config: RatSLAM2Config | None = None, sense: SenseFactory = camera_sense):
-        if cls is RatSLAM2:
-            cls = _loop_class(PRESETS["default"] if config is None else config)
-        return super().__new__(cls)
-
-    def __init__(self, config: RatSLAM2Config | None = None, sense: SenseFactory = camera_sense) -> None:
-        self.config = estimator_config(type(self).__name__, self.config_class, config,
-                                       default=self.presets["default"])
-        self._sense_factory = sense
-        self._run = None
-
-    def _require(self, method: str):
-        if self._run is None:
-            raise NotResetError(type(self).__name__, method)
-        return self._run
-
-    def _parts(self, seed, setup: SensorSetup, frame_of, place: str | None = None
-               ) -> tuple[GridFrame, Sense | None, Recall | None]:
-        """The run's grid frame (``frame_of(modules)``), sense and recall, from the scaffold
-        drawn from ``seed``."""
-        cfg = self.config
-        ss = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
-        scaffold = scaffold_for(cfg.scaffold, ss)
-        frame = frame_of(scaffold.modules)
-        sense = self._sense_factory(cfg.senses, setup)
-        recall = None if sense is None else Recall(scaffold, frame, cfg.memory, sense.size, cfg.policy.store,
-                                                   place)
-        return frame, sense, recall
-
-    @staticmethod
-    def _view(run, step: Step) -> np.ndarray | None:
-        """The step's sensory vector (it joins the running mean view), or None without a view."""
-        if run.sense is None:
-            return None
-        v = run.sense.vector(step)
-        return None if v is None else run.recall.see(v)
-
-    def step(self, step: Step) -> Estimate:
-        return self.advance(step).estimate()
-
-    def advance(self, step: Step) -> LoopStep:
-        """One step of the loop (the subclass's)."""
-        raise NotImplementedError
-
-    def reset(self, initial_pose: Pose2, seed, setup: SensorSetup) -> None:
-        raise NotImplementedError
-
-    @property
-    def state(self):
-        """The run's state (:class:`ratslam2.model.grid_loop.GridLoopState` or
-        :class:`ratslam2.model.map_loop.MapLoopState`), for read-outs and tests."""
-        return self._require("state")
-
-    @property
-    def n_relocalisations(self) -> int:
-        """Relocalisations (detected kidnaps) since :meth:`reset`."""
-        return self._require("n_relocalisations").n_relocalisations
-
-    @property
-    def n_memories(self) -> int:
-        """Views stored in the memory since :meth:`reset`."""
-        run = self._require("n_memories")
-        return 0 if run.recall is None else run.recall.n_memories
-
-
-def _loop_class(config) -> type:
-    from ratslam2.model.grid_loop import GridLoopSLAM
-    from ratslam2.model.map_loop import MapLoopSLAM
-
-    if isinstance(config, GridLoopConfig):
-        return GridLoopSLAM
-    if isinstance(config, MapLoopConfig):
-        return MapLoopSLAM
-    raise ValueError(f"RatSLAM2 needs a GridLoopConfig or a MapLoopConfig, got {type(config).__name__}")
+        config = PRESETS["default"] if config is None else config
+        if isinstance(config, GridLoopConfig):
+            return GridLoopSLAM(config, sense)
+        if isinstance(config, MapLoopConfig):
+            return MapLoopSLAM(config, sense)
+        raise ValueError(f"RatSLAM2 needs a GridLoopConfig or a MapLoopConfig, got {type(config).__name__}")
