@@ -20,12 +20,12 @@ __all__ = ["BENCHMARKS", "PARTS", "run"]
 
 #: Each part of a step: the (module file, function) pairs whose cumulative times add up to it.
 PARTS = {
-    "pose-graph solve": (("pose_graph.py", "solve_pose_graph"),),
-    "memory learning at a store": (("memory.py", "learn"),),
-    "recall and proposal": (("map_loop.py", "_propose"),),
-    "drift gate": (("map_loop.py", "_gated"),),
-    "senses": (("senses.py", "vector"),),
-    "drift propagation": (("tracking.py", "propagate"),),
+    "pose-graph solve": (("core/pose_graph.py", "solve_pose_graph"),),
+    "memory learning at a store": (("model/learner_base.py", "learn"),),
+    "recall and proposal": (("model/map_loop.py", "_propose"),),
+    "drift gate": (("model/map_loop.py", "_gated"),),
+    "senses": (("model/senses.py", "vector"),),
+    "drift propagation": (("model/map_tracker.py", "propagate"),),
 }
 
 

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 
+from ratslam2.core.config import estimator_config
 from ratslam2.model.grid_loop import GridLoopSLAM
 from ratslam2.model.loop_base import LoopSLAM
 from ratslam2.model.loop_configs import GridLoopConfig, MapLoopConfig, RatSLAM2Config
@@ -42,7 +43,7 @@ class RatSLAM2(LoopSLAM):
     presets: Mapping[str, RatSLAM2Config] = PRESETS
 
     def __new__(cls, config: RatSLAM2Config | None = None, sense: SenseFactory = camera_sense):
-        config = PRESETS["default"] if config is None else config
+        config = estimator_config("RatSLAM2", RatSLAM2Config, config, default=PRESETS["default"])
         if isinstance(config, GridLoopConfig):
             return GridLoopSLAM(config, sense)
         if isinstance(config, MapLoopConfig):

@@ -1,4 +1,4 @@
-"""RatSLAM 2.0's competing place hypotheses on a synthetic camera world (issue 13)."""
+"""RatSLAM 2.0's competing place hypotheses (the map loop's kidnap logic) on a synthetic camera world."""
 
 from __future__ import annotations
 

@@ -12,7 +12,7 @@ from ratslam2.core.experience_map import ExperienceMapConfig
 from ratslam2.core.interface import NotResetError, Odometry, Pose2, Step
 from ratslam2.core.setup import CameraSetup, OdometryNoise, SensorSetup
 from ratslam2.model.grid_loop import GridLoopSLAM, merge_beliefs
-from ratslam2.model.loop_configs import GridLoopConfig, MapLoopConfig
+from ratslam2.model.loop_configs import GridLoopConfig, MapLoopConfig, RatSLAM2Config
 from ratslam2.model.map_loop import MapLoopSLAM
 from ratslam2.model.sections import (
     AttractorConfig,
@@ -181,8 +181,10 @@ def test_presets_are_table_3_and_ours():
     assert rep.attractor == AttractorConfig(True, 0.3, 0.3, 0.004, 1)
     assert RatSLAM2().config == ours
     assert type(RatSLAM2()) is MapLoopSLAM and type(RatSLAM2(rep)) is GridLoopSLAM
-    with pytest.raises(ValueError, match="GridLoopConfig or a MapLoopConfig"):
+    with pytest.raises(ValueError, match="config must be a RatSLAM2Config, got SensesConfig"):
         RatSLAM2(SensesConfig())
+    with pytest.raises(ValueError, match="GridLoopConfig or a MapLoopConfig"):
+        RatSLAM2(RatSLAM2Config())  # the shared sections alone configure no loop
 
 
 def test_step_before_reset_raises_not_reset_error():
