@@ -35,9 +35,9 @@ from dataclasses import dataclass, field
 from typing import ClassVar
 
 from ratslam2.core.config import RelocalisationKnob
-from ratslam2.core.experience_map import ExperienceMapConfig
 from ratslam2.model.grid_scaffold import ScaffoldConfig
 from ratslam2.model.kidnap_hypotheses import HypothesesConfig
+from ratslam2.model.map_config import ExperienceMapConfig
 from ratslam2.model.memory import MemoryConfig
 from ratslam2.model.sections import (
     AttractorConfig,

@@ -12,13 +12,13 @@ from __future__ import annotations
 
 from dataclasses import replace
 
-from ratslam2.core.experience_map import ExperienceMapConfig
 from ratslam2.model.loop_configs import (
     TABLE3_SCAFFOLD,
     GridLoopConfig,
     MapLoopConfig,
     RatSLAM2Config,
 )
+from ratslam2.model.map_config import ExperienceMapConfig
 from ratslam2.model.memory import MemoryConfig
 from ratslam2.model.sections import ContradictionConfig, StoreConfig, WakeConfig
 from ratslam2.model.senses import SensesConfig

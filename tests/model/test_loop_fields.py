@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from analysis.run.estimators import EstimatorSpec
+from ratslam2.core.experience_map import ExperienceGraphConfig
 from ratslam2.core.interface import Pose2
 from ratslam2.model import recall as recall_module
 from ratslam2.model.kidnap_hypotheses import Candidate
@@ -46,6 +47,8 @@ def _recording_reads(config):
             caller = sys._getframe(1).f_code.co_filename
             if caller != "<string>" and not caller.endswith("dataclasses.py"):
                 seen.add(f"{where}.{name}")
+                if name == "graph":  # the map's own fields, handed on to it
+                    seen.update(f"{where}.{f.name}" for f in dataclasses.fields(ExperienceGraphConfig))
         return value
 
     for cls in classes:

@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 
-from ratslam2.core.experience_map import ExperienceMap, ExperienceMapConfig
+from ratslam2.core.experience_map import ExperienceGraphConfig, ExperienceMap
 from ratslam2.core.panorama import best_roll, is_panoramic, roll_similarity_matrix
 from ratslam2.core.setup import CameraSetup
 
@@ -58,7 +58,7 @@ def test_experience_map_compares_panoramic_views_at_any_heading():
     views = rng.normal(size=(3, rows * cols))
     query = np.roll(views[1].reshape(rows, cols), 4, axis=1).reshape(-1)  # node 1 seen turned by 4 columns
     for columns, expect_one in ((cols, True), (None, False)):
-        m = ExperienceMap(ExperienceMapConfig(), rows * cols, keep_views=True, columns=columns)
+        m = ExperienceMap(ExperienceGraphConfig(), rows * cols, keep_views=True, columns=columns)
         for k, v in enumerate(views):
             m.add(np.zeros(3), np.zeros(3), k, v)
         node, sim = m.best_view(np.arange(3), query)
