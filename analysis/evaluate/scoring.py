@@ -15,10 +15,10 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from analysis.evaluate import metrics
-from analysis.run.results import provenance
+from analysis.evaluate import metrics, robustness
+from analysis.run.provenance import provenance
 
-__all__ = ["METRIC_SETTINGS", "score_kidnaps", "score_run"]
+__all__ = ["CLOSURE_KEYS", "METRIC_SETTINGS", "closure_count", "score_kidnaps", "score_run"]
 
 #: Settings of the scoring; part of every run's configuration key, so changing them redoes runs.
 METRIC_SETTINGS: dict[str, Any] = {
@@ -31,12 +31,18 @@ METRIC_SETTINGS: dict[str, Any] = {
     # a place passed within this heading is familiar: the cameras' 90 degree field of view
     # (scenarios.spec.CameraSpec.fov_deg) overlaps itself by two thirds or more (analysis.evaluate.kidnaps)
     "recovery_visit_heading_deg": 30.0,
-    "jump_m": metrics.JUMP_M,
-    "kidnap_window_steps": metrics.KIDNAP_WINDOW_STEPS,
-    "divergence_m": metrics.DIVERGENCE_M,
-    "divergence_steps": metrics.DIVERGENCE_STEPS,
-    "version": 5,
+    "jump_m": robustness.JUMP_M,
+    "kidnap_window_steps": robustness.KIDNAP_WINDOW_STEPS,
+    "divergence_m": robustness.DIVERGENCE_M,
+    "divergence_steps": robustness.DIVERGENCE_STEPS,
+    "version": 6,
 }
+
+#: The ``Estimate.info`` keys that flag a step that closed a loop (1) or not (0): RatSLAM 2.0's
+#: ``loop_closure`` (:mod:`ratslam2.model.slam`), the visual pose graph's ``closure``
+#: (:mod:`baselines.visual_graph`). ``loop_closures`` counts the flagged steps of a run; a run
+#: of an estimator that flags neither has none (NaN in ``runs.csv``).
+CLOSURE_KEYS = ("loop_closure", "closure")
 
 
 def score_kidnaps(episode, poses, relocalised=None) -> list:
@@ -58,9 +64,17 @@ def score_kidnaps(episode, poses, relocalised=None) -> list:
         visit_radius=s["recovery_visit_m"],
         visit_heading=math.radians(s["recovery_visit_heading_deg"]),
         relocalised=relocalised,
-        jumps=metrics.worsening_jumps(poses, truth, episode.odometry, episode.initial_pose.as_array(),
+        jumps=robustness.worsening_jumps(poses, truth, episode.odometry, episode.initial_pose.as_array(),
                                       s["jump_m"]),
     )
+
+
+def closure_count(infos) -> float | None:
+    """Steps whose ``info`` flags a loop closure (:data:`CLOSURE_KEYS`); None where no step
+    carries a flag (an estimator that does not report closures)."""
+    flags = [max(float(info[k]) for k in CLOSURE_KEYS if k in info)
+             for info in infos if any(k in info for k in CLOSURE_KEYS)]
+    return float(np.count_nonzero(np.nan_to_num(flags, nan=0.0))) if flags else None
 
 
 def score_run(spec, episode, poses, truth, durations, infos, uses=(), associations=None, *,
@@ -95,11 +109,14 @@ def score_run(spec, episode, poses, truth, durations, infos, uses=(), associatio
         assigned, labels = associations
         m["association_correct"], m["association_dropped"] = metrics.association_scores(
             assigned, episode.landmarks[:, 1], labels)
-    m.update(metrics.robustness(
+    m.update(robustness.robustness(
         poses, truth, episode.odometry, start, kidnap_steps, flags,
         jump_m=s["jump_m"], window=s["kidnap_window_steps"],
         divergence_m=s["divergence_m"], divergence_steps=s["divergence_steps"],
     ).to_dict())
+    closures = closure_count(infos)
+    if closures is not None:  # as the robustness counts: a metric not reported is left out
+        m["loop_closures"] = closures
     record = {
         "run_id": spec.run_id,
         # uses: what the built estimator consumed (sorted values); not part of the config key
