@@ -21,11 +21,11 @@ __all__ = ["BENCHMARKS", "PARTS", "run"]
 #: Each part of a step: the (module file, function) pairs whose cumulative times add up to it.
 PARTS = {
     "pose-graph solve": (("core/pose_graph.py", "solve_pose_graph"),),
-    "memory learning at a store": (("model/memory.py", "learn"),),
+    "memory learning at a store": (("model/learner_base.py", "learn"),),
     "recall and proposal": (("model/map_loop.py", "_propose"),),
     "drift gate": (("model/map_loop.py", "_gated"),),
     "senses": (("model/senses.py", "vector"),),
-    "drift propagation": (("model/tracking.py", "propagate"),),
+    "drift propagation": (("model/map_tracker.py", "propagate"),),
 }
 
 

@@ -39,7 +39,7 @@ from analysis.experiments import Experiment, ExperimentArgs
 from analysis.experiments.scaffold_recall import COLUMNS, sweep
 from analysis.run.io import atomic_write_text, save_figure
 from ratslam2.model.grid import GridModules
-from ratslam2.model.scaffold import ScaffoldConfig
+from ratslam2.model.grid_scaffold import ScaffoldConfig
 
 __all__ = ["EXPERIMENTS", "MODULE_VARIANTS", "plot_modules", "run_modules", "vectorhash_config"]
 

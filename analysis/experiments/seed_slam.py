@@ -50,11 +50,16 @@ QUICK_SCAFFOLD = {"n_h": 200, "solver": "normal"}
 
 
 def _columns(cfg) -> dict:
-    smoothing = cfg.belief.smoothing
-    parameter = {"softmax": cfg.belief.temperature, "polynomial": cfg.belief.exponent}.get(smoothing, np.nan)
-    return {"smoothing": smoothing, "parameter": float(parameter), "merge": cfg.policy.merge,
+    from ratslam2.model.loop_configs import GridLoopConfig
+
+    grid_loop = isinstance(cfg, GridLoopConfig)  # the map loop neither smooths nor merges
+    smoothing = cfg.belief.smoothing if grid_loop else "none"
+    parameter = ({"softmax": cfg.belief.temperature, "polynomial": cfg.belief.exponent}.get(smoothing, np.nan)
+                 if grid_loop else np.nan)
+    return {"smoothing": smoothing, "parameter": float(parameter),
+            "merge": cfg.policy.merge if grid_loop else "none",
             "store": cfg.policy.store, "psi": cfg.scaffold.psi, "store_policy": cfg.policy.store_policy,
-            "relocalisation": cfg.relocalisation.enabled, "experience_map": cfg.experience_map.enabled}
+            "relocalisation": cfg.relocalisation.enabled, "experience_map": not grid_loop}
 
 
 def _reference(cols: dict) -> bool:
