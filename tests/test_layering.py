@@ -31,10 +31,8 @@ RULES: dict[str, tuple[tuple[str, ...], tuple[str, ...] | None]] = {
 #: Never imported by ratslam2, baselines or scenarios (analysis alone draws and tabulates).
 NO_PLOTTING = ("pandas", "matplotlib")
 
-#: The packages in which no module is on an import circle; once no circle is left anywhere, every
-#: package: CIRCLE_FREE = PACKAGES.
-CIRCLE_FREE = ("ratslam2.core", "baselines", "analysis.run", "analysis.evaluate", "analysis.gate",
-               "analysis.commands", "analysis.experiments", "analysis.benchmarks", "analysis.placerec")
+#: The packages in which no module is on an import circle: every one.
+CIRCLE_FREE = PACKAGES
 
 
 def module_name(path: Path, root: Path = ROOT) -> str:
