@@ -230,7 +230,7 @@ def run_many(
         by_pair.setdefault((unique[run_id].scenario, unique[run_id].seed), []).append(run_id)
     rows: dict[str, dict] = {}
     codes = {path: code_key(path) for path in {s.estimator.class_path for s in unique.values()}}
-    counts = {"other_code": 0, "todo": 0, "prepared": 0}
+    counts = {"other_code": 0, "todo": 0, "prepared": 0, "reused": 0}
     made: set[str] = set()
     created = not out_dir.exists()
     _check_writable(out_dir)
@@ -253,9 +253,10 @@ def run_many(
         if reused:  # runs.csv may be missing or stale even though these run folders are finished
             update_runs_csv(out_dir, reused)
         counts["todo"] += len(todo)
+        counts["reused"] += len(reused)  # rows also gains the runs this call finishes
         counts["prepared"] += 1
         if counts["prepared"] == len(pairs) and report is not None:
-            report(_reuse_line(len(order), len(rows), counts["other_code"], rerun))
+            report(_reuse_line(len(order), counts["reused"], counts["other_code"], rerun))
         return [(s.estimator.label, (s, out_dir, cache_dir, record_belief)) for s in todo]
 
     queue = RunQueue([(sc, sd, cache_dir) for sc, sd in pairs], _prepare, run_one, runs_of,
