@@ -6,6 +6,9 @@
   :class:`ratslam2.model.loop_configs.MapLoopConfig`): the report's modules and memory with the
   experience map's loop closures and relocalisation after a kidnap. Why each setting differs
   from Table 3 is in ``docs/findings.md``.
+- ``views``: ours with the hippocampal memory's recall replaced by a brute-force search over
+  every stored view (``experience_map.propose = "views"``, classic RatSLAM's local view cells):
+  the ablation that shows what the memory's recall adds to the map loop.
 """
 
 from __future__ import annotations
@@ -23,7 +26,7 @@ from ratslam2.model.memory import MemoryConfig
 from ratslam2.model.sections import ContradictionConfig, StoreConfig, WakeConfig
 from ratslam2.model.senses import SensesConfig
 
-__all__ = ["REPORT", "OURS", "PRESETS"]
+__all__ = ["REPORT", "OURS", "VIEWS", "PRESETS"]
 
 #: Table 3 of the report, relocalisation off.
 REPORT = GridLoopConfig()
@@ -40,5 +43,8 @@ OURS = MapLoopConfig(
                                        solve_above=1.0),
 )
 
+#: Ours with every stored view a candidate instead of those the memory recalls (an ablation).
+VIEWS = replace(OURS, experience_map=replace(OURS.experience_map, propose="views"))
+
 #: Every preset by name; ``default`` is what a bare ``ratslam2`` builds.
-PRESETS: dict[str, RatSLAM2Config] = {"default": OURS, "report": REPORT}
+PRESETS: dict[str, RatSLAM2Config] = {"default": OURS, "report": REPORT, "views": VIEWS}

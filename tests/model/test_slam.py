@@ -171,7 +171,7 @@ def test_config_loads_nested_sections_from_a_mapping_and_validates():
 
 
 def test_presets_are_table_3_and_ours():
-    assert set(RatSLAM2.presets) == {"default", "report"}
+    assert set(RatSLAM2.presets) == {"default", "report", "views"}
     rep, ours = RatSLAM2.presets["report"], RatSLAM2.presets["default"]
     assert rep.relocalisation.enabled is False and ours.relocalisation.enabled is True
     assert isinstance(rep, GridLoopConfig) and isinstance(ours, MapLoopConfig)
@@ -380,3 +380,15 @@ def test_the_recall_read_at_some_cells_is_the_full_recall_there():
     assert full.max() > 0
     for cells in (np.array([0, 3, 7, 100]), np.array([0, 3, 7, 100]), np.arange(5, 60, 4)):
         np.testing.assert_allclose(recall.grid_at(s, cells), full[cells], rtol=1e-12, atol=1e-15)
+
+
+def test_the_views_ablation_searches_every_stored_view_and_still_relocalises_after_a_kidnap():
+    views, ours = RatSLAM2.presets["views"], RatSLAM2.presets["default"]
+    assert views.experience_map.propose == "views" and ours.experience_map.propose == "memory"
+    assert replace(views, experience_map=ours.experience_map) == ours  # the one switch apart
+    setup, start, steps, truth = _world(200, kidnap_at=150, kidnap_to=60)
+    drift = replace(_ours().experience_map, propose="views")
+    est = _run(RatSLAM2(_ours(experience_map=drift)), setup, start, steps)
+    rel = np.flatnonzero([e.info["relocalised"] for e in est])
+    assert len(rel) == 1 and 150 <= rel[0] <= 162
+    assert _pos_err(est, truth)[rel[0] + 1:].max() < 0.6
