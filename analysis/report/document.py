@@ -58,6 +58,7 @@ import pandas as pd
 from analysis.evaluate import groups as sensing
 from analysis.placerec.report import report_blocks as place_recognition_blocks
 from analysis.report import family_tables, tables
+from analysis.report.axis_tables import axis_display_table, axis_table
 from analysis.report.figures import report_figures, scenario_labels
 from analysis.report.kidnap_curve import report_blocks as kidnap_curve_blocks
 from analysis.report.markdown import page_blocks, render_html, render_markdown, unique_headings
@@ -96,12 +97,32 @@ def _kidnap_curve_section(given: SectionInput) -> list[tuple[str, Any]]:
     return kidnap_curve_blocks(given.results / "kidnap-curve", given.out)
 
 
+def _axis_section(given: SectionInput) -> list[tuple[str, Any]]:
+    """Each estimator's paired change between the two appearances or cameras of a family
+    (:mod:`analysis.report.axis_tables`), on ATE (and final ATE); none without both values."""
+    table = axis_table(given.runs, np.random.default_rng(family_tables.BOOTSTRAP_SEED))
+    shown = table[table["metric"].isin(["ate_m", "final_ate_m"])]
+    if shown.empty:
+        return []
+    return [
+        ("h2", "What the appearance and the camera change"),
+        ("p", "Each world index is drawn with the same geometry, route, odometry noise and "
+              "kidnaps under either appearance and either camera, so each row compares one "
+              "estimator with itself over the worlds: the mean per-world difference B − A "
+              "(in brackets the other axis's value, held fixed), its 95 % bootstrap interval, "
+              "and the Wilcoxon p-value Holm-corrected over the estimators of the block. "
+              "`ratslam2 compare` writes every paired metric's rows to "
+              "RESULTS/families-axes.csv."),
+        ("cells", axis_display_table(shown)),
+    ]
+
+
 #: Extra sections of the report, in page order, after the comparison and before the figures.
 #: Each is a function ``section(SectionInput) -> blocks``: a list of
 #: :mod:`analysis.report.markdown` blocks starting with its ``("h2", title)``, verdicts and
 #: tables first, or ``[]`` when the results hold nothing for it (the section is then left out).
 REPORT_SECTIONS: list[Callable[[SectionInput], list[tuple[str, Any]]]] = [
-    _place_recognition_section, _kidnap_curve_section]
+    _axis_section, _place_recognition_section, _kidnap_curve_section]
 
 
 def record_order(

@@ -35,6 +35,7 @@ from analysis.run.rows import family_runs, numbers
 __all__ = [
     "RECOVERY_METRIC",
     "group_pairs",
+    "with_ratios",
     "paired_table",
     "paired_display_table",
     "power_notes",
@@ -65,7 +66,7 @@ def group_pairs(
     return out
 
 
-def _with_ratios(block: pd.DataFrame, ratios) -> pd.DataFrame:
+def with_ratios(block: pd.DataFrame, ratios) -> pd.DataFrame:
     """``block`` with a column per ratio metric: numerator / denominator per run (NaN where the
     denominator is 0 or missing)."""
     values = {}
@@ -107,7 +108,7 @@ def paired_table(
         chosen = list(metrics)
         if recovery:
             chosen += [m.column for m in ratios if numbers(block, m.ratio_of[1]).fillna(0).sum() > 0]
-        block = _with_ratios(block, ratios)
+        block = with_ratios(block, ratios)
         for group, pairs in group_pairs(groups, present):
             for metric in chosen:
                 better = known[metric].better if metric in known else None

@@ -342,5 +342,12 @@ def run(args: argparse.Namespace) -> int:
         print(format_family_tables(table, labels))
         paths = write_family_tables(table, args.out, estimators=labels)
         print(f"\nfamily tables in {paths['family_markdown']} and {paths['paired_markdown']} (.tex, .csv beside)")
+        from analysis.report.axis_tables import write_axis_tables
+        from analysis.report.family_tables import BOOTSTRAP_SEED
+
+        axes = write_axis_tables(table, args.out, seed=BOOTSTRAP_SEED)
+        if axes:
+            print(f"each estimator's change between appearances or cameras in {axes['axes_markdown']} "
+                  "(.csv beside)")
     print(f"\n{len(table)} run{'' if len(table) == 1 else 's'} in {args.out / 'runs.csv'}")
     return 0
