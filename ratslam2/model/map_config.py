@@ -50,6 +50,14 @@ class ExperienceMapConfig:
         node: classic RatSLAM's local view cells, an ablation that shows what a perfect recall
         would give). The candidate whose stored view is most like the view is recognised if the
         similarity reaches ``view_match``.
+    place : str
+        What names a node's place: ``"grid"`` (the grid code's label, the cells of the grid's
+        position when the node was stored, which the memory is taught and recalls) or ``"pose"``
+        (the map pose, as the original RatSLAM's experiences are named by their pose-cell
+        coordinates: no grid position is path-integrated, nothing is stored in the memory, and
+        the store limits are measured on the map pose, in the grid's cells; an ablation that
+        shows what the grid code adds). ``"pose"`` needs ``propose = "views"``: without grid
+        labels the memory has nothing to recall.
     proposals : int
         Candidates the memory proposes (>= 1).
     view_match : float
@@ -84,6 +92,7 @@ class ExperienceMapConfig:
     label_tolerance: float = _GRAPH.label_tolerance
     view_match: float = 0.9
     propose: str = "memory"
+    place: str = "grid"
     proposals: int = 8
     gate: float = 16.27
     closure_contradiction: float = 1.0
@@ -101,6 +110,11 @@ class ExperienceMapConfig:
         check_positive("experience_map", "solve_above", self.solve_above, allow_zero=True)
         if self.propose not in ("memory", "views"):
             raise ValueError(f"experience_map.propose must be one of memory, views, got {self.propose!r}")
+        if self.place not in ("grid", "pose"):
+            raise ValueError(f"experience_map.place must be one of grid, pose, got {self.place!r}")
+        if self.place == "pose" and self.propose != "views":
+            raise ValueError(f"experience_map.place = pose needs experience_map.propose = views (the memory "
+                             f"recalls grid labels, and a pose-named node has none), got {self.propose!r}")
         check_integer("experience_map", "proposals", self.proposals, minimum=1)
         v = self.view_match
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not -1.0 < v <= 1.0:

@@ -33,6 +33,12 @@ candidate explains a sequence of views and the odometry between them and the bel
 
 *Storing.* A view that recognises no node is stored as a new node when the grid position has
 moved ``policy.limits`` cells since the last store, never while the belief is in doubt.
+
+*Plain poses* (``experience_map.place = "pose"``, the ablation of the grid code): a node is named
+by its map pose, not by a grid label. Nothing is stored in the memory, the candidates come from
+every stored view (``propose = "views"``), and the position the store limits are measured on is
+the map pose in the grid's cells, not the grid's own position re-anchored to a node's label
+after a closure or a relocalisation.
 """
 
 from __future__ import annotations
@@ -168,21 +174,26 @@ def _label(run: MapLoopState, node: int) -> np.ndarray:
     return run.tracker.map.labels[node].astype(float).copy()
 
 
-def _relocate(run: MapLoopState, node: int, delta: np.ndarray) -> None:
-    """Put the robot at ``node`` then ``delta`` on (its frame), and the grid with it."""
+def _relocate(run: MapLoopState, node: int, delta: np.ndarray, grid: bool) -> None:
+    """Put the robot at ``node`` then ``delta`` on (its frame), and the grid with it (unless
+    ``grid`` is False: places are plain poses)."""
     run.tracker.relocate(node, delta)
-    run.cells = _label(run, node)
-    if np.any(delta):
-        run.cells = run.frame.shift_cells(run.cells, delta)
+    if grid:
+        run.cells = _label(run, node)
+        if np.any(delta):
+            run.cells = run.frame.shift_cells(run.cells, delta)
     run.pending = None
 
 
-def _store(run: MapLoopState, s: np.ndarray) -> None:
+def _store(run: MapLoopState, s: np.ndarray, grid: bool) -> None:
     """Store the view ``s`` at the grid's position (Algorithm 5) and make it a node linked to the
-    last one by the odometry since."""
-    states = run.frame.place(run.cells)
-    run.recall.store(states, s)
-    run.tracker.new_node(run.frame.label(states), run.t, s)
+    last one by the odometry since; without the ``grid``, only the node, named by its map pose."""
+    if grid:
+        states = run.frame.place(run.cells)
+        run.recall.store(states, s)
+        run.tracker.new_node(run.frame.label(states), run.t, s)
+    else:
+        run.tracker.new_node(run.tracker.pose(), run.t, s)
     run.last_store = run.cells.copy()
 
 
@@ -218,6 +229,7 @@ def map_update(config: MapLoopConfig, run: MapLoopState, s: np.ndarray | None, o
     (:class:`ratslam2.core.interface.Odometry`); ``s`` is the view's sensory vector or None."""
     mc, hc, rc, pc = config.experience_map, config.hypotheses, config.relocalisation, config.policy
     tr, hyp = run.tracker, run.hypotheses
+    grid = mc.place == "grid"  # else nodes are named by plain poses
     m = tr.map
     out = _Done()
     hyp.move(odometry.as_array())
@@ -246,7 +258,7 @@ def map_update(config: MapLoopConfig, run: MapLoopState, s: np.ndarray | None, o
             hyp.propose(m.poses[node], node)
         if not explained or far:
             node = None
-            if not explained and rc.enabled and run.recall.learner.n_stored > 0:
+            if not explained and rc.enabled and (not grid or run.recall.learner.n_stored > 0):
                 _propose(config, run, s, usable, mean)
             if hyp.candidates:
                 def score_near(pose):
@@ -262,7 +274,7 @@ def map_update(config: MapLoopConfig, run: MapLoopState, s: np.ndarray | None, o
                 if chosen is not None:
                     there = m.poses[chosen.node]
                     kidnap = not gated(there)  # no drift the model allows explains the reset
-                    _relocate(run, chosen.node, between(there, chosen.pose))
+                    _relocate(run, chosen.node, between(there, chosen.pose), grid)
                     hyp.clear()
                     out.reset = 1.0
                     out.relocalised = float(kidnap)
@@ -275,14 +287,17 @@ def map_update(config: MapLoopConfig, run: MapLoopState, s: np.ndarray | None, o
         pending = None  # still rising: replaced below
     elif pending is not None and not out.reset:
         tr.close_to(pending.node, pending.delta, pending.path, pending.turn, pending.var)
-        run.cells = run.frame.shift_cells(_label(run, pending.node), tr.delta)
+        if grid:
+            run.cells = run.frame.shift_cells(_label(run, pending.node), tr.delta)
         out.closure = 1.0
     run.pending = None
     if closing is not None and closing != tr.node and not out.reset:
         run.pending = PendingClosure(closing, match, tr.delta.copy(), tr.path, tr.turn, tr.var.copy())
+    if not grid:  # the position the store limits are measured on: the map pose, in cells
+        run.cells = run.frame.cells(tr.pose())
     if s is not None and node is None and not hyp.doubt and not out.reset:
         if pc.store_policy == "always" or _moved_since_store(run, pc.limits):
-            _store(run, s)
+            _store(run, s, grid)
             out.stored = 1.0
     return out
 

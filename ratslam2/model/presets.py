@@ -9,6 +9,11 @@
 - ``views``: ours with the hippocampal memory's recall replaced by a brute-force search over
   every stored view (``experience_map.propose = "views"``, classic RatSLAM's local view cells):
   the ablation that shows what the memory's recall adds to the map loop.
+- ``poses``: ``views`` with the grid code's place labels replaced by plain poses
+  (``experience_map.place = "pose"``: nodes named by their map pose, as the original RatSLAM's
+  experiences by their pose-cell coordinates, and nothing stored in the memory): the map loop
+  without VectorHaSH, the ablation that shows what the grid code adds beyond ``views``, and
+  VectorHaSH as a whole beyond ``default``.
 """
 
 from __future__ import annotations
@@ -26,7 +31,7 @@ from ratslam2.model.memory import MemoryConfig
 from ratslam2.model.sections import ContradictionConfig, StoreConfig, WakeConfig
 from ratslam2.model.senses import SensesConfig
 
-__all__ = ["REPORT", "OURS", "VIEWS", "PRESETS"]
+__all__ = ["REPORT", "OURS", "VIEWS", "POSES", "PRESETS"]
 
 #: Table 3 of the report, relocalisation off.
 REPORT = GridLoopConfig()
@@ -46,5 +51,8 @@ OURS = MapLoopConfig(
 #: Ours with every stored view a candidate instead of those the memory recalls (an ablation).
 VIEWS = replace(OURS, experience_map=replace(OURS.experience_map, propose="views"))
 
+#: Ours without the grid code: every stored view a candidate and nodes named by plain poses (an ablation).
+POSES = replace(VIEWS, experience_map=replace(VIEWS.experience_map, place="pose"))
+
 #: Every preset by name; ``default`` is what a bare ``ratslam2`` builds.
-PRESETS: dict[str, RatSLAM2Config] = {"default": OURS, "report": REPORT, "views": VIEWS}
+PRESETS: dict[str, RatSLAM2Config] = {"default": OURS, "report": REPORT, "views": VIEWS, "poses": POSES}

@@ -106,6 +106,8 @@ MAP_RUNS = [
     replace(OURS, policy=StoreConfig(store="soft", store_policy="always"),
             experience_map=replace(OURS.experience_map, propose="views", drift_from_setup=False),
             hypotheses=replace(OURS.hypotheses, min_support=2, min_nodes=1, min_path=0.0)),
+    # the plain-poses ablation reads experience_map.place on its own branches
+    replace(OURS, experience_map=replace(OURS.experience_map, propose="views", place="pose")),
 ]
 #: The learners and scaffolds whose own fields only their kind reads (the same for both loops).
 KINDS = [

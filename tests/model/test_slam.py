@@ -171,7 +171,7 @@ def test_config_loads_nested_sections_from_a_mapping_and_validates():
 
 
 def test_presets_are_table_3_and_ours():
-    assert set(RatSLAM2.presets) == {"default", "report", "views"}
+    assert set(RatSLAM2.presets) == {"default", "report", "views", "poses"}
     rep, ours = RatSLAM2.presets["report"], RatSLAM2.presets["default"]
     assert rep.relocalisation.enabled is False and ours.relocalisation.enabled is True
     assert isinstance(rep, GridLoopConfig) and isinstance(ours, MapLoopConfig)
