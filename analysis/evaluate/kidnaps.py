@@ -13,10 +13,11 @@ landing kind is the same for every estimator of one episode:
 - a kidnap at step ``k`` lands on a *visited* place when the true pose at ``k`` is within
   ``visit_radius`` m and ``visit_heading`` rad of some true pose before ``k``; else it lands in
   *unvisited* ground. The heading matters because a camera sees a place seen from the other side
-  as new: the scenarios' cameras have a 90 degree horizontal field of view
+  as new: the scenarios' forward cameras have a 90 degree horizontal field of view
   (:class:`scenarios.spec.CameraSpec` ``fov_deg``), so two views of one place within 30 degrees
   of each other share at least two thirds of the field (the runner's
-  ``recovery_visit_heading_deg``);
+  ``recovery_visit_heading_deg``). A panoramic camera sees all round from any heading, so for
+  its episodes the heading does not matter (:func:`visit_heading_for`);
 - the *first familiar step* ``j >= k`` is the first step, before the next kidnap or the end, at
   which the true pose is within those radii of a true pose before ``k`` (``j = k`` for a visited
   landing; None if the robot never comes back to known ground).
@@ -36,10 +37,11 @@ import numpy as np
 
 from ratslam2.core.angles import angle_diff
 from ratslam2.core.config import check_positive
+from ratslam2.core.panorama import is_panoramic
 from ratslam2.core.se2 import between
 
 __all__ = ["LANDINGS", "KidnapRecovery", "kidnap_recovery", "familiar_steps", "map_agreement",
-           "map_disagreement"]
+           "map_disagreement", "visit_heading_for"]
 
 _OWNER = "kidnap_recovery"
 
@@ -125,6 +127,14 @@ class KidnapRecovery:
         return out
 
 
+def visit_heading_for(camera, heading: float) -> float | None:
+    """The heading window (rad) of a visit for a robot with ``camera`` (a
+    :class:`ratslam2.core.setup.CameraSetup` or None): ``heading``, or None (any heading) for a
+    panorama (:func:`ratslam2.core.panorama.is_panoramic`), which sees a place whole from every
+    heading."""
+    return None if is_panoramic(camera) else heading
+
+
 def _first_held(window: np.ndarray, hold: int) -> int | None:
     """The first index from which ``window`` stays true for ``hold`` steps (or to its end)."""
     m = len(window)
@@ -135,9 +145,9 @@ def _first_held(window: np.ndarray, hold: int) -> int | None:
     return int(hits[0]) if hits.size else None
 
 
-def familiar_steps(truth, k: int, end: int, visit_radius: float, visit_heading: float) -> np.ndarray:
+def familiar_steps(truth, k: int, end: int, visit_radius: float, visit_heading: float | None) -> np.ndarray:
     """Which steps of ``[k, end)`` are familiar: true pose within ``visit_radius`` m and
-    ``visit_heading`` rad of a true pose before ``k``; shape ``(end - k,)``."""
+    ``visit_heading`` rad (None: at any heading) of a true pose before ``k``; shape ``(end - k,)``."""
     tru = np.asarray(truth, dtype=float)
     if k == 0:
         return np.zeros(end - k, dtype=bool)
@@ -152,6 +162,8 @@ def _squared_distances(tru: np.ndarray, k: int, end: int) -> np.ndarray:
 
 def _familiar(tru, k, end, d2, visit_radius, visit_heading) -> np.ndarray:
     """:func:`familiar_steps` from the squared distances ``d2`` of :func:`_squared_distances`."""
+    if visit_heading is None:
+        return (d2 < visit_radius ** 2).any(axis=1)
     turn = np.abs(angle_diff(tru[k:end, None, 2], tru[None, :k, 2]))
     return ((d2 < visit_radius ** 2) & (turn < visit_heading)).any(axis=1)
 
@@ -218,7 +230,7 @@ def kidnap_recovery(
     truth=None,
     estimate=None,
     visit_radius: float = 0.5,
-    visit_heading: float = math.radians(30.0),
+    visit_heading: float | None = math.radians(30.0),
     relocalised=None,
     jumps=None,
 ) -> list[KidnapRecovery]:
@@ -265,9 +277,10 @@ def kidnap_recovery(
         The estimated pose after each step (m, m, rad); needs ``truth``.
     visit_radius : float
         Distance within which the robot is at a place it passed before (m, > 0).
-    visit_heading : float
-        Heading difference within which a place passed before is familiar (rad, > 0); the
-        map form finds the first visit by position only.
+    visit_heading : float or None
+        Heading difference within which a place passed before is familiar (rad, > 0; None: at
+        any heading, as a panorama sees it, :func:`visit_heading_for`); the map form finds the
+        first visit by position only.
     relocalised : array_like, shape (n,), optional
         The estimator's ``relocalised`` flag per step (nonzero = flagged, NaN = not reported).
     jumps : array_like of bool, shape (n,), optional
@@ -293,7 +306,8 @@ def kidnap_recovery(
         if not 0 <= k < n:
             raise ValueError(f"kidnap step must be in [0, {n}), got {k}")
     check_positive(_OWNER, "visit_radius", visit_radius)
-    check_positive(_OWNER, "visit_heading", visit_heading)
+    if visit_heading is not None:
+        check_positive(_OWNER, "visit_heading", visit_heading)
     tru = None
     if truth is not None:
         tru = np.asarray(truth, dtype=float)

@@ -16,6 +16,7 @@ import numpy as np
 import pandas as pd
 
 from analysis.evaluate import metrics, robustness
+from analysis.evaluate.kidnaps import visit_heading_for
 from analysis.run.provenance import provenance
 
 __all__ = ["CLOSURE_KEYS", "METRIC_SETTINGS", "closure_count", "score_kidnaps", "score_run"]
@@ -35,7 +36,7 @@ METRIC_SETTINGS: dict[str, Any] = {
     "kidnap_window_steps": robustness.KIDNAP_WINDOW_STEPS,
     "divergence_m": robustness.DIVERGENCE_M,
     "divergence_steps": robustness.DIVERGENCE_STEPS,
-    "version": 6,
+    "version": 7,
 }
 
 #: The ``Estimate.info`` keys that flag a step that closed a loop (1) or not (0): RatSLAM 2.0's
@@ -62,7 +63,7 @@ def score_kidnaps(episode, poses, relocalised=None) -> list:
         truth=truth,
         estimate=poses,
         visit_radius=s["recovery_visit_m"],
-        visit_heading=math.radians(s["recovery_visit_heading_deg"]),
+        visit_heading=visit_heading_for(episode.setup.camera, math.radians(s["recovery_visit_heading_deg"])),
         relocalised=relocalised,
         jumps=robustness.worsening_jumps(poses, truth, episode.odometry, episode.initial_pose.as_array(),
                                       s["jump_m"]),

@@ -2,6 +2,7 @@
 columns, and the family table's landing columns."""
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pandas as pd
@@ -9,7 +10,12 @@ import pytest
 
 from analysis.evaluate import kidnaps, metrics, robustness
 from analysis.report.family_tables import LANDING_HEADERS, family_display_table, summarise_families
+from analysis.evaluate.scoring import score_kidnaps
 from analysis.run.results import RUNS_COLUMNS, load_runs, row_from_record, write_runs_csv
+from ratslam2.core.interface import Pose2
+from ratslam2.core.setup import CameraSetup
+from scenarios.episode import Kidnap
+from tests.analysis.synthetic_episode import make_episode
 
 R, H = 0.5, math.radians(30.0)  # the visit radii of the runner's settings
 
@@ -229,3 +235,33 @@ def test_the_family_table_shows_the_kidnaps_by_landing():
                                                           or c.startswith("steps_after")]),
                              np.random.default_rng(0))
     assert family_display_table(old)[0].iloc[0][LANDING_HEADERS["visited"]] == "–"
+
+
+def _turned_back_episode(camera):
+    """East along y = 0 for 20 steps, then kidnapped back to x = 1 m facing west, driving west
+    over the same line: every landing place was passed, at the opposite heading."""
+    n = 30
+    truth = np.zeros((n, 3))
+    truth[:20, 0] = 0.1 * (np.arange(20) + 1)
+    truth[20:, 0] = 1.0 - 0.1 * np.arange(10)
+    truth[20:, 2] = math.pi
+    ep = make_episode(n=n, kidnap_step=None)
+    return replace(ep, truth=truth, kidnaps=(Kidnap(20, Pose2(1.0, 0.0, math.pi)),),
+                   setup=replace(ep.setup, camera=camera))
+
+
+def test_a_panorama_lands_on_a_place_passed_at_the_opposite_heading_where_a_forward_camera_does_not():
+    panorama = CameraSetup(96, 20, 2.0 * math.pi)
+    forward = CameraSetup(64, 48, math.radians(90.0))
+    assert kidnaps.visit_heading_for(panorama, H) is None and kidnaps.visit_heading_for(forward, H) == H
+    assert kidnaps.visit_heading_for(None, H) == H
+    for camera, landing, familiar in ((panorama, "visited", 20), (forward, "unvisited", None), (None, "unvisited", None)):
+        ep = _turned_back_episode(camera)
+        (ev,) = score_kidnaps(ep, ep.truth.copy())
+        assert (ev.landing, ev.first_familiar) == (landing, familiar), camera
+        assert ev.recovered  # a perfect estimate, either way
+    # the heading-free test is the position test alone, at every step
+    ep = _turned_back_episode(panorama)
+    got = kidnaps.familiar_steps(ep.truth, 20, 30, R, None)
+    want = [any(math.hypot(*(ep.truth[t, :2] - ep.truth[i, :2])) < R for i in range(20)) for t in range(20, 30)]
+    assert got.tolist() == want and any(want) and not kidnaps.familiar_steps(ep.truth, 20, 30, R, H).any()
