@@ -54,9 +54,9 @@ class ExperienceMapConfig:
         What names a node's place: ``"grid"`` (the grid code's label, the cells of the grid's
         position when the node was stored, which the memory is taught and recalls) or ``"pose"``
         (the map pose, as the original RatSLAM's experiences are named by their pose-cell
-        coordinates: no grid position is path-integrated, nothing is stored in the memory, and
-        the store limits are measured on the map pose, in the grid's cells; an ablation that
-        shows what the grid code adds). ``"pose"`` needs ``propose = "views"``: without grid
+        coordinates: nothing is stored in the memory, no grid label is formed, and the store
+        limits are measured on the map pose, in the grid's cells; an ablation that shows what
+        the grid code adds). ``"pose"`` needs ``propose = "views"``: without grid
         labels the memory has nothing to recall.
     proposals : int
         Candidates the memory proposes (>= 1).
