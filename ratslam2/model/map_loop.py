@@ -88,7 +88,8 @@ class MapLoopState:
     tracker: MapTracker  #: the experience map and the robot's place on it
     hypotheses: Hypotheses  #: the competing places
     #: the grid's position (continuous cells per axis, the labels' frame), the point its module
-    #: states would concentrate on
+    #: states would concentrate on; with ``experience_map.place = "pose"``, after each step, the
+    #: map pose in those cells
     cells: np.ndarray
     pose: Pose2  #: the map pose
     t: int = 0  #: steps taken
