@@ -9,8 +9,8 @@ import pandas as pd
 import pytest
 
 from analysis.evaluate import kidnaps, metrics, robustness
-from analysis.report.family_tables import LANDING_HEADERS, family_display_table, summarise_families
 from analysis.evaluate.scoring import score_kidnaps
+from analysis.report.family_tables import LANDING_HEADERS, family_display_table, summarise_families
 from analysis.run.results import RUNS_COLUMNS, load_runs, row_from_record, write_runs_csv
 from ratslam2.core.interface import Pose2
 from ratslam2.core.setup import CameraSetup
