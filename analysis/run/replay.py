@@ -13,9 +13,10 @@ from pathlib import Path
 
 import numpy as np
 
+from analysis.run import episode_memo
 from analysis.run.estimators import EstimatorSpec
 from analysis.run.threads import single_blas_thread
-from ratslam2.core.interface import Estimate, restrict_step
+from ratslam2.core.interface import Estimate
 from ratslam2.core.seeds import split_run_seed
 
 __all__ = ["replay", "replay_gathered", "load_episode", "one_line"]
@@ -44,7 +45,9 @@ def replay(estimator: EstimatorSpec, episode, seed: int, run_id: str = "replay",
 
     Each step is handed over as the episode builds it (a ``Step`` is validated in its
     constructor) with only the sensors in the estimator's ``uses``
-    (:func:`ratslam2.core.interface.restrict_step`); the time of ``step`` alone is measured.
+    (:func:`ratslam2.core.interface.restrict_step`); an episode kept by
+    :mod:`analysis.run.episode_memo` hands every run the steps it built for the first. The
+    time of ``step`` alone is measured.
 
     Returns
     -------
@@ -98,10 +101,11 @@ def _replay(estimator: EstimatorSpec, episode, seed: int, run_id: str, recorder=
     assigned = np.full(len(episode.landmarks), np.nan)
     associates = False
     clock = time.perf_counter
+    steps = episode_memo.steps(episode, uses)
     i = -1
     try:
         for i in range(n):
-            step = restrict_step(episode.step(i), uses)
+            step = steps[i]
             t0 = clock()
             estimate = est.step(step)
             durations[i] = clock() - t0

@@ -31,6 +31,7 @@ import numpy as np
 import pandas as pd
 
 from analysis.evaluate.scoring import METRIC_SETTINGS, score_run
+from analysis.run import episode_memo
 from analysis.run.belief_recording import BELIEF_FILE, BeliefRecorder
 from analysis.run.code_key import code_key
 from analysis.run.estimators import EstimatorSpec
@@ -97,8 +98,9 @@ def config_key(spec: RunSpec, spec_hash: str) -> str:
 
 
 def _prepare(scenario: str, seed: int, cache_dir: Path | None) -> tuple[str, int]:
-    """Record (or load) one episode so it is cached; return its spec hash and its steps."""
-    episode = load_episode(scenario, seed, cache_dir)
+    """Record (or load) one episode so it is cached (and kept by this process's
+    :mod:`analysis.run.episode_memo`); return its spec hash and its steps."""
+    episode = episode_memo.episode(scenario, seed, cache_dir)
     return str(episode.spec_hash), len(episode)
 
 
@@ -116,7 +118,7 @@ def run_one(spec: RunSpec, out_dir: Path, cache_dir: Path | None = None,
     out_dir = Path(out_dir)
     run_id = spec.run_id
     try:
-        episode = load_episode(spec.scenario, spec.seed, cache_dir)
+        episode = episode_memo.episode(spec.scenario, spec.seed, cache_dir)
     except Exception as exc:
         raise ValueError(f"run {run_id}: scenario {spec.scenario!r}: {one_line(exc)}") from exc
     n = len(episode)
