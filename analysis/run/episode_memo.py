@@ -92,16 +92,19 @@ def _key(path: Path | None, seed: int) -> tuple | None:
 
 
 def episode(scenario: str, seed: int, cache_dir: Path | None = None):
-    """The episode :func:`analysis.run.replay.load_episode` gives, read once per process while
-    its cache file is unchanged (see the module docstring)."""
-    from analysis.run.replay import load_episode
+    """The episode :func:`analysis.run.replay.load_episode` gives (that of
+    :func:`scenarios.record.episode_for`), read once per process while its cache file is
+    unchanged (see the module docstring)."""
+    from scenarios.record import episode_for
 
+    if scenario.endswith(".npz"):
+        scenario = str(Path(scenario).expanduser())
     path = _cache_file(scenario, seed, None if cache_dir is None else Path(cache_dir))
     key = _key(path, seed)
     if key is not None and key in _memo:
         _memo.move_to_end(key)
         return _memo[key].episode
-    loaded = load_episode(scenario, seed, cache_dir)
+    loaded = episode_for(scenario, seed, cache_dir=cache_dir)
     key = _key(path, seed)  # recorded just now, if it was missing
     if key is None:
         return loaded
