@@ -8,8 +8,8 @@ estimator's ``uses``), times each ``step``, scores the trajectory
 skips runs already finished with the same configuration and made by the same code
 (:mod:`analysis.run.code_key`), and makes the rest, the costliest first
 (:mod:`analysis.run.schedule`), in a process pool (or any ``concurrent.futures.Executor``, a Dask
-``Client.get_executor()`` included; :mod:`analysis.run.pool`) with a progress bar, adding each
-run to ``runs.csv`` as it finishes.
+``Client.get_executor()`` included; :mod:`analysis.run.pool`) with a progress bar, adding the
+runs to ``runs.csv`` as they finish, in batches (:mod:`analysis.run.runs_writer`).
 
 Seeding: the run seed is split by :func:`ratslam2.core.seeds.split_run_seed`; the estimator gets its
 ``estimator`` stream (the ``world`` and ``sensors`` streams drove the recording of the episode).
@@ -18,6 +18,7 @@ Seeding: the run seed is split by :func:`ratslam2.core.seeds.split_run_seed`; th
 from __future__ import annotations
 
 import concurrent.futures as cf
+import contextlib
 import hashlib
 import json
 import os
@@ -44,10 +45,10 @@ from analysis.run.results import (
     remove_stale_temporaries,
     row_from_record,
     tum_text,
-    update_runs_csv,
     write_run,
     write_runs_csv,
 )
+from analysis.run.runs_writer import RunsCsvWriter
 from analysis.run.schedule import RunQueue
 from ratslam2.core.paths import slug
 
@@ -236,6 +237,7 @@ def run_many(
     made: set[str] = set()
     created = not out_dir.exists()
     _check_writable(out_dir)
+    table_rows = RunsCsvWriter(out_dir)  # runs.csv gains rows in batches, not after every run
 
     def runs_of(pair: tuple, spec_hash: str) -> list[tuple[str, tuple]]:
         todo, reused = [], []
@@ -253,7 +255,7 @@ def run_many(
                 reused.append(rows[run_id])
         remove_stale_temporaries(out_dir, [s.run_id for s in todo])
         if reused:  # runs.csv may be missing or stale even though these run folders are finished
-            update_runs_csv(out_dir, reused)
+            table_rows.add(reused)
         counts["todo"] += len(todo)
         counts["reused"] += len(reused)  # rows also gains the runs this call finishes
         counts["prepared"] += 1
@@ -270,7 +272,7 @@ def run_many(
             if fn is run_one:
                 rows[args[0].run_id] = result
                 made.add(args[0].run_id)
-                update_runs_csv(out_dir, [result])
+                table_rows.add([result])
                 bar.update(1)
             else:  # an episode, and its runs finished before (none of its runs has run yet)
                 bar.update(1 + sum(r in rows for r in by_pair[(args[0], args[1])]))
@@ -279,9 +281,13 @@ def run_many(
         # when it is interrupted before any run finished; an interrupted one keeps what finished.
         if created and (not rows or not isinstance(exc, KeyboardInterrupt)):
             shutil.rmtree(out_dir, ignore_errors=True)
+        else:  # what finished is listed, as if each run had been added as it finished
+            with contextlib.suppress(Exception):  # the run's own error is the one to raise
+                table_rows.flush()
         raise
     finally:
         bar.close()
+    table_rows.flush()
     _list_in_request_order(out_dir, [r for r in order if r in made], rows)
     table = load_runs(out_dir)
     table = table.set_index("run_id", drop=False).loc[order].reset_index(drop=True)
