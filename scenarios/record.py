@@ -11,7 +11,14 @@ odometry of the motion since the pose after (1) is measured (wheel encoders in p
 true increment in kinematic mode) and noised; (4) camera and landmark sensor read at the new pose.
 
 :func:`episode_for` caches episodes as ``<name>-<spec hash>-s<seed>-v<format>.npz`` in
-``cache_dir``, else ``$RATSLAM2_CACHE``, else ``~/.cache/ratslam2/episodes``.
+``cache_dir``, else ``$RATSLAM2_CACHE``, else ``~/.cache/ratslam2/episodes``. The recording is
+made in two parts: the simulation (steps 1 and 2, and what 3 and 4 measure before noise: a
+:class:`~scenarios.trace.Trace`, from the world stream alone) and the sensor stream's noise drawn
+over it (:func:`episode_from_trace`). Where the simulation drew nothing from the world stream
+(a family world's geometry and route come from its world index, not the run seed), the trace
+is the same for every seed: it is kept beside the episodes
+(``<name>-<spec hash>-trace-v<format>.npz``) and another seed's episode is made from it by
+drawing that seed's noise, the same episode :func:`record` makes.
 """
 
 from __future__ import annotations
@@ -34,12 +41,13 @@ from scenarios.episode import FORMAT_VERSION, Episode, Kidnap
 from scenarios.odometry_model import load_calibration
 from scenarios.plaza import data_file, is_log, load_log
 from scenarios.robot import HUSKY_EFFECTIVE_TRACK, HuskyRobot, KinematicRobot
-from scenarios.sensors import noisy_odometry, render_camera, sense_landmarks
+from scenarios.sensors import noisy_landmarks, noisy_odometry, render_camera, visible_landmarks
 from scenarios.spec import ScenarioSpec, spec_to_dict
 from scenarios.spec_io import load_spec
+from scenarios.trace import Trace, load_trace, save_trace, trace_path
 from scenarios.world import build_world
 
-__all__ = ["record", "record_many", "episode_for", "CacheWarning", "setup_for", "odometry_model",
+__all__ = ["record", "record_traced", "episode_from_trace", "record_many", "episode_for", "CacheWarning", "setup_for", "odometry_model",
            "cache_path", "default_cache_dir"]
 
 
@@ -85,12 +93,26 @@ def record(spec: ScenarioSpec, seed: int, *, track: float | None = None) -> Epis
 
     ``track`` overrides the Husky's effective track width (calibration runs only).
     """
+    return record_traced(spec, seed, track=track)[0]
+
+
+def record_traced(spec: ScenarioSpec, seed: int, *,
+                  track: float | None = None) -> tuple[Episode, Trace, bool]:
+    """:func:`record`, returning also the noise-free :class:`~scenarios.trace.Trace` and whether
+    it holds for every seed (the simulation drew nothing from the world stream, and ``track``
+    is the calibrated one)."""
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
     seed = int(seed)
-    seeds = split_run_seed(seed)
-    world_rng = np.random.default_rng(seeds.world)
-    sensor_rng = np.random.default_rng(seeds.sensors)
+    world_rng = np.random.default_rng(split_run_seed(seed).world)
+    untouched = world_rng.bit_generator.state
+    trace = _simulate(spec, world_rng, track)
+    shared = track is None and world_rng.bit_generator.state == untouched
+    return episode_from_trace(spec, trace, seed), trace, shared
+
+
+def _simulate(spec: ScenarioSpec, world_rng: np.random.Generator, track: float | None) -> Trace:
+    """Steps (1), (2) and the noise-free parts of (3) and (4) of the module docstring."""
     physics = spec.robot.mode == "physics"
     start = _start_pose(spec)
     cam, lms = spec.sensors.camera, spec.sensors.landmarks
@@ -108,7 +130,7 @@ def record(spec: ScenarioSpec, seed: int, *, track: float | None = None) -> Epis
         at_step = {e.step: e for e in spec.events if e.step is not None}
         at_segment = {e.after_segment + 1: e for e in spec.events if e.after_segment is not None}
 
-        times, odometry, truth, images, readings = [], [], [], [], []
+        times, increments, truth, images, seen = [], [], [], [], []
         kidnaps: list[Kidnap] = []
         pose = initial = robot.pose()  # the Husky has settled onto the floor by now
         state = {"i": 0, "pose": pose}
@@ -147,16 +169,15 @@ def record(spec: ScenarioSpec, seed: int, *, track: float | None = None) -> Epis
             command = controller.next_command(pose)
             if command is None:
                 break
-            increment = robot.drive(*command)
+            increments.append(np.asarray(robot.drive(*command), dtype=float).reshape(3))
             after = robot.pose()
-            odometry.append([*noisy_odometry(increment, spec.odometry, sensor_rng), spec.robot.dt])
             truth.append(after.as_array())
             times.append((i + 1) * spec.robot.dt)
             if cam.enabled:
                 images.append(render_camera(client, after, cam))
             if lms.enabled and len(ids):
-                obs = sense_landmarks(client, after, ids, positions, bodies, lms, sensor_rng)
-                readings.append(np.column_stack([np.full(len(obs), float(i)), obs]))
+                idx, r, b = visible_landmarks(client, after, positions, bodies, lms)
+                seen.append((np.full(idx.size, i, dtype=np.int64), idx.astype(np.int64), r, b))
             state["pose"] = after
             i += 1
     finally:
@@ -166,19 +187,51 @@ def record(spec: ScenarioSpec, seed: int, *, track: float | None = None) -> Epis
     late = [e.step for e in spec.events if e.step is not None and e.step >= n]
     if late:
         raise ValueError(f"events: a kidnap at step {late[0]} is beyond the episode's {n} steps")
+    if seen:
+        columns = [np.concatenate(c) for c in zip(*seen)]
+    else:
+        columns = [np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), np.zeros(0), np.zeros(0)]
+    return Trace(
+        times=np.asarray(times, dtype=float),
+        increments=np.asarray(increments, dtype=float).reshape(n, 3),
+        truth=np.asarray(truth, dtype=float).reshape(n, 3),
+        images=np.stack(images) if images else None,
+        lm_step=columns[0], lm_index=columns[1], lm_range=columns[2], lm_bearing=columns[3],
+        initial_pose=initial,
+        kidnaps=tuple(kidnaps),
+    )
+
+
+def episode_from_trace(spec: ScenarioSpec, trace: Trace, seed: int) -> Episode:
+    """The episode of ``spec`` and run seed ``seed`` over a noise-free ``trace``: the sensor
+    stream's noise drawn step by step in the order :func:`record` draws it (odometry, then the
+    landmark readings), so the episode is the one :func:`record` makes."""
+    sensor_rng = np.random.default_rng(split_run_seed(int(seed)).sensors)
+    lms = spec.sensors.landmarks
+    ids = np.array([lm.id for lm in spec.world.landmarks], dtype=np.int64)
+    sense = lms.enabled and len(ids)
+    sightings = trace.sightings() if sense else []
+    dt = spec.robot.dt
+    odometry, readings = [], []
+    for i in range(len(trace)):
+        odometry.append([*noisy_odometry(trace.increments[i], spec.odometry, sensor_rng), dt])
+        if sense:
+            obs = noisy_landmarks(ids, *sightings[i], lms, sensor_rng)
+            readings.append(np.column_stack([np.full(len(obs), float(i)), obs]))
+    n = len(trace)
     return Episode(
         scenario=spec.name,
         spec_hash=spec.hash,
-        seed=seed,
+        seed=int(seed),
         spec=spec_to_dict(spec),
         setup=setup_for(spec),
-        initial_pose=initial,
-        times=np.asarray(times, dtype=float),
+        initial_pose=trace.initial_pose,
+        times=trace.times,
         odometry=np.asarray(odometry, dtype=float).reshape(n, 4),
-        truth=np.asarray(truth, dtype=float).reshape(n, 3),
+        truth=trace.truth,
         landmarks=np.concatenate(readings) if readings else np.zeros((0, 4)),
-        images=np.stack(images) if images else None,
-        kidnaps=tuple(kidnaps),
+        images=trace.images,
+        kidnaps=trace.kidnaps,
     )
 
 
@@ -222,10 +275,29 @@ def episode_for(name_or_path: str, seed: int, cache_dir: Path | None = None) -> 
             reason = " ".join(str(exc).split()) or type(exc).__name__
             warnings.warn(f"cached episode {path} is unusable ({reason}); recording it again",
                           CacheWarning, stacklevel=2)
-    episode = record(spec, seed)
+    episode = _record_sharing(spec, seed, path.parent)
     if path.is_dir() and not path.is_symlink():  # a folder where the entry belongs: damage too
         shutil.rmtree(path)
     episode.save(path)
+    return episode
+
+
+def _record_sharing(spec: ScenarioSpec, seed: int, folder: Path) -> Episode:
+    """The episode :func:`record` makes, over the spec's kept seed-free trace where there is one
+    (:mod:`scenarios.trace`); else recorded, its trace kept when it holds for every seed."""
+    where = trace_path(spec, folder)
+    if where.is_file():
+        try:
+            return episode_from_trace(spec, load_trace(where, spec.hash), seed)
+        except Exception as exc:  # truncated, altered, another format: simulate again
+            reason = " ".join(str(exc).split()) or type(exc).__name__
+            warnings.warn(f"kept trace {where} is unusable ({reason}); recording again",
+                          CacheWarning, stacklevel=3)
+    episode, trace, shared = record_traced(spec, seed)
+    if shared:
+        if where.is_dir() and not where.is_symlink():
+            shutil.rmtree(where)
+        save_trace(where, spec.hash, trace)
     return episode
 
 

@@ -22,6 +22,8 @@ __all__ = [
     "landmark_candidates",
     "line_of_sight",
     "sense_landmarks",
+    "visible_landmarks",
+    "noisy_landmarks",
     "noisy_odometry",
 ]
 
@@ -101,9 +103,18 @@ def sense_landmarks(client: BulletClient, pose: Pose2, ids: np.ndarray, position
                     rng: np.random.Generator) -> np.ndarray:
     """Noisy readings of the visible landmarks: rows ``id, range, bearing``, shape ``(m, 3)``.
 
+    :func:`visible_landmarks` then :func:`noisy_landmarks`.
+    """
+    idx, r, b = visible_landmarks(client, pose, positions, bodies, spec)
+    return noisy_landmarks(ids, idx, r, b, spec, rng)
+
+
+def visible_landmarks(client: BulletClient, pose: Pose2, positions: np.ndarray, bodies: np.ndarray,
+                      spec: LandmarkSensorSpec) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The landmarks the sensor sees at ``pose``: indices into ``positions``, true ranges, bearings.
+
     A landmark is visible within ``max_range`` and the field of view when the ray from the sensor
     (at ``mount_height`` above the robot's origin) to the pillar's axis hits that pillar first.
-    Range (to the pillar's axis) and bearing get independent Gaussian noise; ranges stay > 0.
     """
     idx, r, b = landmark_candidates(pose, positions, spec.max_range, math.radians(spec.fov_deg))
     if idx.size:
@@ -111,6 +122,14 @@ def sense_landmarks(client: BulletClient, pose: Pose2, ids: np.ndarray, position
         targets = np.column_stack([positions[idx], np.full(idx.size, z)])
         seen = line_of_sight(client, np.array([pose.x, pose.y, z]), targets, bodies[idx])
         idx, r, b = idx[seen], r[seen], b[seen]
+    return idx, r, b
+
+
+def noisy_landmarks(ids: np.ndarray, idx: np.ndarray, r: np.ndarray, b: np.ndarray,
+                    spec: LandmarkSensorSpec, rng: np.random.Generator) -> np.ndarray:
+    """Readings ``id, range, bearing`` (shape ``(m, 3)``) of the visible landmarks ``idx`` (true
+    ranges ``r``, bearings ``b``): independent Gaussian noise on range and bearing; ranges stay > 0.
+    """
     # Draw noise for every candidate slot in a fixed order so the stream stays aligned per step.
     noise_r = rng.normal(0.0, 1.0, idx.size) * spec.range_sigma
     noise_b = rng.normal(0.0, 1.0, idx.size) * math.radians(spec.bearing_sigma_deg)
