@@ -316,7 +316,7 @@ def record_many(jobs, cache_dir: Path | None = None, workers: int | None = None)
 
     ``scenario`` is anything :func:`episode_for` takes (a shipped name, a spec ``.toml``, a world
     reference ``FAMILY:SPLIT:WORLD``). Up to ``workers`` processes (default: the CPU count) record
-    one episode each at a time, longest scenarios first, into ``cache_dir``; every episode is the
+    one episode each at a time, lowest seeds first and longest scenarios first among them, into ``cache_dir``; every episode is the
     one a serial :func:`episode_for` would record (same spec, same seed). Returns the cache paths,
     in the order of ``jobs``. Workers are spawned (fresh interpreters), so a script that calls
     this needs the usual ``if __name__ == "__main__":`` guard.
@@ -333,8 +333,10 @@ def record_many(jobs, cache_dir: Path | None = None, workers: int | None = None)
     folder = None if cache_dir is None else str(cache_dir)
     specs = {name: load_spec(name) for name, _ in jobs}  # bad names fail here, before any work
     paths = [cache_path(specs[name], seed, cache_dir) for name, seed in jobs]
+    # Every scenario's first seed first, longest first: a later seed is then made from its kept
+    # trace (scenarios.trace) rather than simulated beside it.
     todo = sorted({job for job, path in zip(jobs, paths) if not path.is_file()},
-                  key=lambda j: -_length(specs[j[0]]))
+                  key=lambda j: (j[1], -_length(specs[j[0]])))
     workers = max(1, min(workers or os.cpu_count() or 1, len(todo)))
     if workers == 1:
         for name, seed in todo:

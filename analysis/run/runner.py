@@ -227,7 +227,9 @@ def run_many(
     # runs first (analysis.run.schedule); a finished run with the same configuration and code
     # keys is kept. The results folder is checked first, so a run never starts on one that
     # cannot be written.
-    pairs = sorted({(s.scenario, s.seed) for s in unique.values()})
+    # Every scenario's first seed before any second one: a second seed is then made from the
+    # first's kept trace (scenarios.trace) rather than simulated beside it.
+    pairs = sorted({(s.scenario, s.seed) for s in unique.values()}, key=lambda p: (p[1], p[0]))
     by_pair: dict[tuple, list[str]] = {}
     for run_id in order:
         by_pair.setdefault((unique[run_id].scenario, unique[run_id].seed), []).append(run_id)
