@@ -316,9 +316,9 @@ def record_many(jobs, cache_dir: Path | None = None, workers: int | None = None)
 
     ``scenario`` is anything :func:`episode_for` takes (a shipped name, a spec ``.toml``, a world
     reference ``FAMILY:SPLIT:WORLD``). Up to ``workers`` processes (default: the CPU count) record
-    one episode each at a time, lowest seeds first and longest scenarios first among them, into ``cache_dir``; every episode is the
-    one a serial :func:`episode_for` would record (same spec, same seed). Returns the cache paths,
-    in the order of ``jobs``. Workers are spawned (fresh interpreters), so a script that calls
+    one episode each at a time, lowest seeds first and longest scenarios first among them, into
+    ``cache_dir``; every episode is the one a serial :func:`episode_for` would record (same spec,
+    same seed). Returns the cache paths, in the order of ``jobs``. Workers are spawned (fresh interpreters), so a script that calls
     this needs the usual ``if __name__ == "__main__":`` guard.
     """
     from concurrent.futures import ProcessPoolExecutor
