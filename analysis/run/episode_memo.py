@@ -17,6 +17,7 @@ log (:mod:`scenarios.plaza`) is read afresh every time (it is not a cache file).
 from __future__ import annotations
 
 import os
+import threading
 from collections import OrderedDict
 from pathlib import Path
 
@@ -30,6 +31,7 @@ __all__ = ["MEMO_SIZE", "Steps", "episode", "steps", "clear"]
 MEMO_SIZE = 2
 
 _memo: OrderedDict[tuple, _Entry] = OrderedDict()
+_lock = threading.Lock()  # an executor may run several runs in threads of one process
 
 
 class _Entry:
@@ -101,9 +103,10 @@ def episode(scenario: str, seed: int, cache_dir: Path | None = None):
         scenario = str(Path(scenario).expanduser())
     path = _cache_file(scenario, seed, None if cache_dir is None else Path(cache_dir))
     key = _key(path, seed)
-    if key is not None and key in _memo:
-        _memo.move_to_end(key)
-        return _memo[key].episode
+    with _lock:
+        if key is not None and key in _memo:
+            _memo.move_to_end(key)
+            return _memo[key].episode
     loaded = episode_for(scenario, seed, cache_dir=cache_dir)
     key = _key(path, seed)  # recorded just now, if it was missing
     if key is None:
@@ -112,9 +115,10 @@ def episode(scenario: str, seed: int, cache_dir: Path | None = None):
         array = getattr(loaded, name)
         if isinstance(array, np.ndarray):
             array.setflags(write=False)
-    _memo[key] = _Entry(loaded)
-    while len(_memo) > MEMO_SIZE:
-        _memo.popitem(last=False)
+    with _lock:
+        _memo[key] = _Entry(loaded)
+        while len(_memo) > MEMO_SIZE:
+            _memo.popitem(last=False)
     return loaded
 
 
@@ -122,14 +126,16 @@ def steps(episode_, uses: frozenset[Sensor]) -> Steps:
     """Every step of ``episode_`` restricted to ``uses`` (:func:`restrict_step`), each built once
     per kept episode and ``uses``; for an episode not kept here, built for this call alone."""
     uses = frozenset(uses)
-    entry = next((e for e in reversed(_memo.values()) if e.episode is episode_), None)
-    if entry is None:
-        return Steps(episode_, uses)
-    if uses not in entry.by_uses:
-        entry.by_uses[uses] = Steps(episode_, uses, entry.full)
-    return entry.by_uses[uses]
+    with _lock:
+        entry = next((e for e in reversed(_memo.values()) if e.episode is episode_), None)
+        if entry is None:
+            return Steps(episode_, uses)
+        if uses not in entry.by_uses:
+            entry.by_uses[uses] = Steps(episode_, uses, entry.full)
+        return entry.by_uses[uses]
 
 
 def clear() -> None:
     """Forget every kept episode."""
-    _memo.clear()
+    with _lock:
+        _memo.clear()

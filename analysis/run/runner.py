@@ -289,6 +289,7 @@ def run_many(
         raise
     finally:
         bar.close()
+        episode_memo.clear()  # what this process kept (one worker: the runs ran here) is freed
     table_rows.flush()
     _list_in_request_order(out_dir, [r for r in order if r in made], rows)
     table = load_runs(out_dir)
