@@ -93,21 +93,29 @@ def _key(path: Path | None, seed: int) -> tuple | None:
     return (str(path.resolve()), int(seed), st.st_mtime_ns, st.st_size)
 
 
-def episode(scenario: str, seed: int, cache_dir: Path | None = None):
-    """The episode :func:`analysis.run.replay.load_episode` gives (that of
-    :func:`scenarios.record.episode_for`), read once per process while its cache file is
-    unchanged (see the module docstring)."""
-    from scenarios.record import episode_for
+def episode(scenario: str, seed: int, cache_dir: Path | None = None, load=None):
+    """The episode ``load(scenario, seed, cache_dir)`` gives (default
+    :func:`scenarios.record.episode_for`, what :func:`analysis.run.replay.load_episode` calls),
+    read once per process while its cache file is unchanged (see the module docstring). A
+    scenario whose cache file cannot be named is loaded every time (its loader says why)."""
+    if load is None:
+        from scenarios.record import episode_for
+
+        def load(name, seed_, folder):
+            return episode_for(name, seed_, cache_dir=folder)
 
     if scenario.endswith(".npz"):
         scenario = str(Path(scenario).expanduser())
-    path = _cache_file(scenario, seed, None if cache_dir is None else Path(cache_dir))
+    try:
+        path = _cache_file(scenario, seed, None if cache_dir is None else Path(cache_dir))
+    except Exception:  # a bad name: the loader's own error is the one to report
+        path = None
     key = _key(path, seed)
     with _lock:
         if key is not None and key in _memo:
             _memo.move_to_end(key)
             return _memo[key].episode
-    loaded = episode_for(scenario, seed, cache_dir=cache_dir)
+    loaded = load(scenario, seed, cache_dir)
     key = _key(path, seed)  # recorded just now, if it was missing
     if key is None:
         return loaded

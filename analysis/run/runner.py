@@ -101,7 +101,7 @@ def config_key(spec: RunSpec, spec_hash: str) -> str:
 def _prepare(scenario: str, seed: int, cache_dir: Path | None) -> tuple[str, int]:
     """Record (or load) one episode so it is cached (and kept by this process's
     :mod:`analysis.run.episode_memo`); return its spec hash and its steps."""
-    episode = episode_memo.episode(scenario, seed, cache_dir)
+    episode = episode_memo.episode(scenario, seed, cache_dir, load_episode)
     return str(episode.spec_hash), len(episode)
 
 
@@ -119,7 +119,7 @@ def run_one(spec: RunSpec, out_dir: Path, cache_dir: Path | None = None,
     out_dir = Path(out_dir)
     run_id = spec.run_id
     try:
-        episode = episode_memo.episode(spec.scenario, spec.seed, cache_dir)
+        episode = episode_memo.episode(spec.scenario, spec.seed, cache_dir, load_episode)
     except Exception as exc:
         raise ValueError(f"run {run_id}: scenario {spec.scenario!r}: {one_line(exc)}") from exc
     n = len(episode)
