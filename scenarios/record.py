@@ -16,8 +16,8 @@ made in two parts: the simulation (steps 1 and 2, and what 3 and 4 measure befor
 :class:`~scenarios.trace.Trace`, from the world stream alone) and the sensor stream's noise drawn
 over it (:func:`episode_from_trace`). Where the simulation drew nothing from the world stream
 (a family world's geometry and route come from its world index, not the run seed), the trace
-is the same for every seed: it is kept beside the episodes
-(``<name>-<spec hash>-trace-v<format>.npz``) and another seed's episode is made from it by
+is the same for every seed: it is kept in the cache's ``traces/`` folder
+(``<name>-<spec hash>-v<format>.npz``) and another seed's episode is made from it by
 drawing that seed's noise, the same episode :func:`record` makes.
 """
 

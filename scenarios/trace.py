@@ -6,8 +6,8 @@ the spec's landmarks, true range and bearing, after the line-of-sight test), plu
 before step 0 and the kidnaps. :func:`scenarios.record.record` makes one from the world stream of
 the run seed and then draws the sensor stream's noise over it; where the simulation never drew
 from the world stream (a family world, whose geometry and route come from its world index), the
-trace is the same for every seed, so :func:`scenarios.record.episode_for` keeps it beside the
-episodes (:func:`trace_path`) and makes the episodes of the other seeds by drawing their noise
+trace is the same for every seed, so :func:`scenarios.record.episode_for` keeps it in the
+episode cache (:func:`trace_path`) and makes the episodes of the other seeds by drawing their noise
 over it.
 
 A trace file is written and read like an episode (:func:`scenarios.episode.save_arrays`, never
@@ -77,8 +77,9 @@ class Trace:
 
 
 def trace_path(spec, cache_dir: Path) -> Path:
-    """Where the seed-free trace of ``spec`` is kept: ``<name>-<spec hash>-trace-v<format>.npz``."""
-    name = f"{safe_name(spec.name)}-{spec.hash}-trace-v{FORMAT_VERSION}.npz"
+    """Where the seed-free trace of ``spec`` is kept: ``traces/<name>-<spec hash>-v<format>.npz``
+    in the episode cache (a folder of its own, so the cache's top level holds episodes only)."""
+    name = f"traces/{safe_name(spec.name)}-{spec.hash}-v{FORMAT_VERSION}.npz"
     return inside(Path(cache_dir), name, what=f"scenario {spec.name!r}")
 
 
