@@ -5,7 +5,8 @@ One ``Pose2`` variable ``X(k)`` per step, ``BetweenFactorPose2`` odometry factor
 each reading (SLAM: the map is unknown; known data association). Each step hands iSAM2 only the
 factors and values that are new — not the whole graph as GTSAM's ``Pose2ISAM2Example.py`` does.
 
-The estimate is ``X(k)`` and its marginal covariance. GTSAM (4.3) expresses a ``Pose2`` marginal
+The estimate is ``X(k)`` and its marginal covariance; ``final_trajectory()`` is iSAM2's
+current (smoothed) estimate of every ``X(1..k)`` (:func:`smoothed_poses`). GTSAM (4.3) expresses a ``Pose2`` marginal
 in the tangent space at the pose, i.e. the body frame; it is rotated to the world frame,
 :math:`\\Sigma_w = R \\Sigma_b R^T` with :math:`R = \\mathrm{diag}(R(\\theta), 1)`.
 
@@ -59,7 +60,7 @@ from ratslam2.core.interface import Estimate, NotResetError, Pose2, Sensor, Step
 from ratslam2.core.setup import SensorSetup
 
 __all__ = ["FactorGraphConfig", "FactorGraph", "KERNELS", "body_to_world_covariance", "robust_noise",
-           "pose_from_landmarks"]
+           "smoothed_poses", "pose_from_landmarks"]
 
 #: How far (m) outside the arena's bounds a pose re-guessed from landmarks may lie (ours).
 ARENA_MARGIN = 0.5
@@ -144,6 +145,17 @@ def robust_noise(base, kernel: str, width: float):
     if kernel == "none":
         return base
     raise ValueError(f"kernel must be one of {', '.join(KERNELS)}, got {kernel!r}")
+
+
+def smoothed_poses(isam: gtsam.ISAM2, n_steps: int) -> np.ndarray:
+    """iSAM2's current estimate of the poses ``X(1..n_steps)`` (the pose after each step; ``X(0)``
+    is the start): ``(n_steps, 3)``, headings wrapped to (-pi, pi]."""
+    poses = gtsam.utilities.extractPose2(isam.calculateEstimate())  # every Pose2, in key order
+    if len(poses) != n_steps + 1:
+        raise ValueError(f"the graph holds {len(poses)} poses, expected {n_steps + 1}")
+    out = np.array(poses[1:], dtype=float).reshape(n_steps, 3)
+    out[:, 2] = wrap_angle(out[:, 2])
+    return out
 
 
 def pose_from_landmarks(landmarks, measurements, guess, iterations: int = 10) -> np.ndarray:
@@ -399,6 +411,12 @@ class FactorGraph:
             raise NotResetError("FactorGraph", "refine")
         for _ in range(int(iterations)):
             self._isam.update()
+
+    def final_trajectory(self) -> np.ndarray:
+        """The smoothed pose after every step so far (:func:`smoothed_poses`)."""
+        if self._isam is None:
+            raise NotResetError("FactorGraph", "final_trajectory")
+        return smoothed_poses(self._isam, self._k)
 
     def current_estimate(self) -> gtsam.Values:
         """iSAM2's estimate of every variable."""

@@ -31,6 +31,9 @@ Each step, in order:
    the estimate is ``X(k)`` and its marginal covariance rotated to the world frame
    (:func:`baselines.factor_graph.body_to_world_covariance`).
 
+``final_trajectory()`` is iSAM2's current estimate of every step's pose ``X(1..k)``, closures and
+new segments included (:func:`baselines.factor_graph.smoothed_poses`).
+
 Constants: the recognition threshold (0.9), sequence length (3 views), wake (20 views), crop
 (the upper 60 % of the image) and the closure gate (2 m) and confirmation count (6) were chosen
 on the ``rooms`` and ``kidnap`` families' ``tune`` split (seed 0; rooms worlds 0-5, kidnap
@@ -64,7 +67,7 @@ import gtsam
 import numpy as np
 from gtsam.symbol_shorthand import X
 
-from baselines.factor_graph import KERNELS, body_to_world_covariance, robust_noise
+from baselines.factor_graph import KERNELS, body_to_world_covariance, robust_noise, smoothed_poses
 from baselines.noise import NoiseConfig
 from baselines.place_recognition import PlaceRecognitionConfig, PlaceRecognizer
 from ratslam2.core import se2
@@ -293,6 +296,12 @@ class VisualGraph:
         self._n_closures += 1
         self._refine()
         self._pose = self._pose_of(self._k)
+
+    def final_trajectory(self) -> np.ndarray:
+        """The smoothed pose after every step so far (module docstring)."""
+        if self._isam is None:
+            raise NotResetError("VisualGraph", "final_trajectory")
+        return smoothed_poses(self._isam, self._k)
 
     @property
     def pose(self) -> np.ndarray:

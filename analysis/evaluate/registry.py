@@ -163,6 +163,10 @@ RECOVERY_RATE = "recovery_rate"
 METRICS: tuple[Metric, ...] = (
     Metric("ate_m", "ATE (m)", "m", gate=1e-3, always_finite=True, summary="mean",
            shown={"table", "family", "paired", "figure"}, block="result"),
+    # the ATE of the final trajectory (analysis.evaluate.scoring.score_run); not gated until the
+    # shipped baseline has it (docs/gate.md)
+    Metric("final_ate_m", "Final ATE (m)", "m", summary="mean", shown={"table", "family", "paired"},
+           block="result"),
     Metric("heading_rmse_deg", "Heading RMSE (°)", "deg", axis="heading RMSE (°)", gate=0.05,
            always_finite=True, summary="mean", shown={"table", "family"}, block="result"),
     Metric("final_error_m", "Final error (m)", "m", axis="final error (m)", gate=2e-3,

@@ -35,7 +35,7 @@ METRIC_SETTINGS: dict[str, Any] = {
     "kidnap_window_steps": robustness.KIDNAP_WINDOW_STEPS,
     "divergence_m": robustness.DIVERGENCE_M,
     "divergence_steps": robustness.DIVERGENCE_STEPS,
-    "version": 6,
+    "version": 7,
 }
 
 #: The ``Estimate.info`` keys that flag a step that closed a loop (1) or not (0): RatSLAM 2.0's
@@ -78,13 +78,19 @@ def closure_count(infos) -> float | None:
 
 
 def score_run(spec, episode, poses, truth, durations, infos, uses=(), associations=None, *,
-              config_key: str):
+              config_key: str, final=None):
     """The run record (``run.json``, :mod:`analysis.run.results`) and trajectory table of one run.
 
     ``spec`` is the run's :class:`analysis.run.runner.RunSpec`, ``config_key`` its configuration key
-    (:func:`analysis.run.runner.config_key`); ``poses``, ``durations``, ``infos``, ``uses`` and
-    ``associations`` are what :func:`analysis.run.runner.replay` gathered, ``truth`` the episode's
-    true poses. Scored with :data:`METRIC_SETTINGS`."""
+    (:func:`analysis.run.runner.config_key`); ``poses``, ``durations``, ``infos``, ``uses``,
+    ``associations`` and ``final`` are what :func:`analysis.run.replay.replay_gathered` gathered,
+    ``truth`` the episode's true poses. Scored with :data:`METRIC_SETTINGS`.
+
+    ``final_ate_m`` is the ATE of the estimator's final trajectory (``final``, its
+    ``final_trajectory()`` read after the last step: a mapping estimator's smoothed or relaxed
+    estimate of every step), aligned as ``ate_m`` is; an estimator without that read-out does
+    not smooth, so its final trajectory is its online one and ``final_ate_m`` equals ``ate_m``.
+    The record's ``final_trajectory`` says which (``"read-out"`` or ``"online"``)."""
     s = METRIC_SETTINGS
     err = metrics.error_series(poses, truth)
     pos_err = np.hypot(err[:, 0], err[:, 1])
@@ -95,6 +101,7 @@ def score_run(spec, episode, poses, truth, durations, infos, uses=(), associatio
     events = score_kidnaps(episode, poses, flags)
     m = {
         "ate_m": metrics.ate(poses, truth, align=s["align"]),
+        "final_ate_m": metrics.ate(poses if final is None else final, truth, align=s["align"]),
         "ate_se2_m": metrics.ate(poses, truth, align="se2"),
         "heading_rmse_deg": math.degrees(metrics.heading_rmse(poses, truth, align=s["align"])),
         "final_error_m": metrics.final_error(poses, truth),
@@ -129,6 +136,7 @@ def score_run(spec, episode, poses, truth, durations, infos, uses=(), associatio
         "seed": spec.seed,
         "metrics": m,
         "metric_settings": dict(s),
+        "final_trajectory": "online" if final is None else "read-out",
         "kidnap_events": [e.to_dict() for e in events],
         "provenance": provenance(),
     }

@@ -15,10 +15,11 @@ import numpy as np
 
 from analysis.run.estimators import EstimatorSpec
 from analysis.run.threads import single_blas_thread
+from ratslam2.core.angles import wrap_angle
 from ratslam2.core.interface import Estimate, restrict_step
 from ratslam2.core.seeds import split_run_seed
 
-__all__ = ["replay", "replay_gathered", "load_episode", "one_line"]
+__all__ = ["replay", "replay_gathered", "final_trajectory", "load_episode", "one_line"]
 
 
 def load_episode(scenario: str, seed: int, cache_dir: Path | None = None):
@@ -72,13 +73,15 @@ def replay(estimator: EstimatorSpec, episode, seed: int, run_id: str = "replay",
     parallelised across processes, and the estimators' small matrix products only slow down
     with more threads.
     """
-    poses, durations, infos, _, assigned = replay_gathered(estimator, episode, seed, run_id)
+    poses, durations, infos, _, assigned, _ = replay_gathered(estimator, episode, seed, run_id)
     return (poses, durations, infos, assigned) if associations else (poses, durations, infos)
 
 
 def replay_gathered(estimator: EstimatorSpec, episode, seed: int, run_id: str, recorder=None):
-    """:func:`replay`'s work, returning also the estimator's ``uses`` and its associations
-    (``(assigned, labels)`` or None); a belief ``recorder`` is given each step's belief."""
+    """:func:`replay`'s work, returning also the estimator's ``uses``, its associations
+    (``(assigned, labels)`` or None) and its final trajectory after the last step
+    (:func:`final_trajectory`: ``(n, 3)`` or None); a belief ``recorder`` is given each step's
+    belief."""
     with single_blas_thread():
         return _replay(estimator, episode, seed, run_id, recorder)
 
@@ -127,4 +130,26 @@ def _replay(estimator: EstimatorSpec, episode, seed: int, run_id: str, recorder=
         where = f"estimator {estimator.label!r}, scenario {episode.scenario!r}, seed {seed}"
         raise ValueError(f"run {run_id} ({where}): step {i}: {one_line(exc)}") from exc
     labels = "map" if getattr(est, "association_ids", "own") == "map" else "own"
-    return poses, durations, infos, uses, ((assigned, labels) if associates else None)
+    final = final_trajectory(est, n, f"run {run_id} (estimator {estimator.label!r})")
+    return poses, durations, infos, uses, ((assigned, labels) if associates else None), final
+
+
+def final_trajectory(est, n: int, where: str) -> np.ndarray | None:
+    """The estimator's ``final_trajectory()`` after its ``n``-th step (read once, untimed), or
+    None for one without the read-out (its final trajectory is its online one).
+
+    Raises ``ValueError`` naming ``where`` when the read-out fails or is not a finite ``(n, 3)``
+    array; headings are wrapped to (-pi, pi].
+    """
+    if not hasattr(est, "final_trajectory"):
+        return None
+    try:
+        final = np.array(est.final_trajectory(), dtype=float)
+    except (Exception, SystemExit, GeneratorExit) as exc:
+        raise ValueError(f"{where}: final_trajectory(): {one_line(exc)}") from exc
+    if final.shape != (n, 3) or not np.all(np.isfinite(final)):
+        what = f"shape {final.shape}" if final.shape != (n, 3) else "a value that is not finite"
+        raise ValueError(f"{where}: final_trajectory() must be a finite ({n}, 3) array, one pose "
+                         f"per step, got {what}")
+    final[:, 2] = wrap_angle(final[:, 2])
+    return final

@@ -11,6 +11,9 @@ Layout (scripts, reports and the CI gate read it; keep it stable)::
     OUT/runs/<run_id>/trajectory.csv  per step: estimate, truth, errors, info_<key> columns
     OUT/runs/<run_id>/estimate.tum    the estimate in TUM format (evo_ape tum reads it)
     OUT/runs/<run_id>/truth.tum       the truth in TUM format
+    OUT/runs/<run_id>/final.tum       the final trajectory in TUM format: a mapping estimator's
+                                      final_trajectory() read after the last step, else the
+                                      estimate again (an estimator that does not smooth)
     OUT/runs/<run_id>/belief.npz      only with ``compare --record-belief``: the belief per step
                                       (:mod:`analysis.run.belief_recording`)
 
@@ -159,11 +162,13 @@ def write_run(
     estimate_tum: str,
     truth_tum: str,
     extra_files: Mapping[str, bytes] | None = None,
+    final_tum: str | None = None,
 ) -> Path:
     """Write ``OUT/runs/<run_id>/`` atomically: fill a temporary folder, then rename it into place.
 
     ``extra_files`` maps plain file names to their content, written beside the others (the
-    recorded belief).
+    recorded belief); ``final_tum`` is the final trajectory's TUM text (``final.tum``; not
+    written when None).
 
     A stale folder of the same id (a partial run of an older layout, or a run with another
     configuration) is replaced; the rename happens under :func:`folder_lock`, so two writers of
@@ -178,8 +183,10 @@ def write_run(
         trajectory.to_csv(tmp / "trajectory.csv", index=False)
         (tmp / "estimate.tum").write_text(estimate_tum)
         (tmp / "truth.tum").write_text(truth_tum)
+        if final_tum is not None:
+            (tmp / "final.tum").write_text(final_tum)
         for name, content in (extra_files or {}).items():
-            if Path(name).name != name or name in ("", ".", "..", "run.json"):
+            if Path(name).name != name or name in ("", ".", "..", "run.json", "final.tum"):
                 raise ValueError(f"extra file {name!r} is not a plain file name of a run folder")
             (tmp / name).write_bytes(content)
         # run.json last: its presence marks a finished run.

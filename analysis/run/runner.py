@@ -123,12 +123,12 @@ def run_one(spec: RunSpec, out_dir: Path, cache_dir: Path | None = None,
     if n == 0:
         raise ValueError(f"run {run_id}: the episode has no steps")
     recorder = BeliefRecorder(n, episode.setup.bounds) if record_belief else None
-    poses, durations, infos, uses, associations = replay_gathered(
+    poses, durations, infos, uses, associations, final = replay_gathered(
         spec.estimator, episode, spec.seed, run_id, recorder)
     truth = np.asarray(episode.truth, dtype=float)
     key = config_key(spec, str(episode.spec_hash))
     record, trajectory = score_run(
-        spec, episode, poses, truth, durations, infos, uses, associations, config_key=key)
+        spec, episode, poses, truth, durations, infos, uses, associations, config_key=key, final=final)
     record["code_key"] = code_key(spec.estimator.class_path)
     extra = None
     if recorder is not None:
@@ -142,6 +142,7 @@ def run_one(spec: RunSpec, out_dir: Path, cache_dir: Path | None = None,
         tum_text(episode.times, poses),
         tum_text(episode.times, truth),
         extra,
+        final_tum=tum_text(episode.times, poses if final is None else final),
     )
     return row_from_record(record)
 

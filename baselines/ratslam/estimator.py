@@ -20,6 +20,10 @@ order its messages arrive in when a view and an odometry reading come together):
    experience, a loop closure and relaxation, a switch to a known experience, or nothing);
 5. the estimate: the current experience's pose composed with the odometry since.
 
+``final_trajectory()`` (:class:`ratslam2.core.readouts.TrajectoryReadout`) is the experience map's
+final estimate of every step: each step's odometry since its experience composed onto that
+experience's relaxed pose (:meth:`baselines.ratslam.experiences.Experiences.final_trajectory`).
+
 Steps without an image run 1, 2 and 5. The estimator makes no random choice; it has no
 covariance. ``info`` reports ``n_templates``, ``n_experiences``, ``n_closures``, ``new_template``
 (0/1) and ``template_error`` (the best match's mean absolute difference, -1 where none was
@@ -115,6 +119,12 @@ class RatSLAM:
         self._vt: int | None = None
         self._k = 0
 
+    def final_trajectory(self) -> np.ndarray:
+        """The experience map's final estimate of every step's pose (module docstring)."""
+        if not hasattr(self, "_cells"):
+            raise NotResetError("RatSLAM", "final_trajectory")
+        return self._exp.final_trajectory()
+
     def step(self, step: Step) -> Estimate:
         if not hasattr(self, "_cells"):
             raise NotResetError("RatSLAM")
@@ -133,6 +143,7 @@ class RatSLAM:
             prev, self._vt = self._vt, vt
             self._exp.act(vt, prev, peak, self._k)
             new, error = float(is_new), (err if np.isfinite(err) else -1.0)
+        self._exp.record()
         self._k += 1
         return Estimate(
             pose=Pose2.from_array(self._exp.pose()),

@@ -21,6 +21,12 @@ with the odometry since it became current. OpenRatSLAM relaxes the map by ``exp_
 iterations of springs (``exp_correction`` 0.5) after every step; here it is solved by least
 squares (:func:`ratslam2.core.pose_graph.solve_pose_graph`, node 0 fixed) whenever a loop closure adds
 a link, which is where the optimum changes: a new experience's link closes no cycle.
+
+Each step's estimate is recorded as the experience it was composed from and the odometry since
+(:meth:`Experiences.record`, a :class:`ratslam2.core.experience_map.Trail`), so the final
+trajectory (:meth:`Experiences.final_trajectory`) is every step's odometry since its experience
+composed onto that experience's relaxed pose; steps before the first experience (a run's first
+steps without an image) are relative to the start pose.
 """
 
 from __future__ import annotations
@@ -32,7 +38,7 @@ import numpy as np
 
 from ratslam2.core import se2
 from ratslam2.core.config import check_positive
-from ratslam2.core.experience_map import ExperienceGraphConfig, ExperienceMap
+from ratslam2.core.experience_map import ExperienceGraphConfig, ExperienceMap, Trail
 
 from .pose_cells import pc_distance
 
@@ -108,6 +114,17 @@ class Experiences:
         self._turn = 0.0
         self._linked: set[tuple[int, int]] = set()
         self.n_closures = 0
+        self.trail = Trail(self._origin)
+
+    def record(self) -> None:
+        """Remember what the estimate is composed from now (the current experience and the
+        odometry since)."""
+        self.trail.append(self.current, self._since)
+
+    def final_trajectory(self) -> np.ndarray:
+        """Each recorded step's odometry since its experience composed onto that experience's
+        pose as the map holds it now: ``(steps recorded, 3)``, headings wrapped."""
+        return self.trail.trajectory(self.map.poses[: self.map.n])
 
     def accumulate(self, odometry: np.ndarray) -> None:
         """Compose one step's robot-frame odometry ``(dx, dy, dtheta)``."""

@@ -12,6 +12,11 @@ make a node and what to recognise, and configures the map with an :class:`Experi
 The graph is solved by least squares (:func:`ratslam2.core.pose_graph.solve_pose_graph`: LAGO's
 linear estimate, then Gauss-Newton), not by RatSLAM's spring iterations, which converge along a
 chain of ``n`` nodes only after ``~n^2`` sweeps. Node 0, the known initial pose, is held fixed.
+
+A :class:`Trail` keeps, per step, the node the robot's estimate was composed from and its pose
+relative to that node, so the map's *final* estimate of the whole trajectory (each step's
+relative pose composed onto its node's relaxed pose, :meth:`Trail.trajectory`) is one vectorised
+composition at the end of a run.
 """
 
 from __future__ import annotations
@@ -24,8 +29,9 @@ from ratslam2.core.angles import wrap_angle
 from ratslam2.core.config import check_positive
 from ratslam2.core.panorama import best_roll
 from ratslam2.core.pose_graph import solve_pose_graph
+from ratslam2.core.se2 import compose
 
-__all__ = ["ExperienceGraphConfig", "ExperienceMap"]
+__all__ = ["ExperienceGraphConfig", "ExperienceMap", "Trail"]
 
 _OWNER = "experience_graph"
 
@@ -262,3 +268,48 @@ class ExperienceMap:
         score = np.where(norms > 0, (v @ q) / np.where(norms > 0, norms, 1.0), 0.0)
         best = int(np.argmax(score))
         return int(cand[best]), float(score[best])
+
+
+class Trail:
+    """What each step's estimate was composed from: a node of the map and the pose relative to it.
+
+    Step ``k``'s estimate is ``poses[node_k] (+) offset_k``, or ``origin (+) offset_k`` before the
+    robot is at any node (``node_k = -1``). :meth:`append` records one step (a list append);
+    :meth:`trajectory` composes every step's offset onto its node's pose as the map holds it
+    now (after its last solve): the map's final estimate of the trajectory.
+
+    Parameters
+    ----------
+    origin : array_like, shape (3,)
+        The pose (m, m, rad) the offsets of steps before the first node are relative to (the
+        start pose, which no solve moves).
+    """
+
+    def __init__(self, origin) -> None:
+        self.origin = np.array(origin, dtype=float).reshape(3)
+        self._nodes: list[int] = []
+        self._offsets: list[np.ndarray] = []
+
+    def __len__(self) -> int:
+        return len(self._nodes)
+
+    def append(self, node: int | None, offset: np.ndarray) -> None:
+        """Record a step: the estimate is node ``node``'s pose (None: the origin) composed with
+        ``offset`` (``(dx, dy, dtheta)`` in its frame; copied)."""
+        self._nodes.append(-1 if node is None else int(node))
+        self._offsets.append(np.array(offset, dtype=float))
+
+    def trajectory(self, poses: np.ndarray) -> np.ndarray:
+        """Every recorded step's pose from the node poses ``poses`` (``(n_nodes, 3)``): an
+        ``(n_steps, 3)`` array, headings wrapped to (-pi, pi]."""
+        nodes = np.array(self._nodes, dtype=np.int64)
+        if nodes.size == 0:
+            return np.empty((0, 3))
+        poses = np.asarray(poses, dtype=float).reshape(-1, 3)
+        if nodes.max() >= len(poses):
+            raise ValueError(f"Trail.trajectory: a step is at node {int(nodes.max())}, "
+                             f"the map holds {len(poses)}")
+        base = np.repeat(self.origin[None], nodes.size, axis=0)
+        at = nodes >= 0
+        base[at] = poses[nodes[at]]
+        return compose(base, np.array(self._offsets))

@@ -130,6 +130,7 @@ class MapLoopSLAM(LoopSLAM):
         run.tracker.advance(o)
         run.cells = run.frame.shift_cells(run.cells, o)
         done = map_update(self.config, run, self._view(run, step), odo)
+        run.tracker.record()  # what this step's estimate is composed from, for final_trajectory()
         run.t += 1
         m = run.tracker.pose()
         run.pose = Pose2(m[0], m[1], m[2])
@@ -155,6 +156,12 @@ class MapLoopSLAM(LoopSLAM):
         (:meth:`ratslam2.model.grid_frame.GridFrame.belief_xy`)."""
         run = self._require("belief_xy")
         return run.frame.belief_xy(run.frame.place(run.cells))
+
+    def final_trajectory(self) -> np.ndarray:
+        """The map's final estimate of every step's pose: each step's odometry since its node
+        composed onto that node's relaxed pose (:meth:`MapTracker.final_trajectory`); a step
+        before the first node keeps its online estimate (the start pose and the odometry)."""
+        return self._require("final_trajectory").tracker.final_trajectory()
 
     def belief(self) -> GaussianBelief:
         """The map pose and the covariance of the drift since the last closure (the grid is a

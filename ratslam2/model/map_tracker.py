@@ -4,7 +4,9 @@ The experience map's estimate of the robot's pose is the pose of the node it was
 composed with the odometry since (RatSLAM's experience map; ours, the report has none). A
 :class:`MapTracker` keeps that bookkeeping for one run: the node (or, before the first node, an
 anchor pose), the odometry since it in the node's frame, how far (m) and how much (rad) of it
-was driven, and the covariance of the map pose accumulated since the last loop closure. It is
+was driven, and the covariance of the map pose accumulated since the last loop closure; and,
+per step recorded (:meth:`MapTracker.record`), the node and the odometry since it, from which
+:meth:`MapTracker.final_trajectory` composes the map's final estimate of the trajectory. It is
 part of the map loop's state (:class:`ratslam2.model.map_loop.MapLoopSLAM`) and used by the
 ``closure-ceiling`` experiment (:mod:`analysis.experiments.closure`).
 """
@@ -16,7 +18,7 @@ import math
 import numpy as np
 
 from ratslam2.core.angles import wrap_angle
-from ratslam2.core.experience_map import ExperienceMap
+from ratslam2.core.experience_map import ExperienceMap, Trail
 from ratslam2.core.se2 import between, compose
 from ratslam2.model.map_config import ExperienceMapConfig
 
@@ -61,6 +63,8 @@ class MapTracker:
         Covariance of the map pose accumulated since the last closure.
     var : numpy.ndarray, shape (2,)
         Position (m^2 per axis) and heading (rad^2) variance of the odometry since ``node``.
+    trail : ratslam2.core.experience_map.Trail
+        Each recorded step's ``node`` and ``delta`` (the anchor for steps before the first node).
     """
 
     def __init__(self, map_: ExperienceMap, anchor: np.ndarray, noise=None) -> None:
@@ -73,6 +77,17 @@ class MapTracker:
         self.path = 0.0
         self.turn = 0.0
         self.cov = np.zeros((3, 3))
+        self.trail = Trail(self.anchor)
+
+    def record(self) -> None:
+        """Remember what the map pose is composed from now (the node and :attr:`delta`)."""
+        self.trail.append(self.node, self.delta)
+
+    def final_trajectory(self) -> np.ndarray:
+        """Each recorded step's :attr:`delta` composed onto its node's pose as the map holds it
+        now (after its last solve); steps before the first node are relative to the anchor,
+        which no solve moves. ``(steps recorded, 3)``, headings wrapped."""
+        return self.trail.trajectory(self.map.poses[: self.map.n])
 
     def pose(self) -> np.ndarray:
         """The map pose: the node's (or the anchor's) pose composed with :attr:`delta`."""
