@@ -16,7 +16,7 @@ from analysis.run import results, rows
 
 # The runs.csv layout scripts and the gate read, written out by hand.
 SHIPPED_RUNS_COLUMNS = [
-    "run_id", "estimator", "scenario", "seed", "ate_m", "heading_rmse_deg", "final_error_m",
+    "run_id", "estimator", "scenario", "seed", "ate_m", "final_ate_m", "heading_rmse_deg", "final_error_m",
     "rpe_m", "kidnaps", "kidnaps_recovered", "steps_to_recover", "kidnaps_map_form",
     "kidnaps_visited", "kidnaps_visited_recovered", "kidnaps_unvisited",
     "kidnaps_unvisited_recovered", "steps_after_familiar", "steps_after_familiar_visited",
@@ -36,15 +36,17 @@ def test_the_shipped_layouts_are_the_documented_ones():
         "recovery_rate": 1e-9, "steps_to_recover": 0.5}
     assert registry.always_finite() == ("ate_m", "heading_rmse_deg", "final_error_m", "rpe_m")
     assert [m.label for m in registry.shown("table") if not m.groups] == [
-        "ATE (m)", "Heading RMSE (°)", "Final error (m)", "Kidnaps recovered (k/n)",
+        "ATE (m)", "Final ATE (m)", "Heading RMSE (°)", "Final error (m)", "Kidnaps recovered (k/n)",
         "Steps to recover", "Time (ms/step)"]
     assert [(m.label, set(m.groups)) for m in registry.shown("table") if m.groups] == [
         ("Relocalisations (per run)", {"odometry + camera"}),
         ("Loop closures (per run)", {"odometry + camera"})]
-    assert [m.column for m in registry.shown("family")] == ["ate_m", "heading_rmse_deg", "final_error_m"]
+    assert [m.column for m in registry.shown("family")] == [
+        "ate_m", "final_ate_m", "heading_rmse_deg", "final_error_m"]
     assert [m.label for m in registry.shown("count")] == [
         "False jumps", "False relocalisations", "Divergences"]
-    assert [m.column for m in registry.shown("paired")] == ["ate_m", "final_error_m", "recovery_rate"]
+    assert [m.column for m in registry.shown("paired")] == [
+        "ate_m", "final_ate_m", "final_error_m", "recovery_rate"]
     assert [m.axis for m in registry.shown("figure")] == ["ATE (m)", "final error (m)"]
 
 
@@ -158,6 +160,52 @@ def test_without_the_entry_nothing_carries_the_column(tmp_path):
     runs = _runs(tmp_path, [_record("a", "square", 0, ate=1.0, score=3.0)])
     assert "toy_score" not in runs.columns
     assert "toy_score" not in set(regress.baseline_frame(runs).metric)
+
+
+# ------------------------------------------------------------------------- the final trajectory's ATE
+
+
+def test_the_final_ate_reaches_runs_csv_and_every_table_beside_the_ate(tmp_path):
+    records = []
+    for e, finals in (("mapper", (0.2, 0.4)), ("tracker", (1.0, 1.0))):
+        for w in range(3):
+            r = _record(e, f"rooms:test:{w}", 0, ate=1.0, score=0.0)
+            r["metrics"]["final_ate_m"] = finals[w % 2] + 0.01 * w
+            records.append(r)
+    runs = _runs(tmp_path, records)
+    header = (tmp_path / "runs.csv").read_text().splitlines()[0].split(",")
+    assert header[4:6] == ["ate_m", "final_ate_m"]
+    assert sorted(runs["final_ate_m"]) == pytest.approx([0.2, 0.22, 0.41, 1.0, 1.01, 1.02])
+    cells, best = tables.display_table(tables.summarise(runs[runs.scenario == "rooms:test:0"]))
+    columns = list(cells.columns)
+    assert columns.index("Final ATE (m)") == columns.index("ATE (m)") + 1
+    assert cells.set_index("Estimator").loc["mapper", "Final ATE (m)"] == "0.200"
+    assert best.loc[cells["Estimator"] == "mapper", "Final ATE (m)"].all()
+    fam = family_tables.summarise_families(runs, np.random.default_rng(0))
+    row = fam[~fam["floor"].astype(bool)].set_index("estimator").loc["mapper"]
+    assert row["final_ate_m_mean"] == pytest.approx((0.2 + 0.41 + 0.22) / 3)
+    fcells, _ = family_tables.family_display_table(fam)
+    assert "Final ATE (m)" in fcells.columns
+    paired = family_tables.paired_table(runs, np.random.default_rng(0), ["mapper", "tracker"])
+    final = paired[paired.metric == "final_ate_m"]
+    assert len(final) == 1 and final.iloc[0]["n_worlds"] == 3
+    sign = 1.0 if final.iloc[0]["a"] == "mapper" else -1.0  # the mean of a less b over worlds
+    assert final.iloc[0]["mean_diff"] == pytest.approx(sign * (-0.8 - 0.6 - 0.8) / 3)
+
+
+def test_runs_scored_before_the_final_ate_have_none_and_still_make_every_table(tmp_path):
+    records = [_record(e, f"rooms:test:{w}", 0, ate=1.0 + w, score=0.0)
+               for e in ("a", "b") for w in range(3)]
+    runs = _runs(tmp_path, records)
+    assert runs["final_ate_m"].isna().all()
+    cells, _ = tables.display_table(tables.summarise(runs))
+    assert "ATE (m)" in cells.columns
+    fam = family_tables.summarise_families(runs, np.random.default_rng(0))
+    assert fam["final_ate_m_mean"].isna().all()
+    family_tables.family_display_table(fam)
+    paired = family_tables.paired_table(runs, np.random.default_rng(0), ["a", "b"])
+    assert set(paired.metric) >= {"ate_m"}
+    assert "final_ate_m" not in set(regress.baseline_frame(runs).metric)  # not gated yet
 
 
 # ------------------------------------------------- the camera group's loop closures and relocalisations

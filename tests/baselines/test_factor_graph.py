@@ -175,3 +175,27 @@ def test_a_landmark_re_guess_that_fits_worse_than_the_odometry_is_refused():
     z = observation_model(truth, lm)
     assert fg._chi(truth, lm, z) < 1e-9 < fg._chi(truth + [1.0, 0.0, 0.0], lm, z)
     assert fg._in_arena(truth) and not fg._in_arena(np.array([-50.5, -15.2, 0.0]))
+
+
+def test_the_final_trajectory_is_the_smoothed_pose_after_every_step():
+    # converged, iSAM2's smoothed poses are the batch optimum of the same graph: the final
+    # trajectory is its X(1..n) in step order (X(0) is the start, before any step)
+    ep = synthetic_episode(40, 8)
+    fg = FactorGraph(replace(FactorGraph.presets["default"], relinearize_threshold=1e-5))
+    fg.reset(ep.initial_pose, 0, ep.setup)
+    online = np.array([fg.step(s).pose.as_array() for s in ep.steps])
+    np.testing.assert_allclose(fg.final_trajectory()[-1], online[-1], atol=1e-9)  # the newest pose
+    fg.refine(10)
+    graph, initial = fg.graph
+    params = gtsam.LevenbergMarquardtParams()
+    params.setRelativeErrorTol(1e-12)
+    params.setAbsoluteErrorTol(1e-12)
+    batch = gtsam.LevenbergMarquardtOptimizer(graph, initial, params).optimize()
+    want = np.array([[batch.atPose2(X(k)).x(), batch.atPose2(X(k)).y(), batch.atPose2(X(k)).theta()]
+                     for k in range(1, len(ep.steps) + 1)])
+    final = fg.final_trajectory()
+    assert final.shape == (40, 3)
+    np.testing.assert_allclose(final[:, :2], want[:, :2], atol=1e-5)
+    assert np.abs(wrap_angle(final[:, 2] - want[:, 2])).max() < 1e-5
+    with pytest.raises(NotResetError, match=r"FactorGraph\.final_trajectory called before reset"):
+        FactorGraph().final_trajectory()

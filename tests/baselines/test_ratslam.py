@@ -67,3 +67,25 @@ def test_loop_closures_reduce_drift_against_dead_reckoning(seed):
     assert last["n_closures"] > 0
     assert last["n_templates"] < 0.5 * len(steps)  # places were recognised, not relearned
     assert ate(out["RatSLAM"], ep.truth) < 0.7 * ate(out["DeadReckoning"], ep.truth)
+
+
+def test_the_final_trajectory_is_the_experience_map_after_its_last_closure():
+    # the drifting laps of a 5 m square: the online estimate of a step can only use the closures
+    # made by then, while the final trajectory composes every step's odometry since its
+    # experience onto the map relaxed by all of them, node 0 at the true start; the steps before
+    # the first closure were dead reckoning online and are pulled towards the truth after it
+    ep = synthetic_episode(400, 1)
+    cam = CameraSetup(64, 48, math.radians(90.0))
+    setup = replace(ep.setup, camera=cam)
+    steps = [Step(s.t, s.odometry, _place_image(ep.truth[k], cam)) for k, s in enumerate(ep.steps)]
+    est = RatSLAM()
+    est.reset(ep.initial_pose, 0, setup)
+    estimates = [est.step(s) for s in steps]
+    online = np.array([e.pose.as_array() for e in estimates])
+    final = est.final_trajectory()
+    assert final.shape == (400, 3)
+    first = int(np.argmax([e.info["n_closures"] > 0 for e in estimates]))
+    assert 0 < first < 200
+    assert ate(final, ep.truth) < ate(online, ep.truth)
+    assert ate(final[:first], ep.truth[:first]) < 0.8 * ate(online[:first], ep.truth[:first])
+    np.testing.assert_allclose(final[-1], online[-1], atol=1e-9)  # the last step: the map as it is now

@@ -98,3 +98,23 @@ def test_bad_configurations_are_one_line_errors_naming_the_field(build, message)
     with pytest.raises(ValueError, match=message) as info:
         build()
     assert "\n" not in str(info.value)
+
+
+def test_the_final_trajectory_is_the_graph_smoothed_by_the_closures_that_came_later():
+    # a lap and a half: the first lap is dead reckoning online (no closure before it ends); the
+    # second lap's closures to it are smoothed back into the first lap's poses, so the final
+    # trajectory of that lap must be nearer the truth than its online estimate was
+    colours = panel_colours(seed=5)
+    ep = camera_episode(180, 3, colours, odometry_noise=NOISY)
+    vg = VisualGraph(SMALL)
+    online, infos = _run(vg, ep)
+    final = vg.final_trajectory()
+    assert final.shape == (180, 3)
+    first = int(np.argmax([i.info["closure"] for i in infos]))
+    assert first > 100
+    rms = lambda p, sl: float(np.sqrt(np.mean(_errors(p[sl], ep.truth[sl]) ** 2)))  # noqa: E731
+    assert rms(final, slice(0, first)) < 0.8 * rms(online, slice(0, first))
+    assert rms(final, slice(None)) < rms(online, slice(None))
+    np.testing.assert_allclose(final[-1], online[-1], atol=1e-9)  # the newest pose is the estimate
+    with pytest.raises(NotResetError, match=r"VisualGraph\.final_trajectory called before reset"):
+        VisualGraph().final_trajectory()

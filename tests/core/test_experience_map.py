@@ -1,4 +1,5 @@
-"""The experience map: the pose-graph solve against scipy's nonlinear least squares, and the map."""
+"""The experience map: the pose-graph solve against scipy's nonlinear least squares, the map, and
+the final trajectory composed from its relaxed nodes."""
 
 import math
 
@@ -7,7 +8,7 @@ import pytest
 from scipy.optimize import least_squares
 
 from ratslam2.core.angles import wrap_angle
-from ratslam2.core.experience_map import ExperienceGraphConfig, ExperienceMap
+from ratslam2.core.experience_map import ExperienceGraphConfig, ExperienceMap, Trail
 from ratslam2.core.pose_graph import solve_pose_graph
 from ratslam2.core.se2 import compose
 
@@ -209,3 +210,57 @@ def test_label_rows_index_the_labels_cells_and_a_code_read_only_there_ranks_alik
     part[cells] = full[cells]
     read = [part[:64].reshape(sizes[0]), part[64:].reshape(sizes[1])]
     assert m.recalled_nodes(read, sizes, before=30, k=8).tolist() == m.recalled_nodes(states, sizes, before=30, k=8).tolist()
+
+
+def _compose_by_hand(pose, offset):
+    c, s = math.cos(pose[2]), math.sin(pose[2])
+    theta = math.atan2(math.sin(pose[2] + offset[2]), math.cos(pose[2] + offset[2]))
+    return np.array([pose[0] + c * offset[0] - s * offset[1], pose[1] + s * offset[0] + c * offset[1], theta])
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_the_final_trajectory_composes_each_steps_offset_onto_its_nodes_relaxed_pose(seed):
+    # a random walk that makes a node every four steps (and now and then between) and closes a loop to an early node at
+    # steps 30 and 55 (solving the map); the trail records (node, offset) each step; after the
+    # last solve every step's final pose is its offset composed onto its node's pose, one by one
+    rng = np.random.default_rng(seed)
+    origin = np.array([1.0, 2.0, 0.3])
+    m = ExperienceMap(ExperienceGraphConfig(), n_s=1, keep_views=False)
+    trail = Trail(origin)
+    node, offset, path, recorded, made = None, np.zeros(3), 0.0, [], []
+    for step in range(70):
+        u = np.array([rng.uniform(0.05, 0.2), rng.normal(0, 0.01), rng.normal(0, 0.3)])
+        offset = compose(offset, u)
+        path += float(np.hypot(u[0], u[1]))
+        if step in (30, 55) and m.n > 4:  # a closure to an early node, the map solved
+            target = int(rng.integers(0, m.n - 3))
+            m.link(node, target, offset + rng.normal(0, 0.2, 3), path, 0.1, closure=True)
+            m.solve()
+            node, offset, path = target, np.zeros(3), 0.0
+        elif step % 4 == 3 or (step > 3 and rng.random() < 0.1):  # a new node at the map pose
+            base = origin if node is None else m.poses[node]
+            new = m.add(compose(base, offset), np.zeros(3), step, None)
+            made.append(m.poses[new].copy())
+            if node is not None:
+                m.link(node, new, offset, path, 0.1, closure=False)
+            node, offset, path = new, np.zeros(3), 0.0
+        trail.append(node, offset)
+        recorded.append((node, offset.copy()))
+    assert m.n_closures == 2
+    assert np.abs(m.poses[: m.n, :2] - np.array(made)[:, :2]).max() > 0.05  # the solves moved nodes
+    got = trail.trajectory(m.poses[: m.n])
+    want = np.array([_compose_by_hand(origin if k is None else m.poses[k], d) for k, d in recorded])
+    assert got.shape == (len(recorded), 3) and len(trail) == len(recorded)
+    np.testing.assert_allclose(got, want, atol=1e-12)
+    assert np.all((got[:, 2] > -math.pi) & (got[:, 2] <= math.pi))
+    assert recorded[0][0] is None  # the first steps are before any node: relative to the origin
+
+
+def test_a_trail_of_no_steps_is_empty_and_one_past_the_map_is_refused():
+    trail = Trail(np.zeros(3))
+    assert trail.trajectory(np.empty((0, 3))).shape == (0, 3)
+    trail.append(None, np.array([1.0, 0.0, 0.0]))
+    np.testing.assert_allclose(trail.trajectory(np.empty((0, 3))), [[1.0, 0.0, 0.0]])
+    trail.append(2, np.zeros(3))
+    with pytest.raises(ValueError, match="a step is at node 2, the map holds 2"):
+        trail.trajectory(np.zeros((2, 3)))

@@ -297,6 +297,24 @@ def test_loop_closures_pull_the_second_lap_back_from_the_drift():
     assert sum(e.info["reset"] for e in est) == 0
 
 
+def test_the_final_trajectory_corrects_the_first_lap_that_the_online_estimate_could_not():
+    # the same biased loop: the online estimate of the first lap is dead reckoning, made before
+    # any closure; the second lap's closures to the first lap's nodes are solved with node 0
+    # fixed at the true start, which spreads the lap's drift back over the first lap, so its
+    # final poses must lie nearer the truth than its online ones did
+    setup, start, steps, truth = _world(230)
+    biased = [Step(s.t, Odometry(s.odometry.dx, s.odometry.dy, 1.04 * s.odometry.dtheta), s.image) for s in steps]
+    est = RatSLAM2(_ours())
+    online = np.array([e.pose.as_array() for e in _run(est, setup, start, biased)])
+    final = est.final_trajectory()
+    assert final.shape == (230, 3)
+    rms = lambda p, sl: float(np.sqrt(np.mean(np.sum((p[sl, :2] - truth[sl, :2]) ** 2, axis=1))))  # noqa: E731
+    assert est.map.n_closures >= 5
+    assert rms(final, slice(0, 100)) < 0.6 * rms(online, slice(0, 100))
+    assert rms(final, slice(None)) < rms(online, slice(None))
+    np.testing.assert_allclose(final[-1], online[-1], atol=1e-9)  # the last step: after the last solve
+
+
 def test_the_report_configuration_does_not_relocalise():
     setup, start, steps, truth = _world(180, kidnap_at=150, kidnap_to=60)
     est = _run(RatSLAM2(_report()), setup, start, steps)
