@@ -2,7 +2,8 @@
 
 :func:`replay` builds the estimator, resets it at the episode's start with the ``estimator`` stream
 of the run seed (:func:`ratslam2.core.seeds.split_run_seed`) and feeds it every step restricted to
-the sensors in its ``uses``; :func:`load_episode` gives the recorded episode of a scenario.
+the sensors in its ``uses``, then reads its final trajectory once (:func:`final_trajectory`,
+untimed); :func:`load_episode` gives the recorded episode of a scenario.
 :mod:`analysis.run.runner` scores and writes what a replay gathered.
 """
 

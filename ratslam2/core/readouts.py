@@ -163,6 +163,14 @@ class TrajectoryReadout(Protocol):
     to (-pi, pi], world frame) at step ``k``, with everything it has learned since (a pose graph's
     smoothed poses, where ``Estimate.pose`` is the filtered one at the time); a copy. Before
     ``reset`` it raises :class:`~ratslam2.core.interface.NotResetError`.
+
+    Who has it: an estimator whose map or graph revises its past does (the factor graph's and
+    the visual pose graph's iSAM2 poses, the experience maps of ``ratslam`` and of the
+    ``ratslam2`` map loop: each step's pose relative to its node composed onto the node's relaxed
+    pose); one that does not smooth (dead reckoning, the EKF, MCL, the grid loop
+    ``ratslam2:report``) does not, and its final trajectory *is* its online one. The runner reads
+    it once after the last step (:mod:`analysis.run.replay`) and scores it as ``final_ate_m``
+    beside ``ate_m``; without it the two are equal.
     """
 
     def final_trajectory(self) -> np.ndarray: ...
