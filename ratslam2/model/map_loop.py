@@ -159,8 +159,10 @@ class MapLoopSLAM(LoopSLAM):
 
     def final_trajectory(self) -> np.ndarray:
         """The map's final estimate of every step's pose: each step's odometry since its node
-        composed onto that node's relaxed pose (:meth:`MapTracker.final_trajectory`); a step
-        before the first node keeps its online estimate (the start pose and the odometry)."""
+        composed onto that node's relaxed pose (:meth:`MapTracker.final_trajectory`). Every
+        online estimate has that form (a relocalisation puts the robot at a node and an offset
+        from it; candidate places held against the belief do not move it), except before the
+        first node, where a step keeps its online estimate (the start pose and the odometry)."""
         return self._require("final_trajectory").tracker.final_trajectory()
 
     def belief(self) -> GaussianBelief:
