@@ -85,7 +85,7 @@ def paired_table(
     """:func:`analysis.evaluate.stats.paired_comparison` per (family, split), sensing group and metric.
 
     ``metrics`` are runs.csv columns (default: the registry's metrics shown ``paired`` that
-    have a column, :mod:`analysis.evaluate.registry`), each compared in its better direction
+    have a column, :mod:`analysis.evaluate.registry`, and a value in ``runs``), each compared in its better direction
     (lower where the registry has none). The pairs of a group are :func:`group_pairs`; Holm's
     correction is over the pairs of one (family, split, group) and metric. With ``recovery``,
     the registry's ratio metrics shown ``paired`` (:data:`RECOVERY_METRIC`, higher is better)
@@ -95,8 +95,8 @@ def paired_table(
     """
     paired = registry.shown("paired")
     ratios = [m for m in paired if m.source == "ratio"]
-    if metrics is None:
-        metrics = [m.column for m in paired if m.source != "ratio"]
+    if metrics is None:  # a table written before a metric was has no value of it
+        metrics = [m.column for m in paired if m.source != "ratio" and numbers(runs, m.column).notna().any()]
     known = registry.by_column()
     fam = family_runs(runs)
     names = list(dict.fromkeys([*(estimators or []), *map(str, fam["estimator"])]))

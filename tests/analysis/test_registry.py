@@ -204,8 +204,13 @@ def test_runs_scored_before_the_final_ate_have_none_and_still_make_every_table(t
     assert fam["final_ate_m_mean"].isna().all()
     family_tables.family_display_table(fam)
     paired = family_tables.paired_table(runs, np.random.default_rng(0), ["a", "b"])
-    assert set(paired.metric) >= {"ate_m"}
+    assert "ate_m" in set(paired.metric) and "final_ate_m" not in set(paired.metric)  # no values: no row
     assert "final_ate_m" not in set(regress.baseline_frame(runs).metric)  # not gated yet
+    old = runs.drop(columns="final_ate_m")  # a runs.csv written before the column was
+    cells, _ = tables.display_table(tables.summarise(old))
+    assert "ATE (m)" in cells.columns
+    family_tables.family_display_table(family_tables.summarise_families(old, np.random.default_rng(0)))
+    assert "final_ate_m" not in set(family_tables.paired_table(old, np.random.default_rng(0), ["a", "b"]).metric)
 
 
 # ------------------------------------------------- the camera group's loop closures and relocalisations
