@@ -35,7 +35,7 @@ METRIC_SETTINGS: dict[str, Any] = {
     "kidnap_window_steps": robustness.KIDNAP_WINDOW_STEPS,
     "divergence_m": robustness.DIVERGENCE_M,
     "divergence_steps": robustness.DIVERGENCE_STEPS,
-    "version": 7,
+    "version": 8,
 }
 
 #: The ``Estimate.info`` keys that flag a step that closed a loop (1) or not (0): RatSLAM 2.0's
