@@ -60,7 +60,8 @@ def axis_table(runs: pd.DataFrame, rng: np.random.Generator, metrics=None,
     rng : numpy.random.Generator
         For the bootstrap intervals (see :func:`analysis.evaluate.stats.paired_comparison`).
     metrics : sequence of str, optional
-        ``runs.csv`` columns (default: the registry's shown ``paired`` that have a column).
+        ``runs.csv`` columns (default: the registry's shown ``paired`` that have a column and a
+        value in ``runs``).
     recovery : bool
         Also compare the registry's ratio metrics shown ``paired`` where the block has kidnaps.
 
@@ -75,8 +76,8 @@ def axis_table(runs: pd.DataFrame, rng: np.random.Generator, metrics=None,
     """
     paired = registry.shown("paired")
     ratios = [m for m in paired if m.source == "ratio"]
-    if metrics is None:
-        metrics = [m.column for m in paired if m.source != "ratio"]
+    if metrics is None:  # a table written before a metric was has no value of it
+        metrics = [m.column for m in paired if m.source != "ratio" and numbers(runs, m.column).notna().any()]
     known = registry.by_column()
     fam = family_runs(runs)
     if fam.empty:
