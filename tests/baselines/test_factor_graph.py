@@ -9,12 +9,8 @@ import pytest
 from gtsam.symbol_shorthand import L, X
 
 from baselines.ekf import EKF
-from baselines.factor_graph import (
-    FactorGraph,
-    FactorGraphConfig,
-    body_to_world_covariance,
-    pose_from_landmarks,
-)
+from baselines.factor_graph import FactorGraph, FactorGraphConfig, body_to_world_covariance
+from baselines.landmark_pose import pose_from_landmarks
 from baselines.range_bearing import observation_model
 from ratslam2.core.angles import wrap_angle
 from ratslam2.core.contract import synthetic_episode
