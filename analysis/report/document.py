@@ -113,7 +113,7 @@ def _axis_section(given: SectionInput) -> list[tuple[str, Any]]:
               "and the Wilcoxon p-value Holm-corrected over the estimators of the block. "
               "`ratslam2 compare` writes every paired metric's rows to "
               "RESULTS/families-axes.csv."),
-        ("cells", axis_display_table(shown)),
+        ("cells", (*axis_display_table(shown), "Family")),
     ]
 
 

@@ -92,9 +92,22 @@ def test_the_report_section_shows_the_ate_rows_and_is_left_out_without_both_valu
     runs = _runs({"helped": -0.8, "unmoved": 0.0})
     blocks = section(SectionInput(tmp_path, runs, ("helped", "unmoved"), tmp_path))
     assert blocks[0] == ("h2", "What the appearance and the camera change")
-    cells, best = dict(blocks)["cells"]
+    cells, best, group = dict(blocks)["cells"]
+    assert group == "Family"
     assert set(cells["Metric"]) == {"ATE"}
     assert list(cells["Estimator"]) == ["helped", "unmoved"]
     assert list(best["Verdict"]) == [True, False]
     plain = runs[~runs["scenario"].str.contains(r"\+")]
     assert section(SectionInput(tmp_path, plain, ("helped",), tmp_path)) == []
+
+
+def test_a_results_folder_with_both_appearances_renders_its_report_section(tmp_path):
+    from analysis.report.document import REPORT_SECTIONS, SectionInput
+    from analysis.report.markdown import render_html, render_markdown
+
+    section = next(s for s in REPORT_SECTIONS if s.__name__ == "_axis_section")
+    blocks = section(SectionInput(tmp_path, _runs({"helped": -0.8}), ("helped",), tmp_path))
+    text = render_markdown(blocks, tmp_path)
+    assert "textured − plain (forward)" in text and "**textured better**" in text
+    html = render_html([("h1", "Results"), *blocks], tmp_path)
+    assert "<table" in html and "textured better" in html
