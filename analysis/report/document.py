@@ -104,6 +104,9 @@ def _axis_section(given: SectionInput) -> list[tuple[str, Any]]:
     shown = table[table["metric"].isin(["ate_m", "final_ate_m"])]
     if shown.empty:
         return []
+    unmoved = (shown["ci_low"] == 0) & (shown["ci_high"] == 0)  # the axis cannot move them
+    still = sorted(set(shown.loc[unmoved, "estimator"]) - set(shown.loc[~unmoved, "estimator"]))
+    shown = shown[~unmoved]
     return [
         ("h2", "What the appearance and the camera change"),
         ("p", "Each world index is drawn with the same geometry, route, odometry noise and "
@@ -112,7 +115,9 @@ def _axis_section(given: SectionInput) -> list[tuple[str, Any]]:
               "(in brackets the other axis's value, held fixed), its 95 % bootstrap interval, "
               "and the Wilcoxon p-value Holm-corrected over the estimators of the block. "
               "`ratslam2 compare` writes every paired metric's rows to "
-              "RESULTS/families-axes.csv."),
+              "RESULTS/families-axes.csv."
+              + (f" Left out: {', '.join(still)}, whose every per-world difference is 0 (the "
+                 "axis does not reach what they sense)." if still else "")),
         ("cells", (*axis_display_table(shown), "Family")),
     ]
 

@@ -111,3 +111,14 @@ def test_a_results_folder_with_both_appearances_renders_its_report_section(tmp_p
     assert "textured − plain (forward)" in text and "**textured better**" in text
     html = render_html([("h1", "Results"), *blocks], tmp_path)
     assert "<table" in html and "textured better" in html
+
+
+def test_the_report_section_leaves_out_estimators_the_axis_cannot_move(tmp_path):
+    from analysis.report.document import REPORT_SECTIONS, SectionInput
+
+    section = next(s for s in REPORT_SECTIONS if s.__name__ == "_axis_section")
+    blocks = section(SectionInput(tmp_path, _runs({"helped": -0.8, "blind": 0.0}, noise=0.0),
+                                  ("helped", "blind"), tmp_path))
+    cells, _, _ = dict(blocks)["cells"]
+    assert list(cells["Estimator"]) == ["helped"]
+    assert "Left out: blind" in dict(blocks)["p"]
