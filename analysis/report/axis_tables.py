@@ -13,7 +13,6 @@ ratio metrics (the recovery rate) where the block has kidnaps.
 
 from __future__ import annotations
 
-import math
 import os
 from pathlib import Path
 
@@ -21,8 +20,8 @@ import numpy as np
 import pandas as pd
 
 from analysis.evaluate import registry, stats
-from analysis.report.paired_tables import with_ratios
-from analysis.report.render import decimals, family_label, grouped_markdown
+from analysis.report.paired_tables import difference_texts, p_text, with_ratios
+from analysis.report.render import family_label, grouped_markdown
 from analysis.run.io import atomic_write_text
 from analysis.run.rows import family_runs, numbers
 
@@ -124,18 +123,14 @@ def axis_display_table(table: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]
     names = {m.column: m.name for m in registry.METRICS}
     for i, r in table.iterrows():
         metric = names.get(r["metric"], str(r["metric"]))
-        d = decimals(r["mean_diff"])
-        finite = math.isfinite(r["mean_diff"])
-        p = r["p_holm"]
         cells.loc[i] = [
             family_label(r["family"], r["split"]),
             f"{r['b']} − {r['a']} ({r['held']})",
             str(r["estimator"]),
             metric,
             str(int(r["n_worlds"])),
-            f"{r['mean_diff']:+.{d}f}" if finite else "–",
-            f"[{r['ci_low']:+.{d}f}, {r['ci_high']:+.{d}f}]" if finite else "–",
-            "–" if not math.isfinite(p) else "< 0.001" if p < 0.001 else f"{p:.3f}",
+            *difference_texts(r["mean_diff"], r["ci_low"], r["ci_high"]),
+            p_text(r["p_holm"]),
             (f"{r['winner']} better" if r["winner"] else "no clear difference"
              if bool(r["decidable"]) else "too few worlds"),
         ]

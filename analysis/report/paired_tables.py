@@ -36,6 +36,8 @@ __all__ = [
     "RECOVERY_METRIC",
     "group_pairs",
     "with_ratios",
+    "p_text",
+    "difference_texts",
     "paired_table",
     "paired_display_table",
     "power_notes",
@@ -124,10 +126,20 @@ def paired_table(
     return out[lead + [c for c in out.columns if c not in lead]]
 
 
-def _p_text(p: float) -> str:
+def p_text(p: float) -> str:
+    """A p-value as a table cell: ``–`` where there is none, ``< 0.001``, else three decimals."""
     if not math.isfinite(p):
         return "–"
     return "< 0.001" if p < 0.001 else f"{p:.3f}"
+
+
+def difference_texts(mean: float, low: float, high: float) -> tuple[str, str]:
+    """A mean difference and its interval as table cells (signed, at the mean's precision;
+    ``–`` where the mean is not finite)."""
+    if not math.isfinite(mean):
+        return "–", "–"
+    d = decimals(mean)
+    return f"{mean:+.{d}f}", f"[{low:+.{d}f}, {high:+.{d}f}]"
 
 
 def paired_display_table(paired: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:
@@ -146,17 +158,14 @@ def paired_display_table(paired: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFra
     names = {m.column: m.name for m in registry.METRICS}
     for i, r in paired.iterrows():
         metric = names.get(r["metric"], str(r["metric"]))
-        d = decimals(r["mean_diff"])
-        finite = math.isfinite(r["mean_diff"])
         cells.loc[i] = ([str(r["group"])] if grouped else []) + [
             family_label(r["family"], r["split"]),
             f"A = {r['a']}, B = {r['b']}",
             metric,
             str(int(r["n_worlds"])),
-            f"{r['mean_diff']:+.{d}f}" if finite else "–",
-            f"[{r['ci_low']:+.{d}f}, {r['ci_high']:+.{d}f}]" if finite else "–",
-            _p_text(r["p_value"]),
-            _p_text(r["p_holm"]),
+            *difference_texts(r["mean_diff"], r["ci_low"], r["ci_high"]),
+            p_text(r["p_value"]),
+            p_text(r["p_holm"]),
             (f"{r['winner']} beats {r['b'] if r['winner'] == r['a'] else r['a']} on {metric}"
              if r["winner"] else "no clear difference" if r.get("decidable", True)
              else "too few worlds"),
