@@ -100,9 +100,10 @@ def score_run(spec, episode, poses, truth, durations, infos, uses=(), associatio
     flags = flags if any("relocalised" in info for info in infos) else None
     start = episode.initial_pose.as_array()
     events = score_kidnaps(episode, poses, flags)
+    ate = metrics.ate(poses, truth, align=s["align"])
     m = {
-        "ate_m": metrics.ate(poses, truth, align=s["align"]),
-        "final_ate_m": metrics.ate(poses if final is None else final, truth, align=s["align"]),
+        "ate_m": ate,
+        "final_ate_m": ate if final is None else metrics.ate(final, truth, align=s["align"]),
         "ate_se2_m": metrics.ate(poses, truth, align="se2"),
         "heading_rmse_deg": math.degrees(metrics.heading_rmse(poses, truth, align=s["align"])),
         "final_error_m": metrics.final_error(poses, truth),
