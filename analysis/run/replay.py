@@ -19,6 +19,7 @@ from analysis.run.estimators import EstimatorSpec
 from analysis.run.threads import single_blas_thread
 from ratslam2.core.angles import wrap_angle
 from ratslam2.core.interface import Estimate
+from ratslam2.core.readouts import trajectory_problem
 from ratslam2.core.seeds import split_run_seed
 
 __all__ = ["replay", "replay_gathered", "final_trajectory", "load_episode", "one_line"]
@@ -152,9 +153,8 @@ def final_trajectory(est, n: int, where: str) -> np.ndarray | None:
         final = np.array(est.final_trajectory(), dtype=float)
     except (Exception, SystemExit, GeneratorExit) as exc:
         raise ValueError(f"{where}: final_trajectory(): {one_line(exc)}") from exc
-    if final.shape != (n, 3) or not np.all(np.isfinite(final)):
-        what = f"shape {final.shape}" if final.shape != (n, 3) else "a value that is not finite"
-        raise ValueError(f"{where}: final_trajectory() must be a finite ({n}, 3) array, one pose "
-                         f"per step, got {what}")
+    problem = trajectory_problem(final, n)
+    if problem is not None:
+        raise ValueError(f"{where}: final_trajectory() {problem}")
     final[:, 2] = wrap_angle(final[:, 2])
     return final

@@ -55,7 +55,7 @@ from ratslam2.core.interface import (
     Step,
     restrict_step,
 )
-from ratslam2.core.readouts import BELIEF_KINDS
+from ratslam2.core.readouts import BELIEF_KINDS, trajectory_problem
 from ratslam2.core.synthetic import SyntheticEpisode, synthetic_episode
 
 __all__ = [
@@ -158,9 +158,9 @@ def _check_readouts(est: Estimator, where: str, n_steps: int) -> None:
                                     f"got {key!r}: {value!r}")
     if hasattr(est, "final_trajectory"):
         traj = np.asarray(est.final_trajectory(), dtype=float)
-        if traj.shape != (n_steps, 3) or not np.all(np.isfinite(traj)):
-            raise ContractError(f"{where}: final_trajectory() must be a finite ({n_steps}, 3) array, one pose "
-                                f"per step, got shape {traj.shape}")
+        problem = trajectory_problem(traj, n_steps)
+        if problem is not None:
+            raise ContractError(f"{where}: final_trajectory() {problem}")
         if not np.all((traj[:, 2] > -math.pi) & (traj[:, 2] <= math.pi)):
             raise ContractError(f"{where}: final_trajectory() headings not wrapped to (-pi, pi]")
 

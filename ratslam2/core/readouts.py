@@ -19,7 +19,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 __all__ = ["GridBelief2D", "ParticleBelief", "GaussianBelief", "Belief", "BELIEF_KINDS",
-           "BeliefReadout", "BeaconReadout", "TrajectoryReadout"]
+           "BeliefReadout", "BeaconReadout", "TrajectoryReadout", "trajectory_problem"]
 
 
 def _float_array(owner: str, name: str, value, shape: tuple[int | None, ...]) -> np.ndarray:
@@ -174,3 +174,13 @@ class TrajectoryReadout(Protocol):
     """
 
     def final_trajectory(self) -> np.ndarray: ...
+
+
+def trajectory_problem(trajectory: np.ndarray, n: int) -> str | None:
+    """What makes ``trajectory`` not a :class:`TrajectoryReadout` of ``n`` steps (its shape or
+    a value that is not finite), as the end of a message; None when it is one (headings aside)."""
+    if trajectory.shape != (n, 3):
+        return f"must be a finite ({n}, 3) array, one pose per step, got shape {trajectory.shape}"
+    if not np.all(np.isfinite(trajectory)):
+        return f"must be a finite ({n}, 3) array, one pose per step, got a value that is not finite"
+    return None
