@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
 import warnings
 
@@ -109,3 +110,35 @@ def test_a_damaged_trace_is_recorded_again_with_a_warning(tmp_path):
         episode_for("tiny", 1, cache)
     assert any(issubclass(w.category, CacheWarning) and "checksum" in str(w.message) for w in caught)
     _same_as_recorded(spec, 1, cache_path(spec, 1, cache), tmp_path)
+
+
+#: sha256 (first 16 hex digits) of every array of the episode but its metadata, made by the
+#: recorder before recordings were split into a trace and its noise (commit 1368520): the
+#: kept-trace path must reproduce those episodes, not only agree with itself.
+RECORDED_BEFORE_TRACES = {
+    ("tiny", 0): "7222ff0547820f8d",
+    ("tiny", 1): "c0625515a43ac5b1",
+    ("rooms:test:0", 0): "f4161847929a3f52",
+    ("rooms:test:0", 1): "ab5dced12354665b",
+}
+
+
+def _digest(path) -> str:
+    h = hashlib.sha256()
+    arrays = load_arrays(path)
+    for name in sorted(arrays):
+        if name == "meta":
+            continue
+        a = arrays[name]
+        for part in (name.encode(), a.dtype.str.encode(), str(a.shape).encode(), a.tobytes()):
+            h.update(part)
+    return h.hexdigest()[:16]
+
+
+@pytest.mark.parametrize("name", ["tiny", "rooms:test:0"])
+def test_episodes_made_over_a_kept_trace_are_those_the_recorder_made_before(name, tmp_path):
+    cache = tmp_path / "cache"
+    for seed in (0, 1):  # seed 1 is made from seed 0's kept trace
+        episode_for(name, seed, cache)
+        assert _digest(cache_path(load_spec(name), seed, cache)) == RECORDED_BEFORE_TRACES[(name, seed)]
+    assert trace_path(load_spec(name), cache).is_file()
