@@ -154,6 +154,8 @@ class _Pattern:
         self.indices = unique % size
         self.indptr = np.concatenate([[0], np.cumsum(np.bincount(unique // size, minlength=size))])
         self.n_slots = len(unique)
+        #: the normal equations' matrix in this structure, its values replaced at each step
+        self.matrix = sp.csc_matrix((np.zeros(self.n_slots), self.indices, self.indptr), shape=(size, size))
         self.ends = []  # for i and j: the free ends and the rows of the vector they add to
         for node in (i, j):
             keep = col[node] >= 0
@@ -167,33 +169,38 @@ def _normal_equations(poses, i, j, rel, sig, pattern: _Pattern):
     For the link ``i -> j`` measuring ``z``: ``e = [R_i^T (t_j - t_i) - z_t, wrap(theta_j -
     theta_i - z_theta)]``, whitened by ``sig`` (one over each component's standard deviation);
     its Jacobian blocks ``A = de/dx_i`` and ``B = de/dx_j`` add ``A^T A``, ``B^T B``, ``A^T B``
-    and ``B^T A`` to the matrix and ``A^T e``, ``B^T e`` to the vector.
+    and ``B^T A`` to the matrix and ``A^T e``, ``B^T e`` to the vector. The blocks' products are
+    written out over their non-zero entries (``A``'s last row and ``B``'s last row and column are
+    zero but for the heading's), each a sum over the residual's components in order.
     """
     c, s = np.cos(poses[i, 2]), np.sin(poses[i, 2])
     d = poses[j, :2] - poses[i, :2]
-    n_links = len(i)
-    e = np.empty((n_links, 3))
-    e[:, 0] = c * d[:, 0] + s * d[:, 1] - rel[:, 0]
-    e[:, 1] = -s * d[:, 0] + c * d[:, 1] - rel[:, 1]
-    e[:, 2] = wrap_angle(poses[j, 2] - poses[i, 2] - rel[:, 2])
-    e *= sig
-    a = np.zeros((n_links, 3, 3))
-    a[:, 0, 0], a[:, 0, 1], a[:, 0, 2] = -c, -s, -s * d[:, 0] + c * d[:, 1]
-    a[:, 1, 0], a[:, 1, 1], a[:, 1, 2] = s, -c, -c * d[:, 0] - s * d[:, 1]
-    a[:, 2, 2] = -1.0
-    b = np.zeros((n_links, 3, 3))
-    b[:, 0, 0], b[:, 0, 1], b[:, 1, 0], b[:, 1, 1] = c, s, -s, c
-    b[:, 2, 2] = 1.0
-    a *= sig[:, :, None]
-    b *= sig[:, :, None]
-    ab = np.einsum("lki,lkj->lij", a, b)
-    blocks = (np.einsum("lki,lkj->lij", a, a), np.einsum("lki,lkj->lij", b, b), ab, ab.transpose(0, 2, 1))
+    s0, s1, s2 = sig[:, 0], sig[:, 1], sig[:, 2]
+    e0 = (c * d[:, 0] + s * d[:, 1] - rel[:, 0]) * s0
+    e1 = (-s * d[:, 0] + c * d[:, 1] - rel[:, 1]) * s1
+    e2 = wrap_angle(poses[j, 2] - poses[i, 2] - rel[:, 2]) * s2
+    # A = [[a00, a01, a02], [a10, a11, a12], [0, 0, a22]], B = [[b00, b01, 0], [b10, b11, 0], [0, 0, b22]]
+    a00, a01, a02 = -c * s0, -s * s0, (-s * d[:, 0] + c * d[:, 1]) * s0
+    a10, a11, a12 = s * s1, -c * s1, (-c * d[:, 0] - s * d[:, 1]) * s1
+    a22 = -1.0 * s2
+    b00, b01, b10, b11, b22 = c * s0, s * s0, -s * s1, c * s1, 1.0 * s2
+    zero = np.zeros(len(i))
+    aa01, aa02, aa12 = a00 * a01 + a10 * a11, a00 * a02 + a10 * a12, a01 * a02 + a11 * a12
+    aa = (a00 * a00 + a10 * a10, aa01, aa02, aa01, a01 * a01 + a11 * a11, aa12, aa02, aa12,
+          a02 * a02 + a12 * a12 + a22 * a22)
+    bb01 = b00 * b01 + b10 * b11
+    bb = (b00 * b00 + b10 * b10, bb01, zero, bb01, b01 * b01 + b11 * b11, zero, zero, zero, b22 * b22)
+    ab = (a00 * b00 + a10 * b10, a00 * b01 + a10 * b11, zero,
+          a01 * b00 + a11 * b10, a01 * b01 + a11 * b11, zero,
+          a02 * b00 + a12 * b10, a02 * b01 + a12 * b11, a22 * b22)
+    ba = tuple(ab[3 * (k % 3) + k // 3] for k in range(9))  # (A^T B)^T
     vals = np.concatenate([np.full(pattern.size, 1e-9)]
-                          + [block[keep].ravel() for block, keep in zip(blocks, pattern.pairs)])
-    h = sp.csc_matrix((np.bincount(pattern.slot, weights=vals, minlength=pattern.n_slots),
-                       pattern.indices, pattern.indptr), shape=(pattern.size, pattern.size))
+                          + [np.stack(block, axis=1)[keep].ravel() for block, keep in zip((aa, bb, ab, ba), pattern.pairs)])
+    h = pattern.matrix  # the structure found once per solve; only its values are new
+    h.data = np.bincount(pattern.slot, weights=vals, minlength=pattern.n_slots)
+    ga = np.stack([a00 * e0 + a10 * e1, a01 * e0 + a11 * e1, a02 * e0 + a12 * e1 + a22 * e2], axis=1)
+    gb = np.stack([b00 * e0 + b10 * e1, b01 * e0 + b11 * e1, b22 * e2], axis=1)
     g = np.zeros(pattern.size)
-    for jac, (keep, rows) in zip((a, b), pattern.ends):
-        g += np.bincount(rows, weights=np.einsum("lki,lk->li", jac[keep], e[keep]).ravel(),
-                         minlength=pattern.size)
+    for grad, (keep, rows) in zip((ga, gb), pattern.ends):
+        g += np.bincount(rows, weights=grad[keep].ravel(), minlength=pattern.size)
     return h, g

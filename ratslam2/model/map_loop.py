@@ -96,6 +96,9 @@ class MapLoopState:
     last_store: np.ndarray | None = None  #: the grid's position at the last store
     pending: PendingClosure | None = None
     n_relocalisations: int = 0
+    #: the number of nodes (a prefix of the map) whose label cells are known, and those cells
+    #: (sorted flat indices into the grid code; :func:`_label_cells`)
+    label_cells: tuple[int, np.ndarray] = (0, np.empty(0, dtype=np.int64))
 
 
 class _Done:
@@ -322,6 +325,20 @@ def _m2(run: MapLoopState, mc, pose: np.ndarray, node: int | None = None) -> flo
     return float(squared_mahalanobis(nu[None], cov[None])[0])
 
 
+def _label_cells(run: MapLoopState, k: int) -> np.ndarray:
+    """The grid cells (sorted flat indices into the grid code) of the labels of the map's first
+    ``k`` nodes. Nodes are made in step order and a label never changes, so the nodes made
+    before a step are a prefix of the map and the cells are kept in ``run.label_cells``,
+    extended by the labels of the nodes that joined the prefix since."""
+    known, cells = run.label_cells
+    if k != known:
+        m = run.tracker.map
+        rows = m.label_rows(np.arange(known, k), run.frame.sizes, run.recall.scaffold.modules.offsets)
+        cells = np.unique(np.concatenate([cells, rows.ravel()]))
+        run.label_cells = (k, cells)
+    return cells
+
+
 def _propose(config: MapLoopConfig, run: MapLoopState, s: np.ndarray, usable: np.ndarray, mean) -> None:
     """Recall where the view was stored (Algorithm 3) and propose the best-matching recalled node
     as a candidate place (called when no node near the belief matches)."""
@@ -333,7 +350,7 @@ def _propose(config: MapLoopConfig, run: MapLoopState, s: np.ndarray, usable: np
         cand = np.flatnonzero(usable)
     else:  # the recalled code is needed only at the cells of those nodes' labels
         modules = run.recall.scaffold.modules
-        cells = np.unique(m.label_rows(m.made_before(run.t - wake), run.frame.sizes, modules.offsets))
+        cells = _label_cells(run, m.made_before(run.t - wake).size)
         g = np.zeros(modules.n_g)
         g[cells] = run.recall.grid_at(s, cells)
         cand = m.recalled_nodes(modules.split(g), run.frame.sizes, run.t - wake, mc.proposals)

@@ -94,6 +94,12 @@ class MapTracker:
         base = self.map.poses[self.node] if self.node is not None else self.anchor
         return compose(base, self.delta)
 
+    def heading(self) -> float:
+        """The map pose's heading (rad): :meth:`pose`'s third entry, without its position."""
+        base = self.map.poses[self.node] if self.node is not None else self.anchor
+        th = float(base[2]) + float(self.delta[2])
+        return math.pi - (math.pi - th) % (2.0 * math.pi)  # compose's wrap (ratslam2.core.se2)
+
     def step_variance(self, odometry: np.ndarray, config: ExperienceMapConfig) -> tuple[float, float]:
         """Variance (m^2 per axis, rad^2) of one odometry step ``(dx, dy, dtheta)``: from the
         calibrated noise where there is one, else the map configuration's drift model."""
@@ -107,7 +113,7 @@ class MapTracker:
         """First-order propagation of :attr:`cov` by one odometry step ``(dx, dy, dtheta)``
         (robot frame) with :meth:`step_variance`, which also adds to :attr:`var`."""
         dx, dy = float(odometry[0]), float(odometry[1])
-        th = float(self.pose()[2])
+        th = self.heading()
         c, s = math.cos(th), math.sin(th)
         wx, wy = c * dx - s * dy, s * dx + c * dy
         var_xy, var_theta = self.step_variance(odometry, config)

@@ -66,6 +66,42 @@ def test_solve_matches_scipy_nonlinear_least_squares(seed, lago_above):
     np.testing.assert_array_equal(ours[0], dead[0])  # node 0 is held
 
 
+@pytest.mark.parametrize("fixed", [(0,), (0, 5)])
+def test_normal_equations_are_those_of_the_whitened_residuals_jacobian(fixed):
+    """J^T J (+ the 1e-9 regulariser) and J^T e of the Gauss-Newton step against a direct loop:
+    the whitened residual of every link stacked, and its Jacobian over the free nodes by central
+    differences."""
+    from ratslam2.core.pose_graph import _normal_equations, _Pattern
+
+    rng = np.random.default_rng(7)
+    truth, dead, i, j, rel, vxy, vth = _loop(9, rng, closures=((None, 0), (2, 6), (6, 2)))
+    poses = dead + rng.normal(0, 0.1, dead.shape)
+    sig = np.stack([1 / np.sqrt(vxy), 1 / np.sqrt(vxy), 1 / np.sqrt(vth)], axis=1)
+    free = [k for k in range(len(poses)) if k not in fixed]
+    col = np.full(len(poses), -1)
+    col[free] = np.arange(len(free))
+
+    def residual(x):
+        p = poses.copy()
+        p[free] = x.reshape(-1, 3)
+        out = []
+        for a, b, z, w in zip(i, j, rel, sig):
+            e = _between(p[a], p[b]) - z
+            e[2] = wrap_angle(e[2])
+            out.append(e * w)
+        return np.concatenate(out)
+
+    x0 = poses[free].ravel()
+    jac = np.empty((3 * len(i), x0.size))
+    for k in range(x0.size):
+        step = np.zeros(x0.size)
+        step[k] = 1e-6
+        jac[:, k] = (residual(x0 + step) - residual(x0 - step)) / 2e-6
+    h, g = _normal_equations(poses, i, j, rel, sig, _Pattern(i, j, col, len(free)))
+    np.testing.assert_allclose(h.toarray(), jac.T @ jac + 1e-9 * np.eye(x0.size), rtol=1e-6, atol=1e-3)
+    np.testing.assert_allclose(g, jac.T @ residual(x0), rtol=1e-6, atol=1e-4)
+
+
 def test_consistent_graph_is_a_fixed_point_and_an_odometry_chain_is_left_alone():
     rng = np.random.default_rng(4)
     truth, _, i, j, rel, vxy, vth = _loop(12, rng, sigma=(1e-12, 1e-12, 1e-12))
