@@ -16,7 +16,8 @@ Options (``--set KEY=VALUE``, lists comma-separated):
 - ``budget``: false relocalisations per 100 no-kidnap runs the choice may spend (default: as
   many as the preset's own value on ``tune``);
 - ``workers``: processes for the runs (default 1);
-- ``values``: the values to sweep, for every estimator (default each knob's own).
+- ``values``: the values to sweep, for every estimator (``4.0,2.0``) or per estimator
+  (``ratslam2:4.0,2.0;visual-graph:12,6``; default each knob's own).
 
 Writes ``runs/`` (an ordinary results folder; a rerun resumes it), ``curve.csv`` (every point),
 ``chosen.csv``, ``table.md`` and ``kidnap_curve.png``.
@@ -44,6 +45,33 @@ def _ints(options: dict, key: str, default: int) -> int:
 
 def _list(options: dict, key: str, default: str) -> list[str]:
     return [v.strip() for v in str(options.get(key, default)).split(",") if v.strip()]
+
+
+def _values(raw: str, labels: list[str]) -> dict[str, list]:
+    """The swept values per estimator from ``--set values``: one comma-separated list for every
+    estimator (``4.0,2.0``), or ``;``-separated lists each named by its estimator
+    (``ratslam2:4.0,2.0;visual-graph:12,6``; an estimator not named keeps its knob's own)."""
+    def numbers(text: str) -> list:
+        try:
+            vals = [float(v) if "." in v else int(v) for v in (t.strip() for t in text.split(",")) if v]
+        except ValueError:
+            raise ValueError(f"kidnap-curve: --set values must be numbers, got {raw!r}") from None
+        if not vals:
+            raise ValueError(f"kidnap-curve: --set values lists no value in {raw!r}")
+        return vals
+
+    parts = [p.strip() for p in str(raw).split(";") if p.strip()]
+    if len(parts) == 1 and ":" not in parts[0]:
+        vals = numbers(parts[0])
+        return {label: vals for label in labels}
+    out = {}
+    for part in parts:
+        label, sep, text = part.rpartition(":")
+        if not sep or label not in labels:
+            raise ValueError(f"kidnap-curve: --set values names {label or part!r}, not one of the "
+                             f"estimators ({', '.join(labels)}); write ESTIMATOR:V1,V2;...")
+        out[label] = numbers(text)
+    return out
 
 
 def run_kidnap_curve(args: ExperimentArgs) -> list[Path]:
@@ -74,13 +102,7 @@ def run_kidnap_curve(args: ExperimentArgs) -> list[Path]:
     budget = o.get("budget")
     budget = None if budget is None else float(budget)
     workers = _ints(o, "workers", 1) or 1
-    values = None
-    if "values" in o:
-        try:
-            vals = [float(v) if "." in v else int(v) for v in _list(o, "values", "")]
-        except ValueError:
-            raise ValueError(f"kidnap-curve: --set values must be numbers, got {o['values']!r}") from None
-        values = {e.label: vals for e in estimators}
+    values = _values(o["values"], [e.label for e in estimators]) if "values" in o else None
     seeds = list(range(args.seed, args.seed + (args.runs or (1 if args.quick else 2))))
     out = Path(args.out)
     points = []

@@ -151,3 +151,19 @@ def test_the_report_section_reads_the_experiments_files(tmp_path):
     headers, rows = blocks[2][1]
     assert list(headers) == list(TABLE_HEADERS) and rows[0][:5] == ["synth", "detector.threshold", "2", "3", "tune"]
     assert report_blocks(tmp_path / "nothing", tmp_path / "report") == []
+
+
+def test_the_swept_values_are_one_list_for_all_or_a_list_per_named_estimator():
+    from analysis.experiments.kidnap_curve import _values
+
+    labels = ["ratslam2", "ratslam2:views", "visual-graph"]
+    assert _values("4.0, 2.0", labels) == {k: [4.0, 2.0] for k in labels}
+    per = _values("ratslam2:4.0,2.0; ratslam2:views:3.0;visual-graph:12,6", labels)
+    assert per == {"ratslam2": [4.0, 2.0], "ratslam2:views": [3.0], "visual-graph": [12, 6]}
+    assert isinstance(per["visual-graph"][0], int)  # a count stays an integer
+    with pytest.raises(ValueError, match="'ratslam'.*not one of the estimators"):
+        _values("ratslam:0.3", labels)
+    with pytest.raises(ValueError, match="must be numbers"):
+        _values("ratslam2:4.0,x", labels)
+    with pytest.raises(ValueError, match="lists no value"):
+        _values("visual-graph:", labels)
