@@ -197,14 +197,17 @@ def _file_name(ref: str, name: str, seed: int) -> str:
     return f"{safe}__s{seed}.json"
 
 
-def run_benchmark(plan: BenchmarkPlan, out: Path, cache_dir: Path | None = None, progress=None):
+def run_benchmark(plan: BenchmarkPlan, out: Path, cache_dir: Path | None = None, progress=None,
+                  classes: dict | None = None):
     """Score every world of ``plan`` (reusing finished ones in ``out/worlds``): a DataFrame, one row
-    per world and descriptor."""
+    per world and descriptor. ``classes`` (name -> descriptor class) replaces the classes of
+    ``plan.descriptors`` (loaded by name by default)."""
     import pandas as pd
 
     from scenarios.record import episode_for
 
-    classes = {name: load_descriptor(name) for name in plan.descriptors}  # bad classes fail first
+    if classes is None:
+        classes = {name: load_descriptor(name) for name in plan.descriptors}  # bad classes fail first
     refs = plan_refs(plan)
     folder = Path(out) / "worlds"
     rows = []

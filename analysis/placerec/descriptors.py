@@ -47,7 +47,7 @@ from scipy.spatial.distance import cdist
 
 from ratslam2.core.panorama import is_panoramic, roll_similarity_matrix
 
-__all__ = ["BUILTIN_DESCRIPTORS", "load_descriptor", "cosine_matrix", "RatSLAMTemplates",
+__all__ = ["BUILTIN_DESCRIPTORS", "load_descriptor", "cosine_matrix", "RatSLAMTemplates", "ratslam2_senses",
            "VisualGraphDescriptor", "RatSLAM2Senses", "HOGDescriptor"]
 
 
@@ -137,12 +137,14 @@ class RatSLAM2Senses:
     """The ``ratslam2`` preset's sensory vector less the episode's mean view, by cosine."""
 
     name = "ratslam2"
+    #: the senses configuration (:class:`ratslam2.model.senses.SensesConfig`); None: the preset's
+    config = None
 
     def __init__(self, camera) -> None:
         from ratslam2.model.presets import PRESETS
         from ratslam2.model.senses import Senses
 
-        self.config = PRESETS["default"].senses
+        self.config = type(self).config or PRESETS["default"].senses
         self._senses = Senses(self.config, (camera.height, camera.width))
         self.panoramic = is_panoramic(camera)
 
@@ -155,6 +157,14 @@ class RatSLAM2Senses:
         if self.panoramic:
             return roll_similarity_matrix(queries, stored)
         return cosine_matrix(queries, stored)
+
+
+def ratslam2_senses(config, name: str) -> type:
+    """:class:`RatSLAM2Senses` with the senses ``config`` instead of the preset's (a candidate
+    front end of RatSLAM 2.0), its rows labelled ``name``."""
+    label = "".join(c if c.isalnum() else "_" for c in name)
+    return type(f"RatSLAM2Senses_{label}", (RatSLAM2Senses,), {"name": name, "config": config,
+                                                                "__qualname__": f"RatSLAM2Senses_{label}"})
 
 
 class HOGDescriptor:

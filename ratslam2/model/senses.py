@@ -7,10 +7,14 @@ states and sensory vectors ``s``. Here ``s`` is made from a camera image of shap
 1. grey level: ITU-R BT.601 luma ``0.299 R + 0.587 G + 0.114 B``, scaled to [0, 1] (or, with
    ``colour``, the three channels kept, each handled as below and concatenated: colour tells
    apart places that look alike in grey, such as the two halves of a point-symmetric arena);
-2. area downsampling to ``(rows, cols)``: each output pixel is the mean of the input area it
-   covers (fractional overlaps weighted), done as ``A_r @ grey @ A_c.T`` with precomputed
-   averaging matrices, so any input and output size work;
-3. normalisation: ``"unit"`` zero-mean unit-norm (default), ``"zscore"`` zero-mean unit standard
+2. area downsampling of the band of image rows ``crop`` (the whole image by default) to
+   ``(rows, cols)``: each output pixel is the mean of the input area it covers (fractional
+   overlaps weighted), done as ``A_r @ grey @ A_c.T`` with precomputed averaging matrices, so
+   any input and output size work;
+3. with ``centre = "rows"``, each row of each channel less its mean across the columns (what is
+   the same in every direction, such as the floor and the sky, says nothing about the place:
+   the centring of ``visual-graph``'s descriptor, :mod:`baselines.place_recognition`);
+4. normalisation: ``"unit"`` zero-mean unit-norm (default), ``"zscore"`` zero-mean unit standard
    deviation, or ``"none"``.
 
 The ZCA whitening the report applies to its MNIST inputs (section 3.4) is
@@ -35,6 +39,7 @@ from ratslam2.core.setup import CameraSetup, SensorSetup
 
 __all__ = [
     "NORMALISATIONS",
+    "CENTRES",
     "SensesConfig",
     "downsample",
     "normalise",
@@ -47,6 +52,8 @@ __all__ = [
 
 #: The normalisations :func:`normalise` knows.
 NORMALISATIONS = ("unit", "zscore", "none")
+#: What is made zero-mean before the normalisation: the whole vector only, or each row first.
+CENTRES = ("vector", "rows")
 
 
 
@@ -62,12 +69,20 @@ class SensesConfig:
         One of :data:`NORMALISATIONS`.
     colour : bool
         Keep the R, G, B channels (vector length ``3 * rows * cols``) instead of the grey level.
+    crop : tuple of float
+        The band of image rows described, ``(top, bottom)`` as fractions of the image height
+        from the top, ``0 <= top < bottom <= 1`` (default the whole image, the report's).
+    centre : str
+        One of :data:`CENTRES`: ``"vector"`` (the normalisation's own zero mean, the report's) or
+        ``"rows"`` (each row of each channel zero-mean across the columns first).
     """
 
     rows: int = 8
     cols: int = 12
     normalisation: str = "unit"
     colour: bool = False
+    crop: tuple[float, float] = (0.0, 1.0)  # fractions of the image height; the whole image
+    centre: str = "vector"
 
     def __post_init__(self) -> None:
         for name in ("rows", "cols"):
@@ -79,6 +94,13 @@ class SensesConfig:
             )
         if not isinstance(self.colour, bool):
             raise ValueError(f"SensesConfig.colour must be true or false, got {self.colour!r}")
+        crop = tuple(self.crop) if isinstance(self.crop, (tuple, list)) else ()
+        if len(crop) != 2 or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in crop) \
+                or not 0.0 <= crop[0] < crop[1] <= 1.0:
+            raise ValueError(f"SensesConfig.crop must be (top, bottom) with 0 <= top < bottom <= 1, got {self.crop!r}")
+        object.__setattr__(self, "crop", (float(crop[0]), float(crop[1])))
+        if self.centre not in CENTRES:
+            raise ValueError(f"SensesConfig.centre must be one of {', '.join(CENTRES)}, got {self.centre!r}")
 
     @property
     def size(self) -> int:
@@ -164,7 +186,10 @@ class Senses:
             raise ValueError(f"image_shape must be positive (height, width), got {image_shape}")
         self.config = config
         self.image_shape = (h, w)
-        self._rows = area_matrix(h, config.rows)
+        # the band of rows described (as visual-graph's descriptor rounds it)
+        self._r0 = min(int(round(config.crop[0] * h)), h - 1)
+        self._r1 = max(int(round(config.crop[1] * h)), self._r0 + 1)
+        self._rows = area_matrix(self._r1 - self._r0, config.rows)
         self._cols_t = area_matrix(w, config.cols).T
         # luma weights folded in: (h, w, 3) @ luma / 255
         self._luma = LUMA / 255.0
@@ -179,8 +204,9 @@ class Senses:
             raise ValueError(
                 f"image must have shape ({self.image_shape[0]}, {self.image_shape[1]}, 3), got {img.shape}"
             )
+        img = img[self._r0:self._r1]
         if self.config.colour:  # rows of every channel at once, then the columns of all three
-            h, w = self.image_shape
+            h, w = self._r1 - self._r0, self.image_shape[1]
             r = (self._rows @ img.reshape(h, 3 * w)).reshape(-1, w, 3)
             r = np.ascontiguousarray(r.transpose(2, 0, 1)).reshape(-1, w)
             return (r @ self._cols_t).reshape(-1) / 255.0
@@ -188,8 +214,12 @@ class Senses:
         return (self._rows @ g @ self._cols_t).reshape(-1)
 
     def vector(self, image: np.ndarray) -> np.ndarray:
-        """The sensory vector of one image, shape ``(rows * cols,)``."""
-        return normalise(self._raw(image), self.config.normalisation)
+        """The sensory vector of one image, shape ``(size,)``: channels by rows by columns."""
+        raw = self._raw(image)
+        if self.config.centre == "rows":  # each (channel, row) less its mean over the columns
+            by_row = raw.reshape(-1, self.config.cols)
+            raw = (by_row - by_row.mean(axis=1, keepdims=True)).reshape(-1)
+        return normalise(raw, self.config.normalisation)
 
 
 class CameraSense:

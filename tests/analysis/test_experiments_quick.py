@@ -32,6 +32,7 @@ QUICK_TESTS = {
     "kidnap-curve": "test_kidnap_curve_quick",
     "map-form-check": "test_map_form_check_quick",
     "plaza-reference": "test_plaza_reference_quick",
+    "front-end": "test_front_end_quick",
 }
 
 _FAMILY = """name = "{name}"
@@ -198,3 +199,25 @@ def test_plaza_reference_refuses_a_bad_step_count(tmp_path, capsys):
                  "--set", "steps=1"]) == 2
     assert "steps must be >= 2" in capsys.readouterr().err
     assert not (tmp_path / "p").exists()
+
+
+def test_front_end_quick(tmp_path, capsys, monkeypatch):
+    from analysis.experiments.front_end import candidates
+
+    monkeypatch.setenv("RATSLAM2_CACHE", str(tmp_path / "cache"))
+    family = tmp_path / "tinyloop.toml"  # longer loops that come back: same-place pairs to score
+    family.write_text(_FAMILY.format(name="tinyloop", kind="none").replace("steps = [80, 100]", "steps = [220, 240]")
+                      .replace("revisit = 0.5", "revisit = 0.9"))
+    out = tmp_path / "front"
+    _run(capsys, "front-end", out, "--set", f"families={family}", "--set", "worlds=2",
+         "--set", "appearances=plain", "--set", "cameras=forward")
+    worlds = pd.read_csv(out / "worlds.csv")
+    labels = [label for label, _ in candidates()]
+    assert len(labels) == 12 and labels[0] == "8x12 crop 0-1 centre vector"  # the preset's first
+    assert sorted(set(worlds["descriptor"])) == sorted(labels) and set(worlds["world"]) == {0, 1}
+    assert worlds["recall_fm"].between(0, 1).all() and (worlds["n_same"] > 0).all()
+    chosen = pd.read_csv(out / "chosen.csv").iloc[0]
+    best = worlds.groupby("descriptor", sort=False)["recall_fm"].mean()
+    assert best[chosen["candidate"]] == best.max()  # one slice: the best mean over its worlds
+    assert f"**{chosen['candidate']}**" in (out / "table.md").read_text()
+    _pngs_open([out / "front_end.png"])

@@ -119,3 +119,52 @@ def test_one_vector_and_a_batch_normalise_alike(method):
     for row, expected in zip(rows, batch):
         np.testing.assert_allclose(normalise(row, method), expected, rtol=0, atol=1e-15)
     np.testing.assert_array_equal(batch[2], np.zeros(20))
+
+
+def _direct(img, top, bottom, rows, cols, centre):
+    """A slow loop: block means of the band of rows [top, bottom) per channel, each row less its
+    mean over the columns (``centre = "rows"``), the whole less its mean, unit norm."""
+    band = img[top:bottom].astype(float) / 255.0
+    bh, bw = band.shape[0] // rows, band.shape[1] // cols
+    v = np.empty((3, rows, cols))
+    for c in range(3):
+        for r in range(rows):
+            for k in range(cols):
+                v[c, r, k] = band[r * bh:(r + 1) * bh, k * bw:(k + 1) * bw, c].mean()
+            if centre == "rows":
+                v[c, r] -= v[c, r].mean()
+    v = v.ravel() - v.mean()
+    return v / np.linalg.norm(v)
+
+
+@pytest.mark.parametrize("centre", ["vector", "rows"])
+@pytest.mark.parametrize("crop,top,bottom", [((0.0, 1.0), 0, 48), ((0.0, 0.5), 0, 24), ((0.25, 0.75), 12, 36)])
+def test_a_cropped_row_centred_view_matches_a_direct_loop(crop, top, bottom, centre):
+    img = np.random.default_rng(5).integers(0, 256, size=(48, 64, 3), dtype=np.uint8)
+    cfg = SensesConfig(rows=4, cols=16, colour=True, crop=crop, centre=centre)
+    np.testing.assert_allclose(Senses(cfg, (48, 64)).vector(img), _direct(img, top, bottom, 4, 16, centre),
+                               atol=1e-12)
+
+
+def test_row_centring_removes_what_every_direction_shares():
+    """A colour band the same across the columns (a floor, a sky) leaves a row-centred view
+    unchanged and a whole-vector-centred one changed."""
+    rng = np.random.default_rng(6)
+    img = rng.integers(0, 200, size=(48, 64, 3)).astype(np.uint8)
+    floor = img.copy()
+    floor[36:] = np.minimum(floor[36:].astype(int) + np.array([40, 10, 0]), 255).astype(np.uint8)
+    rows = Senses(SensesConfig(rows=4, cols=16, colour=True, centre="rows"), (48, 64))
+    whole = Senses(SensesConfig(rows=4, cols=16, colour=True), (48, 64))
+    np.testing.assert_allclose(rows.vector(img), rows.vector(floor), atol=1e-12)
+    assert not np.allclose(whole.vector(img), whole.vector(floor), atol=1e-3)
+
+
+@pytest.mark.parametrize("field,value,match", [
+    ("crop", (0.6, 0.2), "SensesConfig.crop must be"),
+    ("crop", (0.0, 1.5), "SensesConfig.crop must be"),
+    ("crop", "top", "SensesConfig.crop must be"),
+    ("centre", "columns", "SensesConfig.centre must be one of vector, rows"),
+])
+def test_a_bad_crop_or_centre_is_named(field, value, match):
+    with pytest.raises(ValueError, match=match):
+        SensesConfig(**{field: value})
