@@ -99,9 +99,10 @@ def run_front_end(args: ExperimentArgs) -> list[Path]:
     wide = per.assign(slice=family + " " + per["appearance"] + " " + per["camera"]).pivot(
         index="descriptor", columns="slice", values="recall_fm").reindex([k for k, _ in cands])
     wide["mean"] = wide.mean(axis=1)
-    lines = [f"Candidates of RatSLAM 2.0's senses on {plan.split} worlds 0-{plan.worlds - 1} of "
+    about = (f"Candidates of RatSLAM 2.0's senses on {plan.split} worlds 0-{plan.worlds - 1} of "
              f"{', '.join(plan.families)}, seed {plan.seed}: recall (%) of same-place pairs at 0.1 % "
-             f"false matches, mean over worlds. Chosen: **{best}**.", "",
+             f"false matches, mean over worlds. Chosen: **{best}**.")
+    lines = [about, "",
              "| candidate | " + " | ".join(wide.columns) + " |", "|---" * (len(wide.columns) + 1) + "|"]
     for label, row in wide.iterrows():
         cells = " | ".join(f"{100 * v:.1f}" for v in row.to_numpy(dtype=float))

@@ -194,8 +194,9 @@ def _normal_equations(poses, i, j, rel, sig, pattern: _Pattern):
           a01 * b00 + a11 * b10, a01 * b01 + a11 * b11, zero,
           a02 * b00 + a12 * b10, a02 * b01 + a12 * b11, a22 * b22)
     ba = tuple(ab[3 * (k % 3) + k // 3] for k in range(9))  # (A^T B)^T
+    blocks = (aa, bb, ab, ba)
     vals = np.concatenate([np.full(pattern.size, 1e-9)]
-                          + [np.stack(block, axis=1)[keep].ravel() for block, keep in zip((aa, bb, ab, ba), pattern.pairs)])
+                          + [np.stack(b, axis=1)[keep].ravel() for b, keep in zip(blocks, pattern.pairs)])
     h = pattern.matrix  # the structure found once per solve; only its values are new
     h.data = np.bincount(pattern.slot, weights=vals, minlength=pattern.n_slots)
     ga = np.stack([a00 * e0 + a10 * e1, a01 * e0 + a11 * e1, a02 * e0 + a12 * e1 + a22 * e2], axis=1)

@@ -187,8 +187,8 @@ class Senses:
         self.config = config
         self.image_shape = (h, w)
         # the band of rows described (as visual-graph's descriptor rounds it)
-        self._r0 = min(int(round(config.crop[0] * h)), h - 1)
-        self._r1 = max(int(round(config.crop[1] * h)), self._r0 + 1)
+        self._r0 = min(round(config.crop[0] * h), h - 1)
+        self._r1 = max(round(config.crop[1] * h), self._r0 + 1)
         self._rows = area_matrix(self._r1 - self._r0, config.rows)
         self._cols_t = area_matrix(w, config.cols).T
         # luma weights folded in: (h, w, 3) @ luma / 255
