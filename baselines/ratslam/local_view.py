@@ -35,11 +35,13 @@ import numpy as np
 from ratslam2.core.config import check_bool, check_integer, check_positive
 from ratslam2.core.images import area_matrix, grey
 
-__all__ = ["LocalViewConfig", "LocalView", "template_errors"]
+__all__ = ["LocalViewConfig", "LocalView", "template_errors", "best_wrapped_template"]
 
 _OWNER = "ratslam.local_view"
 _MEAN_SLACK = 0.005  # OpenRatSLAM's epsilon on the mean pre-test
 _ENERGY_CAP, _ENERGY_RATE = 30.0, 1.2  # OpenRatSLAM's injection law (30 - exp(1.2 decay)) / 30
+_FIRST = 16  # templates of least bound compared first by best_wrapped_template
+_BOUND_SLACK = 1e-9  # relative; far above the rounding of a sum of a few hundred differences
 
 
 @dataclass(frozen=True)
@@ -135,20 +137,64 @@ def template_errors(templates: np.ndarray, view: np.ndarray, shift: int, step: i
     numpy.ndarray, shape (T,)
         The smallest mean absolute difference over the shifts.
     """
-    cols = view.shape[1]
+    templates = np.asarray(templates, dtype=float)
+    view = np.asarray(view, dtype=float)
+    n, rows, cols = templates.shape
     if wrap:
-        best = np.full(len(templates), np.inf)
-        for o in range(0, cols, step):
-            err = np.abs(np.roll(templates, -o, axis=2) - view[None]).mean(axis=(1, 2))
-            np.minimum(best, err, out=best)
-        return best
-    width = cols - 2 * shift
-    centre = view[None, :, shift:shift + width]
-    best = np.full(len(templates), np.inf)
-    for o in range(0, 2 * shift + 1, step):
-        err = np.abs(templates[:, :, o:o + width] - centre).mean(axis=(1, 2))
-        np.minimum(best, err, out=best)
-    return best
+        # column b of the template rolled by o is column b + o of the template laid twice side by side
+        source = np.concatenate([templates, templates], axis=2)
+        offsets, width, centre = range(0, cols, step), cols, view[None]
+    else:
+        source, offsets, width = templates, range(0, 2 * shift + 1, step), cols - 2 * shift
+        centre = view[None, :, shift:shift + width]
+    diff = np.empty((n, rows, width))
+    best = np.full(n, np.inf)
+    for o in offsets:
+        np.subtract(source[:, :, o:o + width], centre, out=diff)
+        np.abs(diff, out=diff)
+        np.minimum(best, np.add.reduce(diff, axis=(1, 2)), out=best)
+    return best / (rows * width)
+
+
+def best_wrapped_template(templates: np.ndarray, sorted_rows: np.ndarray, view: np.ndarray,
+                          step: int) -> tuple[int, float]:
+    """The template nearest a panorama's ``view`` and its error, as ``template_errors(...,
+    wrap=True)`` and its first smallest entry give them, comparing fewer templates.
+
+    Rolling a template's columns permutes each row, and the mean absolute difference between a
+    row and any permutation of another is at least that between the two rows sorted (the sorted
+    pairing is the optimal one on a line). That bound, from each template's rows sorted once
+    (``sorted_rows``), orders the templates; the :data:`_FIRST` of least bound are compared at
+    every shift, then every other whose bound is not above the best error found
+    (:data:`_BOUND_SLACK` above it, more than the rounding of either sum). The templates left
+    out have a larger error than the best, so the result is the full comparison's.
+
+    Parameters
+    ----------
+    templates : numpy.ndarray, shape (T, rows, cols), T >= 1
+    sorted_rows : numpy.ndarray, shape (T, rows, cols)
+        ``np.sort(templates, axis=2)``.
+    view : numpy.ndarray, shape (rows, cols)
+    step : int
+        As for :func:`template_errors`.
+
+    Returns
+    -------
+    (int, float)
+        The index of the best template (the first of equally good ones) and its error.
+    """
+    bound = np.add.reduce(np.abs(sorted_rows - np.sort(view, axis=1)), axis=(1, 2)) / view.size
+    order = np.argsort(bound, kind="stable")
+    first = order[:_FIRST]
+    err = template_errors(templates[first], view, 0, step, wrap=True)
+    rest = order[_FIRST:]
+    rest = rest[bound[rest] <= float(err.min()) * (1.0 + _BOUND_SLACK)]
+    if rest.size:
+        first = np.concatenate([first, rest])
+        err = np.concatenate([err, template_errors(templates[rest], view, 0, step, wrap=True)])
+    least = err.min()
+    best = int(first[err == least].min())
+    return best, float(least)
 
 
 class LocalView:
@@ -167,6 +213,7 @@ class LocalView:
         self.means = np.empty(self._cap)
         self.cells = np.empty((self._cap, 3))
         self.decay = np.empty(self._cap)
+        self.sorted_rows = np.empty((self._cap, rows, cols) if self.wrap else (0, rows, cols))
         self._floor = decay_floor
         self._shape: tuple[int, int] | None = None
         self._rows = self._cols_t = None
@@ -204,9 +251,12 @@ class LocalView:
                               <= cfg.vt_match_threshold + _MEAN_SLACK)
         if near.size == 0:
             return None, math.inf
-        err = template_errors(self.templates[near], view, cfg.vt_shift_match, cfg.vt_step_match, self.wrap)
-        best = int(np.argmin(err))
-        return int(near[best]), float(err[best])
+        if self.wrap:
+            best, err = best_wrapped_template(self.templates[near], self.sorted_rows[near], view, cfg.vt_step_match)
+            return int(near[best]), err
+        errors = template_errors(self.templates[near], view, cfg.vt_shift_match, cfg.vt_step_match)
+        best = int(np.argmin(errors))
+        return int(near[best]), float(errors[best])
 
     def observe(self, image: np.ndarray, cell: np.ndarray) -> tuple[int, float, bool]:
         """Match the image's template, or learn it at pose cell ``cell``: ``(id, error, new)``."""
@@ -223,11 +273,15 @@ class LocalView:
             self.means = np.resize(self.means, self._cap)
             self.cells = np.resize(self.cells, (self._cap, 3))
             self.decay = np.resize(self.decay, self._cap)
+            if self.wrap:
+                self.sorted_rows = np.resize(self.sorted_rows, (self._cap,) + self.templates.shape[1:])
         k = self.n
         self.templates[k] = view
         self.means[k] = float(view.mean())
         self.cells[k] = cell
         self.decay[k] = self._floor
+        if self.wrap:
+            self.sorted_rows[k] = np.sort(view, axis=1)
         self.n += 1
         return k
 

@@ -3,7 +3,12 @@
 import numpy as np
 import pytest
 
-from baselines.ratslam.local_view import LocalView, LocalViewConfig, template_errors
+from baselines.ratslam.local_view import (
+    LocalView,
+    LocalViewConfig,
+    best_wrapped_template,
+    template_errors,
+)
 
 
 def _scene(seed, width=72, height=48):
@@ -91,3 +96,58 @@ def test_colour_templates_tell_apart_views_that_look_alike_in_grey():
         lv.observe(red, np.zeros(3))
         assert lv.observe(flat, np.zeros(3))[::2] == expected
     assert LocalView(LocalViewConfig(vt_colour=True), 1.0).view(red).shape == (36, 32)
+
+
+def _errors_by_roll(templates, view, shift, step, wrap):
+    """The comparison written out: each shift's mean absolute difference, the smallest kept."""
+    cols = view.shape[1]
+    if wrap:
+        errs = [np.abs(np.roll(templates, -o, axis=2) - view[None]).mean(axis=(1, 2)) for o in range(0, cols, step)]
+    else:
+        width = cols - 2 * shift
+        errs = [np.abs(templates[:, :, o:o + width] - view[None, :, shift:shift + width]).mean(axis=(1, 2))
+                for o in range(0, 2 * shift + 1, step)]
+    return np.min(errs, axis=0)
+
+
+def _random_bank(rng, coarse):
+    rows, cols, n = int(rng.integers(1, 14)), int(rng.integers(3, 40)), int(rng.integers(1, 60))
+    templates, view = rng.random((n, rows, cols)), rng.random((rows, cols))
+    if coarse:  # few distinct levels: many equal errors
+        templates, view = np.round(templates * 3) / 3, np.round(view * 3) / 3
+    k = int(rng.integers(0, n))
+    templates[k] = np.roll(view, int(rng.integers(0, cols)), axis=1)  # an exact match
+    templates[min(k + 1, n - 1)] = templates[k]  # ... twice
+    return templates, view
+
+
+def test_template_errors_equal_the_written_out_comparison_to_the_last_bit():
+    rng = np.random.default_rng(5)
+    for trial in range(300):
+        templates, view = _random_bank(rng, coarse=trial % 3 == 0)
+        step, shift = int(rng.integers(1, 4)), int(rng.integers(0, (view.shape[1] - 1) // 2 + 1))
+        for wrap in (False, True):
+            got = template_errors(templates, view, shift, step, wrap)
+            assert np.array_equal(got, _errors_by_roll(templates, view, shift, step, wrap))
+
+
+def test_the_bounded_panorama_search_finds_the_full_comparisons_best_template():
+    rng = np.random.default_rng(6)
+    for trial in range(300):
+        templates, view = _random_bank(rng, coarse=trial % 3 == 0)
+        if trial % 2:  # no exact match
+            templates += rng.random(templates.shape) * 0.05
+        step = int(rng.integers(1, 4))
+        errs = _errors_by_roll(templates, view, 0, step, wrap=True)
+        best, err = best_wrapped_template(templates, np.sort(templates, axis=2), view, step)
+        assert (best, err) == (int(np.argmin(errs)), float(errs.min()))
+
+
+def test_a_panoramic_local_view_matches_a_rolled_view_of_a_template_among_many():
+    lv = LocalView(LocalViewConfig(image_crop_y_max=20, template_y_size=4), decay_floor=1.0, wrap=True)
+    scenes = [_scene(100 + k, width=64, height=20) for k in range(300)]  # more than the first capacity
+    for k, scene in enumerate(scenes):
+        assert lv.observe(scene, np.full(3, float(k)))[::2] == (k, True)
+    vt, err, new = lv.observe(np.roll(scenes[123], 8, axis=1), np.zeros(3))  # turned by 8 px = 4 columns
+    assert (vt, new) == (123, False) and err == pytest.approx(0.0, abs=1e-12)
+    assert np.array_equal(lv.sorted_rows[:lv.n], np.sort(lv.templates[:lv.n], axis=2))
