@@ -195,3 +195,18 @@ def test_the_final_trajectory_is_the_smoothed_pose_after_every_step():
     assert np.abs(wrap_angle(final[:, 2] - want[:, 2])).max() < 1e-5
     with pytest.raises(NotResetError, match=r"FactorGraph\.final_trajectory called before reset"):
         FactorGraph().final_trajectory()
+
+
+def test_the_re_guess_solves_its_starts_as_separate_least_squares_calls_do():
+    from baselines.landmark_pose import _stacked_lstsq
+
+    rng = np.random.default_rng(11)
+    for trial in range(200):
+        n, m = int(rng.integers(1, 9)), int(rng.integers(1, 12))
+        a, b = rng.normal(size=(n, m, 3)), rng.normal(size=(n, m))
+        if trial % 4 == 0:
+            a[:, :, 2] = a[:, :, 1]  # rank-deficient: the minimum-norm solution
+        one_by_one = np.stack([np.linalg.lstsq(a[i], b[i], rcond=None)[0] for i in range(n)])
+        assert np.array_equal(_stacked_lstsq(a, b), one_by_one)
+    with pytest.raises(np.linalg.LinAlgError, match="SVD did not converge"):
+        _stacked_lstsq(np.full((2, 4, 3), np.nan), np.ones((2, 4)))
