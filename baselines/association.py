@@ -30,6 +30,7 @@ Y. Bar-Shalom, T. E. Fortmann, *Tracking and Data Association*, Academic Press 1
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from scipy.linalg import block_diag
@@ -42,6 +43,7 @@ from ratslam2.core.setup import SensorSetup
 
 __all__ = [
     "AssociationConfig",
+    "chi2_quantile",
     "METHODS",
     "innovations",
     "mahalanobis_table",
@@ -113,12 +115,26 @@ class AssociationConfig:
     @property
     def gate(self) -> float:
         """The individual gate on ``d2``."""
-        return float(chi2.ppf(self.gate_probability, 2))
+        return chi2_quantile(self.gate_probability, 2)
 
     @property
     def new_landmark_gate(self) -> float:
         """The rejection gate on ``d2`` beyond which a reading starts a new landmark."""
-        return float(chi2.ppf(self.new_landmark_probability, 2))
+        return chi2_quantile(self.new_landmark_probability, 2)
+
+
+@lru_cache(maxsize=64)
+def chi2_quantile(probability: float, dof: int) -> float:
+    """``scipy.stats.chi2.ppf(probability, dof)``, computed once per pair of arguments."""
+    return float(chi2.ppf(probability, dof))
+
+
+@lru_cache(maxsize=64)
+def _joint_limits(probability: float, count: int) -> np.ndarray:
+    """JCBB's joint gates ``chi2.ppf(probability, 2 m)`` for ``m = 1 .. count`` (read-only)."""
+    limits = chi2.ppf(probability, 2 * np.arange(1, count + 1))
+    limits.flags.writeable = False
+    return limits
 
 
 def innovations(z, zhat) -> np.ndarray:
@@ -218,7 +234,7 @@ def jcbb(z, zhat, H, P, R, gate: float, joint_probability: float, max_nodes: int
     y_all = innovations(z, zhat)  # (K, L, 2)
     d2 = np.einsum("kli,lij,klj->kl", y_all, np.linalg.inv(S), y_all)
     candidates = [[int(j) for j in np.argsort(d2[k]) if d2[k, j] <= gate] for k in range(K)]
-    limits = chi2.ppf(joint_probability, 2 * np.arange(1, K + 1))
+    limits = _joint_limits(float(joint_probability), K)
     state = {"n": 0, "d2": np.inf, "nodes": 0}
     current = np.full(K, -1, dtype=int)
 

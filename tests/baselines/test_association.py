@@ -157,3 +157,15 @@ def test_the_former_name_of_jcbb_is_a_one_line_error_naming_the_new_one():
     assert from_mapping(EKFConfig, {"association": {"method": "jcbb"}}).association.method == "jcbb"
     with pytest.raises(ValueError, match=r"AssociationConfig\.method must be one of 'known', 'nn', 'jcbb', got 'jcbd'"):
         AssociationConfig(method="jcbd")
+
+
+def test_the_gates_are_scipys_chi_square_quantiles_computed_once():
+    from baselines.association import AssociationConfig, _joint_limits, chi2_quantile
+
+    cfg = AssociationConfig(method="nn", gate_probability=0.97)
+    assert cfg.gate == chi2.ppf(0.97, 2) and cfg.new_landmark_gate == chi2.ppf(cfg.new_landmark_probability, 2)
+    before = chi2_quantile.cache_info().hits
+    assert chi2_quantile(0.97, 2) == chi2.ppf(0.97, 2) and chi2_quantile.cache_info().hits == before + 1
+    limits = _joint_limits(0.95, 4)
+    np.testing.assert_array_equal(limits, chi2.ppf(0.95, [2, 4, 6, 8]))
+    assert _joint_limits(0.95, 4) is limits and not limits.flags.writeable
