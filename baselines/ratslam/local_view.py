@@ -11,7 +11,7 @@ Each image becomes a template (OpenRatSLAM's ``LocalViewMatch``, Ball et al. 201
    OpenRatSLAM averages whole pixel blocks);
 4. optional global normalisation (``vt_normalisation > 0``): scale to that mean, clip to [0, 1].
 
-The template is compared with every stored one (:func:`template_errors`): the view's central
+The template is compared with every stored one (:mod:`baselines.ratslam.template_match`): the view's central
 columns ``[s, x_size - s)`` (``s = vt_shift_match``) against each template's columns shifted by
 ``-s .. s`` in steps of ``vt_step_match``, scored by the mean absolute difference; a template
 whose mean differs from the view's by more than ``vt_match_threshold + 0.005`` cannot match and
@@ -19,7 +19,9 @@ is skipped, as in OpenRatSLAM. The best template is the view's match if its erro
 ``vt_match_threshold``; otherwise the view is stored as a new template. For a panoramic camera
 (a 360-degree field of view) the columns wrap around, as in OpenRatSLAM's panoramic mode: the
 whole view is compared with each template rolled by every ``vt_step_match``-th column shift,
-so a place is recognised at any heading (``vt_shift_match`` is not used).
+so a place is recognised at any heading (``vt_shift_match`` is not used). The best template is
+found as the full comparison finds it, skipping the templates a lower bound of their error
+rules out (:func:`baselines.ratslam.template_match.best_template`).
 
 Each template also remembers the pose cell it was learned at and a decay that limits how much
 energy it injects when seen again (:meth:`LocalView.energy`).
@@ -35,13 +37,13 @@ import numpy as np
 from ratslam2.core.config import check_bool, check_integer, check_positive
 from ratslam2.core.images import area_matrix, grey
 
-__all__ = ["LocalViewConfig", "LocalView", "template_errors", "best_wrapped_template"]
+from .template_match import best_template, template_errors, template_keys
+
+__all__ = ["LocalViewConfig", "LocalView", "template_errors"]
 
 _OWNER = "ratslam.local_view"
 _MEAN_SLACK = 0.005  # OpenRatSLAM's epsilon on the mean pre-test
 _ENERGY_CAP, _ENERGY_RATE = 30.0, 1.2  # OpenRatSLAM's injection law (30 - exp(1.2 decay)) / 30
-_FIRST = 16  # templates of least bound compared first by best_wrapped_template
-_BOUND_SLACK = 1e-9  # relative; far above the rounding of a sum of a few hundred differences
 
 
 @dataclass(frozen=True)
@@ -116,87 +118,6 @@ class LocalViewConfig:
         return self.image_crop_y_min, y1, self.image_crop_x_min, x1
 
 
-def template_errors(templates: np.ndarray, view: np.ndarray, shift: int, step: int,
-                    wrap: bool = False) -> np.ndarray:
-    """Mean absolute difference of ``view`` to each of ``templates`` at its best shift.
-
-    Parameters
-    ----------
-    templates : numpy.ndarray, shape (T, rows, cols)
-    view : numpy.ndarray, shape (rows, cols)
-    shift, step : int
-        The view's columns ``[shift, cols - shift)`` are compared with each template's columns
-        ``[o, o + cols - 2 shift)`` for ``o = 0, step, ..., <= 2 shift``.
-    wrap : bool
-        A panorama's template: the whole view is compared with each template rolled by
-        ``o = 0, step, ...`` columns (column ``b`` against template column ``b + o`` mod
-        ``cols``); ``shift`` is not used.
-
-    Returns
-    -------
-    numpy.ndarray, shape (T,)
-        The smallest mean absolute difference over the shifts.
-    """
-    templates = np.asarray(templates, dtype=float)
-    view = np.asarray(view, dtype=float)
-    n, rows, cols = templates.shape
-    if wrap:
-        # column b of the template rolled by o is column b + o of the template laid twice side by side
-        source = np.concatenate([templates, templates], axis=2)
-        offsets, width, centre = range(0, cols, step), cols, view[None]
-    else:
-        source, offsets, width = templates, range(0, 2 * shift + 1, step), cols - 2 * shift
-        centre = view[None, :, shift:shift + width]
-    diff = np.empty((n, rows, width))
-    best = np.full(n, np.inf)
-    for o in offsets:
-        np.subtract(source[:, :, o:o + width], centre, out=diff)
-        np.abs(diff, out=diff)
-        np.minimum(best, np.add.reduce(diff, axis=(1, 2)), out=best)
-    return best / (rows * width)
-
-
-def best_wrapped_template(templates: np.ndarray, sorted_rows: np.ndarray, view: np.ndarray,
-                          step: int) -> tuple[int, float]:
-    """The template nearest a panorama's ``view`` and its error, as ``template_errors(...,
-    wrap=True)`` and its first smallest entry give them, comparing fewer templates.
-
-    Rolling a template's columns permutes each row, and the mean absolute difference between a
-    row and any permutation of another is at least that between the two rows sorted (the sorted
-    pairing is the optimal one on a line). That bound, from each template's rows sorted once
-    (``sorted_rows``), orders the templates; the :data:`_FIRST` of least bound are compared at
-    every shift, then every other whose bound is not above the best error found
-    (:data:`_BOUND_SLACK` above it, more than the rounding of either sum). The templates left
-    out have a larger error than the best, so the result is the full comparison's.
-
-    Parameters
-    ----------
-    templates : numpy.ndarray, shape (T, rows, cols), T >= 1
-    sorted_rows : numpy.ndarray, shape (T, rows, cols)
-        ``np.sort(templates, axis=2)``.
-    view : numpy.ndarray, shape (rows, cols)
-    step : int
-        As for :func:`template_errors`.
-
-    Returns
-    -------
-    (int, float)
-        The index of the best template (the first of equally good ones) and its error.
-    """
-    bound = np.add.reduce(np.abs(sorted_rows - np.sort(view, axis=1)), axis=(1, 2)) / view.size
-    order = np.argsort(bound, kind="stable")
-    first = order[:_FIRST]
-    err = template_errors(templates[first], view, 0, step, wrap=True)
-    rest = order[_FIRST:]
-    rest = rest[bound[rest] <= float(err.min()) * (1.0 + _BOUND_SLACK)]
-    if rest.size:
-        first = np.concatenate([first, rest])
-        err = np.concatenate([err, template_errors(templates[rest], view, 0, step, wrap=True)])
-    least = err.min()
-    best = int(first[err == least].min())
-    return best, float(least)
-
-
 class LocalView:
     """The templates of one run, with each template's pose cell and injection decay.
 
@@ -213,7 +134,8 @@ class LocalView:
         self.means = np.empty(self._cap)
         self.cells = np.empty((self._cap, 3))
         self.decay = np.empty(self._cap)
-        self.sorted_rows = np.empty((self._cap, rows, cols) if self.wrap else (0, rows, cols))
+        key = template_keys(np.zeros((1, rows, cols)), config.vt_shift_match, config.vt_step_match, self.wrap)
+        self.keys = np.empty((self._cap,) + key.shape[1:])
         self._floor = decay_floor
         self._shape: tuple[int, int] | None = None
         self._rows = self._cols_t = None
@@ -251,12 +173,9 @@ class LocalView:
                               <= cfg.vt_match_threshold + _MEAN_SLACK)
         if near.size == 0:
             return None, math.inf
-        if self.wrap:
-            best, err = best_wrapped_template(self.templates[near], self.sorted_rows[near], view, cfg.vt_step_match)
-            return int(near[best]), err
-        errors = template_errors(self.templates[near], view, cfg.vt_shift_match, cfg.vt_step_match)
-        best = int(np.argmin(errors))
-        return int(near[best]), float(errors[best])
+        best, err = best_template(self.templates[near], self.keys[near], view, cfg.vt_shift_match,
+                                  cfg.vt_step_match, self.wrap)
+        return int(near[best]), err
 
     def observe(self, image: np.ndarray, cell: np.ndarray) -> tuple[int, float, bool]:
         """Match the image's template, or learn it at pose cell ``cell``: ``(id, error, new)``."""
@@ -273,15 +192,14 @@ class LocalView:
             self.means = np.resize(self.means, self._cap)
             self.cells = np.resize(self.cells, (self._cap, 3))
             self.decay = np.resize(self.decay, self._cap)
-            if self.wrap:
-                self.sorted_rows = np.resize(self.sorted_rows, (self._cap,) + self.templates.shape[1:])
+            self.keys = np.resize(self.keys, (self._cap,) + self.keys.shape[1:])
         k = self.n
         self.templates[k] = view
         self.means[k] = float(view.mean())
         self.cells[k] = cell
         self.decay[k] = self._floor
-        if self.wrap:
-            self.sorted_rows[k] = np.sort(view, axis=1)
+        cfg = self.config
+        self.keys[k] = template_keys(view[None], cfg.vt_shift_match, cfg.vt_step_match, self.wrap)[0]
         self.n += 1
         return k
 

@@ -3,12 +3,8 @@
 import numpy as np
 import pytest
 
-from baselines.ratslam.local_view import (
-    LocalView,
-    LocalViewConfig,
-    best_wrapped_template,
-    template_errors,
-)
+from baselines.ratslam.local_view import LocalView, LocalViewConfig, template_errors
+from baselines.ratslam.template_match import best_template, lower_bounds, template_keys
 
 
 def _scene(seed, width=72, height=48):
@@ -131,15 +127,18 @@ def test_template_errors_equal_the_written_out_comparison_to_the_last_bit():
             assert np.array_equal(got, _errors_by_roll(templates, view, shift, step, wrap))
 
 
-def test_the_bounded_panorama_search_finds_the_full_comparisons_best_template():
-    rng = np.random.default_rng(6)
+@pytest.mark.parametrize("wrap", [False, True])
+def test_the_bounded_search_finds_the_full_comparisons_best_template(wrap):
+    rng = np.random.default_rng(6 + wrap)
     for trial in range(300):
         templates, view = _random_bank(rng, coarse=trial % 3 == 0)
         if trial % 2:  # no exact match
             templates += rng.random(templates.shape) * 0.05
-        step = int(rng.integers(1, 4))
-        errs = _errors_by_roll(templates, view, 0, step, wrap=True)
-        best, err = best_wrapped_template(templates, np.sort(templates, axis=2), view, step)
+        step, shift = int(rng.integers(1, 4)), int(rng.integers(0, (view.shape[1] - 1) // 2 + 1))
+        errs = _errors_by_roll(templates, view, shift, step, wrap)
+        keys = template_keys(templates, shift, step, wrap)
+        assert np.all(lower_bounds(keys, view, shift, step, wrap) <= errs + 1e-12)
+        best, err = best_template(templates, keys, view, shift, step, wrap)
         assert (best, err) == (int(np.argmin(errs)), float(errs.min()))
 
 
@@ -150,4 +149,4 @@ def test_a_panoramic_local_view_matches_a_rolled_view_of_a_template_among_many()
         assert lv.observe(scene, np.full(3, float(k)))[::2] == (k, True)
     vt, err, new = lv.observe(np.roll(scenes[123], 8, axis=1), np.zeros(3))  # turned by 8 px = 4 columns
     assert (vt, new) == (123, False) and err == pytest.approx(0.0, abs=1e-12)
-    assert np.array_equal(lv.sorted_rows[:lv.n], np.sort(lv.templates[:lv.n], axis=2))
+    assert np.array_equal(lv.keys[:lv.n], np.sort(lv.templates[:lv.n], axis=2))
