@@ -237,10 +237,14 @@ def jcbb(z, zhat, H, P, R, gate: float, joint_probability: float, max_nodes: int
     limits = _joint_limits(float(joint_probability), K)
     state = {"n": 0, "d2": np.inf, "nodes": 0}
     current = np.full(K, -1, dtype=int)
+    noise: dict[int, np.ndarray] = {}  # m -> R repeated m times down the diagonal
 
     def joint(pairs_k, pairs_j) -> float:
         idx = np.ravel([[2 * j, 2 * j + 1] for j in pairs_j])
-        Sj = C[np.ix_(idx, idx)] + block_diag(*[R] * len(pairs_j))
+        m = len(pairs_j)
+        if m not in noise:
+            noise[m] = block_diag(*[R] * m)
+        Sj = C[np.ix_(idx, idx)] + noise[m]
         y = y_all[pairs_k, pairs_j].reshape(-1)
         return float(y @ np.linalg.solve(Sj, y))
 
