@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from scipy import ndimage
@@ -142,23 +143,48 @@ def attractor_update(activity: np.ndarray, w_e: np.ndarray, w_i: np.ndarray,
     return out / total
 
 
+@lru_cache(maxsize=256)
+def _layer_gather(shape: tuple[int, int, int], fx: bytes, fy: bytes) -> np.ndarray:
+    """Flat indices that move heading layer ``k`` by whole shifts ``(fx[k], fy[k])`` (int64
+    bytes) with wrap: ``activity.ravel()[index]`` is the moved network (read-only)."""
+    nx, ny, nth = shape
+    sx, sy = np.frombuffer(fx, dtype=np.int64), np.frombuffer(fy, dtype=np.int64)
+    ix = (np.arange(nx)[:, None] - sx[None, :]) % nx  # (nx, nth): source of x
+    iy = (np.arange(ny)[:, None] - sy[None, :]) % ny
+    flat = (ix[:, None, :] * ny + iy[None, :, :]) * nth + np.arange(nth)[None, None, :]
+    flat.flags.writeable = False
+    return flat
+
+
+def _roll_one(a: np.ndarray, axis: int) -> np.ndarray:
+    """``np.roll(a, 1, axis)`` of a 3-D array, by two slice copies."""
+    out = np.empty_like(a)
+    src, dst = [slice(None)] * 3, [slice(None)] * 3
+    src[axis], dst[axis] = slice(None, -1), slice(1, None)
+    out[tuple(dst)] = a[tuple(src)]
+    src[axis], dst[axis] = slice(-1, None), slice(None, 1)
+    out[tuple(dst)] = a[tuple(src)]
+    return out
+
+
 def shift_xy(activity: np.ndarray, sx: np.ndarray, sy: np.ndarray) -> np.ndarray:
     """Shift heading layer ``k`` of ``activity`` (shape ``(nx, ny, nth)``) by ``(sx[k], sy[k])``
     cells with wrap; a fractional shift interpolates bilinearly between whole shifts.
 
-    Mass is conserved and the centre of mass of each layer moves by exactly its shift.
+    Mass is conserved and the centre of mass of each layer moves by exactly its shift. The
+    gather of each set of whole shifts is built once (they repeat from step to step).
     """
-    nx, ny, nth = activity.shape
     fx, fy = np.floor(sx), np.floor(sy)
     ax, ay = sx - fx, sy - fy
-    ix = (np.arange(nx)[:, None] - fx.astype(np.int64)[None, :]) % nx  # (nx, nth): source of x
-    iy = (np.arange(ny)[:, None] - fy.astype(np.int64)[None, :]) % ny
-    flat = (ix[:, None, :] * ny + iy[None, :, :]) * nth + np.arange(nth)[None, None, :]
+    flat = _layer_gather(activity.shape, fx.astype(np.int64).tobytes(), fy.astype(np.int64).tobytes())
     whole = np.take(activity.ravel(), flat)  # each layer moved by its whole shift
     # one cell further along x, along y, along both: the same layers rolled by one cell
-    on_x = np.roll(whole, 1, axis=0)
-    return ((1 - ax) * (1 - ay) * whole + ax * (1 - ay) * on_x
-            + (1 - ax) * ay * np.roll(whole, 1, axis=1) + ax * ay * np.roll(on_x, 1, axis=1))
+    on_x = _roll_one(whole, 0)
+    out = (1 - ax) * (1 - ay) * whole
+    out += ax * (1 - ay) * on_x
+    out += (1 - ax) * ay * _roll_one(whole, 1)
+    out += ax * ay * _roll_one(on_x, 1)
+    return out
 
 
 def shift_theta(activity: np.ndarray, s: float) -> np.ndarray:

@@ -143,3 +143,26 @@ def test_bad_pose_cell_settings_are_one_line_errors(field, value, message):
     with pytest.raises(ValueError, match=message) as err:
         PoseCellConfig(**{field: value})
     assert "\n" not in str(err.value)
+
+
+def test_shift_xy_equals_the_written_out_gather_and_interpolation_to_the_last_bit():
+    def by_hand(activity, sx, sy):
+        nx, ny, nth = activity.shape
+        fx, fy = np.floor(sx), np.floor(sy)
+        ax, ay = sx - fx, sy - fy
+        out = np.empty_like(activity)
+        for k in range(nth):  # each layer rolled by its whole shift
+            out[:, :, k] = np.roll(activity[:, :, k], (int(fx[k]), int(fy[k])), axis=(0, 1))
+        on_x = np.roll(out, 1, axis=0)
+        return ((1 - ax) * (1 - ay) * out + ax * (1 - ay) * on_x
+                + (1 - ax) * ay * np.roll(out, 1, axis=1) + ax * ay * np.roll(on_x, 1, axis=1))
+
+    rng = np.random.default_rng(12)
+    for trial in range(200):
+        shape = tuple(int(v) for v in rng.integers(1, 10, 3))
+        a = rng.random(shape)
+        sx, sy = rng.normal(0, 3, shape[2]), rng.normal(0, 3, shape[2])
+        if trial % 3 == 0:
+            sx = np.round(sx)  # whole shifts along x
+        for _ in range(2):  # the second time from the kept gather
+            assert np.array_equal(shift_xy(a, sx, sy), by_hand(a, sx, sy))
