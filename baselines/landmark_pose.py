@@ -9,7 +9,11 @@ uses it to re-guess the pose after a kidnap (:class:`baselines.factor_graph.Fact
 from __future__ import annotations
 
 import numpy as np
-from numpy.linalg import _umath_linalg
+
+try:  # the gufunc numpy.linalg.lstsq calls; private, so a numpy without it solves one by one
+    from numpy.linalg import _umath_linalg
+except ImportError:  # pragma: no cover - numpy 2.4 has it
+    _umath_linalg = None
 
 from baselines.range_bearing import observation_model
 from ratslam2.core.angles import angle_diff, wrap_angle
@@ -77,6 +81,8 @@ def _stacked_lstsq(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     same ``rcond`` and the same error on a failed SVD, so each solution is the one a separate call
     gives. ``a``: ``(n, m, k)``, ``b``: ``(n, m)``; returns ``(n, k)``.
     """
+    if _umath_linalg is None:
+        return np.stack([np.linalg.lstsq(a[i], b[i], rcond=None)[0] for i in range(len(a))])
     m, k = a.shape[-2:]
     rcond = np.finfo(np.float64).eps * max(m, k)
     with np.errstate(call=_raise_lstsq, invalid="call", over="ignore", divide="ignore", under="ignore"):

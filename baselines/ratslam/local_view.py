@@ -173,9 +173,8 @@ class LocalView:
                               <= cfg.vt_match_threshold + _MEAN_SLACK)
         if near.size == 0:
             return None, math.inf
-        best, err = best_template(self.templates[near], self.keys[near], view, cfg.vt_shift_match,
-                                  cfg.vt_step_match, self.wrap)
-        return int(near[best]), err
+        return best_template(self.templates, self.keys, view, cfg.vt_shift_match, cfg.vt_step_match,
+                             self.wrap, among=near)
 
     def observe(self, image: np.ndarray, cell: np.ndarray) -> tuple[int, float, bool]:
         """Match the image's template, or learn it at pose cell ``cell``: ``(id, error, new)``."""

@@ -114,25 +114,27 @@ def lower_bounds(keys: np.ndarray, view: np.ndarray, shift: int, step: int, wrap
 
 
 def best_template(templates: np.ndarray, keys: np.ndarray, view: np.ndarray, shift: int, step: int,
-                  wrap: bool = False) -> tuple[int, float]:
+                  wrap: bool = False, among=None) -> tuple[int, float]:
     """The index of the first smallest entry of :func:`template_errors` and that entry.
 
-    ``templates`` (at least one) and their ``keys`` (:func:`template_keys`); the other arguments
-    as for :func:`template_errors`. Templates whose bound rules them out are not compared
-    (module docstring).
+    ``templates`` and their ``keys`` (:func:`template_keys`); ``among``: the increasing indices
+    of the templates to consider (at least one; default all), the answer's index is one of them.
+    The other arguments as for :func:`template_errors`. Templates whose bound rules them out are
+    not compared (module docstring); only those compared are gathered.
     """
-    if len(templates) <= 2 * FIRST:  # too few for the bound to pay
-        err = template_errors(templates, view, shift, step, wrap)
+    among = np.arange(len(templates)) if among is None else np.asarray(among)
+    if len(among) <= 2 * FIRST:  # too few for the bound to pay
+        err = template_errors(templates[among], view, shift, step, wrap)
         best = int(np.argmin(err))
-        return best, float(err[best])
-    bound = lower_bounds(keys, view, shift, step, wrap)
+        return int(among[best]), float(err[best])
+    bound = lower_bounds(keys[among], view, shift, step, wrap)
     order = np.argsort(bound, kind="stable")
     compared = order[:FIRST]
-    err = template_errors(templates[compared], view, shift, step, wrap)
+    err = template_errors(templates[among[compared]], view, shift, step, wrap)
     rest = order[FIRST:]
     rest = rest[bound[rest] <= float(err.min()) + BOUND_SLACK]
     if rest.size:
         compared = np.concatenate([compared, rest])
-        err = np.concatenate([err, template_errors(templates[rest], view, shift, step, wrap)])
+        err = np.concatenate([err, template_errors(templates[among[rest]], view, shift, step, wrap)])
     least = err.min()
-    return int(compared[err == least].min()), float(least)
+    return int(among[compared[err == least].min()]), float(least)

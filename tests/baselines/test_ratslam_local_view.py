@@ -150,3 +150,16 @@ def test_a_panoramic_local_view_matches_a_rolled_view_of_a_template_among_many()
     vt, err, new = lv.observe(np.roll(scenes[123], 8, axis=1), np.zeros(3))  # turned by 8 px = 4 columns
     assert (vt, new) == (123, False) and err == pytest.approx(0.0, abs=1e-12)
     assert np.array_equal(lv.keys[:lv.n], np.sort(lv.templates[:lv.n], axis=2))
+
+
+def test_the_bounded_search_among_some_templates_answers_with_their_index():
+    rng = np.random.default_rng(8)
+    for trial in range(100):
+        templates, view = _random_bank(rng, coarse=trial % 3 == 0)
+        among = np.flatnonzero(rng.random(len(templates)) < 0.7)
+        if among.size == 0:
+            continue
+        errs = _errors_by_roll(templates[among], view, 1, 1, wrap=False)
+        keys = template_keys(templates, 1, 1, False)
+        got = best_template(templates, keys, view, 1, 1, False, among=among)
+        assert got == (int(among[np.argmin(errs)]), float(errs.min()))
