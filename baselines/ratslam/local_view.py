@@ -11,7 +11,7 @@ Each image becomes a template (OpenRatSLAM's ``LocalViewMatch``, Ball et al. 201
    OpenRatSLAM averages whole pixel blocks);
 4. optional global normalisation (``vt_normalisation > 0``): scale to that mean, clip to [0, 1].
 
-The template is compared with every stored one (:func:`template_errors`): the view's central
+The template is compared with every stored one (:mod:`baselines.ratslam.template_match`): the view's central
 columns ``[s, x_size - s)`` (``s = vt_shift_match``) against each template's columns shifted by
 ``-s .. s`` in steps of ``vt_step_match``, scored by the mean absolute difference; a template
 whose mean differs from the view's by more than ``vt_match_threshold + 0.005`` cannot match and
@@ -19,7 +19,9 @@ is skipped, as in OpenRatSLAM. The best template is the view's match if its erro
 ``vt_match_threshold``; otherwise the view is stored as a new template. For a panoramic camera
 (a 360-degree field of view) the columns wrap around, as in OpenRatSLAM's panoramic mode: the
 whole view is compared with each template rolled by every ``vt_step_match``-th column shift,
-so a place is recognised at any heading (``vt_shift_match`` is not used).
+so a place is recognised at any heading (``vt_shift_match`` is not used). The best template is
+found as the full comparison finds it, skipping the templates a lower bound of their error
+rules out (:func:`baselines.ratslam.template_match.best_template`).
 
 Each template also remembers the pose cell it was learned at and a decay that limits how much
 energy it injects when seen again (:meth:`LocalView.energy`).
@@ -34,6 +36,8 @@ import numpy as np
 
 from ratslam2.core.config import check_bool, check_integer, check_positive
 from ratslam2.core.images import area_matrix, grey
+
+from .template_match import best_template, template_errors, template_keys
 
 __all__ = ["LocalViewConfig", "LocalView", "template_errors"]
 
@@ -114,43 +118,6 @@ class LocalViewConfig:
         return self.image_crop_y_min, y1, self.image_crop_x_min, x1
 
 
-def template_errors(templates: np.ndarray, view: np.ndarray, shift: int, step: int,
-                    wrap: bool = False) -> np.ndarray:
-    """Mean absolute difference of ``view`` to each of ``templates`` at its best shift.
-
-    Parameters
-    ----------
-    templates : numpy.ndarray, shape (T, rows, cols)
-    view : numpy.ndarray, shape (rows, cols)
-    shift, step : int
-        The view's columns ``[shift, cols - shift)`` are compared with each template's columns
-        ``[o, o + cols - 2 shift)`` for ``o = 0, step, ..., <= 2 shift``.
-    wrap : bool
-        A panorama's template: the whole view is compared with each template rolled by
-        ``o = 0, step, ...`` columns (column ``b`` against template column ``b + o`` mod
-        ``cols``); ``shift`` is not used.
-
-    Returns
-    -------
-    numpy.ndarray, shape (T,)
-        The smallest mean absolute difference over the shifts.
-    """
-    cols = view.shape[1]
-    if wrap:
-        best = np.full(len(templates), np.inf)
-        for o in range(0, cols, step):
-            err = np.abs(np.roll(templates, -o, axis=2) - view[None]).mean(axis=(1, 2))
-            np.minimum(best, err, out=best)
-        return best
-    width = cols - 2 * shift
-    centre = view[None, :, shift:shift + width]
-    best = np.full(len(templates), np.inf)
-    for o in range(0, 2 * shift + 1, step):
-        err = np.abs(templates[:, :, o:o + width] - centre).mean(axis=(1, 2))
-        np.minimum(best, err, out=best)
-    return best
-
-
 class LocalView:
     """The templates of one run, with each template's pose cell and injection decay.
 
@@ -167,6 +134,8 @@ class LocalView:
         self.means = np.empty(self._cap)
         self.cells = np.empty((self._cap, 3))
         self.decay = np.empty(self._cap)
+        key = template_keys(np.zeros((1, rows, cols)), config.vt_shift_match, config.vt_step_match, self.wrap)
+        self.keys = np.empty((self._cap,) + key.shape[1:])
         self._floor = decay_floor
         self._shape: tuple[int, int] | None = None
         self._rows = self._cols_t = None
@@ -204,9 +173,8 @@ class LocalView:
                               <= cfg.vt_match_threshold + _MEAN_SLACK)
         if near.size == 0:
             return None, math.inf
-        err = template_errors(self.templates[near], view, cfg.vt_shift_match, cfg.vt_step_match, self.wrap)
-        best = int(np.argmin(err))
-        return int(near[best]), float(err[best])
+        return best_template(self.templates, self.keys, view, cfg.vt_shift_match, cfg.vt_step_match,
+                             self.wrap, among=near)
 
     def observe(self, image: np.ndarray, cell: np.ndarray) -> tuple[int, float, bool]:
         """Match the image's template, or learn it at pose cell ``cell``: ``(id, error, new)``."""
@@ -223,11 +191,14 @@ class LocalView:
             self.means = np.resize(self.means, self._cap)
             self.cells = np.resize(self.cells, (self._cap, 3))
             self.decay = np.resize(self.decay, self._cap)
+            self.keys = np.resize(self.keys, (self._cap,) + self.keys.shape[1:])
         k = self.n
         self.templates[k] = view
         self.means[k] = float(view.mean())
         self.cells[k] = cell
         self.decay[k] = self._floor
+        cfg = self.config
+        self.keys[k] = template_keys(view[None], cfg.vt_shift_match, cfg.vt_step_match, self.wrap)[0]
         self.n += 1
         return k
 
