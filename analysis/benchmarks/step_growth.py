@@ -1,6 +1,7 @@
-"""How the costliest estimators' steps grow with the length of an episode.
+"""How the costliest estimators' steps, and the camera place recognizer's, grow with the length
+of an episode.
 
-``step-growth`` replays one long episode to each of the costliest estimators (as the runner
+- ``step-growth`` replays one long episode to each of the costliest estimators (as the runner
 does: :func:`analysis.run.episode_memo.steps` restricted to the estimator's ``uses``, BLAS on one
 thread) and times every ``step`` call twice: the process's CPU time (``time.process_time``, less
 sensitive to a busy machine) and the wall time (``time.perf_counter``, what ``runs.csv``
@@ -13,6 +14,10 @@ Episodes (read from the cache, recorded the first time, which is not timed): the
 ``long-tour`` (2,000 steps, forward camera and landmarks) for :data:`LONG`, and the camera
 estimators of :data:`PANORAMIC` on ``long+panoramic:test:4`` (2,315 steps); quick mode replays
 ``square-loop`` (391 steps) to :data:`QUICK`.
+- ``place-recognition``: the camera place recognizer of ``visual-graph`` alone
+  (:class:`baselines.place_recognition.PlaceRecognizer`: each view described and compared with
+  every stored one), CPU ms per view in the same windows, BLAS on one thread; on ``long:test:0``
+  (``square-loop`` in quick mode).
 """
 
 from __future__ import annotations
@@ -26,7 +31,7 @@ import numpy as np
 from analysis.benchmarks import Benchmark, BenchResult
 
 __all__ = ["BENCHMARKS", "LONG", "PANORAMIC", "QUICK", "WINDOWS", "StepCosts", "step_costs", "windows",
-           "growth_rows"]
+           "growth_rows", "recognizer_rows"]
 
 #: The costliest estimators of a family comparison, costliest first, on the long forward episode.
 LONG = ("visual-graph", "factor-graph:robust", "ratslam", "ratslam:colour", "factor-graph:nn",
@@ -113,7 +118,35 @@ def run(quick: bool) -> list[BenchResult]:
     return measure("long-tour", LONG) + measure("long+panoramic:test:4", PANORAMIC)
 
 
+def recognizer_rows(scenario: str, seed: int = 0) -> list[BenchResult]:
+    """``place-recognition``: CPU ms per view of ``visual-graph``'s recognizer alone on seed
+    ``seed`` of ``scenario``, overall and in :data:`WINDOWS` windows of the run."""
+    from analysis.run.replay import load_episode
+    from analysis.run.threads import single_blas_thread
+    from baselines.place_recognition import PlaceRecognitionConfig, PlaceRecognizer
+
+    episode = load_episode(scenario, seed)
+    images = [im for im in (episode.step(i).image for i in range(len(episode))) if im is not None]
+    cam = episode.setup.camera
+    recognizer = PlaceRecognizer(PlaceRecognitionConfig(), (cam.height, cam.width), cam.field_of_view)
+    cost = np.empty(len(images))
+    matches = 0
+    with single_blas_thread():  # as the runner replays
+        for i, image in enumerate(images):
+            t0 = time.process_time()
+            matches += recognizer.add(image) is not None
+            cost[i] = time.process_time() - t0
+    note = f"{scenario}, {len(images)} views, {matches} recognised"
+    rows = [BenchResult("place-recognition", "ms/view (mean, CPU)", 1e3 * float(cost.mean()), "ms", note)]
+    rows += [BenchResult("place-recognition", f"window {i + 1}/{WINDOWS} ms/view (CPU)", float(v), "ms")
+             for i, v in enumerate(windows(1e3 * cost))]
+    return rows
+
+
 BENCHMARKS = (
     Benchmark("step-growth", "CPU ms per step of the costliest estimators in five windows of a long "
               "episode (forward and panoramic): flat or growing", run),
+    Benchmark("place-recognition", "the camera place recognizer's ms per view in windows of a "
+              "long run (descriptor and comparison with every stored view)",
+              lambda quick: recognizer_rows("square-loop" if quick else "long:test:0")),
 )

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from analysis.benchmarks import all_benchmarks
-from analysis.benchmarks.step_growth import StepCosts, growth_rows, measure, step_costs, windows
+from analysis.benchmarks.step_growth import StepCosts, growth_rows, measure, recognizer_rows, step_costs, windows
 from analysis.run.replay import load_episode
 from ratslam2.core.interface import Estimate, Sensor
 
@@ -58,3 +58,14 @@ def test_the_benchmark_is_registered_and_replays_a_shipped_scenario():
     rows = measure("tiny", ("odometry", "ratslam"))
     assert rows[0].note.startswith("tiny, seed 0, 16 steps")
     assert {r.measure.split(":")[0] for r in rows} == {"odometry", "ratslam"}
+
+
+def test_the_recognizer_benchmark_times_every_view_in_five_windows():
+    assert "place-recognition" in all_benchmarks() and "replay-growth" not in all_benchmarks()
+    rows = recognizer_rows("tiny")
+    assert [r.measure for r in rows] == (["ms/view (mean, CPU)"]
+                                         + [f"window {i}/5 ms/view (CPU)" for i in range(1, 6)])
+    assert rows[0].note.startswith("tiny, 16 views")
+    # the windows are consecutive parts of the 16 views (4, 3, 3, 3, 3): weighted, the overall mean
+    sizes = [len(w) for w in np.array_split(np.arange(16), 5)]
+    assert np.average([r.value for r in rows[1:]], weights=sizes) == pytest.approx(rows[0].value, rel=1e-9)
