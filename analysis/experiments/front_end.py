@@ -14,8 +14,10 @@ Options (``--set KEY=VALUE``): ``families`` (comma-separated, default ``rooms,al
 ``plain,textured``), ``cameras`` (default ``forward,panoramic``); ``--seed`` the episodes' seed.
 
 Writes ``worlds/`` (the benchmark's per-world results; a rerun resumes), ``worlds.csv``,
-``candidates.csv`` (each candidate's mean per slice), ``chosen.csv``, ``table.md`` and
-``front_end.png`` (recall at 0.1 % false matches of each candidate per slice).
+``candidates.csv`` (each candidate's mean per slice), ``chosen.csv``, ``chosen.toml`` (the
+``ratslam2`` preset with the chosen senses, an estimator file ``compare --estimators`` and
+``kidnap-curve`` take, labelled ``ratslam2-front-end``), ``table.md`` and ``front_end.png``
+(recall at 0.1 % false matches of each candidate per slice).
 """
 
 from __future__ import annotations
@@ -57,6 +59,15 @@ def choose(worlds):
     return best, per
 
 
+def estimator_toml(label: str, cfg, about: str) -> str:
+    """An estimator file (``compare --estimators FILE.toml``): the ``ratslam2`` preset with the
+    senses ``cfg`` chosen as ``label``; ``about`` is written as its first comment."""
+    return (f"# {about}\n# chosen: {label}\n"
+            'estimator = "ratslam2"\nlabel = "ratslam2-front-end"\n\n[params.senses]\n'
+            f"rows = {cfg.rows}\ncols = {cfg.cols}\ncrop = [{cfg.crop[0]!r}, {cfg.crop[1]!r}]\n"
+            f'centre = "{cfg.centre}"\n')
+
+
 def _options(o: dict, quick: bool) -> dict:
     def names(key, default):
         return tuple(v.strip() for v in str(o.get(key, default)).split(",") if v.strip())
@@ -94,7 +105,11 @@ def run_front_end(args: ExperimentArgs) -> list[Path]:
              atomic_write_text(out / "candidates.csv", per.to_csv(index=False)),
              atomic_write_text(out / "chosen.csv", pd.DataFrame([{
                  "candidate": best, "rows": cfg.rows, "cols": cfg.cols, "crop_top": cfg.crop[0],
-                 "crop_bottom": cfg.crop[1], "centre": cfg.centre}]).to_csv(index=False))]
+                 "crop_bottom": cfg.crop[1], "centre": cfg.centre}]).to_csv(index=False)),
+             atomic_write_text(out / "chosen.toml", estimator_toml(
+                 best, cfg, f"RatSLAM 2.0's front end chosen by `ratslam2 experiment front-end` on "
+                            f"{plan.split} worlds 0-{plan.worlds - 1} of {', '.join(plan.families)} "
+                            f"({', '.join(plan.appearances)}; {', '.join(plan.cameras)})"))]
     family = per["family"].map(lambda f: Path(f).stem if str(f).endswith(".toml") else f)
     wide = per.assign(slice=family + " " + per["appearance"] + " " + per["camera"]).pivot(
         index="descriptor", columns="slice", values="recall_fm").reindex([k for k, _ in cands])

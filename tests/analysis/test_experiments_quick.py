@@ -221,3 +221,11 @@ def test_front_end_quick(tmp_path, capsys, monkeypatch):
     assert best[chosen["candidate"]] == best.max()  # one slice: the best mean over its worlds
     assert f"**{chosen['candidate']}**" in (out / "table.md").read_text()
     _pngs_open([out / "front_end.png"])
+    # the choice as an estimator file: the ratslam2 preset with exactly the chosen senses
+    from analysis.run.estimators import parse_estimator
+
+    spec = parse_estimator(str(out / "chosen.toml"))
+    senses = spec.config().senses
+    assert spec.label == "ratslam2-front-end" and spec.estimator == "ratslam2"
+    assert (senses.rows, senses.cols, senses.crop, senses.centre) == (
+        chosen["rows"], chosen["cols"], (chosen["crop_top"], chosen["crop_bottom"]), chosen["centre"])
