@@ -143,8 +143,9 @@ def curve_points(runs: pd.DataFrame, estimators: Sequence[CurveEstimator], split
 def choose(points: pd.DataFrame, budget_per_100: float | None = None) -> dict:
     """The chosen value of each estimator from its (``tune``) points: the most recovery among
     the values whose false relocalisations per 100 clean runs are at most ``budget_per_100``
-    (default: the preset's own value's), ties to the preset's value, then to the most reluctant
-    value (by the knob's ``readier`` column). Returns ``{label: value}``."""
+    (default: the preset's own value's); of equal recovery, the fewest false relocalisations
+    (a point the curve dominates is never chosen), then the preset's value, then the most
+    reluctant value (by the knob's ``readier`` column). Returns ``{label: value}``."""
     out = {}
     for label, d in points.groupby("estimator", sort=False):
         d = d.reset_index(drop=True)
@@ -159,6 +160,7 @@ def choose(points: pd.DataFrame, budget_per_100: float | None = None) -> dict:
             continue
         best = ok["recovery"].max()
         top = ok[np.isclose(ok["recovery"], best)]
+        top = top[np.isclose(top["false_per_100"], top["false_per_100"].min())]
         is_preset = np.isclose(top["value"].astype(float), float(preset))
         if is_preset.any():
             pick = top[is_preset].iloc[0]

@@ -117,6 +117,10 @@ def test_points_of_a_synthetic_trade_off_and_the_choice_on_tune():
     assert kc.choose(pts) == {"synth": 3}
     assert kc.choose(pts, budget_per_100=10.0) == {"synth": 2}
     assert kc.choose(pts, budget_per_100=0.0) == {"synth": 4}
+    # of equal recovery, the fewer false relocalisations, even against the preset: a dominated
+    # point is not chosen (t = 4 recovers as much as the preset here and flags nothing)
+    tied = pts.assign(recovery=np.where(pts["value"] >= 3, 0.4, pts["recovery"]))
+    assert kc.choose(tied) == {"synth": 4}
     # ties go to the most reluctant value whatever the listing order
     flat = pts.assign(recovery=1.0, false_per_100=0.0, preset_value=9)
     assert kc.choose(flat.iloc[::-1]) == {"synth": 4}
