@@ -7,7 +7,10 @@ than :data:`JUMP_M` away from where the previous estimate moved by the measured 
 with no kidnap in the last :data:`KIDNAP_WINDOW_STEPS` steps, and that leaves the estimate farther
 from the truth than that odometry prediction (a jump that corrects drift, a loop closure, is not
 false); a *false
-relocalisation* is a step an estimator flags ``relocalised`` with no kidnap in that window; a
+relocalisation* is a step an estimator flags ``relocalised`` that no kidnap explains: neither in
+that window after a kidnap nor the first flag after one (before the next), which is the
+estimator's answer to it however late it comes (whether it was right is what
+:func:`analysis.evaluate.kidnaps.kidnap_recovery` scores); a
 *divergence* begins with :data:`DIVERGENCE_STEPS` consecutive steps of position error above
 :data:`DIVERGENCE_M` and ends only when the error stays at or below it for as many steps (so an
 error hovering about the threshold is one divergence, not several); one that begins within the
@@ -34,6 +37,7 @@ __all__ = [
     "unexplained_motion",
     "worsening_jumps",
     "after_kidnap",
+    "first_after_kidnap",
     "robustness",
 ]
 
@@ -114,6 +118,24 @@ def after_kidnap(n: int, kidnap_steps, window: int = KIDNAP_WINDOW_STEPS) -> np.
     return np.cumsum(mask)[:n] > 0
 
 
+def first_after_kidnap(flagged: np.ndarray, kidnap_steps) -> np.ndarray:
+    """Boolean mask of the first flagged step at or after each kidnap step and before the next
+    kidnap, shape ``flagged.shape``: each kidnap's answer, however late it comes."""
+    flagged = np.asarray(flagged, dtype=bool)
+    n = len(flagged)
+    ks = np.unique(np.asarray(list(kidnap_steps), dtype=np.int64))
+    out = np.zeros(n, dtype=bool)
+    steps = np.flatnonzero(flagged)
+    if ks.size == 0 or steps.size == 0:
+        return out
+    ends = np.append(ks[1:], n)
+    first = np.searchsorted(steps, ks)  # the first flag at or after each kidnap
+    ok = first < steps.size
+    hit = steps[first[ok]]
+    out[hit[hit < ends[ok]]] = True
+    return out
+
+
 def _runs(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Starts and (exclusive) ends of the runs of True in a boolean series."""
     edges = np.diff(np.concatenate([[0], mask.astype(int), [0]]))
@@ -142,8 +164,8 @@ class Robustness:
         Steps whose estimate jumped more than the jump threshold beyond the odometry, to a pose
         farther from the truth than the odometry's prediction, with no kidnap in the window.
     false_relocalisations : float
-        Steps flagged ``relocalised`` with no kidnap in the window; NaN when the estimator reports
-        no such flag.
+        Steps flagged ``relocalised`` that no kidnap explains (not in the window after one, nor
+        the first flag after one); NaN when the estimator reports no such flag.
     relocalisations : float
         All steps flagged ``relocalised``; NaN when the estimator reports no such flag.
     divergences : int
@@ -196,7 +218,8 @@ def robustness(
     jump_m : float
         Jump threshold (m, > 0).
     window : int
-        Steps after a kidnap that explain a jump or a flag (>= 1).
+        Steps after a kidnap that explain a jump or a flag (>= 1); the first flag after a kidnap
+        is explained whenever it comes.
     divergence_m : float
         Position error of a lost estimate (m, > 0).
     divergence_steps : int
@@ -223,7 +246,8 @@ def robustness(
             raise ValueError(f"relocalised must have shape ({n},), got {flags.shape}")
         flagged = np.nan_to_num(flags, nan=0.0) != 0
         all_rel = float(np.count_nonzero(flagged))
-        false_rel = float(np.count_nonzero(flagged & ~explained))
+        answers = first_after_kidnap(flagged, kidnap_steps)
+        false_rel = float(np.count_nonzero(flagged & ~explained & ~answers))
 
     divergences = _divergences(err > divergence_m, divergence_steps, explained)
     return Robustness(false_jumps, false_rel, all_rel, divergences)

@@ -301,7 +301,7 @@ def test_a_kidnap_does_not_count_as_a_false_jump():
     assert robustness.robustness(late, kidnapped, inc, start, [k]).false_jumps == 1
 
 
-def test_false_relocalisations_are_flags_outside_the_kidnap_window():
+def test_false_relocalisations_are_flags_no_kidnap_explains():
     start, truth, inc = _tour()
     flags = np.zeros(len(truth))
     flags[[55, 100]] = 1.0  # 5 steps after the kidnap at 50, and 50 steps after it
@@ -309,6 +309,16 @@ def test_false_relocalisations_are_flags_outside_the_kidnap_window():
     r = robustness.robustness(truth, truth, inc, start, [50], flags)
     assert (r.relocalisations, r.false_relocalisations) == (2.0, 1.0)
     assert r.to_dict()["false_relocalisations"] == 1
+    # the first flag after a kidnap answers it however late (the shipped kidnap-revisit's
+    # relocalisation comes 27 steps after its kidnap); a second one later is false
+    late = np.zeros(len(truth))
+    late[[20, 50 + robustness.KIDNAP_WINDOW_STEPS + 2, 95]] = 1.0
+    r = robustness.robustness(truth, truth, inc, start, [50], late)
+    assert (r.relocalisations, r.false_relocalisations) == (3.0, 2.0)  # steps 20 and 95
+    # each of two kidnaps has its own answer; one flag cannot answer both
+    two = np.zeros(len(truth))
+    two[[90, 91]] = 1.0
+    assert robustness.robustness(truth, truth, inc, start, [30, 60], two).false_relocalisations == 1.0
     assert "false_relocalisations" not in robustness.robustness(truth, truth, inc, start, []).to_dict()
 
 
