@@ -7,7 +7,11 @@ a panorama's finer columns) -- is scored by the benchmark (:mod:`analysis.placer
 ``ratslam2`` descriptor scores the preset's: the sensory vector less the episode's mean view, by
 cosine (at every column shift for a panorama). The chosen candidate has the highest recall at
 0.1 % false matches averaged over every (family, appearance, camera) of the slice, ties to the
-earlier candidate of the grid (the preset's first).
+earlier candidate of the grid (the preset's first). Its recognition threshold
+(``experience_map.view_match``) is calibrated the same way: the median over the slice's worlds
+of the similarity at 0.1 % false matches (``threshold_fm`` of
+:func:`analysis.placerec.scoring.world_measures`), the operating point the benchmark scores
+(``docs/findings.md``, place recognition, for how the preset's own 0.9 compares).
 
 Options (``--set KEY=VALUE``): ``families`` (comma-separated, default ``rooms,aliased``),
 ``split`` (default ``tune``), ``worlds`` (default 5), ``appearances`` (default
@@ -15,8 +19,8 @@ Options (``--set KEY=VALUE``): ``families`` (comma-separated, default ``rooms,al
 
 Writes ``worlds/`` (the benchmark's per-world results; a rerun resumes), ``worlds.csv``,
 ``candidates.csv`` (each candidate's mean per slice), ``chosen.csv``, ``chosen.toml`` (the
-``ratslam2`` preset with the chosen senses, an estimator file ``compare --estimators`` and
-``kidnap-curve`` take, labelled ``ratslam2-front-end``), ``table.md`` and ``front_end.png``
+``ratslam2`` preset with the chosen senses and threshold, an estimator file ``compare
+--estimators`` and ``kidnap-curve`` take, labelled ``ratslam2-front-end``), ``table.md`` and ``front_end.png``
 (recall at 0.1 % false matches of each candidate per slice).
 """
 
@@ -59,13 +63,25 @@ def choose(worlds):
     return best, per
 
 
-def estimator_toml(label: str, cfg, about: str) -> str:
+def view_match(worlds, label: str) -> float:
+    """The recognition threshold of candidate ``label``: the median over its worlds of the
+    similarity at 0.1 % false matches (worlds without different-place pairs left out), to 3
+    decimals."""
+    values = worlds.loc[worlds["descriptor"] == label, "threshold_fm"].dropna()
+    if values.empty:
+        raise ValueError(f"front-end: candidate {label!r} has no world with different-place pairs "
+                         "to calibrate its threshold on")
+    return round(float(values.median()), 3)
+
+
+def estimator_toml(label: str, cfg, match: float, about: str) -> str:
     """An estimator file (``compare --estimators FILE.toml``): the ``ratslam2`` preset with the
-    senses ``cfg`` chosen as ``label``; ``about`` is written as its first comment."""
+    senses ``cfg`` chosen as ``label`` and the recognition threshold ``match``; ``about`` is
+    written as its first comment."""
     return (f"# {about}\n# chosen: {label}\n"
             'estimator = "ratslam2"\nlabel = "ratslam2-front-end"\n\n[params.senses]\n'
             f"rows = {cfg.rows}\ncols = {cfg.cols}\ncrop = [{cfg.crop[0]!r}, {cfg.crop[1]!r}]\n"
-            f'centre = "{cfg.centre}"\n')
+            f'centre = "{cfg.centre}"\n\n[params.experience_map]\nview_match = {match!r}\n')
 
 
 def _options(o: dict, quick: bool) -> dict:
@@ -101,13 +117,15 @@ def run_front_end(args: ExperimentArgs) -> list[Path]:
     worlds = run_benchmark(plan, out, classes=classes)
     best, per = choose(worlds)
     cfg = dict(cands)[best]
+    match = view_match(worlds, best)
     paths = [atomic_write_text(out / "worlds.csv", worlds.drop(columns=["precision"]).to_csv(index=False)),
              atomic_write_text(out / "candidates.csv", per.to_csv(index=False)),
              atomic_write_text(out / "chosen.csv", pd.DataFrame([{
                  "candidate": best, "rows": cfg.rows, "cols": cfg.cols, "crop_top": cfg.crop[0],
-                 "crop_bottom": cfg.crop[1], "centre": cfg.centre}]).to_csv(index=False)),
+                 "crop_bottom": cfg.crop[1], "centre": cfg.centre, "view_match": match,
+                 "preset_view_match": view_match(worlds, cands[0][0])}]).to_csv(index=False)),
              atomic_write_text(out / "chosen.toml", estimator_toml(
-                 best, cfg, f"RatSLAM 2.0's front end chosen by `ratslam2 experiment front-end` on "
+                 best, cfg, match, f"RatSLAM 2.0's front end chosen by `ratslam2 experiment front-end` on "
                             f"{plan.split} worlds 0-{plan.worlds - 1} of {', '.join(plan.families)} "
                             f"({', '.join(plan.appearances)}; {', '.join(plan.cameras)})"))]
     family = per["family"].map(lambda f: Path(f).stem if str(f).endswith(".toml") else f)

@@ -42,7 +42,7 @@ CAMERAS = ("forward", "panoramic")
 #: (:mod:`analysis.placerec.stitched`), scored on the forward camera's worlds.
 STITCHED = "stitched"
 #: Version of the per-world result files; a change makes reruns score again.
-FORMAT = 1
+FORMAT = 2
 #: Most views of one episode scored (a similarity matrix of this size is 80 MB).
 MAX_VIEWS = 3200
 

@@ -15,6 +15,8 @@ different-place pairs:
 - ``recall_fm``: the fraction of same-place pairs more similar than the threshold that at most
   ``false_match_rate`` of the different pairs exceed (recall at 0.1 % false matches by default;
   with fewer than ``1 / false_match_rate`` different pairs it equals ``recall_p100``);
+- ``threshold_fm``: that threshold, the similarity of the most similar different pair the
+  false-match rate still allows above it (a recognition threshold calibrated on the world);
 - ``false_at_half``: the fraction of different pairs at least as similar as the median
   same-place pair (how often a look-alike place matches where half the revisits do);
 - ``precision``: the interpolated precision (the best precision at any recall at least ``r``)
@@ -113,13 +115,14 @@ def world_measures(same: np.ndarray, different: np.ndarray, false_match_rate: fl
     different = np.asarray(different, dtype=float)
     out = {"n_same": int(same.size), "n_different": int(different.size)}
     if same.size == 0 or different.size == 0:
-        out.update({m: math.nan for m in MEASURES})
+        out.update({m: math.nan for m in MEASURES}, threshold_fm=math.nan)
         out["precision"] = np.full(len(RECALL_GRID), math.nan)
         return out
     top = np.sort(different)[::-1]
     out["recall_p100"] = _recall_above(same, top[0])
     k = int(math.floor(false_match_rate * top.size))  # at most k different pairs above the threshold
-    out["recall_fm"] = _recall_above(same, top[min(k, top.size - 1)])
+    out["threshold_fm"] = float(top[min(k, top.size - 1)])
+    out["recall_fm"] = _recall_above(same, out["threshold_fm"])
     out["false_at_half"] = float(np.mean(different >= np.median(same)))
     labels = np.concatenate([np.ones(same.size, bool), np.zeros(different.size, bool)])
     scores = np.concatenate([same, different])

@@ -56,8 +56,10 @@ def test_planted_look_alikes_cap_the_recall_at_their_similarity():
     assert m["recall_p100"] == pytest.approx(0.40)
     # 5 look-alikes of 10,005 pairs is within 0.1 % (10 allowed): the threshold falls below them
     assert m["recall_fm"] == 1.0
+    assert m["threshold_fm"] < 0.4  # the 11th most similar different pair: one of the uniform ones
     m = world_measures(same, np.concatenate([different, np.full(20, 0.8)]))
     assert m["recall_fm"] == pytest.approx(0.40)  # 25 look-alikes: 0.1 % no longer covers them
+    assert m["threshold_fm"] == 0.8  # the 11th most similar is one of the 25 look-alikes
 
 
 def test_pairs_are_labelled_by_distance_heading_and_gap():
