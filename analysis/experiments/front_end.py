@@ -7,20 +7,21 @@ a panorama's finer columns) -- is scored by the benchmark (:mod:`analysis.placer
 ``ratslam2`` descriptor scores the preset's: the sensory vector less the episode's mean view, by
 cosine (at every column shift for a panorama). The chosen candidate has the highest recall at
 0.1 % false matches averaged over every (family, appearance, camera) of the slice, ties to the
-earlier candidate of the grid (the preset's first). Its recognition threshold
-(``experience_map.view_match``) is calibrated the same way: the median over the slice's worlds
+earlier candidate of the grid (the preset's first). Beside it, the recognition threshold the
+benchmark's operating point gives it and the preset's senses: the median over the slice's worlds
 of the similarity at 0.1 % false matches (``threshold_fm`` of
-:func:`analysis.placerec.scoring.world_measures`), the operating point the benchmark scores
-(``docs/findings.md``, place recognition, for how the preset's own 0.9 compares).
+:func:`analysis.placerec.scoring.world_measures`); it is reported, not written into the
+estimator file, since on the kidnap curves' ``tune`` worlds it did worse than the preset's 0.9
+(``docs/findings.md``, place recognition).
 
 Options (``--set KEY=VALUE``): ``families`` (comma-separated, default ``rooms,aliased``),
 ``split`` (default ``tune``), ``worlds`` (default 5), ``appearances`` (default
 ``plain,textured``), ``cameras`` (default ``forward,panoramic``); ``--seed`` the episodes' seed.
 
 Writes ``worlds/`` (the benchmark's per-world results; a rerun resumes), ``worlds.csv``,
-``candidates.csv`` (each candidate's mean per slice), ``chosen.csv``, ``chosen.toml`` (the
-``ratslam2`` preset with the chosen senses and threshold, an estimator file ``compare
---estimators`` and ``kidnap-curve`` take, labelled ``ratslam2-front-end``), ``table.md`` and ``front_end.png``
+``candidates.csv`` (each candidate's mean per slice), ``chosen.csv`` (with the thresholds), ``chosen.toml`` (the
+``ratslam2`` preset with the chosen senses, an estimator file ``compare --estimators`` and
+``kidnap-curve`` take, labelled ``ratslam2-front-end``), ``table.md`` and ``front_end.png``
 (recall at 0.1 % false matches of each candidate per slice).
 """
 
@@ -63,10 +64,10 @@ def choose(worlds):
     return best, per
 
 
-def view_match(worlds, label: str) -> float:
-    """The recognition threshold of candidate ``label``: the median over its worlds of the
-    similarity at 0.1 % false matches (worlds without different-place pairs left out), to 3
-    decimals."""
+def threshold(worlds, label: str) -> float:
+    """The recognition threshold the benchmark's operating point gives candidate ``label``: the
+    median over its worlds of the similarity at 0.1 % false matches (worlds without
+    different-place pairs left out), to 3 decimals."""
     values = worlds.loc[worlds["descriptor"] == label, "threshold_fm"].dropna()
     if values.empty:
         raise ValueError(f"front-end: candidate {label!r} has no world with different-place pairs "
@@ -74,14 +75,13 @@ def view_match(worlds, label: str) -> float:
     return round(float(values.median()), 3)
 
 
-def estimator_toml(label: str, cfg, match: float, about: str) -> str:
+def estimator_toml(label: str, cfg, about: str) -> str:
     """An estimator file (``compare --estimators FILE.toml``): the ``ratslam2`` preset with the
-    senses ``cfg`` chosen as ``label`` and the recognition threshold ``match``; ``about`` is
-    written as its first comment."""
+    senses ``cfg`` chosen as ``label``; ``about`` is written as its first comment."""
     return (f"# {about}\n# chosen: {label}\n"
             'estimator = "ratslam2"\nlabel = "ratslam2-front-end"\n\n[params.senses]\n'
             f"rows = {cfg.rows}\ncols = {cfg.cols}\ncrop = [{cfg.crop[0]!r}, {cfg.crop[1]!r}]\n"
-            f'centre = "{cfg.centre}"\n\n[params.experience_map]\nview_match = {match!r}\n')
+            f'centre = "{cfg.centre}"\n')
 
 
 def _options(o: dict, quick: bool) -> dict:
@@ -117,15 +117,15 @@ def run_front_end(args: ExperimentArgs) -> list[Path]:
     worlds = run_benchmark(plan, out, classes=classes)
     best, per = choose(worlds)
     cfg = dict(cands)[best]
-    match = view_match(worlds, best)
+    match = threshold(worlds, best)
     paths = [atomic_write_text(out / "worlds.csv", worlds.drop(columns=["precision"]).to_csv(index=False)),
              atomic_write_text(out / "candidates.csv", per.to_csv(index=False)),
              atomic_write_text(out / "chosen.csv", pd.DataFrame([{
                  "candidate": best, "rows": cfg.rows, "cols": cfg.cols, "crop_top": cfg.crop[0],
-                 "crop_bottom": cfg.crop[1], "centre": cfg.centre, "view_match": match,
-                 "preset_view_match": view_match(worlds, cands[0][0])}]).to_csv(index=False)),
+                 "crop_bottom": cfg.crop[1], "centre": cfg.centre, "threshold_fm": match,
+                 "preset_threshold_fm": threshold(worlds, cands[0][0])}]).to_csv(index=False)),
              atomic_write_text(out / "chosen.toml", estimator_toml(
-                 best, cfg, match, f"RatSLAM 2.0's front end chosen by `ratslam2 experiment front-end` on "
+                 best, cfg, f"RatSLAM 2.0's front end chosen by `ratslam2 experiment front-end` on "
                             f"{plan.split} worlds 0-{plan.worlds - 1} of {', '.join(plan.families)} "
                             f"({', '.join(plan.appearances)}; {', '.join(plan.cameras)})"))]
     family = per["family"].map(lambda f: Path(f).stem if str(f).endswith(".toml") else f)

@@ -229,7 +229,11 @@ def test_front_end_quick(tmp_path, capsys, monkeypatch):
     assert spec.label == "ratslam2-front-end" and spec.estimator == "ratslam2"
     assert (senses.rows, senses.cols, senses.crop, senses.centre) == (
         chosen["rows"], chosen["cols"], (chosen["crop_top"], chosen["crop_bottom"]), chosen["centre"])
-    # its threshold: the median over the worlds of the similarity at 0.1 % false matches
-    thresholds = worlds.loc[worlds["descriptor"] == chosen["candidate"], "threshold_fm"]
-    assert spec.config().experience_map.view_match == pytest.approx(round(float(np.median(thresholds)), 3))
-    assert chosen["view_match"] == spec.config().experience_map.view_match
+    # the thresholds reported: the median over the worlds of the similarity at 0.1 % false
+    # matches, of the chosen candidate and of the preset's senses; the file keeps the preset's
+    for label, column in ((chosen["candidate"], "threshold_fm"), (labels[0], "preset_threshold_fm")):
+        thresholds = worlds.loc[worlds["descriptor"] == label, "threshold_fm"]
+        assert chosen[column] == pytest.approx(round(float(np.median(thresholds)), 3))
+    from ratslam2.model.presets import PRESETS
+
+    assert spec.config().experience_map.view_match == PRESETS["default"].experience_map.view_match
