@@ -36,7 +36,7 @@ METRIC_SETTINGS: dict[str, Any] = {
     "kidnap_window_steps": robustness.KIDNAP_WINDOW_STEPS,
     "divergence_m": robustness.DIVERGENCE_M,
     "divergence_steps": robustness.DIVERGENCE_STEPS,
-    "version": 9,  # 9: the first relocalisation flag after a kidnap is its answer, not false
+    "version": 9,
 }
 
 #: The ``Estimate.info`` keys that flag a step that closed a loop (1) or not (0): RatSLAM 2.0's
