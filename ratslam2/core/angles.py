@@ -6,6 +6,8 @@ these functions, so the convention (theta in (-pi, pi]) is defined once.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 __all__ = ["wrap_angle", "angle_diff", "circular_mean"]
@@ -22,8 +24,11 @@ def wrap_angle(angle):
     Returns
     -------
     float or numpy.ndarray
-        The same angle(s) in (-pi, pi]; a Python float for scalar input.
+        The same angle(s) in (-pi, pi]; a Python float for scalar input. An angle a rounding
+        error above an odd multiple of pi (``pi + 4e-16``) can come out as -pi.
     """
+    if isinstance(angle, float):  # a scalar: Python's float modulo is numpy's (fmod, then the sign of 2 pi)
+        return float(math.pi - (math.pi - angle) % (2.0 * math.pi))
     a = np.asarray(angle, dtype=float)
     wrapped = np.pi - np.mod(np.pi - a, 2.0 * np.pi)
     if wrapped.ndim == 0:

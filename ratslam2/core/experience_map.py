@@ -219,30 +219,30 @@ class ExperienceMap:
                                                          tuple(int(v) for v in size))
                          for size, off in zip(sizes, offsets)], axis=1)
 
-    def recalled_nodes(self, states: list[np.ndarray], sizes, before: int, k: int) -> np.ndarray:
-        """The ``k`` nodes made before step ``before`` whose labels the recalled grid state
-        ``states`` (one non-negative array per module) supports most.
+    def recalled_nodes(self, g: np.ndarray, rows: np.ndarray, slices, k: int) -> np.ndarray:
+        """The ``k`` nodes, of the first ``len(rows)``, whose labels the recalled grid code ``g``
+        supports most.
 
-        A node's support is ``prod_m g_m[label mod lambda_m] / max g_m``: the recalled code read
-        out at the node's label, as the full-range marginal (erratum 7) would be there. A blend
-        of several stored codes still supports the labels it came from where the marginal's
-        peak can be a ghost (``docs/findings.md``). Only the values at those labels matter: the
-        peaks scale every node's support alike, so a code read only at the labels' cells
-        (:meth:`label_rows`, zero elsewhere) gives the same nodes.
+        ``g`` is the flat code (non-negative, ``N_g``), ``slices`` each module's part of it and
+        ``rows[i, m]`` the flat index in ``g`` of node ``i``'s label cell in module ``m``
+        (:meth:`label_rows`). A node's support is ``prod_m g[rows[i, m]] / max g_m``: the
+        recalled code read out at the node's label, as the full-range marginal (erratum 7) would
+        be there. A blend of several stored codes still supports the labels it came from where
+        the marginal's peak can be a ghost (``docs/findings.md``). Only the values at those
+        labels matter: the peaks scale every node's support alike, so a code read only at the
+        labels' cells (zero elsewhere) gives the same nodes.
         """
-        old = self.made_before(before)
-        if old.size == 0:
-            return old
-        lab = self.labels[old].astype(np.int64)
-        support = np.ones(old.size)
-        for g, size in zip(states, sizes):
-            peak = float(g.max())
+        rows = np.asarray(rows, dtype=np.int64)
+        if len(rows) == 0:
+            return np.empty(0, dtype=np.int64)
+        support = np.ones(len(rows))
+        for m, sl in enumerate(slices):
+            peak = float(g[sl].max())
             if not peak > 0:
                 return np.empty(0, dtype=np.int64)
-            support *= g[lab[:, 0] % size[0], lab[:, 1] % size[1], lab[:, 2] % size[2]] / peak
-        keep = support > 0
-        old, support = old[keep], support[keep]
-        top = np.argsort(support)[::-1][:k]
+            support *= g[rows[:, m]] / peak
+        old = np.flatnonzero(support > 0)
+        top = np.argsort(support[old])[::-1][:k]
         return old[top]
 
     def best_view(self, cand: np.ndarray, view: np.ndarray, mean: np.ndarray | float = 0.0
@@ -265,7 +265,8 @@ class ExperienceMap:
         v = self.views[cand] - mean
         q = np.asarray(view, dtype=float) - mean
         norms = np.sqrt(np.einsum("ij,ij->i", v, v) * float(q @ q))
-        score = np.where(norms > 0, (v @ q) / np.where(norms > 0, norms, 1.0), 0.0)
+        some = norms > 0
+        score = np.where(some, (v @ q) / np.where(some, norms, 1.0), 0.0)
         best = int(np.argmax(score))
         return int(cand[best]), float(score[best])
 

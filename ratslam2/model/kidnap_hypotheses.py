@@ -122,7 +122,7 @@ def near_nodes(poses: np.ndarray, pose: np.ndarray, radius: float, heading: floa
     d = poses[:, :2] - pose[:2]
     ok = usable & (np.einsum("ij,ij->i", d, d) <= radius * radius)
     ok &= np.abs((poses[:, 2] - pose[2] + math.pi) % (2.0 * math.pi) - math.pi) <= heading
-    return np.flatnonzero(ok)
+    return np.nonzero(ok)[0]
 
 
 @dataclass

@@ -43,6 +43,7 @@ after a closure or a relocalisation.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -99,6 +100,9 @@ class MapLoopState:
     #: the number of nodes (a prefix of the map) whose label cells are known, and those cells
     #: (sorted flat indices into the grid code; :func:`_label_cells`)
     label_cells: tuple[int, np.ndarray] = (0, np.empty(0, dtype=np.int64))
+    #: each of those nodes' label cell in each module, ``(k, M)`` flat indices into the grid code
+    #: (:meth:`ratslam2.core.experience_map.ExperienceMap.label_rows`)
+    label_rows: np.ndarray | None = None
 
 
 class _Done:
@@ -216,6 +220,15 @@ def _moved_since_store(run: MapLoopState, limits) -> bool:
         np.abs(run.frame.wrapped(run.cells, run.last_store)) > np.asarray(limits)))
 
 
+@functools.lru_cache(maxsize=8)
+def _recognition_cov(sigma: float, heading: float) -> np.ndarray:
+    """The recognition's covariance ``diag(sigma^2, sigma^2, heading^2)`` (m^2, m^2, rad^2),
+    made once per pair of values (read-only)."""
+    r = np.diag([sigma ** 2, sigma ** 2, heading ** 2])
+    r.flags.writeable = False
+    return r
+
+
 def _gated(run: MapLoopState, mc, usable: np.ndarray, heading_window: float) -> tuple[np.ndarray, np.ndarray]:
     """The usable nodes the drift model allows from the map pose (and within the heading
     window), with their innovations (node pose less map pose)."""
@@ -229,10 +242,10 @@ def _gated(run: MapLoopState, mc, usable: np.ndarray, heading_window: float) -> 
     # a cheap bound first: d^2 <= gate * trace of the summed position covariances
     bound = mc.gate * (tr.cov[0, 0] + tr.cov[1, 1] + covs[:, 0, 0] + covs[:, 1, 1] + 2.0 * r2)
     keep = usable & (np.abs(nu[:, 2]) <= heading_window) & (np.einsum("ij,ij->i", nu[:, :2], nu[:, :2]) <= bound)
-    idx = np.flatnonzero(keep)
+    idx = np.nonzero(keep)[0]
     if idx.size == 0:
         return idx, nu[idx]
-    r = np.diag([r2, r2, mc.recognition_heading ** 2])
+    r = _recognition_cov(mc.recognition_sigma, mc.recognition_heading)
     ok = squared_mahalanobis(nu[idx], tr.cov + covs[idx] + r) <= mc.gate
     return idx[ok], nu[idx[ok]]
 
@@ -257,7 +270,7 @@ def map_update(config: MapLoopConfig, run: MapLoopState, s: np.ndarray | None, o
         out.view_match = match
         far = False
         if explained:
-            k = int(np.flatnonzero(local == node)[0])
+            k = int(np.nonzero(local == node)[0][0])
             out.contradiction = rc.contradiction(nu[k])
             far = out.contradiction > mc.closure_contradiction
             if not far and node != tr.node and tr.node is not None:
@@ -320,7 +333,7 @@ def _m2(run: MapLoopState, mc, pose: np.ndarray, node: int | None = None) -> flo
     tr = run.tracker
     nu = np.asarray(pose, dtype=float) - tr.pose()
     nu[2] = wrap_angle(nu[2])
-    r = np.diag([mc.recognition_sigma ** 2] * 2 + [mc.recognition_heading ** 2])
+    r = _recognition_cov(mc.recognition_sigma, mc.recognition_heading)
     cov = tr.cov + r + (tr.map.covs[node] if node is not None else 0.0)
     return float(squared_mahalanobis(nu[None], cov[None])[0])
 
@@ -328,14 +341,16 @@ def _m2(run: MapLoopState, mc, pose: np.ndarray, node: int | None = None) -> flo
 def _label_cells(run: MapLoopState, k: int) -> np.ndarray:
     """The grid cells (sorted flat indices into the grid code) of the labels of the map's first
     ``k`` nodes. Nodes are made in step order and a label never changes, so the nodes made
-    before a step are a prefix of the map and the cells are kept in ``run.label_cells``,
-    extended by the labels of the nodes that joined the prefix since."""
+    before a step are a prefix of the map and the cells are kept in ``run.label_cells`` (and
+    each node's cells in ``run.label_rows``), extended by the labels of the nodes that joined
+    the prefix since."""
     known, cells = run.label_cells
     if k != known:
         m = run.tracker.map
         rows = m.label_rows(np.arange(known, k), run.frame.sizes, run.recall.scaffold.modules.offsets)
         cells = np.unique(np.concatenate([cells, rows.ravel()]))
         run.label_cells = (k, cells)
+        run.label_rows = rows if run.label_rows is None else np.concatenate([run.label_rows, rows])
     return cells
 
 
@@ -350,10 +365,12 @@ def _propose(config: MapLoopConfig, run: MapLoopState, s: np.ndarray, usable: np
         cand = np.flatnonzero(usable)
     else:  # the recalled code is needed only at the cells of those nodes' labels
         modules = run.recall.scaffold.modules
-        cells = _label_cells(run, m.made_before(run.t - wake).size)
+        k = m.made_before(run.t - wake).size
+        cells = _label_cells(run, k)
         g = np.zeros(modules.n_g)
         g[cells] = run.recall.grid_at(s, cells)
-        cand = m.recalled_nodes(modules.split(g), run.frame.sizes, run.t - wake, mc.proposals)
+        rows = run.label_rows[:k] if k else np.empty((0, len(modules.slices)), dtype=np.int64)
+        cand = m.recalled_nodes(g, rows, modules.slices, mc.proposals)
     node, match = m.best_view(cand, s, mean=mean)
     if node is not None and match >= mc.view_match:
         run.hypotheses.propose(m.poses[node], node)

@@ -198,10 +198,12 @@ def test_the_map_reads_its_own_config_only():
 def test_recalled_nodes_reads_a_blended_code_at_the_labels_it_came_from():
     # modules (4, 4, 4) and (5, 5, 5): R = 20 cells per axis; two places whose codes blend
     sizes = [(4, 4, 4), (5, 5, 5)]
+    offsets, slices = [0, 64], (slice(0, 64), slice(64, 189))
     m = ExperienceMap(ExperienceGraphConfig(), n_s=1, keep_views=False)
     labels = [np.array([3, 7, 11]), np.array([14, 2, 5]), np.array([9, 9, 9])]
     for k, lab in enumerate(labels):
         m.add(np.zeros(3), lab, step=k, view=None)
+    rows = m.label_rows(np.arange(3), sizes, offsets)
 
     def code(lab):
         out = []
@@ -211,19 +213,23 @@ def test_recalled_nodes_reads_a_blended_code_at_the_labels_it_came_from():
             out.append(g)
         return out
 
+    def flat(states):
+        return np.concatenate([g.ravel() for g in states])
+
     one = code(labels[1])
-    assert m.recalled_nodes(one, sizes, before=10, k=1).tolist() == [1]
+    assert m.recalled_nodes(flat(one), rows, slices, k=1).tolist() == [1]
     # each module leans to another of the two places, as a recalled blend's modules can
     (a0, a1), (b0, b1) = code(labels[0]), code(labels[1])
     blend = [0.5 * a0 + 0.45 * b0, 0.45 * a1 + 0.5 * b1]
-    assert sorted(m.recalled_nodes(blend, sizes, before=10, k=2).tolist()) == [0, 1]
+    assert sorted(m.recalled_nodes(flat(blend), rows, slices, k=2).tolist()) == [0, 1]
     # the peak of the blend's full-range marginal (erratum 7), axis by axis, is a ghost: module 0's
     # phase of one place with module 1's of the other, no node's label
     from ratslam2.model.grid_marginals import full_range_marginal
     peak = [int(np.argmax(full_range_marginal([g.sum(axis=tuple(a for a in range(3) if a != axis)) for g in blend])))
             for axis in range(3)]
     assert not any(np.array_equal(peak, lab) for lab in labels)
-    assert m.recalled_nodes(blend, sizes, before=1, k=2).tolist() == [0]  # made before step 1
+    assert m.recalled_nodes(flat(blend), rows[:1], slices, k=2).tolist() == [0]  # the first node only
+    assert m.recalled_nodes(np.zeros(189), rows, slices, k=2).size == 0  # no support anywhere
 
 
 def test_label_rows_index_the_labels_cells_and_a_code_read_only_there_ranks_alike():
@@ -244,8 +250,13 @@ def test_label_rows_index_the_labels_cells_and_a_code_read_only_there_ranks_alik
     part = np.zeros_like(full)
     cells = np.unique(rows)
     part[cells] = full[cells]
-    read = [part[:64].reshape(sizes[0]), part[64:].reshape(sizes[1])]
-    assert m.recalled_nodes(read, sizes, before=30, k=8).tolist() == m.recalled_nodes(states, sizes, before=30, k=8).tolist()
+    slices = (slice(0, 64), slice(64, 189))
+    top = m.recalled_nodes(full, rows, slices, k=8)
+    assert m.recalled_nodes(part, rows, slices, k=8).tolist() == top.tolist()
+    # a direct loop: each node's support read from the modules' 3-D states at its label
+    support = [math.prod(float(g[tuple(int(v) % n for v, n in zip(lab, size))]) / float(g.max())
+                         for g, size in zip(states, sizes)) for lab in labels]
+    assert top.tolist() == sorted(range(30), key=lambda i: -support[i])[:8]
 
 
 def _compose_by_hand(pose, offset):
