@@ -21,6 +21,7 @@ composition at the end of a run.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -253,13 +254,8 @@ class ExperienceMap:
         candidates."""
         if len(cand) == 0 or self.views is None:
             return None, 0.0
-        if self.columns is not None:  # the mean over every heading: each feature's mean over the columns
-            c = self.columns
-            mean = np.broadcast_to(np.asarray(mean, dtype=float), (self.views.shape[1],))
-            mean = np.repeat(mean.reshape(-1, c).mean(axis=1), c)
-            v = self.views[cand] - mean
-            q = np.asarray(view, dtype=float) - mean
-            score, _ = best_roll(v.reshape(len(v), -1, c), q.reshape(-1, c))
+        if self.columns is not None:
+            score, _ = self._rolled(cand, view, mean)
             best = int(np.argmax(score))
             return int(cand[best]), float(score[best])
         v = self.views[cand] - mean
@@ -269,6 +265,25 @@ class ExperienceMap:
         score = np.where(some, (v @ q) / np.where(some, norms, 1.0), 0.0)
         best = int(np.argmax(score))
         return int(cand[best]), float(score[best])
+
+    def view_turn(self, node: int, view: np.ndarray, mean: np.ndarray | float = 0.0) -> float:
+        """The heading (rad) of ``view`` relative to node ``node``'s stored view: for a panorama,
+        the best column shift (:func:`ratslam2.core.panorama.best_roll`) times ``2 pi / columns``
+        (a positive shift is a turn to the left); 0 for views that do not roll."""
+        if self.columns is None or self.views is None:
+            return 0.0
+        _, shift = self._rolled(np.array([int(node)]), view, mean)
+        return float(shift[0]) * 2.0 * math.pi / self.columns
+
+    def _rolled(self, cand: np.ndarray, view: np.ndarray, mean) -> tuple[np.ndarray, np.ndarray]:
+        """:func:`ratslam2.core.panorama.best_roll` of ``view`` with the panoramic views of
+        ``cand``, both less ``mean`` averaged over the columns (the mean over every heading)."""
+        c = self.columns
+        mean = np.broadcast_to(np.asarray(mean, dtype=float), (self.views.shape[1],))
+        mean = np.repeat(mean.reshape(-1, c).mean(axis=1), c)
+        v = self.views[cand] - mean
+        q = np.asarray(view, dtype=float) - mean
+        return best_roll(v.reshape(len(v), -1, c), q.reshape(-1, c))
 
 
 class Trail:

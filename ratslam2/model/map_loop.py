@@ -9,8 +9,12 @@ smoothing acts on a point), so the loop keeps it as its position in cells
 (:attr:`MapLoopState.cells`, the labels' frame, :class:`ratslam2.model.grid_frame.GridFrame`)
 and forms the module states only where they are used: to label a stored view, and for
 read-outs. With a panoramic camera the map compares views at their best circular column shift
-(a change of heading rolls the columns); the memory's recall is unchanged. The estimate is the
-map pose, its covariance the drift accumulated since the last closure. One step:
+(a change of heading rolls the columns) and so recognises a place at any heading: the drift
+gate looks at the nodes' positions only (the position block of the covariance), there is no
+heading window, and a recognised node implies the robot at its place with the node's heading
+turned by that shift, which the gate then tests whole, and which a loop closure's link and a
+candidate place take; the memory's recall is unchanged. The estimate is the map pose, its
+covariance the drift accumulated since the last closure. One step:
 
 *Recognition near the belief.* The nodes made before the robot's wake that the drift model
 allows (squared Mahalanobis distance ``nu^T (P + P_node + R)^-1 nu <= gate`` of the node's pose
@@ -59,7 +63,7 @@ from ratslam2.model.grid_frame import GridFrame
 from ratslam2.model.kidnap_hypotheses import Hypotheses, near_nodes
 from ratslam2.model.loop_base import LoopSLAM, LoopStep
 from ratslam2.model.loop_configs import MapLoopConfig
-from ratslam2.model.map_tracker import MapTracker, squared_mahalanobis
+from ratslam2.model.map_tracker import MapTracker, squared_mahalanobis, squared_mahalanobis_xy
 from ratslam2.model.presets import OURS
 from ratslam2.model.recall import Recall
 from ratslam2.model.sense import Sense
@@ -77,6 +81,7 @@ class PendingClosure:
     path: float  #: metres of it
     turn: float  #: radians of it
     var: np.ndarray  #: its variances (m^2, rad^2; :attr:`ratslam2.model.map_tracker.MapTracker.var`)
+    facing: float = 0.0  #: the robot's heading relative to the node's then (rad; a panorama's view turn)
 
 
 @dataclass
@@ -229,9 +234,12 @@ def _recognition_cov(sigma: float, heading: float) -> np.ndarray:
     return r
 
 
-def _gated(run: MapLoopState, mc, usable: np.ndarray, heading_window: float) -> tuple[np.ndarray, np.ndarray]:
+def _gated(run: MapLoopState, mc, usable: np.ndarray, heading_window: float | None) -> tuple[np.ndarray, np.ndarray]:
     """The usable nodes the drift model allows from the map pose (and within the heading
-    window), with their innovations (node pose less map pose)."""
+    window), with their innovations (node pose less map pose). With no window (None: views
+    that roll, matched at any heading) the nodes' positions alone are gated, on the position
+    block of the covariance; the heading a match implies is tested once it is known
+    (:func:`_implied`)."""
     tr, m = run.tracker, run.tracker.map
     n = m.n
     pose = tr.pose()
@@ -241,11 +249,15 @@ def _gated(run: MapLoopState, mc, usable: np.ndarray, heading_window: float) -> 
     r2 = mc.recognition_sigma ** 2
     # a cheap bound first: d^2 <= gate * trace of the summed position covariances
     bound = mc.gate * (tr.cov[0, 0] + tr.cov[1, 1] + covs[:, 0, 0] + covs[:, 1, 1] + 2.0 * r2)
-    keep = usable & (np.abs(nu[:, 2]) <= heading_window) & (np.einsum("ij,ij->i", nu[:, :2], nu[:, :2]) <= bound)
+    close = np.einsum("ij,ij->i", nu[:, :2], nu[:, :2]) <= bound
+    keep = usable & close if heading_window is None else usable & (np.abs(nu[:, 2]) <= heading_window) & close
     idx = np.nonzero(keep)[0]
     if idx.size == 0:
         return idx, nu[idx]
     r = _recognition_cov(mc.recognition_sigma, mc.recognition_heading)
+    if heading_window is None:
+        ok = squared_mahalanobis_xy(nu[idx, :2], (tr.cov + covs[idx] + r)[:, :2, :2]) <= mc.gate
+        return idx[ok], nu[idx[ok]]
     ok = squared_mahalanobis(nu[idx], tr.cov + covs[idx] + r) <= mc.gate
     return idx[ok], nu[idx[ok]]
 
@@ -261,34 +273,45 @@ def map_update(config: MapLoopConfig, run: MapLoopState, s: np.ndarray | None, o
     hyp.move(odometry.as_array())
     closing = None
     node = None
+    facing = 0.0  # the robot's heading relative to the recognised node's (a panorama's view turn)
     if s is not None and m.n > 0:
         mean = run.recall.mean_view
         usable = m.steps[: m.n] < run.t - config.recall.wake_steps
-        local, nu = _gated(run, mc, usable, hc.heading)
+        rolls = m.columns is not None  # a panorama: places are matched at any heading
+        heading = math.pi if rolls else hc.heading  # the window of near nodes (pi: any)
+        local, nu = _gated(run, mc, usable, None if rolls else hc.heading)
         node, match = m.best_view(local, s, mean=mean)
         explained = node is not None and match >= mc.view_match
         out.view_match = match
         far = False
         if explained:
             k = int(np.nonzero(local == node)[0][0])
-            out.contradiction = rc.contradiction(nu[k])
+            offset = nu[k]
+            if rolls:  # the pose the match implies: the node's place, the heading its view's turn gives
+                implied = _implied(m, node, s, mean)
+                facing = wrap_angle(float(implied[2] - m.poses[node, 2]))
+                offset = implied - tr.pose()
+                offset[2] = wrap_angle(offset[2])
+                explained = _m2(run, mc, implied, node) <= mc.gate
+        if explained:
+            out.contradiction = rc.contradiction(offset)
             far = out.contradiction > mc.closure_contradiction
             if not far and node != tr.node and tr.node is not None:
                 closing = node
         contradicted = False
         if not explained:  # the belief's own neighbourhood is mapped and looks different
-            near = near_nodes(m.poses[: m.n], tr.pose(), hc.radius, hc.heading, usable)
+            near = near_nodes(m.poses[: m.n], tr.pose(), hc.radius, heading, usable)
             contradicted = near.size > 0 and m.best_view(near, s, mean=mean)[1] < hc.miss_below
         hyp.belief(explained and not far, contradicted)
         if far:  # a node the drift allows, but farther than a closure bridges: a candidate
-            hyp.propose(m.poses[node], node)
+            hyp.propose(_implied(m, node, s, mean), node)
         if not explained or far:
             node = None
             if not explained and rc.enabled and (not grid or run.recall.learner.n_stored > 0):
                 _propose(config, run, s, usable, mean)
             if hyp.candidates:
                 def score_near(pose):
-                    near = near_nodes(m.poses[: m.n], pose, hc.radius, hc.heading, usable)
+                    near = near_nodes(m.poses[: m.n], pose, hc.radius, heading, usable)
                     best, sim = m.best_view(near, s, mean=mean)
                     return best, sim, near.size > 0
 
@@ -312,13 +335,13 @@ def map_update(config: MapLoopConfig, run: MapLoopState, s: np.ndarray | None, o
     if pending is not None and closing == pending.node and match > pending.match:
         pending = None  # still rising: replaced below
     elif pending is not None and not out.reset:
-        tr.close_to(pending.node, pending.delta, pending.path, pending.turn, pending.var)
+        tr.close_to(pending.node, pending.delta, pending.path, pending.turn, pending.var, pending.facing)
         if grid:
             run.cells = run.frame.shift_cells(_label(run, pending.node), tr.delta)
         out.closure = 1.0
     run.pending = None
     if closing is not None and closing != tr.node and not out.reset:
-        run.pending = PendingClosure(closing, match, tr.delta.copy(), tr.path, tr.turn, tr.var.copy())
+        run.pending = PendingClosure(closing, match, tr.delta.copy(), tr.path, tr.turn, tr.var.copy(), facing)
     if not grid:  # the position the store limits are measured on: the map pose, in cells
         run.cells = run.frame.cells(tr.pose())
     if s is not None and node is None and not hyp.doubt and not out.reset:
@@ -326,6 +349,16 @@ def map_update(config: MapLoopConfig, run: MapLoopState, s: np.ndarray | None, o
             _store(run, s, grid)
             out.stored = 1.0
     return out
+
+
+def _implied(m: ExperienceMap, node: int, s: np.ndarray, mean) -> np.ndarray:
+    """The pose a recognition of ``node`` by the view ``s`` implies: the node's, turned by the
+    view's heading relative to the node's stored view (:meth:`ExperienceMap.view_turn`; none
+    for views that do not roll, whose match means the node's heading)."""
+    pose = m.poses[node].copy()
+    if m.columns is not None:
+        pose[2] = wrap_angle(pose[2] + m.view_turn(node, s, mean))
+    return pose
 
 
 def _m2(run: MapLoopState, mc, pose: np.ndarray, node: int | None = None) -> float:
@@ -373,4 +406,4 @@ def _propose(config: MapLoopConfig, run: MapLoopState, s: np.ndarray, usable: np
         cand = m.recalled_nodes(g, rows, modules.slices, mc.proposals)
     node, match = m.best_view(cand, s, mean=mean)
     if node is not None and match >= mc.view_match:
-        run.hypotheses.propose(m.poses[node], node)
+        run.hypotheses.propose(_implied(m, node, s, mean), node)

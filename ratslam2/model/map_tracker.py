@@ -22,7 +22,7 @@ from ratslam2.core.experience_map import ExperienceMap, Trail
 from ratslam2.core.se2 import between, compose
 from ratslam2.model.map_config import ExperienceMapConfig
 
-__all__ = ["MapTracker", "squared_mahalanobis"]
+__all__ = ["MapTracker", "squared_mahalanobis", "squared_mahalanobis_xy"]
 
 
 def squared_mahalanobis(nu: np.ndarray, cov: np.ndarray) -> np.ndarray:
@@ -36,6 +36,14 @@ def squared_mahalanobis(nu: np.ndarray, cov: np.ndarray) -> np.ndarray:
     x, y, z = nu[:, 0], nu[:, 1], nu[:, 2]
     q = ca * x * x + cd * y * y + cf * z * z + 2.0 * (cb * x * y + cc * x * z + ce * y * z)
     return q / (a * ca + b * cb + c * cc)
+
+
+def squared_mahalanobis_xy(nu: np.ndarray, cov: np.ndarray) -> np.ndarray:
+    """``nu_k^T cov_k^-1 nu_k`` for position innovations ``nu`` (k, 2) and symmetric positive
+    definite covariances ``cov`` (k, 2, 2), by the closed-form inverse."""
+    a, b, d = cov[:, 0, 0], cov[:, 0, 1], cov[:, 1, 1]
+    x, y = nu[:, 0], nu[:, 1]
+    return (d * x * x - 2.0 * b * x * y + a * y * y) / (a * d - b * b)
 
 
 class MapTracker:
@@ -159,12 +167,15 @@ class MapTracker:
         return None if self.noise is None else (float(var[0]), float(var[1]))
 
     def close(self, node: int, delta: np.ndarray, path: float, turn: float,
-              var: np.ndarray | None = None) -> float:
+              var: np.ndarray | None = None, facing: float = 0.0) -> float:
         """Close the loop from the current node to ``node`` by the odometry ``delta`` (``path`` m,
         ``turn`` rad; ``var`` its variances, :attr:`var` when None), solve the map, and return
-        the heading (rad) the chain of links gives the robot at ``node``. The tracker is left at
-        the current node; call :meth:`arrive` next."""
-        self.map.link(self.node, node, delta, path, turn, closure=True,
+        the heading (rad) the chain of links gives the robot at ``node``. ``facing`` is the
+        robot's heading relative to the node's then (rad; a panorama's view turn), so the link
+        is ``delta`` then ``(0, 0, -facing)``. The tracker is left at the current node; call
+        :meth:`arrive` next."""
+        rel = compose(delta, np.array([0.0, 0.0, -facing])) if facing else delta
+        self.map.link(self.node, node, rel, path, turn, closure=True,
                       var=self._link_var(self.var if var is None else var))
         self.map.solve()
         return float(compose(self.map.poses[self.node], delta)[2])
@@ -181,14 +192,16 @@ class MapTracker:
         if delta is not None and np.any(delta):
             self.delta = np.asarray(delta, dtype=float).copy()
 
-    def close_to(self, node: int, delta: np.ndarray, path: float, turn: float, var: np.ndarray) -> None:
+    def close_to(self, node: int, delta: np.ndarray, path: float, turn: float, var: np.ndarray,
+                 facing: float = 0.0) -> None:
         """Close the loop to ``node``, recognised some steps ago when the odometry since the
-        current node was ``delta`` (``path`` m, ``turn`` rad, variances ``var``): link and solve
-        (:meth:`close`), put the robot at ``node`` with the heading the chain gives it there,
-        and carry the motion since then on."""
+        current node was ``delta`` (``path`` m, ``turn`` rad, variances ``var``) and the robot
+        faced ``facing`` rad from the node's heading: link and solve (:meth:`close`), put the
+        robot at ``node`` with the heading the chain gives it there, and carry the motion since
+        then on."""
         since = between(delta, self.delta)  # the motion since then, in the frame of then
         path_since, turn_since, var_since = self.path - path, self.turn - turn, self.var - var
-        heading = self.close(node, delta, path, turn, var)
+        heading = self.close(node, delta, path, turn, var, facing)
         self.relocate(node)
         # the robot was at the node's place then; its heading is the chain's (a label's heading is a
         # 9 degree cell, and views recognise a place over a range of headings)

@@ -10,7 +10,7 @@ import numpy as np
 from ratslam2.core.experience_map import ExperienceMap
 from ratslam2.core.setup import OdometryNoise
 from ratslam2.model.map_config import ExperienceMapConfig
-from ratslam2.model.map_tracker import MapTracker, squared_mahalanobis
+from ratslam2.model.map_tracker import MapTracker, squared_mahalanobis, squared_mahalanobis_xy
 
 NOISE = OdometryNoise(translation_floor=0.01, translation_fraction=0.05, rotation_floor=0.002,
                       rotation_fraction=0.1, rotation_per_metre=0.02)
@@ -57,3 +57,6 @@ def test_squared_mahalanobis_is_nu_solve_cov_nu():
     nu = rng.normal(size=(50, 3)) * [2.0, 2.0, 0.5]
     direct = np.array([n @ np.linalg.solve(c, n) for n, c in zip(nu, cov)])
     np.testing.assert_allclose(squared_mahalanobis(nu, cov), direct, rtol=1e-9)
+    # the position block alone: the test a panorama's drift gate makes
+    direct_xy = np.array([n[:2] @ np.linalg.solve(c[:2, :2], n[:2]) for n, c in zip(nu, cov)])
+    np.testing.assert_allclose(squared_mahalanobis_xy(nu[:, :2], cov[:, :2, :2]), direct_xy, rtol=1e-9)
