@@ -51,6 +51,10 @@ def oracle_closures(episode, config, *, relocalisation=None, relocalise: str = "
     nothing changes on a world without kidnaps); ``"off"``, never. Without ``relocalisation``
     the rule never fires.
 
+    With a panoramic camera (``episode.setup.camera``) a place is recognised at any heading,
+    as the ``ratslam2`` preset's map does with one: ``heading`` is not looked at, and the robot's
+    true heading relative to the node's is the closure's (and a relocalisation's) turn.
+
     Returns the ``(n, 3)`` poses, the number of closures and the steps it relocalised
     (boolean, ``(n,)``).
     """
@@ -59,7 +63,11 @@ def oracle_closures(episode, config, *, relocalisation=None, relocalise: str = "
                          f"got {relocalise!r}")
     from ratslam2.core.angles import wrap_angle
     from ratslam2.core.experience_map import ExperienceMap
+    from ratslam2.core.panorama import is_panoramic
     from ratslam2.model.map_tracker import MapTracker
+
+    camera = episode.setup.camera
+    any_heading = camera is not None and is_panoramic(camera)
 
     truth = np.asarray(episode.truth, dtype=float)
     n = len(episode)
@@ -81,22 +89,27 @@ def oracle_closures(episode, config, *, relocalisation=None, relocalise: str = "
         if t % spacing == 0:
             old = track.map.made_before(t - wake)
             there = np.array(where)[old]
-            near = old[(np.hypot(*(there[:, :2] - truth[t, :2]).T) < radius)
-                       & (np.abs(wrap_angle(there[:, 2] - truth[t, 2])) < heading)]
+            near = np.hypot(*(there[:, :2] - truth[t, :2]).T) < radius
+            if not any_heading:
+                near &= np.abs(wrap_angle(there[:, 2] - truth[t, 2])) < heading
+            near = old[near]
             hit = int(near[0]) if near.size else None  # the oldest, as a first visit's memory answers
             far = waiting and hit is not None
+            facing = wrap_angle(truth[t, 2] - where[hit][2]) if hit is not None and any_heading else 0.0
             if hit is not None and relocalise == "rule" and relocalisation is not None:
                 offset = track.map.poses[hit] - track.pose()
-                offset[2] = wrap_angle(offset[2])
+                offset[2] = wrap_angle(offset[2] + facing)
                 far = (relocalisation.contradiction(offset)
                        > config.closure_contradiction)  # farther than a closure bridges
             if far:  # a kidnap detected: arrive at the node, no link
                 track.arrive(hit)
                 track.cov = track.map.covs[hit].copy()  # as uncertain as the robot was there
+                if facing:
+                    track.delta = np.array([0.0, 0.0, facing])
                 relocalised[t] = True
                 waiting = False
             elif hit is not None:
-                chain = track.close(hit, track.delta, track.path, track.turn)
+                chain = track.close(hit, track.delta, track.path, track.turn, facing=facing)
                 track.arrive(hit)
                 track.delta = track.heading_offset(hit, chain)
                 closures += 1

@@ -10,7 +10,7 @@ import pytest
 from analysis.experiments import ExperimentArgs
 from analysis.experiments.closure import oracle_closures, run_closure_ceiling
 from ratslam2.core.interface import Odometry, Pose2
-from ratslam2.core.setup import OdometryNoise
+from ratslam2.core.setup import CameraSetup, OdometryNoise
 from ratslam2.model.map_config import ExperienceMapConfig
 from scenarios.episode import Kidnap
 
@@ -19,12 +19,13 @@ class _Episode:
     """Laps of a 4 m square (0.1 m steps) whose odometry over-reports turns by ``turn_bias``:
     what :func:`oracle_closures` reads of an episode."""
 
-    def __init__(self, n, turn_bias=1.0, side=40, turn_steps=6):
+    def __init__(self, n, turn_bias=1.0, side=40, turn_steps=6, moves=None, camera=None):
         pattern = [(0.1, 0.0)] * side + [(0.0, (math.pi / 2) / turn_steps)] * turn_steps
+        moves = moves or [pattern[k % len(pattern)] for k in range(n)]
         self.initial_pose = pose = Pose2(1.0, 1.0, 0.0)
+        self.setup = SimpleNamespace(camera=camera, odometry_noise=None)
         truth, self._odo = [], []
-        for k in range(n):
-            dx, dth = pattern[k % len(pattern)]
+        for dx, dth in moves:
             pose = pose.compose(Odometry(dx, 0.0, dth))
             truth.append(pose.as_array())
             self._odo.append(Odometry(dx, 0.0, dth * turn_bias))
@@ -65,6 +66,30 @@ def test_perfect_closures_take_out_most_of_a_biased_second_lap():
     np.testing.assert_allclose(poses[: lap // 2], dr[: lap // 2], atol=1e-9)  # nothing to close yet
 
 
+def test_with_a_panorama_the_oracle_closes_loops_on_a_lap_driven_the_other_way():
+    # a lap anticlockwise, a quarter turn left, the same square clockwise: every place again,
+    # facing the other way; odometry that over-reports turns
+    quarter = (math.pi / 2) / 6
+    side = [(0.1, 0.0)] * 40
+    moves = (side + [(0.0, quarter)] * 6) * 4 + [(0.0, quarter)] * 6 + (side + [(0.0, -quarter)] * 6) * 4
+    back = 4 * 46 + 6
+    runs = {}
+    for name, fov in (("forward", math.radians(90)), ("panoramic", 2 * math.pi)):
+        ep = _Episode(len(moves), turn_bias=1.05, moves=moves, camera=CameraSetup(64, 48, fov))
+        runs[name] = oracle_closures(ep, ExperienceMapConfig(enabled=True))
+    truth, dr = ep.truth, _dead_reckoning(ep)
+    poses, closures, _ = runs["panoramic"]
+    # a forward camera sees the way back as new places (but where a corner's turn passes a
+    # stored heading); a panorama sees the places it has been
+    assert runs["forward"][1] <= 2 and closures > 10
+    err = np.hypot(*(poses[back:, :2] - truth[back:, :2]).T)
+    dr_err = np.hypot(*(dr[back:, :2] - truth[back:, :2]).T)
+    assert err.mean() < 0.4 * dr_err.mean()
+    heading_err = np.abs(np.angle(np.exp(1j * (poses[back:, 2] - truth[back:, 2]))))
+    dr_heading_err = np.abs(np.angle(np.exp(1j * (dr[back:, 2] - truth[back:, 2]))))
+    assert heading_err.mean() < 0.4 * dr_heading_err.mean()  # the closures' turn is the true one
+
+
 def test_quick_run_writes_the_table_and_figure(tmp_path):
     paths = run_closure_ceiling(ExperimentArgs(out=tmp_path, quick=True, runs=1))
     table = pd.read_csv(tmp_path / "closure_ceiling.csv")
@@ -88,7 +113,7 @@ class _KidnapEpisode(_Episode):
             truth[k] = pose.as_array()
         self.truth = truth
         self.kidnaps = (Kidnap(kidnap, Pose2(*truth[to - 1])),)
-        self.setup = SimpleNamespace(odometry_noise=OdometryNoise(translation_floor=0.01,
+        self.setup = SimpleNamespace(camera=None, odometry_noise=OdometryNoise(translation_floor=0.01,
                                                                   rotation_floor=0.01))
 
 
