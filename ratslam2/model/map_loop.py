@@ -133,7 +133,8 @@ class MapLoopSLAM(LoopSLAM):
         mc = cfg.experience_map
         frame, sense, recall = self._parts(seed, setup, lambda modules: GridFrame(modules, setup.bounds, cfg.belief))
         columns = None if sense is None else sense.columns  # views that roll with the heading
-        map_ = ExperienceMap(mc.graph(), cfg.senses.size, keep_views=True, columns=columns)
+        map_ = ExperienceMap(mc.graph(), cfg.senses.size if sense is None else sense.size, keep_views=True,
+                             columns=columns)
         noise = setup.odometry_noise if mc.drift_from_setup else None
         self._run = MapLoopState(
             frame=frame, recall=recall, sense=sense,

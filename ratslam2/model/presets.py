@@ -40,7 +40,9 @@ REPORT = GridLoopConfig()
 OURS = MapLoopConfig(
     scaffold=replace(TABLE3_SCAFFOLD, psi=0.9),  # Table 2's psi: 10 % of h active
     memory=MemoryConfig(learn_views=False),  # the map loop never recalls a view from a place
-    senses=SensesConfig(rows=8, cols=12, colour=True),
+    # with a panorama, the front end `ratslam2 experiment front-end` chose on the textured panoramic
+    # rooms and aliased tune worlds 0-4: 24 columns of the upper 60 % (docs/findings.md)
+    senses=SensesConfig(rows=8, cols=12, colour=True, panoramic_cols=24, panoramic_crop=(0.0, 0.6)),
     recall=WakeConfig(wake_steps=20),
     policy=StoreConfig(store_policy="on-change"),  # a new memory per cell moved
     relocalisation=ContradictionConfig(enabled=True, distance=1.5),

@@ -26,6 +26,7 @@ Zero-mean unit-norm vectors make the memory's reconstruction error comparable ac
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -75,6 +76,11 @@ class SensesConfig:
     centre : str
         One of :data:`CENTRES`: ``"vector"`` (the normalisation's own zero mean, the report's) or
         ``"rows"`` (each row of each channel zero-mean across the columns first).
+    panoramic_rows, panoramic_cols : int or None
+        With a panoramic camera, the size used instead of ``rows`` and ``cols`` (None: the
+        same); :meth:`for_camera`.
+    panoramic_crop : tuple of float or None
+        With a panoramic camera, the band of rows used instead of ``crop`` (None: the same).
     """
 
     rows: int = 8
@@ -83,10 +89,18 @@ class SensesConfig:
     colour: bool = False
     crop: tuple[float, float] = (0.0, 1.0)  # fractions of the image height; the whole image
     centre: str = "vector"
+    panoramic_rows: int | None = None
+    panoramic_cols: int | None = None
+    panoramic_crop: tuple[float, float] | None = None
 
     def __post_init__(self) -> None:
         for name in ("rows", "cols"):
             check_integer("SensesConfig", name, getattr(self, name), minimum=1)
+        for name in ("panoramic_rows", "panoramic_cols"):
+            if getattr(self, name) is not None:
+                check_integer("SensesConfig", name, getattr(self, name), minimum=1)
+        if self.panoramic_crop is not None:
+            object.__setattr__(self, "panoramic_crop", _crop("panoramic_crop", self.panoramic_crop))
         if self.normalisation not in NORMALISATIONS:
             raise ValueError(
                 f"SensesConfig.normalisation must be one of {', '.join(NORMALISATIONS)}, "
@@ -94,11 +108,7 @@ class SensesConfig:
             )
         if not isinstance(self.colour, bool):
             raise ValueError(f"SensesConfig.colour must be true or false, got {self.colour!r}")
-        crop = tuple(self.crop) if isinstance(self.crop, (tuple, list)) else ()
-        if len(crop) != 2 or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in crop) \
-                or not 0.0 <= crop[0] < crop[1] <= 1.0:
-            raise ValueError(f"SensesConfig.crop must be (top, bottom) with 0 <= top < bottom <= 1, got {self.crop!r}")
-        object.__setattr__(self, "crop", (float(crop[0]), float(crop[1])))
+        object.__setattr__(self, "crop", _crop("crop", self.crop))
         if self.centre not in CENTRES:
             raise ValueError(f"SensesConfig.centre must be one of {', '.join(CENTRES)}, got {self.centre!r}")
 
@@ -106,6 +116,27 @@ class SensesConfig:
     def size(self) -> int:
         """Length of the sensory vector."""
         return self.rows * self.cols * (3 if self.colour else 1)
+
+    def for_camera(self, camera: CameraSetup | None) -> SensesConfig:
+        """The senses for ``camera``: with a panoramic one, the ``panoramic_*`` values in place
+        of ``rows``, ``cols`` and ``crop`` where they are set; else these senses."""
+        if camera is None or not is_panoramic(camera) or (
+                self.panoramic_rows is None and self.panoramic_cols is None and self.panoramic_crop is None):
+            return self
+        return dataclasses.replace(
+            self, rows=self.panoramic_rows or self.rows, cols=self.panoramic_cols or self.cols,
+            crop=self.panoramic_crop or self.crop, panoramic_rows=None, panoramic_cols=None,
+            panoramic_crop=None)
+
+
+def _crop(name: str, value) -> tuple[float, float]:
+    """``value`` as a band of image rows ``(top, bottom)``, ``0 <= top < bottom <= 1``, or a
+    ValueError naming ``SensesConfig.<name>``."""
+    crop = tuple(value) if isinstance(value, (tuple, list)) else ()
+    if len(crop) != 2 or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in crop) \
+            or not 0.0 <= crop[0] < crop[1] <= 1.0:
+        raise ValueError(f"SensesConfig.{name} must be (top, bottom) with 0 <= top < bottom <= 1, got {value!r}")
+    return float(crop[0]), float(crop[1])
 
 
 def downsample(grey_image: np.ndarray, rows: int, cols: int) -> np.ndarray:
@@ -236,5 +267,6 @@ class CameraSense:
 
 
 def camera_sense(config: SensesConfig, setup: SensorSetup) -> CameraSense | None:
-    """The camera sense of ``setup``'s camera, or None without a camera."""
-    return None if setup.camera is None else CameraSense(config, setup.camera)
+    """The camera sense of ``setup``'s camera (with the senses :meth:`SensesConfig.for_camera`
+    gives it), or None without a camera."""
+    return None if setup.camera is None else CameraSense(config.for_camera(setup.camera), setup.camera)

@@ -77,7 +77,9 @@ def test_ratslam2_compares_views_over_rolls_only_with_a_panorama():
 
     base = RatSLAM2.presets["default"]
     cfg = replace(base, scaffold=replace(base.scaffold, modules=((4, 4, 4), (5, 5, 5)), n_h=200))
-    for fov, columns in ((2 * math.pi, cfg.senses.cols), (math.radians(90), None)):
+    # a panorama is described by the preset's panoramic senses (24 columns), a forward view by 12
+    assert (cfg.senses.cols, cfg.senses.panoramic_cols) == (12, 24)
+    for fov, columns in ((2 * math.pi, 24), (math.radians(90), None)):
         est = RatSLAM2(cfg)
         est.reset(Pose2(1.0, 1.0, 0.0), 0, SensorSetup(dt=0.1, bounds=(0, 0, 5, 5),
                                                        camera=CameraSetup(48, 8, fov)))

@@ -4,6 +4,7 @@ does not read is refused in one line naming where it is read or where it moved."
 from __future__ import annotations
 
 import dataclasses
+import math
 import sys
 from contextlib import contextmanager
 from dataclasses import replace
@@ -68,16 +69,20 @@ def _small(config, **kw):
     return replace(config, scaffold=scaffold, senses=replace(config.senses, rows=3, cols=4), **kw)
 
 
-def _reads(config, n_steps: int = 60) -> set[str]:
+def _reads(config, n_steps: int = 60, panoramic: bool = False) -> set[str]:
     """The fields of ``config`` its loop reads over a reset and ``n_steps`` of a lap of the
-    synthetic circuit, then a kidnap back to its start."""
+    synthetic circuit, then a kidnap back to its start (seen by a camera said to be a
+    panorama when ``panoramic``)."""
     truth = np.concatenate([world.circuit(n_steps), world.circuit(n_steps // 2)])
     jumps = {n_steps: Pose2(*world.circuit(1)[0])}
     steps = world.steps(truth, Pose2(1.0, 1.0, 0.0), {}, np.random.default_rng(1), jumps=jumps)
     recall_module._SCAFFOLDS.clear()  # a cached scaffold is not built again
     est = RatSLAM2(config)
     with _recording_reads(est.config) as seen:
-        est.reset(Pose2(1.0, 1.0, 0.0), 3, world.setup())
+        setup = world.setup()
+        if panoramic:
+            setup = replace(setup, camera=replace(setup.camera, field_of_view=2 * math.pi))
+        est.reset(Pose2(1.0, 1.0, 0.0), 3, setup)
         for s in steps:
             est.step(s)
         est.belief()
@@ -129,6 +134,7 @@ def test_every_field_of_a_loop_configuration_is_read_by_the_loop(loop, runs):
     seen: set[str] = set()
     for config in runs + [_with(runs[0], k) for k in KINDS]:
         seen |= _reads(_small(config))
+    seen |= _reads(_small(runs[0]), panoramic=True)  # the senses' panoramic_* fields
     # the map loop's experience map is the core's class, shared with the original RatSLAM: its
     # enabled and label_tolerance are validated (MapLoopConfig refuses any other value)
     validated = {"experience_map.enabled", "experience_map.label_tolerance"} if loop is MapLoopConfig else set()

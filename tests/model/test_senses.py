@@ -168,3 +168,36 @@ def test_row_centring_removes_what_every_direction_shares():
 def test_a_bad_crop_or_centre_is_named(field, value, match):
     with pytest.raises(ValueError, match=match):
         SensesConfig(**{field: value})
+
+
+def test_a_panoramic_camera_takes_the_panoramic_senses_and_a_forward_one_the_others():
+    import math
+
+    from ratslam2.core.setup import CameraSetup, SensorSetup
+    from ratslam2.model.senses import camera_sense
+
+    cfg = SensesConfig(rows=8, cols=12, colour=True, panoramic_cols=24, panoramic_crop=(0.0, 0.6))
+    forward, panorama = CameraSetup(64, 48, math.radians(90)), CameraSetup(96, 20, 2 * math.pi)
+    assert cfg.for_camera(forward) is cfg and cfg.for_camera(None) is cfg
+    wide = cfg.for_camera(panorama)
+    assert (wide.rows, wide.cols, wide.crop, wide.colour) == (8, 24, (0.0, 0.6), True)
+    assert wide.panoramic_cols is None and wide.for_camera(panorama) == wide
+    assert SensesConfig(rows=5).for_camera(panorama) == SensesConfig(rows=5)  # nothing set: the same
+    # the sense built for each camera: its size, and a panorama's columns roll with the heading
+    sense = camera_sense(cfg, SensorSetup(1.0, (0.0, 0.0, 10.0, 10.0), camera=panorama))
+    assert sense.size == 8 * 24 * 3 and sense.columns == 24
+    sense = camera_sense(cfg, SensorSetup(1.0, (0.0, 0.0, 10.0, 10.0), camera=forward))
+    assert sense.size == 8 * 12 * 3 and sense.columns is None
+    image = np.random.default_rng(0).integers(0, 256, size=(20, 96, 3), dtype=np.uint8)
+    direct = Senses(SensesConfig(rows=8, cols=24, colour=True, crop=(0.0, 0.6)), (20, 96)).vector(image)
+    np.testing.assert_array_equal(camera_sense(cfg, SensorSetup(1.0, (0.0, 0.0, 10.0, 10.0), camera=panorama)).senses.vector(image), direct)
+
+
+@pytest.mark.parametrize("field,value,match", [
+    ("panoramic_cols", 0, "SensesConfig.panoramic_cols must be"),
+    ("panoramic_rows", 2.5, "SensesConfig.panoramic_rows must be"),
+    ("panoramic_crop", (0.5, 0.5), "SensesConfig.panoramic_crop must be"),
+])
+def test_a_bad_panoramic_sense_is_named(field, value, match):
+    with pytest.raises(ValueError, match=match):
+        SensesConfig(**{field: value})
