@@ -42,7 +42,8 @@ def candidates() -> list[tuple[str, object]]:
     """``(label, SensesConfig)`` of every candidate, the preset's own first."""
     from ratslam2.model.presets import PRESETS
 
-    base = PRESETS["default"].senses
+    # each candidate describes every camera alike (no panoramic_* of the preset's)
+    base = replace(PRESETS["default"].senses, panoramic_rows=None, panoramic_cols=None, panoramic_crop=None)
     out = []
     for rows, cols in SIZES:
         for crop in CROPS:
@@ -77,11 +78,14 @@ def threshold(worlds, label: str) -> float:
 
 def estimator_toml(label: str, cfg, about: str) -> str:
     """An estimator file (``compare --estimators FILE.toml``): the ``ratslam2`` preset with the
-    senses ``cfg`` chosen as ``label``; ``about`` is written as its first comment."""
+    senses ``cfg`` chosen as ``label``, for every camera (the preset's ``panoramic_*`` set to the
+    same); ``about`` is written as its first comment."""
+    crop = f"[{cfg.crop[0]!r}, {cfg.crop[1]!r}]"
     return (f"# {about}\n# chosen: {label}\n"
             'estimator = "ratslam2"\nlabel = "ratslam2-front-end"\n\n[params.senses]\n'
-            f"rows = {cfg.rows}\ncols = {cfg.cols}\ncrop = [{cfg.crop[0]!r}, {cfg.crop[1]!r}]\n"
-            f'centre = "{cfg.centre}"\n')
+            f"rows = {cfg.rows}\ncols = {cfg.cols}\ncrop = {crop}\n"
+            f'centre = "{cfg.centre}"\n'
+            f"panoramic_rows = {cfg.rows}\npanoramic_cols = {cfg.cols}\npanoramic_crop = {crop}\n")
 
 
 def _options(o: dict, quick: bool) -> dict:

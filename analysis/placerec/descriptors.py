@@ -27,7 +27,8 @@ Built-ins (:data:`BUILTIN_DESCRIPTORS`), each the estimator's own code on its sh
   templates that cannot reach its threshold, is left out so that every pair has a score);
 - ``visual-graph``: :class:`baselines.place_recognition.PlaceRecognizer`'s descriptor and its
   shifted cosine (one view against one, before the sequence test);
-- ``ratslam2``: the ``ratslam2`` preset's sensory vector (:class:`ratslam2.model.senses.Senses`), less
+- ``ratslam2``: the ``ratslam2`` preset's sensory vector for the camera
+  (:class:`ratslam2.model.senses.Senses`, :meth:`ratslam2.model.senses.SensesConfig.for_camera`), less
   the episode's mean view (for a panorama averaged over the columns), by cosine, as
   :meth:`ratslam2.core.experience_map.ExperienceMap.best_view` compares views (the estimator subtracts
   the running mean);
@@ -144,7 +145,8 @@ class RatSLAM2Senses:
         from ratslam2.model.presets import PRESETS
         from ratslam2.model.senses import Senses
 
-        self.config = type(self).config or PRESETS["default"].senses
+        # the senses the estimator uses with this camera (a panorama's own, where set)
+        self.config = (type(self).config or PRESETS["default"].senses).for_camera(camera)
         self._senses = Senses(self.config, (camera.height, camera.width))
         self.panoramic = is_panoramic(camera)
 

@@ -229,6 +229,14 @@ def test_front_end_quick(tmp_path, capsys, monkeypatch):
     assert spec.label == "ratslam2-front-end" and spec.estimator == "ratslam2"
     assert (senses.rows, senses.cols, senses.crop, senses.centre) == (
         chosen["rows"], chosen["cols"], (chosen["crop_top"], chosen["crop_bottom"]), chosen["centre"])
+    # ... with either camera: the preset's own panoramic senses do not replace the chosen ones
+    import math
+
+    from ratslam2.core.setup import CameraSetup
+
+    wide = senses.for_camera(CameraSetup(96, 20, 2 * math.pi))
+    assert (wide.rows, wide.cols, wide.crop) == (chosen["rows"], chosen["cols"],
+                                                 (chosen["crop_top"], chosen["crop_bottom"]))
     # the thresholds reported: the median over the worlds of the similarity at 0.1 % false
     # matches, of the chosen candidate and of the preset's senses; the file keeps the preset's
     for label, column in ((chosen["candidate"], "threshold_fm"), (labels[0], "preset_threshold_fm")):

@@ -282,3 +282,17 @@ def test_stitched_panoramas_turn_with_the_robot():
     errors = [np.abs(np.roll(a, s, axis=1) - b).mean() for s in range(4 * cam.width)]
     assert int(np.argmin(errors)) == k  # turned left: the scene moved right by k columns
     assert errors[k] < 0.5 * np.median(errors)  # not 0: the quarters' rows are not resampled
+
+
+def test_the_ratslam2_descriptor_is_the_estimators_front_end_for_each_camera():
+    from analysis.placerec.descriptors import RatSLAM2Senses
+    from ratslam2.core.setup import CameraSetup, SensorSetup
+    from ratslam2.model.presets import PRESETS
+    from ratslam2.model.senses import camera_sense
+
+    for camera in (CameraSetup(64, 48, math.radians(90)), CameraSetup(96, 20, 2 * math.pi)):
+        bench = RatSLAM2Senses(camera)
+        image = np.random.default_rng(1).integers(0, 256, size=(camera.height, camera.width, 3), dtype=np.uint8)
+        sense = camera_sense(PRESETS["default"].senses, SensorSetup(1.0, (0.0, 0.0, 10.0, 10.0), camera=camera))
+        np.testing.assert_array_equal(bench._senses.vector(image), sense.senses.vector(image))
+        assert bench.config.cols == (24 if camera.field_of_view > 6 else 12)
