@@ -288,8 +288,8 @@ def map_update(config: MapLoopConfig, run: MapLoopState, s: np.ndarray | None, o
         if explained:
             k = int(np.nonzero(local == node)[0][0])
             offset = nu[k]
-            if rolls:  # the pose the match implies: the node's place, the heading its view's turn gives
-                implied = _implied(m, node, s, mean)
+            implied = _implied(m, node, s, mean)  # where the match puts the robot
+            if rolls:  # the node's place, the heading its view's turn gives: the gate tests it whole
                 facing = wrap_angle(float(implied[2] - m.poses[node, 2]))
                 offset = implied - tr.pose()
                 offset[2] = wrap_angle(offset[2])
@@ -305,7 +305,7 @@ def map_update(config: MapLoopConfig, run: MapLoopState, s: np.ndarray | None, o
             contradicted = near.size > 0 and m.best_view(near, s, mean=mean)[1] < hc.miss_below
         hyp.belief(explained and not far, contradicted)
         if far:  # a node the drift allows, but farther than a closure bridges: a candidate
-            hyp.propose(_implied(m, node, s, mean), node)
+            hyp.propose(implied, node)
         if not explained or far:
             node = None
             if not explained and rc.enabled and (not grid or run.recall.learner.n_stored > 0):
