@@ -197,7 +197,7 @@ def test_bad_tolerance_is_a_usage_error(tmp_path, capsys):
 def test_shipped_quick_suite_passes_its_baseline(tmp_path):
     gate = resources.files("analysis") / "gate"
     out = tmp_path / "gate"
-    options = ["--out", str(out), "--workers", "1", "--no-progress", "--cache", str(tmp_path)]
+    options = ["--out", str(out), "--workers", "2", "--no-progress", "--cache", str(tmp_path)]
     assert main(["sweep", str(gate / "quick.toml"), *options]) == 0
     assert main(["regress", str(out), "--baseline", str(gate / "baseline.csv")]) == 0
 
