@@ -184,13 +184,14 @@ def test_a_panoramic_camera_takes_the_panoramic_senses_and_a_forward_one_the_oth
     assert wide.panoramic_cols is None and wide.for_camera(panorama) == wide
     assert SensesConfig(rows=5).for_camera(panorama) == SensesConfig(rows=5)  # nothing set: the same
     # the sense built for each camera: its size, and a panorama's columns roll with the heading
-    sense = camera_sense(cfg, SensorSetup(1.0, (0.0, 0.0, 10.0, 10.0), camera=panorama))
-    assert sense.size == 8 * 24 * 3 and sense.columns == 24
-    sense = camera_sense(cfg, SensorSetup(1.0, (0.0, 0.0, 10.0, 10.0), camera=forward))
-    assert sense.size == 8 * 12 * 3 and sense.columns is None
+    bounds = (0.0, 0.0, 10.0, 10.0)
+    wide_sense = camera_sense(cfg, SensorSetup(1.0, bounds, camera=panorama))
+    assert wide_sense.size == 8 * 24 * 3 and wide_sense.columns == 24
+    ahead = camera_sense(cfg, SensorSetup(1.0, bounds, camera=forward))
+    assert ahead.size == 8 * 12 * 3 and ahead.columns is None
     image = np.random.default_rng(0).integers(0, 256, size=(20, 96, 3), dtype=np.uint8)
     direct = Senses(SensesConfig(rows=8, cols=24, colour=True, crop=(0.0, 0.6)), (20, 96)).vector(image)
-    np.testing.assert_array_equal(camera_sense(cfg, SensorSetup(1.0, (0.0, 0.0, 10.0, 10.0), camera=panorama)).senses.vector(image), direct)
+    np.testing.assert_array_equal(wide_sense.senses.vector(image), direct)
 
 
 @pytest.mark.parametrize("field,value,match", [
